@@ -30,7 +30,7 @@ from bridge.config import (
     with_overrides,
 )
 from bridge.errors import BridgeError, ConfigError
-from bridge.estimator import MODES
+from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.paths import default_calibration_path
 from bridge.sources.sim import SCENARIOS
 
@@ -48,7 +48,9 @@ def _add_estimator_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", metavar="FILE",
                    help="calibration JSON (raw-count sources default to the one 'calibrate' "
                         "wrote; sim/replay sources take a standing baseline from the first 2 s)")
-    p.add_argument("--mode", choices=MODES, help="estimator mode (default: paper)")
+    p.add_argument("--mode", choices=MODES,
+                   help="estimator mode: paper (the faithful baseline, default) or improved "
+                        "(docs/algorithm.md)")
     p.add_argument("--height", type=float, metavar="M", help="your height in metres (1.70)")
 
 
@@ -118,6 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the slippers: a serial port, or e.g. sim://stand?units=counts "
                           "(default: the config's serial port, else the first serial port "
                           "that answers as slippers)")
+    cal.add_argument("--walk", action="store_true",
+                     help="end with 12 s of stepping in place, so the improved estimator "
+                          "knows your own roll-over from the first step")
     cal.add_argument("--mass", type=float, metavar="KG",
                      help="your body mass; sets the scale of raw-count sources")
     cal.add_argument("--out", metavar="FILE",
@@ -163,8 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="measure the estimator modes on the scenario suite "
                                          "and the real gaitpdb recordings")
-    ev.add_argument("--mode", choices=(*MODES, "all"), default="all",
-                    help="a mode, or all of them side by side (default)")
+    ev.add_argument("--mode", choices=(*MODES, "both"), default="both",
+                    help="a mode, or both side by side on the same inputs (default)")
     ev.add_argument("--gaitpdb", metavar="DIR",
                     help="PhysioNet gaitpdb records (default: ../shared/data/gaitpdb beside "
                          "the project, when present)")
@@ -433,7 +438,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     cal = load_calibration(args.calibration) if args.calibration else None
-    summary = replay_file(args.input, args.out, calibration=cal, mode=args.mode or "paper",
+    summary = replay_file(args.input, args.out, calibration=cal, mode=args.mode or DEFAULT_MODE,
                           height_m=args.height, progress=progress)
     if tty:
         sys.stderr.write("\r\x1b[K")
@@ -489,7 +494,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             raise ConfigError(f"--cell-mass needs a source of raw HX711 codes; {args.source} "
                               "gives kg already")
         capture = CalibrationCapture(units=source.unit, user_mass_kg=args.mass,
-                                     countdown_s=args.countdown, cell_mass_kg=args.cell_mass)
+                                     countdown_s=args.countdown, cell_mass_kg=args.cell_mass,
+                                     walk=args.walk)
         simulated = hasattr(source, "set_activity")
         last_key = None
         while not capture.done:
@@ -638,7 +644,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     else:
         default = Path(__file__).resolve().parents[2] / "shared" / "data" / "gaitpdb"
         gaitpdb = default if any(default.glob("*_??.txt")) else None
-    modes = MODES if args.mode == "all" else (args.mode,)
+    modes = MODES if args.mode == "both" else (args.mode,)
     n = len(SUITE) + (len(list(gaitpdb.glob("*_??.txt"))) if gaitpdb else 0)
     print(f"{n} cases x {len(modes)} mode(s); real records: {gaitpdb or 'none found'}",
           file=sys.stderr)

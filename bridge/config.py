@@ -92,7 +92,7 @@ class SourceConfig:
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    mode: str = opt("paper", _one_of("paper"))
+    mode: str = opt("paper", _one_of("paper", "improved"))
     height_m: float = opt(1.70, _height, "your standing height")
     # the COG gains (eqs 1-6) as metres per one cell's standing load, so they suit any weight
     cog_xz_m_per_cell: float = opt(0.05, _within(0.001, 1.0, " m"),

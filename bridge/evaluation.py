@@ -4,8 +4,9 @@ Each simulated case is a script of activities with known intent times, run with 
 realism options (roll-over, heel wobble, asymmetry) so it is not easier than real slippers; the
 PhysioNet gaitpdb records (real straight walking) are added when present. Per case and mode:
 
-- start lag: from the intent's start to the first 10 cm the avatar's waist moves (s);
-- stop overrun: how far the waist moves after the intent ended (m);
+- start lag: from the intent's start to the first 10 cm of travel the way the user leans (s);
+- stop overrun: how far the travel (feet midpoint) moves after the intent ended (m);
+- creep: how far the waist still moves once the user stands still (m);
 - false turn: heading change where the user does not turn (deg/min, or deg over the case);
 - turn: heading change over a deliberate turn (deg) and the time to its first 10 deg (s);
 - contact agreement with the reference (a foot's total above 5 % of body weight) and the
@@ -14,6 +15,7 @@ PhysioNet gaitpdb records (real straight walking) are added when present. Per ca
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -21,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge.calibration.capture import CalibrationCapture, sim_activity
+from bridge.calibration.model import Calibration
 from bridge.estimator.rig import RigFrame
 from bridge.replay_offline import estimate_rows
 from bridge.sources.sim import LEAD_IN_S, SimSource
@@ -28,6 +32,7 @@ from bridge.sources.sim_model import Realism
 
 START_TRAVEL_M = 0.10
 TURN_FIRST_DEG = 10.0
+STILL_KG = 1.0
 REFERENCE_FRACTION = 0.05
 REALISTIC = Realism(rollover=1.0, asymmetry=0.3)
 
@@ -38,8 +43,13 @@ class Case:
     script: tuple[tuple[str, float], ...]
     realism: Realism
     intent: tuple[float, float] | None = None    # (start, end) of walking intent, s
+    direction: tuple[float, float] = (0.0, 1.0)  # of the intended travel (x right, z forward)
     turn: tuple[float, float] | None = None      # (start, end) of a deliberate turn, s
     straight: tuple[float, float] | None = None  # where any heading change is false, s
+
+
+DIRECTIONS = {"walk_forward": (0.0, 1.0), "walk_backward": (0.0, -1.0),
+              "walk_left": (-1.0, 0.0), "walk_right": (1.0, 0.0)}
 
 
 def _case(name: str, activity: str, seconds: float, realism: Realism, kind: str,
@@ -48,6 +58,7 @@ def _case(name: str, activity: str, seconds: float, realism: Realism, kind: str,
     script = (("stand", LEAD_IN_S), (activity, seconds), ("stand", after_s))
     return Case(name, script, realism,
                 intent=(t0, t1) if kind == "walk" else None,
+                direction=DIRECTIONS.get(activity, (0.0, 1.0)),
                 turn=(t0, t1) if kind == "turn" else None,
                 straight=(t0, t1 + after_s) if kind in ("walk", "straight") else None)
 
@@ -69,6 +80,7 @@ class Result:
     mode: str
     start_lag_s: float | None = None
     stop_overrun_m: float | None = None
+    creep_m: float | None = None
     false_turn: float | None = None       # deg/min over straight walking
     false_turn_deg: float | None = None   # deg over the case
     turn_deg: float | None = None
@@ -83,16 +95,37 @@ def _at(frames: Sequence[RigFrame], t: float) -> RigFrame:
 
 
 def _xz(f: RigFrame) -> tuple[float, float]:
-    """Where the avatar's waist is on the floor: what the user sees move."""
-    return f.waist.position[0], f.waist.position[2]
+    """Where the avatar has walked to: the travel (feet midpoint on the floor), which is what
+    the VRChat sink turns into locomotion. The waist's own lean over the feet is posture."""
+    return f.travel.position[0], f.travel.position[2]
 
 
-def start_lag_s(frames: Sequence[RigFrame], t_start: float) -> float | None:
+def start_lag_s(frames: Sequence[RigFrame], t_start: float,
+                direction: tuple[float, float] = (0.0, 1.0)) -> float | None:
+    """Time from the intent's start to the first 10 cm of travel the way the user leans (a
+    sideways jump of a swing foot is not a start)."""
     x0, z0 = _xz(_at(frames, t_start))
     for f in frames:
-        if f.t_s >= t_start and math.hypot(_xz(f)[0] - x0, _xz(f)[1] - z0) >= START_TRAVEL_M:
+        x, z = _xz(f)
+        if f.t_s >= t_start and ((x - x0) * direction[0] + (z - z0) * direction[1]
+                                 >= START_TRAVEL_M):
             return f.t_s - t_start
     return None
+
+
+def still_t(t: Sequence[float], loads: np.ndarray, t_end: float) -> float:
+    """When the user has come to rest after ``t_end``: from then on no cell moves more than
+    ``STILL_KG`` from where it ends (quiet standing sway stays well inside that)."""
+    dev = np.max(np.abs(loads - loads[-1]), axis=1)
+    moving = [k for k in range(len(t)) if t[k] >= t_end and dev[k] > STILL_KG]
+    return t[moving[-1]] if moving else t_end
+
+
+def creep_m(frames: Sequence[RigFrame], t_still: float) -> float:
+    """Visible creep: how far the waist still moves once the user stands still."""
+    x0, _, z0 = _at(frames, t_still).waist.position
+    return max(math.hypot(f.waist.position[0] - x0, f.waist.position[2] - z0)
+               for f in frames if f.t_s >= t_still)
 
 
 def stop_overrun_m(frames: Sequence[RigFrame], t_end: float) -> float:
@@ -127,18 +160,37 @@ def onsets(a: np.ndarray) -> np.ndarray:
     return np.flatnonzero(a[1:] & ~a[:-1]) + 1
 
 
+@functools.cache
+def calibrate_sim(realism: Realism) -> Calibration:
+    """What the simulated user's own calibration gives (stand, twists, stepping in place), run
+    through the same capture flow as ``slipper-bridge calibrate --walk``."""
+    src = SimSource("stand", script=[("stand", None)], paced=False, realism=realism)
+    cap = CalibrationCapture(countdown_s=1.0, walk=True)
+    while not cap.done:
+        src.set_activity(sim_activity(cap.step))
+        f = src.read()
+        if f is None or cap.failed:
+            raise RuntimeError(f"the simulated calibration failed: {cap.status.line()}")
+        cap.feed(f.values, f.t_s)
+    assert cap.result is not None
+    return cap.result
+
+
 def run_case(case: Case, mode: str) -> Result:
     src = SimSource(case.name, script=list(case.script), paced=False, realism=case.realism)
-    rows, totals = [], []
+    rows, totals, loads = [], [], []
     while (f := src.read()) is not None:
         rows.append((f.t_s, f.values))
+        loads.append(f.values)
         totals.append((sum(f.values[0:4]), sum(f.values[4:8])))
-    frames = list(estimate_rows(rows, mode=mode))
+    frames = list(estimate_rows(rows, calibration=calibrate_sim(case.realism), mode=mode))
     agree, err = contacts(frames, np.array(totals), src.model.mass_kg)
     r: dict = {"case": case.name, "mode": mode, "contact_agreement": agree, "step_error": err}
     if case.intent:
-        r["start_lag_s"] = start_lag_s(frames, case.intent[0])
+        r["start_lag_s"] = start_lag_s(frames, case.intent[0], case.direction)
         r["stop_overrun_m"] = stop_overrun_m(frames, case.intent[1])
+        t_still = still_t([row[0] for row in rows], np.array(loads), case.intent[1])
+        r["creep_m"] = creep_m(frames, t_still)
     if case.straight:
         t0, t1 = case.straight
         change = heading_change(frames, t0, t1)
@@ -180,12 +232,14 @@ def table(results: Sequence[Result]) -> str:
         width = int("".join(ch for ch in fmt.split(".")[0] if ch.isdigit()) or 0)
         return "-".rjust(width) if v is None else format(v, fmt)
 
-    head = (f"{'case':26s} {'mode':8s} {'start s':>8s} {'stop m':>7s} {'false deg/min':>14s} "
+    head = (f"{'case':26s} {'mode':8s} {'start s':>8s} {'stop m':>7s} {'creep m':>7s} "
+            f"{'false deg/min':>14s} "
             f"{'turn deg':>9s} {'10 deg s':>9s} {'contact':>8s} {'steps':>6s}")
     lines = [head, "-" * len(head)]
     for r in results:
         lines.append(f"{r.case:26s} {r.mode:8s} {f(r.start_lag_s, '8.2f')} "
-                     f"{f(r.stop_overrun_m, '7.3f')} {f(r.false_turn, '+14.1f')} "
+                     f"{f(r.stop_overrun_m, '7.3f')} {f(r.creep_m, '7.3f')} "
+                     f"{f(r.false_turn, '+14.1f')} "
                      f"{f(r.turn_deg, '+9.1f')} {f(r.turn_first_s, '9.2f')} "
                      f"{f(r.contact_agreement, '8.3f')} {f(r.step_error, '+6d')}")
     return "\n".join(lines)

@@ -16,9 +16,10 @@ def test_evaluate_prints_one_row_per_case_and_mode(gaitpdb_dir, tmp_path):
     assert r.returncode == 0, r.stderr
     rows = [line for line in r.stdout.splitlines()[2:] if line.strip()]
     records = len(list(gaitpdb_dir.glob("*_??.txt")))
-    assert len(rows) == len(SUITE) + records
-    assert sum(line.startswith("gaitpdb ") for line in rows) == records
-    assert "10 cases x 1 mode(s)" in r.stderr
+    assert len(rows) == 2 * (len(SUITE) + records)       # both modes, side by side
+    assert sum(line.startswith("gaitpdb ") for line in rows) == 2 * records
+    assert sum(" improved " in line for line in rows) == len(SUITE) + records
+    assert f"{len(SUITE) + records} cases x 2 mode(s)" in r.stderr
 
 
 def test_the_paper_baseline_on_the_suite():
@@ -27,7 +28,8 @@ def test_the_paper_baseline_on_the_suite():
     assert abs(straight.false_turn) > 100.0            # issue 8: > 100 deg/min on real walking
     assert by_name["turn right"].turn_deg > 20.0 > -20.0 > by_name["turn left"].turn_deg
     stop = by_name["start-stop forward"]
-    assert stop.start_lag_s is not None and stop.stop_overrun_m > 0.03   # it keeps moving
+    # the first 10 cm the way the user leans come later than issue 8's 0.15 s
+    assert stop.start_lag_s is not None and stop.start_lag_s > 0.15
     for r in by_name.values():
         assert r.contact_agreement > 0.9 and abs(r.step_error) <= 2
 

@@ -2,7 +2,8 @@
 
 Steps: tare (empty slippers; raw-count sources only), optionally a reference mass over each of
 the 8 cells in turn (per-cell scale; raw-count sources with ``cell_mass_kg``), stand still,
-twist right, twist left.
+twist right, twist left, and optionally stepping in place (``walk=True``: the user's own
+roll-over, which the improved estimator subtracts).
 Each step has a countdown, a capture window and a plausibility check; a failed check stops in
 phase ``failed`` with a message until ``retry()`` repeats that step. Feed it every sample with
 ``feed(values, t_s)``; time is an argument, so the flow runs the same against ``sim://``.
@@ -32,6 +33,7 @@ STEP_TARE = "tare"
 STEP_STAND = "stand"
 STEP_TWIST_RIGHT = "twist_right"
 STEP_TWIST_LEFT = "twist_left"
+STEP_WALK = "step_in_place"
 
 INSTRUCTIONS = {
     STEP_TARE: "Step off both slippers and leave them empty on the floor.",
@@ -40,10 +42,11 @@ INSTRUCTIONS = {
                       "comfortable; hold it.",
     STEP_TWIST_LEFT: "Keep both feet down and twist your body to the left as far as is "
                      "comfortable; hold it.",
+    STEP_WALK: "Step in place at your usual pace, facing straight ahead: do not turn or lean.",
 }
 # What the simulated user does when asked for each step (sim:// sources).
 SIM_ACTIVITY = {STEP_TARE: "empty", STEP_STAND: "stand", STEP_TWIST_RIGHT: "twist_right",
-                STEP_TWIST_LEFT: "twist_left"}
+                STEP_TWIST_LEFT: "twist_left", STEP_WALK: "step"}
 SCALE_PREFIX = "scale_"   # scale_0 .. scale_7: the reference mass over cell k
 
 
@@ -71,7 +74,9 @@ PHASE_FAILED = "failed"
 PHASE_DONE = "done"
 
 COUNTDOWN_S = 3.0
-CAPTURE_S = {STEP_TARE: 2.0, STEP_STAND: 3.0, STEP_TWIST_RIGHT: 3.0, STEP_TWIST_LEFT: 3.0}
+CAPTURE_S = {STEP_TARE: 2.0, STEP_STAND: 3.0, STEP_TWIST_RIGHT: 3.0, STEP_TWIST_LEFT: 3.0,
+             STEP_WALK: 12.0}
+WALK_MIN_STEPS = 6            # per foot, while stepping in place
 # Plausibility limits.
 TARE_MAX_STD_KG = 0.5         # the empty slippers must be still
 STAND_MAX_STD_KG = 3.0        # the total may wobble this much while standing still
@@ -113,7 +118,7 @@ class CalibrationCapture:
     def __init__(self, units: str = "kg", user_mass_kg: float | None = None,
                  countdown_s: float = COUNTDOWN_S, capture_s: dict[str, float] | None = None,
                  counts_per_kg: float = NOMINAL_COUNTS_PER_KG,
-                 cell_mass_kg: float | None = None) -> None:
+                 cell_mass_kg: float | None = None, walk: bool = False) -> None:
         if units not in ("kg", "counts"):
             raise ValueError("units must be 'kg' or 'counts'")
         if cell_mass_kg is not None and (units != "counts" or not cell_mass_kg > 0):
@@ -122,7 +127,7 @@ class CalibrationCapture:
         self.cell_mass_kg = cell_mass_kg
         scale_steps = [scale_step(k) for k in range(N_CELLS)] if cell_mass_kg else []
         self.steps = ([STEP_TARE] if units == "counts" else []) + scale_steps + [
-            STEP_STAND, STEP_TWIST_RIGHT, STEP_TWIST_LEFT]
+            STEP_STAND, STEP_TWIST_RIGHT, STEP_TWIST_LEFT] + ([STEP_WALK] if walk else [])
         self.nominal_scale = 1.0 / counts_per_kg
         self._scale_rows: dict[int, list[float]] = {}
         self.user_mass_kg = user_mass_kg
@@ -139,6 +144,8 @@ class CalibrationCapture:
         self._message = ""
         self._standing: list[float] | None = None
         self._twist_right: tuple[float, float] | None = None
+        self._partial: Calibration | None = None
+        self._times: list[float] = []
 
     # -- public --------------------------------------------------------------------------------
     @property
@@ -200,8 +207,10 @@ class CalibrationCapture:
             if elapsed >= self.countdown_s:
                 self._start_phase(PHASE_CAPTURING, t_s)
                 self._samples.append([float(v) for v in values])
+                self._times.append(t_s)
         elif self._phase == PHASE_CAPTURING:
             self._samples.append([float(v) for v in values])
+            self._times.append(t_s)
             if elapsed >= self._capture_s(self.step):
                 self._finish_step()
         return self.status
@@ -211,6 +220,7 @@ class CalibrationCapture:
         self._phase = phase
         self._phase_t0 = t_s
         self._samples = []
+        self._times = []
         if phase != PHASE_FAILED:
             self._message = ""
 
@@ -233,6 +243,8 @@ class CalibrationCapture:
                 self._check_scale(scale_cell(step))  # type: ignore[arg-type]
             elif step == STEP_STAND:
                 self._check_stand()
+            elif step == STEP_WALK:
+                self._check_walk()
             else:
                 self._check_twist(step)
         except CalibrationError as e:
@@ -365,7 +377,7 @@ class CalibrationCapture:
             return
         assert self._twist_right is not None
         counts = self.units == "counts"
-        self.result = Calibration(
+        cal = Calibration(
             standing_kg=tuple(nl),
             twist_right_kg=self._twist_right,
             twist_left_kg=best,
@@ -374,3 +386,26 @@ class CalibrationCapture:
             user_mass_kg=self.user_mass_kg,
             note="captured by slipper-bridge calibrate",
         )
+        if STEP_WALK in self.steps:
+            self._partial = cal
+        else:
+            self.result = cal
+
+    def _check_walk(self) -> None:
+        """Stepping in place: learn the user's own roll-over (the improved estimator's gait
+        profile) with the estimator's own learner, over the captured frames."""
+        from dataclasses import replace
+
+        from bridge.estimator.improved import ImprovedEstimator
+
+        assert self._partial is not None
+        est = ImprovedEstimator(self._partial)
+        for s, t in zip(self._samples, self._times, strict=True):
+            est.step(self._kg(s), t)
+        profile = est.gait_profile()
+        steps = min(profile.steps) if profile is not None else 0
+        if profile is None or steps < WALK_MIN_STEPS:
+            raise CalibrationError(f"only {steps} steps per foot were seen (at least "
+                                   f"{WALK_MIN_STEPS} are needed); lift each foot clear of the "
+                                   "slipper's load, at your usual pace, and retry")
+        self.result = replace(self._partial, gait=profile)

@@ -47,6 +47,70 @@ def _now_iso() -> str:
     return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
 
 
+GAIT_BINS = 8
+GAIT_CHANNELS = 3   # twist fraction d/F, centre of pressure u, v (half-foot units)
+
+
+@dataclass(frozen=True)
+class GaitProfile:
+    """The user's own roll-over while stepping in place without turning (the calibration's
+    last, optional step): per foot, the usual (d/F, u, v) in 8 slices of a stance, the usual
+    stance duration and how many steps it was learned from. The improved estimator subtracts
+    it (docs/algorithm.md)."""
+
+    stance_s: tuple[float, float]
+    pattern: tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]
+    steps: tuple[int, int]
+
+    def errors(self) -> list[str]:
+        errs = []
+        for i, foot in enumerate(("right", "left")):
+            if not (math.isfinite(self.stance_s[i]) and 0.25 <= self.stance_s[i] <= 1.5):
+                errs.append(f"gait.stance_s[{i}]: {self.stance_s[i]} s is not a plausible "
+                            f"stance of the {foot} foot (0.25-1.5 s)")
+            if not self.steps[i] >= 1:
+                errs.append(f"gait.steps[{i}]: needs at least one step")
+            rows = self.pattern[i]
+            if len(rows) != GAIT_BINS or any(len(r) != GAIT_CHANNELS for r in rows):
+                errs.append(f"gait.pattern_{foot}: expected {GAIT_BINS} rows of "
+                            f"{GAIT_CHANNELS} numbers")
+                continue
+            for b, r in enumerate(rows):
+                if not all(math.isfinite(x) for x in r) or abs(r[0]) > 0.5 or max(
+                        abs(r[1]), abs(r[2])) > 1.5:
+                    errs.append(f"gait.pattern_{foot}[{b}]: {list(r)} is not a plausible "
+                                "twist fraction and centre of pressure")
+        return errs
+
+    def to_json_dict(self) -> dict[str, Any]:
+        return {"stance_s": list(self.stance_s), "steps": list(self.steps),
+                "pattern_right": [list(r) for r in self.pattern[0]],
+                "pattern_left": [list(r) for r in self.pattern[1]]}
+
+    @staticmethod
+    def from_json_dict(d: Any) -> GaitProfile:
+        if not isinstance(d, dict):
+            raise CalibrationError("gait: expected an object")
+        unknown = sorted(set(d) - {"stance_s", "steps", "pattern_right", "pattern_left"})
+        if unknown:
+            raise CalibrationError(f"gait.{unknown[0]}: unknown field")
+        for key in ("stance_s", "steps", "pattern_right", "pattern_left"):
+            if key not in d:
+                raise CalibrationError(f"gait.{key}: missing")
+        pattern = []
+        for key in ("pattern_right", "pattern_left"):
+            rows = d[key]
+            if not isinstance(rows, list) or len(rows) != GAIT_BINS:
+                raise CalibrationError(f"gait.{key}: expected {GAIT_BINS} rows")
+            pattern.append(tuple(_numbers({key: r}, key, GAIT_CHANNELS) for r in rows))
+        steps = _numbers(d, "steps", 2)
+        if any(x != int(x) for x in steps):
+            raise CalibrationError("gait.steps: expected whole numbers")
+        return GaitProfile(stance_s=_numbers(d, "stance_s", 2),  # type: ignore[arg-type]
+                           pattern=(pattern[0], pattern[1]),
+                           steps=(int(steps[0]), int(steps[1])))
+
+
 @dataclass(frozen=True)
 class Calibration:
     """Per-user, per-slipper calibration. Loads are in kg after tare."""
@@ -59,6 +123,7 @@ class Calibration:
     user_mass_kg: float | None = None
     created: str = field(default_factory=_now_iso)
     note: str = ""
+    gait: GaitProfile | None = None
 
     def __post_init__(self) -> None:
         errors = validate_fields(self)
@@ -106,6 +171,8 @@ class Calibration:
             d["user_mass_kg"] = self.user_mass_kg
         if self.note:
             d["note"] = self.note
+        if self.gait is not None:
+            d["gait"] = self.gait.to_json_dict()
         return d
 
     @staticmethod
@@ -119,7 +186,8 @@ class Calibration:
             raise CalibrationError(
                 f"version: this slipper-bridge reads version {FORMAT_VERSION}, found {version!r}")
         known = {"format", "version", "created", "standing_kg", "twist_right_kg",
-                 "twist_left_kg", "offset_counts", "scale_kg_per_count", "user_mass_kg", "note"}
+                 "twist_left_kg", "offset_counts", "scale_kg_per_count", "user_mass_kg", "note",
+                 "gait"}
         unknown = sorted(set(d) - known)
         if unknown:
             raise CalibrationError(f"{unknown[0]}: unknown field")
@@ -136,6 +204,7 @@ class Calibration:
             user_mass_kg=_number(d, "user_mass_kg") if "user_mass_kg" in d else None,
             created=str(d.get("created", "")),
             note=str(d.get("note", "")),
+            gait=GaitProfile.from_json_dict(d["gait"]) if "gait" in d else None,
         )
 
 
@@ -233,6 +302,8 @@ def validate_fields(c: Calibration) -> list[str]:
     if c.user_mass_kg is not None and not (
             math.isfinite(c.user_mass_kg) and MIN_BODY_KG <= c.user_mass_kg <= MAX_BODY_KG):
         errs.append(f"user_mass_kg: {c.user_mass_kg} is not a plausible body mass")
+    if c.gait is not None:
+        errs += c.gait.errors()
     return errs
 
 

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from bridge.calibration.model import Calibration
 from bridge.errors import ConfigError
+from bridge.estimator.improved import ImprovedEstimator
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import EstimatorParams
 from bridge.estimator.rig import RigFrame, TrackedPoses
 
-MODES = ("paper",)
+MODES = ("paper", "improved")
 DEFAULT_MODE = "paper"
 
 
@@ -20,10 +21,14 @@ def check_mode(mode: str) -> None:
 
 def create_estimator(calibration: Calibration, mode: str = DEFAULT_MODE,
                      params: EstimatorParams | None = None) -> PaperEstimator:
-    """Build the estimator for ``mode`` ("paper" is the faithful baseline)."""
+    """Build the estimator for ``mode`` ("paper" is the faithful baseline, "improved" fixes its
+    false turns and lag: docs/algorithm.md)."""
     check_mode(mode)
+    if mode == "improved":
+        return ImprovedEstimator(calibration, params)
     return PaperEstimator(calibration, params)
 
 
-__all__ = ["MODES", "EstimatorParams", "PaperEstimator", "RigFrame", "TrackedPoses",
+__all__ = ["MODES", "EstimatorParams", "ImprovedEstimator", "PaperEstimator", "RigFrame",
+           "TrackedPoses",
            "check_mode", "create_estimator"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 
@@ -45,3 +46,37 @@ class MovingAverage3:
         if n == 0:
             return (0.0, 0.0, 0.0)
         return (self._sx / n, self._sy / n, self._sz / n)
+
+
+class LowPass2:
+    """Two cascaded first-order low-passes with time constant ``tau_s`` each (critically damped,
+    no overshoot), exact for any sample interval: the same response at 80 Hz and at 100 Hz."""
+
+    def __init__(self, tau_s: float) -> None:
+        if tau_s < 0:
+            raise ValueError("low-pass time constant must be >= 0")
+        self.tau_s = tau_s
+        self._a: float | None = None
+        self._b = 0.0
+        self._t: float | None = None
+
+    def reset(self, value: float | None = None) -> None:
+        self._a = value
+        self._b = value if value is not None else 0.0
+        self._t = None
+
+    def update(self, x: float, t_s: float) -> float:
+        if self._a is None or self.tau_s == 0:
+            self._a = self._b = x
+            self._t = t_s
+            return x
+        dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
+        self._t = t_s
+        k = 1.0 - math.exp(-dt / self.tau_s)
+        self._a += (x - self._a) * k
+        self._b += (self._a - self._b) * k
+        return self._b
+
+    @property
+    def value(self) -> float:
+        return self._b

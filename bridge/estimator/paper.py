@@ -34,7 +34,7 @@ from bridge.estimator.rig import (
     TrackedPoses,
     compose_rig,
 )
-from bridge.geometry import Pose, rotate_xz
+from bridge.geometry import Pose, Vec3, rotate_xz
 from bridge.sensors import N_CELLS
 
 # Below this total load (kg) the user is not on the slippers: no weight shares, no turning.
@@ -146,16 +146,7 @@ class PaperEstimator:
             self._support = support
 
         # 4. Turning, eqs 12-16.
-        total = total_r + total_l
-        d_r, d_l = twist(cells_r), twist(cells_l)
-        if total > MIN_TOTAL_KG:
-            w_r, w_l = total_r / total, total_l / total
-            cal = self.calibration
-            d_r_max = cal.twist_right_kg[0] if d_r >= 0 else -cal.twist_left_kg[0]
-            d_l_max = cal.twist_right_kg[1] if d_l >= 0 else -cal.twist_left_kg[1]
-            final_rot = final_rotation(d_r, d_l, w_r, w_l, d_r_max, d_l_max, p.theta_max_deg)
-        else:
-            final_rot = 0.0
+        final_rot = self._turn(cells_r, cells_l, total_r, total_l, phase, t_s)
         prev_r_yaw, prev_l_yaw = self._r_yaw, self._l_yaw
         if phase == PHASE_DOUBLE:
             # Eq. 14, literally: all three terms over 2. With equal bases this is base + F/2, the
@@ -168,27 +159,17 @@ class PaperEstimator:
 
         # 5. Feet, eqs 8-11: only an airborne foot moves, driven by the other foot's COG.
         if not down_r:
-            gx, gz = p.foot_step_gain[0] * lcog[0], p.foot_step_gain[2] * lcog[2]
-            dx, dz = rotate_xz(self._r_yaw, gx, gz)
+            dx, dz = rotate_xz(self._r_yaw, *self._swing_drive("r", lcog, t_s))
             self._r_pos = [self._r_base[0] + dx, self._r_base[1] + dz]
             # Eq. 9 uses the foot's own RCOG_y (the text's "grounded foot" would sink the foot).
             self._r_y = min(p.max_foot_lift_m, max(0.0, p.foot_step_gain[1] * rcog[1]))
         if not down_l:
-            gx, gz = p.foot_step_gain[0] * rcog[0], p.foot_step_gain[2] * rcog[2]
-            dx, dz = rotate_xz(self._l_yaw, gx, gz)
+            dx, dz = rotate_xz(self._l_yaw, *self._swing_drive("l", rcog, t_s))
             self._l_pos = [self._l_base[0] + dx, self._l_base[1] + dz]
             self._l_y = min(p.max_foot_lift_m, max(0.0, p.foot_step_gain[1] * lcog[1]))
 
-        # 6. Waist, eq 7 (x, z) from the phase's COG. Height (not in the paper) always follows the
-        # whole-body AllCOG_y: the support foot's own COG_y reads double load in single support and
-        # would sink the waist at every step. Frames with neither foot down leave the average.
-        if phase == PHASE_DOUBLE:
-            self._ma.push(cog)
-        elif phase == PHASE_RIGHT:
-            self._ma.push((rcog[0], cog[1], rcog[2]))
-        elif phase == PHASE_LEFT:
-            self._ma.push((lcog[0], cog[1], lcog[2]))
-        ma = self._ma.value()
+        # 6. Waist, eq 7 (x, z) from the phase's COG.
+        ma = self._waist_cog(phase, cog, rcog, lcog, t_s)
         wbp_x = (self._r_pos[0] + self._l_pos[0]) / 2.0
         wbp_z = (self._r_pos[1] + self._l_pos[1]) / 2.0
         ox, oz = rotate_xz(waist_yaw, p.waist_gain[0] * ma[0], p.waist_gain[2] * ma[2])
@@ -199,7 +180,7 @@ class PaperEstimator:
 
         # 7. Travel and the head/hand rigs (3.2, 3.3): the waist rig's transform (from its rest
         # pose to now) applied to the measured poses.
-        heading = (self._r_yaw_base + self._l_yaw_base) / 2.0
+        heading = self._heading()
         travel = Pose.from_yaw(wbp_x, 0.0, wbp_z, heading)
         # A part that is not tracked (no headset, a stale stream) falls back to its rest pose
         # carried by the waist: the head over the waist, the hands hanging at its sides.
@@ -216,6 +197,43 @@ class PaperEstimator:
             cog_all=cog, cog_r=rcog, cog_l=lcog, travel=travel,
             head=head, left_hand=lh, right_hand=rh, measured=measured,
         )
+
+    # -- the paper's choices, as hooks a refined mode can replace ------------------------------
+    def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
+              total_l: float, phase: str, t_s: float) -> float:
+        """Final_rot (eqs 12-16) in degrees."""
+        total = total_r + total_l
+        if total <= MIN_TOTAL_KG:
+            return 0.0
+        d_r, d_l = twist(cells_r), twist(cells_l)
+        w_r, w_l = total_r / total, total_l / total
+        cal = self.calibration
+        d_r_max = cal.twist_right_kg[0] if d_r >= 0 else -cal.twist_left_kg[0]
+        d_l_max = cal.twist_right_kg[1] if d_l >= 0 else -cal.twist_left_kg[1]
+        return final_rotation(d_r, d_l, w_r, w_l, d_r_max, d_l_max, self.params.theta_max_deg)
+
+    def _swing_drive(self, foot: str, support_cog: Vec3, t_s: float) -> tuple[float, float]:
+        """Eqs 8, 10: where the airborne ``foot`` goes from its base, in its own frame (x, z):
+        FG times the other foot's COG."""
+        g = self.params.foot_step_gain
+        return g[0] * support_cog[0], g[2] * support_cog[2]
+
+    def _waist_cog(self, phase: str, cog: Vec3, rcog: Vec3, lcog: Vec3, t_s: float) -> Vec3:
+        """Eq. 7's MA(COG): the phase's COG averaged over the last frames. The height (not in
+        the paper) always follows the whole-body AllCOG_y: the support foot's own COG_y reads
+        double load in single support and would sink the waist at every step. Frames with
+        neither foot down leave the average."""
+        if phase == PHASE_DOUBLE:
+            self._ma.push(cog)
+        elif phase == PHASE_RIGHT:
+            self._ma.push((rcog[0], cog[1], rcog[2]))
+        elif phase == PHASE_LEFT:
+            self._ma.push((lcog[0], cog[1], lcog[2]))
+        return self._ma.value()
+
+    def _heading(self) -> float:
+        """The direction the feet stand in: the mean of the two yaw bases."""
+        return (self._r_yaw_base + self._l_yaw_base) / 2.0
 
 
 def _finite(poses: TrackedPoses | None) -> TrackedPoses:
