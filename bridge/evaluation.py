@@ -6,7 +6,8 @@ PhysioNet gaitpdb records (real straight walking) are added when present. Per ca
 
 - start lag: from the intent's start to the first 10 cm of travel the way the user leans (s);
 - stop overrun: how far the travel (feet midpoint) moves after the intent ended (m);
-- creep: how far the waist still moves once the user stands still (m);
+- creep: how far the waist still moves once the user stands still, or how far stepping in
+  place without leaning travels (m);
 - false turn: heading change where the user does not turn (deg/min, or deg over the case);
 - turn: heading change over a deliberate turn (deg) and the time to its first 10 deg (s);
 - contact agreement with the reference (a foot's total above 5 % of body weight) and the
@@ -46,6 +47,7 @@ class Case:
     direction: tuple[float, float] = (0.0, 1.0)  # of the intended travel (x right, z forward)
     turn: tuple[float, float] | None = None      # (start, end) of a deliberate turn, s
     straight: tuple[float, float] | None = None  # where any heading change is false, s
+    in_place: bool = False                       # stepping without leaning: any travel is creep
 
 
 DIRECTIONS = {"walk_forward": (0.0, 1.0), "walk_backward": (0.0, -1.0),
@@ -56,17 +58,19 @@ def _case(name: str, activity: str, seconds: float, realism: Realism, kind: str,
           after_s: float = 4.0) -> Case:
     t0, t1 = LEAD_IN_S, LEAD_IN_S + seconds
     script = (("stand", LEAD_IN_S), (activity, seconds), ("stand", after_s))
-    return Case(name, script, realism,
+    return Case(name, script, realism, in_place=kind == "in place",
                 intent=(t0, t1) if kind == "walk" else None,
                 direction=DIRECTIONS.get(activity, (0.0, 1.0)),
                 turn=(t0, t1) if kind == "turn" else None,
-                straight=(t0, t1 + after_s) if kind in ("walk", "straight") else None)
+                straight=(t0, t1 + after_s) if kind in ("walk", "straight", "in place")
+                else None)
 
 
 SUITE: tuple[Case, ...] = (
     _case("start-stop forward", "walk_forward", 4.0, REALISTIC, "walk"),
     _case("start-stop left", "walk_left", 4.0, REALISTIC, "walk"),
     _case("straight walk 30 s", "walk_forward", 30.0, REALISTIC, "straight"),
+    _case("stepping in place 20 s", "step", 20.0, REALISTIC, "in place"),
     _case("backward, wobbling heel", "walk_backward", 12.0,
           Realism(rollover=1.0, wobble=0.05), "straight"),
     _case("turn right", "turn_right", 6.0, REALISTIC, "turn"),
@@ -161,10 +165,10 @@ def onsets(a: np.ndarray) -> np.ndarray:
 
 
 @functools.cache
-def calibrate_sim(realism: Realism) -> Calibration:
+def calibrate_sim(realism: Realism, seed: int = 1) -> Calibration:
     """What the simulated user's own calibration gives (stand, twists, stepping in place), run
     through the same capture flow as ``slipper-bridge calibrate --walk``."""
-    src = SimSource("stand", script=[("stand", None)], paced=False, realism=realism)
+    src = SimSource("stand", script=[("stand", None)], paced=False, realism=realism, seed=seed)
     cap = CalibrationCapture(countdown_s=1.0, walk=True)
     while not cap.done:
         src.set_activity(sim_activity(cap.step))
@@ -191,6 +195,9 @@ def run_case(case: Case, mode: str) -> Result:
         r["stop_overrun_m"] = stop_overrun_m(frames, case.intent[1])
         t_still = still_t([row[0] for row in rows], np.array(loads), case.intent[1])
         r["creep_m"] = creep_m(frames, t_still)
+    if case.in_place:
+        x0, z0 = _xz(frames[0])
+        r["creep_m"] = max(math.hypot(_xz(f)[0] - x0, _xz(f)[1] - z0) for f in frames)
     if case.straight:
         t0, t1 = case.straight
         change = heading_change(frames, t0, t1)

@@ -264,3 +264,27 @@ def test_without_a_console_errors_go_to_the_log_file(tmp_path, isolated_config):
     assert r.stdout == "" and r.stderr == ""
     log = (isolated_config / "logs" / "slipper-bridge.log").read_text()
     assert "sinks.vrchat.port: 70000 is not a port" in log
+
+
+def test_replay_and_config_take_the_improved_mode(tmp_path):
+    rec = tmp_path / "walk.csv"
+    r = run("record", "--source",
+            "sim://walk_forward?seconds=20&paced=0&rollover=1&asymmetry=0.3", *QUIET, str(rec))
+    assert r.returncode == 0, r.stderr
+    headings = {}
+    for mode in ("paper", "improved"):
+        out = tmp_path / f"{mode}.csv"
+        r = run("replay", str(rec), "--out", str(out), "--mode", mode)
+        assert r.returncode == 0, r.stderr
+        m = re.search(r"heading ([-+\d.]+) deg", r.stdout)
+        assert m, r.stdout
+        headings[mode] = float(m.group(1))
+    # straight walking with a real roll-over: the paper turns, the improved mode does not
+    assert abs(headings["paper"]) > 20.0 and abs(headings["improved"]) < 3.0
+    cfg = tmp_path / "config.toml"
+    cfg.write_text('version = 2\n[estimator]\nmode = "improved"\n')
+    r = run("config", "validate", "--config", str(cfg))
+    assert r.returncode == 0, r.stderr
+    cfg.write_text('version = 2\n[estimator]\nmode = "better"\n')
+    r = run("config", "validate", "--config", str(cfg))
+    assert r.returncode == 2 and "choose one of paper, improved" in r.stderr

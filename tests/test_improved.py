@@ -32,12 +32,13 @@ def test_walking_straight_does_not_turn_the_avatar(suite):
         assert abs(improved.false_turn_deg) <= 3.0, name          # issue 8: <= 3 deg
 
 
-def test_a_deliberate_twist_turns_both_ways_alike(suite):
-    right = suite[("turn right", "improved")].turn_deg
-    left = suite[("turn left", "improved")].turn_deg
-    assert right >= suite[("turn right", "paper")].turn_deg
-    assert right > 90.0 and left < -90.0
-    assert abs(right + left) < 0.25 * right     # the user's roll-over no longer biases a side
+def test_a_deliberate_twist_turns_both_ways_at_least_as_far_as_paper(suite):
+    right = suite[("turn right", "improved")]
+    left = suite[("turn left", "improved")]
+    assert right.turn_deg >= suite[("turn right", "paper")].turn_deg
+    assert left.turn_deg <= suite[("turn left", "paper")].turn_deg
+    assert abs(right.turn_deg + left.turn_deg) < 0.25 * right.turn_deg   # no side is favoured
+    assert right.turn_first_s <= suite[("turn right", "paper")].turn_first_s
 
 
 def test_contact_detection_is_the_papers(suite):
@@ -54,11 +55,19 @@ def test_real_walking_turns_far_less_than_in_paper_mode(gaitpdb_dir):
         assert improved.contact_agreement == paper.contact_agreement
 
 
+def test_stepping_in_place_stays_in_place(suite):
+    paper = suite[("stepping in place 20 s", "paper")]
+    improved = suite[("stepping in place 20 s", "improved")]
+    assert paper.creep_m > 1.0            # the roll-over sweep walks the paper's avatar
+    assert improved.creep_m <= 0.03
+
+
 def test_a_stop_leaves_no_travel_and_the_start_is_forward(suite):
     for name in ("start-stop forward", "start-stop left"):
         r = suite[(name, "improved")]
-        assert r.stop_overrun_m <= 0.03
-        assert r.start_lag_s is not None and r.start_lag_s < 0.5
+        assert r.stop_overrun_m <= 0.03 and r.creep_m <= 0.01
+        assert r.start_lag_s is not None and r.start_lag_s <= 0.15
+        assert r.start_lag_s < suite[(name, "paper")].start_lag_s
 
 
 def test_the_pattern_learns_a_stance_and_keeps_a_turn_out_of_it():
@@ -70,8 +79,10 @@ def test_the_pattern_learns_a_stance_and_keeps_a_turn_out_of_it():
             pat.observe(t0 + k * 0.01, (-0.04 + 0.001 * k, 0.1, -0.5 + 0.02 * k))
         pat.lifted(t0 + 0.5)
     assert pat.steps_learned == 6
-    assert pat.table[0][0] == pytest.approx(-0.04 + 0.001 * 3, abs=0.003)
-    assert pat.table[BINS - 1][2] == pytest.approx(-0.5 + 0.02 * 46.5, abs=0.03)
+    per_bin = 50 / BINS          # frames of the 0.5 s stance in each slice
+    first, last = (per_bin - 1) / 2, 50 - (per_bin + 1) / 2     # their mean frame index
+    assert pat.table[0][0] == pytest.approx(-0.04 + 0.001 * first, abs=0.003)
+    assert pat.table[BINS - 1][2] == pytest.approx(-0.5 + 0.02 * last, abs=0.03)
     before = [row[0] for row in pat.table]
     pat.landed(10.0)
     for k in range(50):       # the same stance with a twist of +0.03 on top

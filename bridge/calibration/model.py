@@ -47,7 +47,7 @@ def _now_iso() -> str:
     return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
 
 
-GAIT_BINS = 8
+GAIT_BINS = 4
 GAIT_CHANNELS = 3   # twist fraction d/F, centre of pressure u, v (half-foot units)
 
 
@@ -61,9 +61,13 @@ class GaitProfile:
     stance_s: tuple[float, float]
     pattern: tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]
     steps: tuple[int, int]
+    twist_noise: float = 0.005    # rms of d/F around the pattern while stepping (gait noise)
 
     def errors(self) -> list[str]:
         errs = []
+        if not (math.isfinite(self.twist_noise) and 0 <= self.twist_noise <= 0.2):
+            errs.append(f"gait.twist_noise: {self.twist_noise} is not a plausible twist noise "
+                        "(0-0.2)")
         for i, foot in enumerate(("right", "left")):
             if not (math.isfinite(self.stance_s[i]) and 0.25 <= self.stance_s[i] <= 1.5):
                 errs.append(f"gait.stance_s[{i}]: {self.stance_s[i]} s is not a plausible "
@@ -84,6 +88,7 @@ class GaitProfile:
 
     def to_json_dict(self) -> dict[str, Any]:
         return {"stance_s": list(self.stance_s), "steps": list(self.steps),
+                "twist_noise": self.twist_noise,
                 "pattern_right": [list(r) for r in self.pattern[0]],
                 "pattern_left": [list(r) for r in self.pattern[1]]}
 
@@ -91,7 +96,8 @@ class GaitProfile:
     def from_json_dict(d: Any) -> GaitProfile:
         if not isinstance(d, dict):
             raise CalibrationError("gait: expected an object")
-        unknown = sorted(set(d) - {"stance_s", "steps", "pattern_right", "pattern_left"})
+        unknown = sorted(set(d) - {"stance_s", "steps", "pattern_right", "pattern_left",
+                                   "twist_noise"})
         if unknown:
             raise CalibrationError(f"gait.{unknown[0]}: unknown field")
         for key in ("stance_s", "steps", "pattern_right", "pattern_left"):
@@ -106,9 +112,10 @@ class GaitProfile:
         steps = _numbers(d, "steps", 2)
         if any(x != int(x) for x in steps):
             raise CalibrationError("gait.steps: expected whole numbers")
+        noise = _number(d, "twist_noise") if "twist_noise" in d else 0.005
         return GaitProfile(stance_s=_numbers(d, "stance_s", 2),  # type: ignore[arg-type]
                            pattern=(pattern[0], pattern[1]),
-                           steps=(int(steps[0]), int(steps[1])))
+                           steps=(int(steps[0]), int(steps[1])), twist_noise=noise)
 
 
 @dataclass(frozen=True)

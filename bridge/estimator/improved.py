@@ -5,12 +5,15 @@ a twist turns the swing foot, the bases follow the support foot) and changes wha
 
 - **Turning** reads each foot's twist as a fraction of that foot's own load and subtracts the
   foot's *own roll-over pattern* (``stance.StancePattern``: what d/F normally does at this
-  point of a stance, learned step by step while the user is not turning). What is left is
-  low-passed (heel wobble), and a dead zone with hysteresis turns it into eq. 16's Final_rot.
+  point of a stance, learned step by step, without the part both feet share when that part
+  is a turn). What is left is low-passed and averaged over the stance; a turn starts above
+  3 sigma of the user's own gait noise when a second foot agrees (the last step, or the other
+  foot when both are down), and eq. 16 turns it into Final_rot.
 - **Stepping** drives the swing foot with the *lean*: the support foot's centre of pressure
   minus the shape of its usual heel-to-toe sweep (the sweep alone moved the paper's swing foot
   back and forth by tens of centimetres in every step), through a dead zone with hysteresis.
-  The swing foot's displacement only grows during a swing, so a stop never pulls a foot back.
+  The swing foot's displacement only grows during a swing and freezes at touch-down, so a stop
+  never pulls a foot back.
 - **Waist** adds the lean through a short critically damped low-pass instead of eq. 7's
   100-frame moving average (a second of lag).
 - **Heading** is the mean of the two feet's yaws, the swing foot's included, so a turn shows
@@ -33,33 +36,47 @@ from bridge.estimator.rig import PHASE_AIR
 from bridge.estimator.stance import COP_U, COP_V, TWIST, StancePattern, foot_signals
 from bridge.geometry import Vec3
 
-# A foot that stood still starts its roll-over about this long before the other foot lifts.
+# A foot that stood still starts its roll-over about this long before the other foot lifts ...
 FIRST_STANCE_LEAD_S = 0.06
+# ... or when it takes this share of the weight (the shift that starts a first step).
+WEIGHT_SHIFT = 0.6
+# A swinging foot carrying this share of its standing load is touching down.
+TOUCH_FRACTION = 0.15
 
 
 @dataclass(frozen=True, slots=True)
 class ImprovedParams:
     """What the improved mode adds to the paper's parameters (defaults: docs/algorithm.md)."""
 
+    # turning
     twist_tau_s: float = 0.05     # low-pass of each foot's twist residual (two one-poles)
     twist_on: float = 0.010       # |residual d/F| that starts a turn, at least ...
-    twist_off: float = 0.005      # ... and the level below which it ends, at least
-    noise_on: float = 3.0         # ... or that many times the user's own gait noise (rms)
+    twist_off: float = 0.005      # ... and the level below which it ends, at least;
+    noise_on: float = 3.0         # in units of the user's own gait noise (rms), at least
     noise_off: float = 1.5
+    noise_agree: float = 3.0      # the last stance agrees with a turn beyond this many sigma ...
+    agree_double: bool = True     # ... or both feet do, when both are down
+    decisive: float = 3.0         # a twist this many times the start level needs no agreement
     noise_tau_s: float = 10.0     # how fast the gait noise is learned (while not turning)
-    lean_tau_s: float = 0.03      # low-pass of the lean (centre of pressure residual)
-    lean_on: float = 0.10         # |lean| (half-foot units) that starts travel ...
-    lean_off: float = 0.06        # ... and ends it
-    waist_tau_s: float = 0.08     # low-pass of the waist's lean offset
-    min_load_fraction: float = 0.25   # a foot's signals count above this share of its standing
-    pattern_rate: float = 0.15    # how much of each new step goes into the learned pattern
-    decisive: float = 3.0  # a twist this many times the start level needs no second step
+    turn_leak: float = 0.1        # share of a turn's common twist learned as roll-over anyway
+    turn_gain: float = 1.7        # Final_rot per step relative to the paper's eq. 16
     learn_steps: int = 6          # steps per foot learned before any turn is believed
+    pattern_rate: float = 0.15    # how much of each new step goes into the learned pattern
+    min_load_fraction: float = 0.25   # a foot's signals count above this share of its standing
+    # stepping
+    lean_tau_s: float = 0.005     # low-pass of the lean (centre of pressure residual)
+    lean_on: float = 0.12         # |lean| (half-foot units) that starts travel ...
+    lean_off: float = 0.03        # ... and ends it, with a calibrated gait;
+    lean_on_uncalibrated: float = 0.15    # without one the roll-over's own mean stays in the
+    lean_off_uncalibrated: float = 0.06   # lean, and the dead zone must cover it
+    # waist
+    waist_tau_s: float = 0.08     # low-pass of the waist's lean offset
 
     def __post_init__(self) -> None:
         if not 0 <= self.twist_off < self.twist_on:
             raise ValueError("improved: need 0 <= twist_off < twist_on")
-        if not 0 <= self.lean_off < self.lean_on:
+        if not (0 <= self.lean_off < self.lean_on
+                and 0 <= self.lean_off_uncalibrated < self.lean_on_uncalibrated):
             raise ValueError("improved: need 0 <= lean_off < lean_on")
         if min(self.twist_tau_s, self.lean_tau_s, self.waist_tau_s) < 0:
             raise ValueError("improved: time constants must be >= 0")
@@ -93,9 +110,11 @@ class ImprovedEstimator(PaperEstimator):
         stand_r, stand_l = calibration.foot_standing_kg
         self._feet = {"r": _Foot(stand_r, p, self._seed(0)), "l": _Foot(stand_l, p, self._seed(1))}
         self._turning = False
-        self._noise_var = p.twist_off ** 2
-        self._noise_t: float | None = None
+        gait = calibration.gait
+        self._noise_var = (gait.twist_noise if gait is not None else p.twist_off) ** 2
+        self._noise_n = 0 if gait is None else 10**6   # frames learned (a calibration: many)
         self._last_stance: float | None = None   # mean d/F residual of the last stance
+        self._noise_t: float | None = None
         self._leaning = False
         self._lean = (0.0, 0.0)
         self._lean_u = LowPass2(p.lean_tau_s)
@@ -124,7 +143,8 @@ class ImprovedEstimator(PaperEstimator):
         return GaitProfile(stance_s=(r.stance_s, lf.stance_s),
                            pattern=(tuple(tuple(x) for x in r.table),
                                     tuple(tuple(x) for x in lf.table)),
-                           steps=(r.steps_learned, lf.steps_learned))
+                           steps=(r.steps_learned, lf.steps_learned),
+                           twist_noise=math.sqrt(self._noise_var))
 
     # -- per-frame signals, before the paper's turning step ---------------------------------
     def _observe(self, key: str, cells: Sequence[float], total: float, down: bool,
@@ -140,11 +160,14 @@ class ImprovedEstimator(PaperEstimator):
             self._swing[key] = (0.0, 0.0)
             other = self._feet["l" if key == "r" else "r"].pattern
             if other.bin(t_s) is None:
-                # the first step after standing: the other foot's stance (its roll-over) starts
-                # with this weight shift, not when it was last put down
+                # the first step after standing, without a weight shift seen before it
                 other.landed(t_s - FIRST_STANCE_LEAD_S)
         self._down[key] = down
-        f.load = total
+        if (down and f.pattern.bin(t_s) is None and self._down_both()
+                and total > WEIGHT_SHIFT * (self._feet["r"].load + self._feet["l"].load)):
+            # a standing foot takes the weight: the first step's stance (its roll-over) starts
+            f.pattern.landed(t_s)
+            f.run_sum, f.run_n = 0.0, 0
         sig = foot_signals(cells)
         if not down or sig is None or total < p.min_load_fraction * f.standing_kg:
             f.residual = None
@@ -170,7 +193,10 @@ class ImprovedEstimator(PaperEstimator):
         if m is not None and other.last_residual is not None:
             common = (m + other.last_residual) / 2.0
             if abs(common) >= self.improved.twist_on:
-                turn = common
+                # a turn, mostly: a share of it is learned all the same, so a bias that only
+                # looks like a turn (a cell's zero creeping since the calibration) fades out
+                # within a minute of stepping while a deliberate turn keeps most of its force
+                turn = common * (1.0 - self.improved.turn_leak)
         f.last_residual = m
         self._last_stance = m
         f.pattern.lifted(t_s, twist_turn=turn)
@@ -188,6 +214,9 @@ class ImprovedEstimator(PaperEstimator):
         mv = sum(r[COP_V] for r in rows) / len(rows) - offset[1]
         return (usual[COP_U] - mu, usual[COP_V] - mv)
 
+    def _down_both(self) -> bool:
+        return self._down["r"] and self._down["l"]
+
     def _weighted(self, channel: int) -> float | None:
         num = den = 0.0
         for f in self._feet.values():
@@ -199,6 +228,7 @@ class ImprovedEstimator(PaperEstimator):
     # -- the paper's hooks -------------------------------------------------------------------
     def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
               total_l: float, phase: str, t_s: float) -> float:
+        self._feet["r"].load, self._feet["l"].load = total_r, total_l
         self._observe("r", cells_r, total_r, phase in ("double", "right"), t_s)
         self._observe("l", cells_l, total_l, phase in ("double", "left"), t_s)
         self._update_lean(t_s)
@@ -210,26 +240,37 @@ class ImprovedEstimator(PaperEstimator):
             return 0.0
         sigma = math.sqrt(self._noise_var)
         on, off = max(p.twist_on, p.noise_on * sigma), max(p.twist_off, p.noise_off * sigma)
+        last = self._last_stance
+        level = max(p.twist_off, p.noise_agree * sigma)
+        # Consecutive steps agree: the stance that just ended twisted the same way.
+        agree = last is not None and last * e > 0 and abs(last) > level
+        dt = 0.0 if self._noise_t is None else max(0.0, t_s - self._noise_t)
+        self._noise_t = t_s
+        stepping = any(not f.pattern.standing for f in self._feet.values())
+        if stepping and not (self._turning or agree) and p.noise_tau_s > 0:
+            # the user's gait noise, from ordinary steps: a twist that the last step shares is
+            # (the start of) a turn, and must not raise the level it has to reach
+            # a plain mean of the first frames, then a slow forgetting
+            self._noise_n += 1
+            a = max(1.0 - math.exp(-dt / p.noise_tau_s), 1.0 / self._noise_n)
+            self._noise_var += (e * e - self._noise_var) * a
         if self._turning:
             self._turning = abs(e) > off
         else:
-            # Consecutive steps must agree (the stance that just ended turned the same way),
-            # unless the twist is decisive on its own.
-            last = self._last_stance
-            agree = last is not None and last * e > 0 and abs(last) > off
+            both = [f.residual[TWIST] for f in self._feet.values() if f.residual is not None]
+            if p.agree_double and len(both) == 2:
+                # both feet down and twisted the same way now: the other foot agrees at once
+                agree = agree or all(r * e > 0 and abs(r) > level for r in both)
             self._turning = abs(e) > on and (agree or abs(e) > p.decisive * on)
-        dt = 0.0 if self._noise_t is None else max(0.0, t_s - self._noise_t)
-        self._noise_t = t_s
         if not self._turning:
-            if p.noise_tau_s > 0:
-                self._noise_var += (e * e - self._noise_var) * (1.0 - math.exp(-dt / p.noise_tau_s))
             return 0.0
         eff = math.copysign(abs(e) - off, e)
         # Eq. 16 with the foot's share of the load taken out: the paper divides a single-support
         # foot's twist (twice its standing load) by the standing twist maximum, so a step turns
         # by theta_max * 2 * (d/F) / (d_max/F_standing). Using the stance's residual instead of
         # this instant's load keeps the turn steady up to the landing that commits it.
-        return self.params.theta_max_deg * max(-1.0, min(1.0, 2.0 * eff / self._twist_max(eff)))
+        k = 2.0 * p.turn_gain * eff / self._twist_max(eff)
+        return self.params.theta_max_deg * max(-1.0, min(1.0, k))
 
     def _twist_max(self, sign: float) -> float:
         """The calibrated full twist as a fraction of the standing foot load (mean of the feet)."""
@@ -246,11 +287,13 @@ class ImprovedEstimator(PaperEstimator):
             return
         u, v = self._lean_u.update(u, t_s), self._lean_v.update(v, t_s)
         mag = math.hypot(u, v)
-        self._leaning = mag > (p.lean_off if self._leaning else p.lean_on)
+        on, off = ((p.lean_on, p.lean_off) if self.calibration.gait is not None
+                   else (p.lean_on_uncalibrated, p.lean_off_uncalibrated))
+        self._leaning = mag > (off if self._leaning else on)
         if not self._leaning or mag == 0:
             self._lean = (0.0, 0.0)
         else:
-            k = (mag - p.lean_off) / mag
+            k = (mag - off) / mag
             self._lean = (u * k, v * k)
 
     def _swing_drive(self, foot: str, support_cog: Vec3, t_s: float) -> tuple[float, float]:
@@ -258,7 +301,14 @@ class ImprovedEstimator(PaperEstimator):
         c = self._cog_per_lean
         want = (g[0] * c * self._lean[0], g[2] * c * self._lean[1])
         have = self._swing[foot]
-        if math.hypot(*want) > math.hypot(*have):
+        f = self._feet[foot]
+        if f.load > TOUCH_FRACTION * f.standing_kg:
+            # the foot is touching down: what the support foot reads now is the landing, not
+            # the lean, so the step is where it was (the contact is confirmed a dwell later)
+            return have
+        # It only grows (a stop never pulls a swinging foot back), unless the lean turns round.
+        if (math.hypot(*want) > math.hypot(*have)
+                or want[0] * have[0] + want[1] * have[1] < 0):
             self._swing[foot] = want
         return self._swing[foot]
 

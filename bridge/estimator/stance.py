@@ -13,9 +13,10 @@ or on how the weight is shared. Deterministic: time is an argument.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
-BINS = 8
+BINS = 4
 CHANNELS = 3            # twist fraction d/F, centre of pressure u (right), v (forward)
 TWIST, COP_U, COP_V = 0, 1, 2
 # A stance longer than this many usual stances is standing, not stepping: no pattern applies.
@@ -115,5 +116,16 @@ class StancePattern:
         self._counts[b] += 1
         if not self.steps_learned:
             return None
-        row = self.table[b]
-        return (row[0], row[1], row[2])
+        # between the slices' centres, linearly: the sweep is smooth, the slices are not
+        assert self._landed_t is not None
+        x = min(BINS - 0.5, (t_s - self._landed_t) / self.stance_s * BINS) - 0.5
+        lo = max(0, min(BINS - 1, math.floor(x)))
+        hi = min(BINS - 1, lo + 1)
+        w = min(1.0, max(0.0, x - lo))
+        a, c = self.table[lo], self.table[hi]
+        return (a[0] + w * (c[0] - a[0]), a[1] + w * (c[1] - a[1]), a[2] + w * (c[2] - a[2]))
+
+    @property
+    def standing(self) -> bool:
+        """Down for longer than a step takes (or never seen landing)."""
+        return self._landed_t is None
