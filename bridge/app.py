@@ -10,6 +10,7 @@ import logging
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TextIO
 
 from bridge.calibration.model import Calibration
@@ -40,6 +41,7 @@ class Session:
     vrchat: object | None = None          # VRChatSink
     receiver: object | None = None        # OscReceiver
     advertiser: object | None = None      # OscQueryAdvertiser
+    dashboard: object | None = None       # Dashboard, once start_dashboard ran
     notes: list[str] = field(default_factory=list)
     _closers: list[Callable[[], None]] = field(default_factory=list)
 
@@ -58,6 +60,26 @@ class Session:
                 self._closers.pop()()
             except Exception as e:
                 log.error("closing: %s", e)
+
+
+def start_dashboard(session: Session, cfg: Config, *, config_path: Path,
+                    calibration_path: Path | None, countdown_s: float = 3.0) -> str | None:
+    """Serve the dashboard of ``session`` when the config enables it. Returns its URL, or None;
+    a port that is taken is a warning in the notes, not a failed start."""
+    if not cfg.dashboard.enabled:
+        return None
+    from bridge.dashboard import Dashboard, DashboardError
+
+    try:
+        dash = Dashboard(session.service, cfg, config_path, calibration_path,
+                         cfg.dashboard.port, countdown_s=countdown_s).start()
+    except DashboardError as e:
+        session.notes.append(f"warning: {e}")
+        return None
+    session.dashboard = dash
+    session._closers.append(dash.close)
+    session.notes.append(f"Dashboard: {dash.url}")
+    return dash.url
 
 
 def _tracker_nodes() -> list:

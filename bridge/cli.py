@@ -94,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--source", default=DEMO_SOURCE, metavar="URL",
                       help="default: %(default)s")
     demo.add_argument("--vrchat-mode", choices=("input", "travel"), default="input")
+    demo.add_argument("--dashboard", action="store_true",
+                      help="also serve the live dashboard (open the URL it prints)")
+    demo.add_argument("--dashboard-port", type=int, default=8765, metavar="PORT")
 
     run = sub.add_parser("run", help="run the bridge live")
     _add_live_args(run, f"sim://SCENARIO, replay://FILE.csv (default: {DEFAULT_SOURCE})")
@@ -175,6 +178,12 @@ def build_parser() -> argparse.ArgumentParser:
                          "the project, when present)")
 
     sub.add_parser("scenarios", help="list the simulated scenarios (sim://NAME)")
+    dash = sub.add_parser("dashboard", help="open the running bridge's live dashboard in the "
+                                            "browser")
+    dash.add_argument("--config", metavar="FILE", help="the config (its [dashboard] port)")
+    dash.add_argument("--port", type=int, metavar="PORT", help="the dashboard's port")
+    dash.add_argument("--no-browser", action="store_true",
+                      help="only check that it answers and print its address")
     return ap
 
 
@@ -263,6 +272,20 @@ def _same_file(a: str | Path, b: str | Path) -> bool:
 
 # -- commands -----------------------------------------------------------------------------------
 
+def _start_dashboard(session: object, cfg: Config, args: argparse.Namespace,
+                     calibration_path: Path | None = None) -> None:
+    from bridge.app import start_dashboard
+    from bridge.paths import config_dir
+
+    if calibration_path is None and not cfg.source.url.startswith(("sim://", "replay://")):
+        cal_file = _calibration_file(args, cfg)
+        calibration_path = Path(cal_file) if cal_file else default_calibration_path()
+    start_dashboard(session, cfg,  # type: ignore[arg-type]
+                    config_path=Path(cfg.path) if cfg.path else config_dir() / CONFIG_FILE,
+                    calibration_path=calibration_path,
+                    countdown_s=getattr(args, "countdown", 3.0))
+
+
 def cmd_run(args: argparse.Namespace, record_to: str | None = None) -> int:
     from bridge.app import build_session
     from bridge.net.udp import parse_host_port
@@ -277,6 +300,7 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None) -> int:
     calibration = _calibration_for(args, cfg)
     session = build_session(cfg, calibration=calibration, record_to=record_to,
                             vrchat_target=target)
+    _start_dashboard(session, cfg, args)
     for line in session.notes:
         if line.startswith("warning:"):
             print(line, file=sys.stderr)
@@ -317,6 +341,7 @@ def cmd_tray(args: argparse.Namespace) -> int:
                 else None if simulated else default_calibration_path())
     session = build_session(cfg, calibration=calibration, vrchat_target=(
         parse_host_port(args.vrchat, 9000) if args.vrchat else None), allow_uncalibrated=True)
+    _start_dashboard(session, cfg, args, calibration_path=cal_path)
     for line in session.notes:      # no terminal to print them on: they go to the log file
         if line.startswith("warning:"):
             log.warning("%s", line.removeprefix("warning: "))
@@ -331,6 +356,26 @@ def cmd_tray(args: argparse.Namespace) -> int:
     if app.service_error:
         print(f"slipper-bridge: error: {app.service_error}", file=sys.stderr)
     return rc
+
+
+def cmd_dashboard(args: argparse.Namespace) -> int:
+    import json
+    import urllib.error
+    import urllib.request
+    import webbrowser
+
+    port = args.port or resolve(args.config).dashboard.port
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        with urllib.request.urlopen(url + "api/state", timeout=2.0) as r:
+            state = json.loads(r.read())
+    except (urllib.error.URLError, OSError, ValueError):
+        raise BridgeError(f"no slipper-bridge dashboard answers on {url}; start the bridge "
+                          "('slipper-bridge tray' or 'run'), or give its --port") from None
+    print(f"{url} ({state.get('state', '?')}: {state.get('summary', '')})")
+    if not args.no_browser and not webbrowser.open(url):
+        print(f"could not start a browser; open {url} yourself", file=sys.stderr)
+    return 0
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -367,6 +412,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
         session = build_session(cfg, vrchat_target=("127.0.0.1", mock.port),
                                 vrchat_note="the demo's mock VRChat", extra_sinks=[DemoView()])
         session.status.enabled = False
+        if args.dashboard:
+            import tempfile
+
+            from bridge.app import start_dashboard
+
+            # the demo's Save goes to a scratch file, never to the user's own config
+            scratch = Path(tempfile.mkdtemp(prefix="slipper-bridge-demo-")) / CONFIG_FILE
+            url = start_dashboard(
+                session, with_overrides(cfg, dashboard={"port": args.dashboard_port}),
+                config_path=scratch, calibration_path=None)
+            print(f"dashboard: {url}" if url else session.notes[-1], flush=True)
         service = session.service
         started = time.monotonic()
         with _stop_on_signals(service.stop):
@@ -674,6 +730,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "steamvr": cmd_steamvr,
     "import-gaitpdb": cmd_import_gaitpdb,
     "evaluate": cmd_evaluate,
+    "dashboard": cmd_dashboard,
     "scenarios": lambda a: cmd_scenarios(),
 }
 

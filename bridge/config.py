@@ -191,6 +191,12 @@ class OscQueryConfig:
 
 
 @dataclass(frozen=True)
+class DashboardConfig:
+    enabled: bool = opt(True, doc="serve the live dashboard on 127.0.0.1 (only this machine)")
+    port: int = opt(8765, _port)
+
+
+@dataclass(frozen=True)
 class Config:
     source: SourceConfig = field(default_factory=SourceConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
@@ -200,6 +206,7 @@ class Config:
     locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
     poses: PosesConfig = field(default_factory=PosesConfig)
     oscquery: OscQueryConfig = field(default_factory=OscQueryConfig)
+    dashboard: DashboardConfig = field(default_factory=DashboardConfig)
     endpoints: tuple = ()
     path: str = ""
 
@@ -207,7 +214,7 @@ class Config:
 _SECTION_TYPES = {"source": SourceConfig, "estimator": EstimatorConfig,
                   "vrchat": VRChatConfig, "vmt": VMTConfig, "vmc": VMCConfig,
                   "locomotion": LocomotionConfig, "poses": PosesConfig,
-                  "oscquery": OscQueryConfig}
+                  "oscquery": OscQueryConfig, "dashboard": DashboardConfig}
 SINKS = ("vrchat", "vmt", "vmc")      # [sinks.NAME] in the file, cfg.NAME in code
 SINKS_TABLE = "sinks"
 ENDPOINT = "endpoint"                 # [[sinks.endpoint]]
@@ -466,7 +473,8 @@ def _toml_value(v: Any) -> str:
         return repr(v)
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return json.dumps(str(v))
+    # a TOML basic string: JSON's escapes are TOML's, but not its surrogate pairs
+    return json.dumps(str(v), ensure_ascii=False)
 
 
 def with_overrides(cfg: Config, **sections: dict[str, Any]) -> Config:
@@ -482,3 +490,83 @@ def with_overrides(cfg: Config, **sections: dict[str, Any]) -> Config:
                    for k, v in given.items()}
         out = replace(out, **{name: replace(getattr(out, name), **checked)})
     return out
+
+
+def set_values(cfg: Config, changes: dict[str, dict[str, Any]]) -> Config:
+    """``cfg`` with ``{section: {key: value}}`` applied, each value checked like the file's and
+    named ``section.key`` in an error (the dashboard's settings)."""
+    out = cfg
+    for name, values in changes.items():
+        cls = _SECTION_TYPES.get(name)
+        if cls is None or not isinstance(values, dict):
+            raise ConfigError(f"{name}: unknown section")
+        known = {f.name: f for f in fields(cls)}
+        checked = {}
+        for key, value in values.items():
+            if key not in known:
+                raise ConfigError(f"{section_key(name)}.{key}: unknown key")
+            checked[key] = _check_value(f"{section_key(name)}.{key}", known[key], value)
+        out = replace(out, **{name: replace(getattr(out, name), **checked)})
+    return out
+
+
+def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path:
+    """Write ``changes`` into the config file at ``path`` (created with the defaults when
+    missing), atomically; the previous file is kept as ``config.toml.bak``. Only the keys in
+    ``changes`` change: the rest of the file, comments included, stays as it was, and what the
+    environment or the command line set is not written. The new text is read back and checked
+    before it replaces the file. Returns the backup's path (or the file's when there was none).
+    """
+    import shutil
+
+    from bridge.atomic import atomic_write_text
+
+    p = Path(path)
+    exists = p.exists()
+    base = load_config(p) if exists else defaults()
+    new = set_values(base, changes)
+    text = p.read_text(encoding="utf-8") if exists else to_toml(base)
+    for name, values in changes.items():
+        for key in values:      # as checked (an int given for a float key is written 30.0)
+            text = _set_key(text, section_key(name), key,
+                            _toml_value(getattr(getattr(new, name), key)))
+    try:
+        check = _from_tables(migrate(tomllib.loads(text), str(p)), str(p))
+    except (tomllib.TOMLDecodeError, ConfigError) as e:
+        raise ConfigError(f"{p}: the edited file would not load ({e}); it was not changed"
+                          ) from None
+    for name, values in changes.items():
+        for key in values:
+            if getattr(getattr(check, name), key) != getattr(getattr(new, name), key):
+                raise ConfigError(f"{p}: {section_key(name)}.{key} could not be written in "
+                                  "place; it was not changed")
+    backup = p.with_name(p.name + ".bak")
+    if exists:
+        shutil.copy2(p, backup)
+    else:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(p, text)
+    return backup if exists else p
+
+
+def _set_key(text: str, table: str, key: str, value: str) -> str:
+    """``text`` with ``key = value`` in ``[table]``: the key's line replaced (its comment kept),
+    or added under the table's header, or the table added at the end."""
+    import re
+
+    lines = text.splitlines()
+    header = re.compile(r"^\s*\[\s*" + re.escape(table) + r"\s*\]\s*(#.*)?$")
+    any_header = re.compile(r"^\s*\[")
+    key_line = re.compile(r"^(\s*" + re.escape(key) + r"\s*=\s*)([^#]*?)(\s*#.*)?$")
+    start = next((i for i, line in enumerate(lines) if header.match(line)), None)
+    if start is None:
+        return text.rstrip("\n") + f"\n\n[{table}]\n{key} = {value}\n"
+    end = next((i for i in range(start + 1, len(lines)) if any_header.match(lines[i])),
+               len(lines))
+    for i in range(start + 1, end):
+        m = key_line.match(lines[i])
+        if m:
+            lines[i] = f"{m.group(1)}{value}{m.group(3) or ''}"
+            return "\n".join(lines) + "\n"
+    lines.insert(start + 1, f"{key} = {value}")
+    return "\n".join(lines) + "\n"

@@ -48,6 +48,7 @@ class ServiceStats:
     frames: int = 0
     rate_in_hz: float = 0.0
     last_rig: RigFrame | None = None
+    last_loads: tuple[float, ...] | None = None   # kg, the last frame's (dashboard)
     started_wall_s: float = 0.0
     last_frame_wall_s: float | None = None
 
@@ -122,6 +123,27 @@ class Service:
     @property
     def ready(self) -> bool:
         return self.estimator is not None
+
+    def retune(self, mode: str, param_overrides: dict,
+               locomotion: object | None = None, estimator: bool = True) -> None:
+        """New estimator mode and gains (the config's [estimator] keys) and, optionally, new
+        LocomotionParams for every sink that walks the avatar. Thread-safe: applied at the next
+        tick. With ``estimator``, the estimator restarts from the user's calibration (its feet
+        at rest); a locomotion change alone leaves it as it is."""
+        check_mode(mode)
+
+        def apply() -> None:
+            self.mode = mode
+            self.param_overrides = dict(param_overrides)
+            if estimator and self.calibration is not None and self.estimator is not None:
+                self.estimator = self._build_estimator(self.calibration)
+            if locomotion is not None:
+                for s in self.sinks:
+                    set_locomotion = getattr(s, "set_locomotion", None)
+                    if set_locomotion is not None:
+                        set_locomotion(locomotion)
+            log.info("retuned: %s mode", mode)
+        self.call_soon(apply)
 
     # -- live calibration (thread-safe) ---------------------------------------------------------
     def start_calibration(self, live: LiveCalibration) -> None:
@@ -234,6 +256,7 @@ class Service:
             self._notify()
             return True
         rig = None
+        self.stats.last_loads = tuple(loads)
         self.room_poses = self._poll_poses(frame.poses, now)
         if self.room_poses.head is not None:
             if self.auto_recenter and (self._head_last_seen is None

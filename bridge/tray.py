@@ -43,6 +43,12 @@ class MenuEntry:
 SEPARATOR = MenuEntry("-")
 
 
+def _open_url(url: str) -> bool:
+    import webbrowser
+
+    return webbrowser.open(url)
+
+
 class TrayApp:
     """The tray's logic around a built Session. Thread-safe: actions only queue commands."""
 
@@ -50,6 +56,7 @@ class TrayApp:
                  calibration_path: Path | None, countdown_s: float = 3.0,
                  recenter_countdown_s: float = RECENTER_COUNTDOWN_S,
                  opener: Callable[[Path], None] | None = None,
+                 browser: Callable[[str], object] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         from bridge.desktop import open_path
 
@@ -62,6 +69,9 @@ class TrayApp:
         self.recenter_countdown_s = recenter_countdown_s
         self.icon: Any = None                  # the pystray icon while run_tray runs
         self._opener = opener or open_path
+        self._browser = browser or _open_url
+        dash = getattr(session, "dashboard", None)
+        self.dashboard_url: str | None = getattr(dash, "url", None)
         self._clock = clock
         self.health = Health("running", "starting", ("Starting...",))
         self.notice = ""                       # the last action's problem, shown in the menu
@@ -113,6 +123,8 @@ class TrayApp:
             if live.failed:
                 out.append(MenuEntry("Retry this calibration step", self.retry_calibration))
             out.append(MenuEntry("Cancel calibration", self.cancel_calibration))
+        if self.dashboard_url:
+            out.append(MenuEntry("Open dashboard", self.open_dashboard))
         out += [MenuEntry("Open config file", self.open_config),
                 MenuEntry("Open log folder", self.open_logs), SEPARATOR,
                 MenuEntry("Quit", self.quit)]
@@ -148,6 +160,12 @@ class TrayApp:
                 atomic_write_text(self.config_path, to_toml(defaults()))
                 log.info("wrote the defaults to %s", self.config_path)
             self._opener(self.config_path)
+        self._act(go)
+
+    def open_dashboard(self) -> None:
+        def go() -> None:
+            if self.dashboard_url and self._browser(self.dashboard_url) is False:
+                raise BridgeError(f"no browser could be started; open {self.dashboard_url}")
         self._act(go)
 
     def open_logs(self) -> None:

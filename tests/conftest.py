@@ -34,6 +34,9 @@ def isolated_config(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytes
     d = tmp_path_factory.mktemp("config")
     monkeypatch.setenv("SLIPPER_BRIDGE_CONFIG_DIR", str(d))
     monkeypatch.setenv("SLIPPER_BRIDGE_LOG_DIR", str(d / "logs"))
+    # every command a test starts would serve a dashboard on the same port; the dashboard's
+    # own tests turn it on with a port of their own
+    monkeypatch.setenv("SLIPPER_BRIDGE_DASHBOARD_ENABLED", "false")
     return d
 
 

@@ -65,3 +65,25 @@ def closed_udp_port() -> int:
             s.close()
         return port
     raise RuntimeError("no closed UDP port found in 20000-32000")
+
+
+def free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(pred, timeout_s: float = 15.0, what: str = "condition"):
+    """Poll ``pred`` until it returns something true (returned), or fail after ``timeout_s``."""
+    import time
+
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        got = pred()
+        if got:
+            return got
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")

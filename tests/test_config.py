@@ -96,7 +96,7 @@ openvr = "off"
     ("[oscquery]\ninterfaces = \"wifi\"\n", "oscquery.interfaces: 'wifi'; choose one of"),
     ("[poses]\nopenvr = \"maybe\"\n", "poses.openvr: 'maybe'; choose one of auto, on, off"),
     ("[sinks.vrchat\nport = 1\n", "not valid TOML"),
-    ("[dashboard]\nport = 1\n", "[dashboard]: unknown section"),
+    ("[telemetry]\nport = 1\n", "[telemetry]: unknown section"),
     ("estimator = 3\n", "[estimator] must be a table"),
     ("version = 2\n[vrchat]\nport = 1\n", "[vrchat]: unknown section (known: source"),
 ])

@@ -307,3 +307,27 @@ def test_a_failing_sink_shows_as_error(tmp_path: Path) -> None:
         finally:
             app.quit()
             app.join()
+
+
+def test_open_dashboard_is_in_the_menu_when_the_dashboard_runs(tmp_path: Path) -> None:
+    from bridge.app import start_dashboard
+
+    with MockVRChat("127.0.0.1", 0) as mock:
+        session = _session("sim://stand", mock.port)
+        assert not any(e.text == "Open dashboard" for e in _app(tmp_path, session).entries())
+        from tests.helpers import free_tcp_port
+
+        cfg = with_overrides(defaults(), dashboard={"port": free_tcp_port()})
+        url = start_dashboard(session, cfg, config_path=tmp_path / "config.toml",
+                              calibration_path=None)
+        assert url is not None
+        urls: list[str] = []
+        app = _app(tmp_path, session, browser=urls.append)
+        try:
+            _entry(app, "Open dashboard").action()
+            assert urls == [url] and app.notice == ""
+            app2 = _app(tmp_path, session, browser=lambda u: False)   # no browser to start
+            _entry(app2, "Open dashboard").action()
+            assert app2.notice == f"no browser could be started; open {url}"
+        finally:
+            session.close()

@@ -14,7 +14,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -22,6 +21,7 @@ import pytest
 from bridge.mock_vrchat import MockVRChat
 from bridge.tray_icons import COLOURS, dominant_colour
 from tests.helpers import free_udp_port
+from tests.helpers import wait_for as _wait
 
 # (not imported here: pystray's xorg backend connects to $DISPLAY as it is imported)
 if importlib.util.find_spec("pystray") is None:
@@ -80,16 +80,6 @@ class XProbe:
             return (0, 0, 0)
         return dominant_colour(Image.frombytes("RGB", (g.width, g.height), img.data, "raw",
                                                "BGRX"))
-
-
-def _wait(pred, timeout_s: float = 15.0, what: str = "condition"):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        got = pred()
-        if got:
-            return got
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _click(display: str, window_id: int) -> None:

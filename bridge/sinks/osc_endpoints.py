@@ -250,6 +250,10 @@ class OscEndpointSink(Sink):
         skipped = f", {self.skipped} values skipped" if self.skipped else ""
         return f"-> {self.target} {self.rate_out_hz:.0f}/s" + skipped + self.counts_note()
 
+    def set_locomotion(self, params: LocomotionParams) -> None:
+        """New speeds and dead zones (the dashboard), from the next tick on."""
+        self._loco = Locomotion(params)
+
     def close(self) -> None:
         if getattr(self, "_closed", False):
             return

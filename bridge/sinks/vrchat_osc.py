@@ -221,6 +221,10 @@ class VRChatSink(Sink):
             return True
         return False
 
+    def set_locomotion(self, params: LocomotionParams) -> None:
+        """New speeds and dead zones (the dashboard), from the next tick on."""
+        self.locomotion = Locomotion(params)
+
     def _axes_due(self, axes: Axes, now: float) -> bool:
         """Send the axes when they change, and every 0.5 s while moving; never stream zeros,
         which would fight the user's own thumbstick."""

@@ -1,0 +1,304 @@
+"""The dashboard's HTTP server: the page, its assets, a JSON API and a live event stream.
+
+Plain standard library (``http.server``), bound to 127.0.0.1 only. Every asset is in the
+package (no CDN, works offline). The live channel is Server-Sent Events (``/api/stream``): one
+JSON snapshot per event, at the feed's rate (60 Hz), which every browser reads with
+``EventSource``, reconnecting by itself.
+
+Endpoints:
+- ``GET /`` and ``/static/...``: the page, its script and its style;
+- ``GET /api/state``: the latest snapshot; ``GET /api/stream``: the live one;
+- ``GET``/``POST /api/settings``: the tunable settings, applied live;
+  ``POST /api/settings/save``: written to the config file;
+- ``POST /api/calibration/start`` (``{"walk": bool}``), ``.../retry``, ``.../cancel``.
+
+Another page in the browser must not drive the bridge: requests must name this host in
+``Host`` (no DNS rebinding), and a POST must be JSON from this origin (a cross-site form cannot
+send that).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import threading
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from bridge.dashboard.feed import DashboardFeed
+from bridge.dashboard.settings import Settings
+from bridge.errors import ConfigError
+
+if TYPE_CHECKING:
+    from bridge.config import Config
+    from bridge.service import Service
+
+log = logging.getLogger(__name__)
+
+HOST = "127.0.0.1"
+MAX_BODY = 64 * 1024
+KEEPALIVE_S = 1.0
+MAX_STREAMS = 8            # open live streams at once (a few tabs); more get 503
+SAME_SITE = ("same-origin", "none")   # Sec-Fetch-Site of the page itself, or typed/bookmarked
+ASSETS = {"/": ("index.html", "text/html; charset=utf-8"),
+          "/static/dashboard.js": ("dashboard.js", "text/javascript; charset=utf-8"),
+          "/static/dashboard.css": ("dashboard.css", "text/css; charset=utf-8")}
+
+
+class DashboardError(Exception):
+    """The dashboard cannot start (its port is taken, ...): one line for the user."""
+
+
+class Dashboard:
+    """Serve the dashboard of ``service`` on 127.0.0.1:``port`` in a thread of its own."""
+
+    def __init__(self, service: Service, cfg: Config, config_path: Path,
+                 calibration_path: Path | None, port: int, countdown_s: float = 3.0) -> None:
+        self.service = service
+        self.feed = DashboardFeed(service)
+        self.settings = Settings(service, cfg, config_path)
+        self.calibration_path = calibration_path
+        self.countdown_s = countdown_s
+        self.stopping = threading.Event()
+        self._lock = threading.Lock()
+        self._conns: set = set()           # every open connection, shut down on close
+        self.streams = 0
+        self._assets = {path: (_read_asset(name), ctype) for path, (name, ctype) in ASSETS.items()}
+        handler = type("Handler", (_Handler,), {"dashboard": self})
+        try:
+            self.httpd = ThreadingHTTPServer((HOST, port), handler)
+        except OSError as e:
+            self.feed.close()
+            raise DashboardError(f"dashboard: cannot listen on {HOST}:{port} ({e.strerror}); "
+                                 "is another slipper-bridge running? Set [dashboard] port "
+                                 "or enabled = false") from None
+        self.httpd.daemon_threads = False      # server_close() waits for every handler
+        self.port = self.httpd.server_address[1]
+        self._thread = threading.Thread(target=self.httpd.serve_forever, name="dashboard",
+                                        kwargs={"poll_interval": 0.2}, daemon=True)
+
+    @property
+    def url(self) -> str:
+        return f"http://{HOST}:{self.port}/"
+
+    def start(self) -> Dashboard:
+        self._thread.start()
+        log.info("dashboard on %s", self.url)
+        return self
+
+    def close(self) -> None:
+        import socket
+
+        self.stopping.set()
+        self.feed.close()            # wakes every stream, which then ends
+        self.httpd.shutdown()
+        with self._lock:
+            conns = list(self._conns)
+        for c in conns:              # an idle or trickling client must not hold the exit
+            with contextlib.suppress(OSError):
+                c.shutdown(socket.SHUT_RDWR)
+        self.httpd.server_close()    # joins the handlers, which all end now
+        self._thread.join(timeout=5)
+
+    def _track(self, conn: object, add: bool) -> None:
+        with self._lock:
+            if add:
+                self._conns.add(conn)
+            else:
+                self._conns.discard(conn)
+
+    def _stream_slot(self, take: bool) -> bool:
+        with self._lock:
+            if take:
+                if self.streams >= MAX_STREAMS:
+                    return False
+                self.streams += 1
+            else:
+                self.streams -= 1
+            return True
+
+    # -- actions ----------------------------------------------------------------------------------
+    def start_calibration(self, walk: bool) -> None:
+        from bridge.calibration.live import LiveCalibration
+
+        self.service.start_calibration(LiveCalibration(
+            self.service.source, self.calibration_path, countdown_s=self.countdown_s,
+            walk=walk))
+
+
+def _read_asset(name: str) -> bytes:
+    return resources.files("bridge.dashboard").joinpath("static", name).read_bytes()
+
+
+class _Handler(BaseHTTPRequestHandler):
+    dashboard: Dashboard
+    server_version = "slipper-bridge-dashboard"
+    timeout = 3.0
+
+    def setup(self) -> None:
+        super().setup()
+        self.dashboard._track(self.connection, True)
+
+    def finish(self) -> None:
+        try:
+            super().finish()
+        except OSError:
+            pass
+        finally:
+            self.dashboard._track(self.connection, False)
+
+    def log_message(self, format: str, *args: Any) -> None:
+        log.debug("dashboard %s - %s", self.address_string(), format % args)
+
+    # -- checks -----------------------------------------------------------------------------------
+    def _own_names(self) -> set[str]:
+        port = self.dashboard.port
+        return {f"127.0.0.1:{port}", f"localhost:{port}"}
+
+    def _host_ok(self) -> bool:
+        if self.headers.get("Host", "") not in self._own_names():
+            self._error(HTTPStatus.FORBIDDEN, "the dashboard answers only to 127.0.0.1")
+            return False
+        site = self.headers.get("Sec-Fetch-Site")
+        if site is not None and site not in SAME_SITE and self.path.startswith("/api/"):
+            # another web site's script or tag: it may not read or drive the bridge
+            self._error(HTTPStatus.FORBIDDEN, "requests from other sites are not accepted")
+            return False
+        return True
+
+    def _post_ok(self) -> bool:
+        origin = self.headers.get("Origin")
+        if origin is not None and origin.removeprefix("http://") not in self._own_names():
+            self._error(HTTPStatus.FORBIDDEN, f"requests from {origin} are not accepted")
+            return False
+        ctype = self.headers.get("Content-Type", "").split(";")[0].strip().lower()
+        if ctype != "application/json":
+            self._error(HTTPStatus.UNSUPPORTED_MEDIA_TYPE, "send JSON (application/json)")
+            return False
+        return True
+
+    # -- replies ----------------------------------------------------------------------------------
+    def _send(self, status: int, body: bytes, ctype: str, extra: dict[str, str] | None = None
+              ) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", ctype)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        for k, v in (extra or {}).items():
+            self.send_header(k, v)
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(body)
+
+    def _json(self, obj: Any, status: int = HTTPStatus.OK) -> None:
+        self._send(status, json.dumps(obj).encode(), "application/json")
+
+    def _error(self, status: int, message: str) -> None:
+        self._json({"error": message}, status)
+
+    # -- GET --------------------------------------------------------------------------------------
+    def do_GET(self) -> None:
+        if not self._host_ok():
+            return
+        path = self.path.split("?", 1)[0]
+        d = self.dashboard
+        if path in d._assets:
+            body, ctype = d._assets[path]
+            csp = {"Content-Security-Policy": "default-src 'self'; img-src 'self' data:"}
+            self._send(HTTPStatus.OK, body, ctype, csp if path == "/" else None)
+        elif path == "/api/state":
+            self._send(HTTPStatus.OK, d.feed.latest()[1], "application/json")
+        elif path == "/api/stream":
+            if not d._stream_slot(True):
+                self._error(HTTPStatus.SERVICE_UNAVAILABLE,
+                            f"{MAX_STREAMS} live streams are open already; close a tab")
+                return
+            try:
+                self._stream()
+            finally:
+                d._stream_slot(False)
+        elif path == "/api/settings":
+            self._json(d.settings.current())
+        elif path == "/favicon.ico":
+            self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
+        else:
+            self._error(HTTPStatus.NOT_FOUND, f"{path}: no such page")
+
+    def _stream(self) -> None:
+        d = self.dashboard
+        self.send_response(HTTPStatus.OK)
+        self.send_header("Content-Type", "text/event-stream")
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        self.end_headers()
+        seq = -1
+        try:
+            self.wfile.write(b"retry: 1000\n\n")
+            # the feed publishes at most 60 times a second: each event goes out at once
+            while not d.stopping.is_set():
+                new, data = d.feed.wait_newer(seq, KEEPALIVE_S)
+                if d.stopping.is_set():
+                    break
+                if new == seq:
+                    self.wfile.write(b": keepalive\n\n")
+                else:
+                    self.wfile.write(b"data: " + data + b"\n\n")
+                    seq = new
+                self.wfile.flush()
+        except OSError:     # the page went away (ConnectionAborted on Windows, reset, ...)
+            return
+
+    # -- POST -------------------------------------------------------------------------------------
+    def do_POST(self) -> None:
+        if not (self._host_ok() and self._post_ok()):
+            return
+        try:
+            length = int(self.headers.get("Content-Length", "0"))
+        except ValueError:
+            length = -1
+        if not 0 <= length <= MAX_BODY:
+            self._error(HTTPStatus.BAD_REQUEST, "a body of 0-64 KiB is expected")
+            return
+        try:
+            raw = self.rfile.read(length) if length else b"{}"
+            if len(raw) != length and length:
+                raise ValueError(f"the body ended after {len(raw)} of {length} bytes")
+            body = json.loads(raw or b"{}")
+        except RecursionError:
+            self._error(HTTPStatus.BAD_REQUEST, "not valid JSON (nested too deeply)")
+            return
+        except OSError:             # the client stopped sending (timeout) or went away
+            return
+        except ValueError as e:     # JSONDecodeError and UnicodeDecodeError are ValueErrors
+            self._error(HTTPStatus.BAD_REQUEST, f"not valid JSON ({e})")
+            return
+        d = self.dashboard
+        path = self.path.split("?", 1)[0]
+        try:
+            if path == "/api/settings":
+                self._json(d.settings.apply(body))
+            elif path == "/api/settings/save":
+                self._json(d.settings.save())
+            elif path == "/api/calibration/start":
+                walk = body.get("walk", False) if isinstance(body, dict) else False
+                if not isinstance(walk, bool):
+                    raise ValueError("walk: expected true or false")
+                d.start_calibration(walk)
+                self._json({"ok": True})
+            elif path == "/api/calibration/retry":
+                d.service.retry_calibration()
+                self._json({"ok": True})
+            elif path == "/api/calibration/cancel":
+                d.service.cancel_calibration()
+                self._json({"ok": True})
+            else:
+                self._error(HTTPStatus.NOT_FOUND, f"{path}: no such action")
+        except (ConfigError, ValueError) as e:
+            self._error(HTTPStatus.BAD_REQUEST, str(e))
+        except OSError as e:          # the config file could not be written
+            self._error(HTTPStatus.INTERNAL_SERVER_ERROR, f"could not save: {e}")

@@ -1,0 +1,365 @@
+// slipper-bridge dashboard: plain JavaScript, no libraries, everything served by the bridge.
+// Live data arrives over Server-Sent Events (/api/stream), one JSON snapshot per event; the
+// page draws at the browser's frame rate from the latest snapshot.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const CHART_S = 10;
+const TRAIL_N = 600;
+const LOAD_COLOURS = ["#4fa3ff", "#3cc47c", "#f0b429", "#ef5350",
+                      "#a77bf3", "#36c5d0", "#ff8a3d", "#d6d86b"];
+const CELL_NAMES = ["R toe-right", "R heel-right", "R heel-left", "R toe-left",
+                    "L toe-right", "L heel-right", "L heel-left", "L toe-left"];
+
+let snap = null;          // the latest snapshot
+let history = [];         // {t, loads, cog, heading} for the charts
+let trail = [];           // [x, z] of the travel
+let dirty = false;
+
+// ---- the live channel ----------------------------------------------------------------------
+function connect() {
+  const es = new EventSource("/api/stream");
+  es.onopen = () => { $("link").textContent = "live"; $("link").className = ""; };
+  es.onerror = () => { $("link").textContent = "reconnecting..."; $("link").className = "muted"; };
+  es.onmessage = (ev) => {
+    const s = JSON.parse(ev.data);
+    if (!s || s.t === undefined) return;
+    snap = s;
+    record(s);
+    dirty = true;
+  };
+}
+
+function record(s) {
+  if (history.length && s.t < history[history.length - 1].t) {   // the bridge restarted
+    history = []; trail = [];
+  }
+  const rig = s.rig;
+  history.push({ t: s.t, loads: s.loads, cog: rig ? rig.cog : null,
+                 heading: rig ? rig.heading : null });
+  while (history.length && s.t - history[0].t > CHART_S) history.shift();
+  if (rig) {
+    const last = trail[trail.length - 1];
+    const p = rig.travel;
+    if (!last || Math.hypot(p[0] - last[0], p[1] - last[1]) > 0.005) trail.push(p);
+    if (trail.length > TRAIL_N) trail.shift();
+  }
+}
+
+// ---- text and bars -------------------------------------------------------------------------
+function fmt(v, nd) { return v === null || v === undefined ? "-" : Number(v).toFixed(nd); }
+
+function updateText(s) {
+  const st = $("state");
+  st.textContent = s.state; st.dataset.state = s.state;
+  $("summary").textContent = s.summary;
+  $("device").textContent = s.device.name + (s.device.status ? " (" + s.device.status + ")" : "");
+  $("rate").textContent = fmt(s.device.rate_hz, 0);
+  $("frames").textContent = s.device.frames;
+  $("dropped").textContent = s.device.dropped;
+  $("bad").textContent = s.device.bad;
+  $("crc").textContent = s.device.crc;
+  const total = s.loads ? s.loads.reduce((a, b) => a + b, 0) : null;
+  $("loads-sum").textContent = fmt(total, 1);
+  const rig = s.rig;
+  $("contact-r").textContent = rig ? (rig.contact.r ? "down" : "up") : "-";
+  $("contact-l").textContent = rig ? (rig.contact.l ? "down" : "up") : "-";
+  $("heading").textContent = rig ? fmt(rig.heading, 1) : "-";
+  $("travel").textContent = rig ? fmt(Math.hypot(rig.travel[0], rig.travel[1]), 2) : "-";
+  $("phase").textContent = rig ? rig.phase : "-";
+  const ax = s.axes || { vertical: 0, horizontal: 0, look_horizontal: 0, sink: "" };
+  $("axes-sink").textContent = ax.sink ? "to " + ax.sink : "(no locomotion output)";
+  setAxis("ax-vertical", ax.vertical); setAxis("ax-horizontal", ax.horizontal);
+  setAxis("ax-look", ax.look_horizontal);
+  const rows = s.sinks.map((k) => {
+    const cls = k.health === "ok" ? "ok" : k.health === "no receiver" ? "warn" : "bad";
+    return `<tr><th>${esc(k.name)}</th><td class="${cls}">${esc(k.state)}</td></tr>`;
+  });
+  $("sinks").innerHTML = rows.join("");
+  updateCalibration(s.calibration);
+}
+
+function setAxis(id, v) {
+  v = Math.max(-1, Math.min(1, v || 0));
+  const bar = $(id);
+  bar.style.left = (v >= 0 ? 50 : 50 + v * 50) + "%";
+  bar.style.width = Math.abs(v) * 50 + "%";
+  $(id + "-v").textContent = fmt(v, 2);
+}
+
+function esc(t) {
+  return String(t).replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" }[c]));
+}
+
+// ---- the slippers from above -----------------------------------------------------------------
+function drawSlippers(s) {
+  const c = $("slippers"), g = c.getContext("2d");
+  g.clearRect(0, 0, c.width, c.height);
+  const w = 110, h = 240, top = 30;
+  const feet = [["L", c.width / 2 - 30 - w, 4, s.cop ? s.cop.l : null, s.rig ? s.rig.contact.l : null],
+                ["R", c.width / 2 + 30, 0, s.cop ? s.cop.r : null, s.rig ? s.rig.contact.r : null]];
+  for (const [name, x0, first, cop, down] of feet) {
+    // cells: toe-right, heel-right, heel-left, toe-left -> quadrants
+    const quad = [[1, 0], [1, 1], [0, 1], [0, 0]];
+    for (let k = 0; k < 4; k++) {
+      const i = first + k;
+      const load = s.loads ? s.loads[i] : 0;
+      const ref = s.standing ? s.standing[i] : (s.loads ? s.loads.reduce((a, b) => a + b, 0) / 8 : 1);
+      g.fillStyle = loadColour(ref > 0 ? load / ref : 0);
+      const [qx, qy] = quad[k];
+      g.fillRect(x0 + qx * w / 2 + 2, top + qy * h / 2 + 2, w / 2 - 4, h / 2 - 4);
+      g.fillStyle = "#0b0d10";
+      g.font = "12px system-ui";
+      g.fillText(fmt(load, 1), x0 + qx * w / 2 + 10, top + qy * h / 2 + 20);
+    }
+    g.strokeStyle = down === false ? "#60687a" : "#e6e8eb";
+    g.lineWidth = down === false ? 1 : 2;
+    g.strokeRect(x0, top, w, h);
+    g.fillStyle = "#8b94a3";
+    g.font = "13px system-ui";
+    g.fillText(name + (down === null ? "" : down ? "  down" : "  up"), x0, top - 10);
+    if (cop) {
+      const cx = x0 + w / 2 + cop[0] * w / 2, cy = top + h / 2 - cop[1] * h / 2;
+      g.fillStyle = "#ffffff";
+      g.beginPath(); g.arc(cx, cy, 6, 0, 2 * Math.PI); g.fill();
+      g.strokeStyle = "#000"; g.lineWidth = 2; g.stroke();
+    }
+  }
+}
+
+function loadColour(ratio) {
+  // 0 -> blue, 1 (standing load) -> green, 2 and more -> red
+  const r = Math.max(0, Math.min(2, ratio));
+  const hue = r <= 1 ? 220 - 100 * r : 120 - 120 * (r - 1);
+  return `hsl(${hue}, 70%, ${35 + 15 * Math.min(1, r)}%)`;
+}
+
+// ---- feet, waist, heading and travel from above ----------------------------------------------
+function drawTop(s) {
+  const c = $("top"), g = c.getContext("2d");
+  g.clearRect(0, 0, c.width, c.height);
+  const rig = s.rig;
+  if (!rig) { g.fillStyle = "#8b94a3"; g.fillText("waiting for the estimate (stand still)", 20, 30); return; }
+  const scale = 120;                 // px per metre
+  const [cx, cz] = rig.travel;
+  const sx = (x) => c.width / 2 + (x - cx) * scale;
+  const sy = (z) => c.height / 2 - (z - cz) * scale;
+  // a 0.5 m grid that moves with the travel
+  g.strokeStyle = "#22272f"; g.lineWidth = 1;
+  const step = 0.5;
+  for (let x = Math.floor((cx - 2) / step) * step; x < cx + 2; x += step) {
+    g.beginPath(); g.moveTo(sx(x), 0); g.lineTo(sx(x), c.height); g.stroke();
+  }
+  for (let z = Math.floor((cz - 2) / step) * step; z < cz + 2; z += step) {
+    g.beginPath(); g.moveTo(0, sy(z)); g.lineTo(c.width, sy(z)); g.stroke();
+  }
+  // the fading trail of travel
+  for (let i = 1; i < trail.length; i++) {
+    g.strokeStyle = `rgba(79, 163, 255, ${i / trail.length})`;
+    g.lineWidth = 2;
+    g.beginPath(); g.moveTo(sx(trail[i - 1][0]), sy(trail[i - 1][1]));
+    g.lineTo(sx(trail[i][0]), sy(trail[i][1])); g.stroke();
+  }
+  for (const [foot, down] of [[rig.rfoot, rig.contact.r], [rig.lfoot, rig.contact.l]]) {
+    g.save();
+    g.translate(sx(foot[0]), sy(foot[2]));
+    g.rotate(foot[3] * Math.PI / 180);      // yaw: + = clockwise seen from above
+    g.fillStyle = down ? "#3cc47c" : "#60687a";
+    g.fillRect(-0.05 * scale, -0.13 * scale, 0.1 * scale, 0.26 * scale);
+    g.restore();
+  }
+  const wx = sx(rig.waist[0]), wz = sy(rig.waist[2]);
+  const a = rig.heading * Math.PI / 180;
+  g.strokeStyle = "#f0b429"; g.lineWidth = 3;
+  g.beginPath(); g.moveTo(wx, wz); g.lineTo(wx + Math.sin(a) * 50, wz - Math.cos(a) * 50); g.stroke();
+  g.fillStyle = "#e6e8eb";
+  g.beginPath(); g.arc(wx, wz, 9, 0, 2 * Math.PI); g.fill();
+}
+
+// ---- rolling charts ------------------------------------------------------------------------
+function drawChart(id, series, colours) {
+  const c = $(id), g = c.getContext("2d");
+  g.clearRect(0, 0, c.width, c.height);
+  if (history.length < 2) return;
+  const t1 = history[history.length - 1].t, t0 = t1 - CHART_S;
+  let lo = Infinity, hi = -Infinity;
+  for (const pts of series) for (const p of pts) { if (p[1] < lo) lo = p[1]; if (p[1] > hi) hi = p[1]; }
+  if (!isFinite(lo)) return;
+  if (hi - lo < 1e-6) { hi += 0.5; lo -= 0.5; }
+  const pad = 14;
+  const X = (t) => (t - t0) / CHART_S * c.width;
+  const Y = (v) => pad + (hi - v) / (hi - lo) * (c.height - 2 * pad);
+  g.fillStyle = "#8b94a3"; g.font = "11px system-ui";
+  g.fillText(fmt(hi, 2), 4, 11); g.fillText(fmt(lo, 2), 4, c.height - 3);
+  series.forEach((pts, k) => {
+    g.strokeStyle = colours[k % colours.length]; g.lineWidth = 1.5;
+    g.beginPath();
+    pts.forEach((p, i) => { if (i) g.lineTo(X(p[0]), Y(p[1])); else g.moveTo(X(p[0]), Y(p[1])); });
+    g.stroke();
+  });
+}
+
+function drawCharts() {
+  const loads = [...Array(8).keys()].map((k) =>
+    history.filter((h) => h.loads).map((h) => [h.t, h.loads[k]]));
+  drawChart("chart-loads", loads, LOAD_COLOURS);
+  const withCog = history.filter((h) => h.cog);
+  drawChart("chart-cog", [withCog.map((h) => [h.t, h.cog[0]]), withCog.map((h) => [h.t, h.cog[2]])],
+            ["#4fa3ff", "#f0b429"]);
+  drawChart("chart-heading", [history.filter((h) => h.heading !== null).map((h) => [h.t, h.heading])],
+            ["#a77bf3"]);
+}
+
+// ---- the calibration wizard --------------------------------------------------------------------
+const IDLE_INSTRUCTION = $("cal-instruction").textContent;
+
+function updateCalibration(cal) {
+  const active = cal.active;
+  $("cal-start").disabled = active;
+  $("cal-walk").disabled = active;
+  $("cal-cancel").hidden = !active;
+  $("cal-retry").hidden = !(active && cal.failed);
+  if (!active) {
+    $("cal-instruction").textContent = IDLE_INSTRUCTION;
+    $("cal-steps").innerHTML = "";
+    $("cal-status").textContent = cal.last || (cal.needed ? "No calibration: start one." : "Not running.");
+    $("cal-progress").style.width = cal.last && cal.last.startsWith("calibration complete") ? "100%" : "0";
+    return;
+  }
+  $("cal-instruction").textContent = cal.instruction;
+  $("cal-status").textContent = cal.line;
+  $("cal-progress").style.width = (100 * cal.progress) + "%";
+  $("cal-steps").innerHTML = cal.steps.map((name, i) => {
+    const cls = i < cal.index ? "done" : i > cal.index ? "" : cal.failed ? "failed" : "current";
+    return `<li class="${cls}">${esc(name.replace(/_/g, " "))}</li>`;
+  }).join("");
+}
+
+async function post(path, body) {
+  const r = await fetch(path, { method: "POST", headers: { "Content-Type": "application/json" },
+                                body: JSON.stringify(body || {}) });
+  const data = await r.json();
+  if (!r.ok) throw new Error(data.error || r.statusText);
+  return data;
+}
+
+$("cal-start").onclick = () => post("/api/calibration/start", { walk: $("cal-walk").checked })
+  .catch((e) => { $("cal-status").textContent = e.message; });
+const calError = (e) => { $("cal-status").textContent = e.message; };
+$("cal-retry").onclick = () => post("/api/calibration/retry").catch(calError);
+$("cal-cancel").onclick = () => post("/api/calibration/cancel").catch(calError);
+
+// ---- tuning ------------------------------------------------------------------------------------
+const LABELS = {
+  "estimator.mode": "estimator mode",
+  "estimator.cog_xz_m_per_cell": "COG x/z gain (m per cell load)",
+  "estimator.cog_y_m_per_cell": "COG y gain (m per cell load)",
+  "estimator.waist_gain": "waist gain WG (x, y, z)",
+  "estimator.foot_step_gain": "foot gain FG (x, y, z)",
+  "estimator.theta_max_deg": "largest turn theta_max (deg)",
+  "estimator.ma_window_frames": "waist average (frames, paper)",
+  "locomotion.walk_speed_mps": "walk speed for a full axis (m/s)",
+  "locomotion.turn_speed_dps": "turn speed for a full axis (deg/s)",
+  "locomotion.dead_zone": "axis dead zone (0-1)",
+  "locomotion.smoothing_s": "axis smoothing (s)",
+};
+
+async function loadSettings() {
+  const r = await fetch("/api/settings");
+  const data = await r.json();
+  const form = $("tuning");
+  form.innerHTML = "";
+  for (const [section, keys] of Object.entries(data.values)) {
+    for (const [key, value] of Object.entries(keys)) {
+      const name = section + "." + key;
+      const label = document.createElement("label");
+      label.textContent = LABELS[name] || name;
+      label.htmlFor = "set-" + name;
+      let input;
+      if (name === "estimator.mode") {
+        input = document.createElement("select");
+        for (const m of ["paper", "improved"]) {
+          const o = document.createElement("option"); o.value = m; o.textContent = m;
+          input.appendChild(o);
+        }
+        input.value = value;
+      } else {
+        input = document.createElement("input");
+        input.type = "text";
+        input.value = Array.isArray(value) ? value.join(", ") : String(value);
+      }
+      input.id = "set-" + name;
+      input.name = name;
+      input.dataset.kind = Array.isArray(value) ? "list" : typeof value;
+      input.addEventListener("change", () => applySetting(input, section, key));
+      form.appendChild(label); form.appendChild(input);
+    }
+  }
+  $("settings-msg").textContent = "config: " + data.config_path;
+}
+
+function parseValue(input) {
+  // what the user typed, or an Error that says why it is not a value
+  const kind = input.dataset.kind, raw = input.value.trim();
+  const num = (t) => {
+    if (t === "" || !isFinite(Number(t))) throw new Error(input.name + ": '" + t + "' is not a number");
+    return Number(t);
+  };
+  if (kind === "list") return raw.split(",").map((x) => num(x.trim()));
+  if (kind === "number") return num(raw);
+  return raw;
+}
+
+function fillSettings(values, except) {
+  for (const [section, keys] of Object.entries(values)) {
+    for (const [key, value] of Object.entries(keys)) {
+      const input = document.getElementsByName(section + "." + key)[0];
+      if (!input || input === except || input === document.activeElement) continue;
+      input.value = Array.isArray(value) ? value.join(", ") : String(value);
+      input.classList.remove("invalid");
+    }
+  }
+}
+
+async function applySetting(input, section, key) {
+  try {
+    const r = await post("/api/settings", { [section]: { [key]: parseValue(input) } });
+    input.classList.remove("invalid");
+    fillSettings(r.values, input);          // what another tab changed meanwhile
+    $("settings-msg").textContent = "applied: " + section + "." + key + " (not saved yet)";
+  } catch (e) {
+    input.classList.add("invalid");
+    $("settings-msg").textContent = e.message;
+  }
+}
+
+$("save").onclick = async () => {
+  try {
+    const r = await post("/api/settings/save");
+    fillSettings(r.values, null);
+    $("settings-msg").textContent = r.saved.length
+      ? "saved " + r.saved.join(", ") + " to " + r.config_path + (r.backup ? " (old file: " + r.backup + ")" : "")
+      : "nothing to save";
+  } catch (e) { $("settings-msg").textContent = e.message; }
+};
+
+// ---- the draw loop -----------------------------------------------------------------------------
+function frame() {
+  if (dirty && snap) {
+    dirty = false;
+    updateText(snap);
+    drawSlippers(snap);
+    drawTop(snap);
+    drawCharts();
+  }
+  requestAnimationFrame(frame);
+}
+
+CELL_NAMES.forEach((n, i) => {      // DOM styles, not style attributes: the page's CSP
+  const k = document.createElement("span");
+  k.textContent = "L" + i + " "; k.title = n; k.style.color = LOAD_COLOURS[i];
+  $("loads-key").appendChild(k);
+});
+connect();
+loadSettings();
+requestAnimationFrame(frame);

@@ -1,0 +1,307 @@
+"""The dashboard over loopback HTTP (issue 9): the page and its assets, the live event stream,
+the settings applied live and saved, the calibration wizard's API, and the guards against other
+pages in the browser. A real service runs sim://tour into a real mock VRChat over UDP."""
+
+from __future__ import annotations
+
+import http.client
+import json
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from bridge.app import build_session, start_dashboard
+from bridge.config import defaults, load_config, with_overrides
+from bridge.dashboard import Dashboard
+from bridge.mock_vrchat import MockVRChat
+from tests.helpers import free_tcp_port
+from tests.helpers import wait_for as _wait
+
+
+class Running:
+    """A bridge on sim://tour with its dashboard, the service ticking in a thread."""
+
+    def __init__(self, tmp_path: Path, source: str = "sim://tour?loop=1") -> None:
+        self.mock = MockVRChat("127.0.0.1", 0)
+        self.mock.__enter__()
+        self.cfg = with_overrides(defaults(), source={"url": source}, oscquery={"enabled": False},
+                                  poses={"openvr": "off", "vrchat": False})
+        self.session = build_session(self.cfg, vrchat_target=("127.0.0.1", self.mock.port))
+        self.session.status.enabled = False
+        self.config_path = tmp_path / "config.toml"
+        self.dash = Dashboard(self.session.service, self.cfg, self.config_path, None, 0,
+                              countdown_s=0.3).start()
+        self.port = self.dash.port
+        self.thread = threading.Thread(target=self.session.run, name="test service")
+        self.thread.start()
+
+    def request(self, method: str, path: str, body: object | None = None,
+                headers: dict | None = None) -> tuple[int, dict, bytes]:
+        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=10)
+        data = None if body is None else json.dumps(body).encode()
+        h = {"Content-Type": "application/json"} if body is not None else {}
+        h.update(headers or {})
+        conn.request(method, path, body=data, headers=h)
+        r = conn.getresponse()
+        out = (r.status, dict(r.getheaders()), r.read())
+        conn.close()
+        return out
+
+    def state(self) -> dict:
+        return json.loads(self.request("GET", "/api/state")[2])
+
+    def close(self) -> None:
+        self.session.service.stop()
+        self.thread.join(10)
+        self.dash.close()
+        self.mock.__exit__(None, None, None)
+
+
+@pytest.fixture
+def bridge(tmp_path):
+    b = Running(tmp_path)
+    yield b
+    b.close()
+
+
+def test_the_page_and_its_assets_come_from_the_bridge(bridge):
+    status, headers, body = bridge.request("GET", "/")
+    assert status == 200 and headers["Content-Type"].startswith("text/html")
+    assert b"/static/dashboard.js" in body and b"http" not in body.replace(b"http-equiv", b"")
+    assert "default-src 'self'" in headers["Content-Security-Policy"]   # no CDN, no inline
+    for asset, ctype in (("/static/dashboard.js", "text/javascript"),
+                         ("/static/dashboard.css", "text/css")):
+        status, headers, body = bridge.request("GET", asset)
+        assert status == 200 and headers["Content-Type"].startswith(ctype) and len(body) > 1000
+    status, _, body = bridge.request("GET", "/nothing/here")
+    assert status == 404 and json.loads(body)["error"] == "/nothing/here: no such page"
+
+
+def test_the_state_is_the_running_service(bridge):
+    s = _wait(lambda: (st := bridge.state()).get("rig") and st, what="an estimate")
+    assert s["state"] == "running" and s["device"]["name"].startswith("sim://tour")
+    assert len(s["loads"]) == 8 and 40 < sum(s["loads"]) < 100       # the simulated 70 kg
+    assert s["rig"]["phase"] in ("double", "right", "left", "air")
+    assert {k: type(v) for k, v in s["rig"]["contact"].items()} == {"r": bool, "l": bool}
+    assert s["axes"]["sink"] == "vrchat"
+    assert [k["name"] for k in s["sinks"]] == ["vrchat"]
+
+
+def test_the_stream_carries_live_changing_snapshots(bridge):
+    conn = http.client.HTTPConnection("127.0.0.1", bridge.port, timeout=10)
+    conn.request("GET", "/api/stream")
+    r = conn.getresponse()
+    assert r.status == 200 and r.getheader("Content-Type") == "text/event-stream"
+    events = []
+    end = time.monotonic() + 1.5
+    while time.monotonic() < end:
+        line = r.fp.readline()
+        if line.startswith(b"data: "):
+            events.append(json.loads(line[6:]))
+    conn.close()
+    assert len(events) >= 15           # the rate is measured in benchmarks/bench_dashboard.py
+    frames = [e["device"]["frames"] for e in events]
+    assert frames == sorted(frames) and frames[-1] > frames[0]
+    assert len({tuple(e["loads"]) for e in events if e["loads"]}) > 5   # the loads move
+
+
+def test_a_setting_applies_live_and_is_saved_atomically(bridge):
+    _wait(lambda: bridge.session.service.estimator is not None, what="the estimator")
+    status, _, body = bridge.request("GET", "/api/settings")
+    current = json.loads(body)
+    assert current["values"]["estimator"]["theta_max_deg"] == 90.0
+    status, _, body = bridge.request("POST", "/api/settings", {
+        "estimator": {"theta_max_deg": 45.0, "mode": "improved"},
+        "locomotion": {"walk_speed_mps": 2.0}})
+    assert status == 200, body
+    svc = bridge.session.service
+    _wait(lambda: svc.estimator.params.theta_max_deg == 45.0, what="the new gain")
+    assert svc.estimator.mode == "improved"
+    assert bridge.session.vrchat.locomotion.params.walk_speed_mps == 2.0
+    assert not bridge.config_path.exists()           # applied, not saved yet
+    bridge.config_path.write_text('# mine\nversion = 2\n[estimator]\nheight_m = 1.8  # me\n')
+    status, _, body = bridge.request("POST", "/api/settings/save", {})
+    saved = json.loads(body)
+    assert status == 200 and saved["saved"] == ["estimator.mode", "estimator.theta_max_deg",
+                                                "locomotion.walk_speed_mps"]
+    cfg = load_config(bridge.config_path)
+    assert cfg.estimator.theta_max_deg == 45.0 and cfg.estimator.mode == "improved"
+    assert cfg.estimator.height_m == 1.8               # the file's own keys are kept ...
+    text = bridge.config_path.read_text()
+    assert text.startswith("# mine\n") and "height_m = 1.8  # me" in text   # ... and comments
+    assert "sim://tour" not in text and "[source]" not in text   # the run's flags are not saved
+    assert "height_m = 1.8" in Path(saved["backup"]).read_text()
+    assert [p.name for p in bridge.config_path.parent.iterdir()
+            if p.name.startswith("config.toml")] == sorted(["config.toml", "config.toml.bak"])
+
+
+@pytest.mark.parametrize("body, message", [
+    ({"estimator": {"theta_max_deg": 500}}, "estimator.theta_max_deg: 500"),
+    ({"estimator": {"mode": "magic"}}, "estimator.mode: 'magic'; choose one of paper, improved"),
+    ({"sinks": {"vrchat": {"port": 1}}}, "not a setting the dashboard changes"),
+    ({"estimator": {"foot_step_gain": [1, 2]}}, "estimator.foot_step_gain"),
+    ([1, 2], "expected an object"),
+])
+def test_a_bad_setting_is_one_line_and_changes_nothing(bridge, body, message):
+    before = json.loads(bridge.request("GET", "/api/settings")[2])
+    status, _, out = bridge.request("POST", "/api/settings", body)
+    err = json.loads(out)["error"]
+    assert status == 400 and message in err and "\n" not in err
+    assert json.loads(bridge.request("GET", "/api/settings")[2]) == before
+
+
+def test_two_changes_at_once_both_reach_the_estimator(bridge):
+    svc = bridge.session.service
+    _wait(lambda: svc.estimator is not None, what="the estimator")
+    bodies = [{"estimator": {"theta_max_deg": 45.0}}, {"estimator": {"cog_xz_m_per_cell": 0.07}}]
+    threads = [threading.Thread(target=bridge.request, args=("POST", "/api/settings", b))
+               for b in bodies]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    cell = sum(svc.calibration.standing_kg) / 8
+    _wait(lambda: svc.estimator.params.theta_max_deg == 45.0
+          and abs(svc.estimator.params.foot_gain[0] * cell - 0.07) < 1e-9, what="both changes")
+
+
+def test_bad_bodies_are_one_line_errors(bridge):
+    conn = http.client.HTTPConnection("127.0.0.1", bridge.port, timeout=10)
+    deep = b"[" * 100000 + b"]" * 100000
+    for body, message in ((b"{nope", "not valid JSON"), (b"[" * 40000, "not valid JSON"),
+                          (b'{"estimator": {"theta_max_deg": NaN}}', "not a finite number")):
+        conn.request("POST", "/api/settings", body=body,
+                     headers={"Content-Type": "application/json"})
+        r = conn.getresponse()
+        err = json.loads(r.read())["error"]
+        assert r.status == 400 and message in err and "\n" not in err, err
+        conn.close()
+    conn.request("POST", "/api/settings", body=deep[:60000],
+                 headers={"Content-Type": "application/json"})
+    assert conn.getresponse().status == 400
+    conn.close()
+    assert bridge.state()["state"] == "running"         # and the bridge went on
+
+
+def test_closing_with_streams_open_does_not_hang(tmp_path):
+    b = Running(tmp_path)
+    conns, responses = [], []
+    closer = threading.Thread(target=b.close)
+    try:
+        for _ in range(3):
+            c = http.client.HTTPConnection("127.0.0.1", b.port, timeout=10)
+            c.request("GET", "/api/stream")
+            r = c.getresponse()
+            assert r.fp.readline() == b"retry: 1000\n"
+            conns.append(c)
+            responses.append(r)
+        idle = http.client.HTTPConnection("127.0.0.1", b.port, timeout=10)
+        idle.connect()                               # a browser's idle pre-connection
+        conns.append(idle)
+        closer.start()
+        closer.join(10)
+        assert not closer.is_alive()
+    finally:
+        if not closer.is_alive() and closer.ident is None:
+            b.close()
+        for c in conns:
+            c.close()
+
+
+def test_too_many_streams_are_refused(bridge):
+    from bridge.dashboard.server import MAX_STREAMS
+
+    conns, responses = [], []      # the responses are kept: a dropped one closes its stream
+    try:
+        for _ in range(MAX_STREAMS + 1):
+            c = http.client.HTTPConnection("127.0.0.1", bridge.port, timeout=10)
+            c.request("GET", "/api/stream")
+            conns.append(c)
+            responses.append(c.getresponse())
+        assert [r.status for r in responses] == [200] * MAX_STREAMS + [503]
+        assert b"live streams are open already" in responses[-1].read()
+    finally:
+        for c in conns:
+            c.close()
+
+
+def test_other_pages_cannot_drive_the_bridge(bridge):
+    status, _, body = bridge.request("GET", "/api/state", headers={"Host": "evil.example:80"})
+    assert status == 403 and b"answers only to 127.0.0.1" in body
+    status, _, body = bridge.request("GET", "/api/stream",
+                                     headers={"Sec-Fetch-Site": "cross-site"})
+    assert status == 403 and b"other sites" in body
+    status, _, body = bridge.request("POST", "/api/calibration/start", {},
+                                     headers={"Origin": "http://evil.example"})
+    assert status == 403 and bridge.session.service.calibrating is None
+    conn = http.client.HTTPConnection("127.0.0.1", bridge.port, timeout=10)
+    conn.request("POST", "/api/settings", body="estimator.mode=improved",
+                 headers={"Content-Type": "application/x-www-form-urlencoded"})
+    assert conn.getresponse().status == 415                   # a cross-site form
+    conn.close()
+    status, _, body = bridge.request("POST", "/api/calibration/start", {"walk": "yes"})
+    assert status == 400 and json.loads(body)["error"] == "walk: expected true or false"
+
+
+def test_the_calibration_wizard_runs_through_the_api(bridge):
+    _wait(lambda: bridge.session.service.estimator is not None, what="the estimator")
+    status, _, _ = bridge.request("POST", "/api/calibration/start", {"walk": False})
+    assert status == 200
+    seen = set()
+
+    def done():
+        c = bridge.state()["calibration"]
+        if c["active"]:
+            seen.add(c["step"])
+            assert c["steps"] == ["stand", "twist_right", "twist_left"]
+        return not c["active"] and c["last"]
+    last = _wait(done, timeout_s=30, what="the calibration to end")
+    assert last.startswith("calibration complete"), last
+    assert seen >= {"stand", "twist_left"}
+    assert bridge.state()["state"] == "running"
+
+
+def test_a_taken_port_is_a_warning_not_a_failed_start(bridge):
+    cfg = with_overrides(defaults(), dashboard={"port": bridge.port})
+    assert start_dashboard(bridge.session, cfg, config_path=bridge.config_path,
+                           calibration_path=None) is None
+    assert "cannot listen on 127.0.0.1" in bridge.session.notes[-1]
+
+
+def test_the_dashboard_command_finds_the_running_bridge(bridge):
+    r = subprocess.run([sys.executable, "-m", "bridge", "dashboard", "--no-browser", "--port",
+                        str(bridge.port)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"http://127.0.0.1:{bridge.port}/ (running")
+
+
+def test_the_dashboard_command_without_a_bridge_is_one_line(tmp_path):
+    port = free_tcp_port()             # nothing listens there
+    r = subprocess.run([sys.executable, "-m", "bridge", "dashboard", "--no-browser", "--port",
+                        str(port)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert "no slipper-bridge dashboard answers" in r.stderr
+
+
+def test_a_failed_step_says_why_and_retry_finishes_it(bridge, monkeypatch):
+    import bridge.calibration.live as live
+
+    _wait(lambda: bridge.session.service.estimator is not None, what="the estimator")
+    real = live.sim_activity
+    # the simulated user keeps stepping when asked to stand still
+    monkeypatch.setattr(live, "sim_activity", lambda step: "step" if step == "stand"
+                        else real(step))
+    assert bridge.request("POST", "/api/calibration/start", {})[0] == 200
+    failed = _wait(lambda: (c := bridge.state()["calibration"]).get("failed") and c,
+                   timeout_s=20, what="the stand step to fail")
+    assert failed["step"] == "stand" and "stand still and retry" in failed["message"]
+    assert bridge.state()["state"] == "calibrating"        # the outputs stay paused
+    monkeypatch.setattr(live, "sim_activity", real)          # now the user stands still
+    assert bridge.request("POST", "/api/calibration/retry", {})[0] == 200
+    last = _wait(lambda: not (c := bridge.state()["calibration"])["active"] and c["last"],
+                 timeout_s=30, what="the calibration to end")
+    assert last.startswith("calibration complete")

@@ -1,0 +1,117 @@
+"""The dashboard end to end in a real headless browser: Debian's Chromium driven by Playwright
+(installed by .ci/run; skipped elsewhere when absent, a failure in CI). The page loads, its live
+values change while sim://tour runs, the calibration wizard completes against sim://, and a gain
+typed into the page reaches the estimator."""
+
+from __future__ import annotations
+
+import shutil
+import time
+
+import pytest
+
+from tests.conftest import in_ci
+from tests.helpers import wait_for as _wait
+from tests.test_dashboard import Running
+
+expect = None      # playwright's, imported with it by the browser fixture
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync"]
+
+
+@pytest.fixture(scope="module")
+def browser():
+    global expect
+    try:
+        from playwright.sync_api import expect as pw_expect
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        if in_ci():
+            pytest.fail("CI needs playwright (the test extra)")
+        pytest.skip("playwright is not installed")
+    if not shutil.which(CHROMIUM):
+        if in_ci():
+            pytest.fail("CI needs Debian's chromium (.ci/run installs it)")
+        pytest.skip("chromium is not installed")
+    expect = pw_expect
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser, tmp_path):
+    bridge = Running(tmp_path)
+    pg = browser.new_page(viewport={"width": 1400, "height": 1000})
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    pg.goto(f"http://127.0.0.1:{bridge.port}/")
+    yield pg, bridge, errors
+    pg.close()
+    bridge.close()
+
+
+def _text(pg, selector: str) -> str:
+    return pg.locator(selector).inner_text()
+
+
+def test_the_page_shows_the_live_bridge(page):
+    pg, _, errors = page
+    expect(pg.locator("#state")).to_have_text("running", timeout=15000)
+    first = int(_text(pg, "#frames"))
+    time.sleep(1.0)
+    assert int(_text(pg, "#frames")) > first   # live: the count moves on
+    assert 40 < float(_text(pg, "#loads-sum")) < 100
+    assert _text(pg, "#link") == "live"
+    assert _text(pg, "#sinks").startswith("vrchat")
+    # the slippers' canvas is drawn (not blank)
+    drawn = pg.evaluate("""() => {
+        const c = document.getElementById('slippers');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let lit = 0; for (let i = 3; i < d.length; i += 4) if (d[i]) lit++;
+        return lit; }""")
+    assert drawn > 10000
+    assert errors == []
+
+
+def test_the_wizard_completes_in_the_page(page):
+    pg, bridge, errors = page
+    expect(pg.locator("#state")).to_have_text("running", timeout=15000)
+    pg.click("#cal-start")
+    expect(pg.locator("#state")).to_have_text("calibrating", timeout=10000)
+    assert pg.locator("#cal-cancel").is_visible()
+    assert "stand" in _text(pg, "#cal-steps")
+    # the page's own CSP forbids evaluated strings, so every wait is a locator's
+    expect(pg.locator("#cal-status")).to_contain_text("calibration complete", timeout=40000)
+    assert not pg.locator("#cal-cancel").is_visible()
+    assert bridge.session.service.last_calibration.startswith("calibration complete")
+    assert errors == []
+
+
+def test_a_gain_typed_in_the_page_reaches_the_estimator(page):
+    pg, bridge, errors = page
+    svc = bridge.session.service
+    _wait(lambda: svc.estimator is not None, what="the estimator")
+    field = pg.locator('[name="estimator.theta_max_deg"]')
+    field.wait_for(timeout=10000)
+    field.fill("30")
+    field.press("Enter")
+    pg.locator("#settings-msg").filter(has_text="applied").wait_for(timeout=10000)
+    _wait(lambda: svc.estimator.params.theta_max_deg == 30.0, what="the gain in the estimator")
+    bad = pg.locator('[name="locomotion.dead_zone"]')
+    bad.fill("7")
+    bad.press("Enter")
+    pg.locator("#settings-msg").filter(has_text="locomotion.dead_zone").wait_for(timeout=10000)
+    assert "invalid" in bad.get_attribute("class")
+    pg.click("#save")
+    pg.locator("#settings-msg").filter(has_text="saved estimator.theta_max_deg").wait_for(
+        timeout=10000)
+    assert "theta_max_deg = 30.0" in bridge.config_path.read_text()
+    # the one error is the refused dead zone, which the browser logs as a failed request
+    assert errors == ["Failed to load resource: the server responded with a status of 400 "
+                      "(Bad Request)"]
