@@ -305,3 +305,22 @@ def test_a_failed_step_says_why_and_retry_finishes_it(bridge, monkeypatch):
     last = _wait(lambda: not (c := bridge.state()["calibration"])["active"] and c["last"],
                  timeout_s=30, what="the calibration to end")
     assert last.startswith("calibration complete")
+
+
+def test_no_snapshot_is_built_while_no_page_looks(tmp_path):
+    b = Running(tmp_path)
+    try:
+        _wait(lambda: b.session.service.stats.frames > 30, what="frames")
+        time.sleep(0.3)
+        assert b.dash.feed.latest()[0] == 0          # nobody asked: nothing built
+        conn = http.client.HTTPConnection("127.0.0.1", b.port, timeout=10)
+        conn.request("GET", "/api/stream")
+        r = conn.getresponse()
+        r.fp.readline()
+        r.fp.readline()
+        first = json.loads(r.fp.readline()[6:])       # the first event is a full snapshot
+        assert first["device"]["frames"] > 30
+        conn.close()
+        assert b.dash.feed.latest()[0] > 0
+    finally:
+        b.close()

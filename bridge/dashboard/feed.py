@@ -39,13 +39,16 @@ class DashboardFeed:
         self._cond = threading.Condition()
         self._seq = 0
         self._data = b"{}"
+        self._published_at: float | None = None
         self.closed = False
+        # whether anyone looks: with no page open no snapshot is built (set by the server)
+        self.wanted: Callable[[], bool] = lambda: True
         service.observers.append(self.observe)
 
     # -- tick thread ------------------------------------------------------------------------------
     def observe(self, service: Service) -> None:
         now = self._clock()
-        if now < self._next:
+        if now < self._next or not self.wanted():
             return
         # on schedule, not "a period after the last one": ticks come every 10-12.5 ms, and
         # the latter would publish only every second one of a 60 Hz period
@@ -54,12 +57,24 @@ class DashboardFeed:
         with self._cond:
             self._seq += 1
             self._data = data
+            self._published_at = now
             self._cond.notify_all()
 
     # -- any thread -------------------------------------------------------------------------------
     def latest(self) -> tuple[int, bytes]:
         with self._cond:
             return self._seq, self._data
+
+    def fresh(self, max_age_s: float, timeout_s: float) -> bytes:
+        """A snapshot at most ``max_age_s`` old, waiting up to ``timeout_s`` for one (the
+        feed only publishes while someone looks, so the last one may be old)."""
+        with self._cond:
+            now = self._clock()
+            if self._published_at is not None and now - self._published_at <= max_age_s:
+                return self._data
+            seq = self._seq
+            self._cond.wait_for(lambda: self._seq != seq or self.closed, timeout_s)
+            return self._data
 
     def wait_newer(self, seq: int, timeout_s: float) -> tuple[int, bytes]:
         """The first snapshot after ``seq`` (or the current one after ``timeout_s``)."""

@@ -23,6 +23,7 @@ import contextlib
 import json
 import logging
 import threading
+import time
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -42,6 +43,9 @@ log = logging.getLogger(__name__)
 HOST = "127.0.0.1"
 MAX_BODY = 64 * 1024
 KEEPALIVE_S = 1.0
+WANTED_AFTER_ASK_S = 5.0   # keep snapshots coming this long after a /api/state
+FRESH_S = 0.1              # /api/state answers with a snapshot no older than this ...
+FRESH_WAIT_S = 0.5         # ... waiting this long for one at most
 MAX_STREAMS = 8            # open live streams at once (a few tabs); more get 503
 SAME_SITE = ("same-origin", "none")   # Sec-Fetch-Site of the page itself, or typed/bookmarked
 ASSETS = {"/": ("index.html", "text/html; charset=utf-8"),
@@ -67,6 +71,8 @@ class Dashboard:
         self._lock = threading.Lock()
         self._conns: set = set()           # every open connection, shut down on close
         self.streams = 0
+        self._asked_at = -1e9              # the last /api/state, monotonic
+        self.feed.wanted = self._wanted
         self._assets = {path: (_read_asset(name), ctype) for path, (name, ctype) in ASSETS.items()}
         handler = type("Handler", (_Handler,), {"dashboard": self})
         try:
@@ -103,6 +109,14 @@ class Dashboard:
                 c.shutdown(socket.SHUT_RDWR)
         self.httpd.server_close()    # joins the handlers, which all end now
         self._thread.join(timeout=5)
+
+    def _wanted(self) -> bool:
+        """Snapshots are built while a page streams, or shortly after a /api/state."""
+        return self.streams > 0 or time.monotonic() - self._asked_at < WANTED_AFTER_ASK_S
+
+    def state(self) -> bytes:
+        self._asked_at = time.monotonic()
+        return self.feed.fresh(FRESH_S, FRESH_WAIT_S)
 
     def _track(self, conn: object, add: bool) -> None:
         with self._lock:
@@ -212,7 +226,7 @@ class _Handler(BaseHTTPRequestHandler):
             csp = {"Content-Security-Policy": "default-src 'self'; img-src 'self' data:"}
             self._send(HTTPStatus.OK, body, ctype, csp if path == "/" else None)
         elif path == "/api/state":
-            self._send(HTTPStatus.OK, d.feed.latest()[1], "application/json")
+            self._send(HTTPStatus.OK, d.state(), "application/json")
         elif path == "/api/stream":
             if not d._stream_slot(True):
                 self._error(HTTPStatus.SERVICE_UNAVAILABLE,
@@ -236,7 +250,7 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_header("Cache-Control", "no-store")
         self.send_header("X-Content-Type-Options", "nosniff")
         self.end_headers()
-        seq = -1
+        seq = d.feed.latest()[0]      # from the next snapshot on (one comes within 17 ms)
         try:
             self.wfile.write(b"retry: 1000\n\n")
             # the feed publishes at most 60 times a second: each event goes out at once
