@@ -202,3 +202,24 @@ class TestOscEndpointSink(SinkSuite):
         assert tags <= {"T", "F"} and tags          # a bool is OSC True/False
         assert {m[2] for m in cap.messages if m[1] == "/avatar/parameters/HipY"} == {"f"}
         assert max(v[0] for v in cap.values("/input/Vertical")) > 0.1
+
+
+def test_a_sink_nobody_watches_keeps_its_memory_bounded():
+    """The output-rate window is trimmed as frames are written, not only when a status line
+    reads it: an unwatched run grew by 32 bytes a write (46 MB an hour with four sinks)."""
+    from bridge.sinks.base import RATE_WINDOW_S, Sink
+
+    class Null(Sink):
+        name = "null"
+
+        def _write(self, tick) -> None:
+            pass
+
+    now = [0.0]
+    sink = Null(clock=lambda: now[0])
+    for k in range(20000):                     # 200 s at 100 frames/s
+        now[0] = k * 0.01
+        sink.write(None)   # type: ignore[arg-type]  # Null ignores the tick
+    assert sink.written == 20000
+    assert len(sink._out_times) <= RATE_WINDOW_S / 0.01 + 1
+    assert sink.rate_out_hz == pytest.approx(100.0, abs=1.0)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import socket
+import time
 
 from bridge.errors import ConfigError
 
@@ -50,10 +51,14 @@ def parse_host_port(text: str, default_port: int | None = None) -> tuple[str, in
     return host, port
 
 
+PROBE_EVERY_S = 0.1      # how often a send asks whether an earlier datagram was refused
+
+
 class UdpSender:
     def __init__(self, host: str, port: int) -> None:
         self.host, self.port = host, port
         self._sock: socket.socket | None = None
+        self._probe_at = 0.0
         self._open()
 
     def _open(self) -> None:
@@ -69,6 +74,7 @@ class UdpSender:
         old = self._sock
         self.host, self.port = host, port
         self._open()
+        self._probe_at = 0.0
         if old is not None:
             old.close()
 
@@ -96,12 +102,18 @@ class UdpSender:
         if not sent and error is not None:
             raise error
 
-    def check_refused(self) -> None:
+    def check_refused(self, now: float | None = None) -> None:
         """Raise ConnectionRefusedError if an earlier datagram was refused (ICMP port
         unreachable). Linux reports that to the next send as well; Windows only to a recv
-        (WSAECONNRESET), so a non-blocking recv asks, the same on both."""
+        (WSAECONNRESET), so a non-blocking recv asks, the same on both. From ``send`` it asks
+        at most every PROBE_EVERY_S (a syscall and an exception per send were 4 % of the
+        bridge's CPU with three sinks at 100 frames/s)."""
         if self._sock is None:
             return
+        if now is not None:
+            if now < self._probe_at:
+                return
+            self._probe_at = now + PROBE_EVERY_S
         try:
             self._sock.recv(1)      # nothing is sent to this socket; a stray datagram is dropped
         except (BlockingIOError, InterruptedError):
@@ -115,7 +127,7 @@ class UdpSender:
         """Send one datagram; raises OSError (refused, unreachable, buffer full)."""
         if self._sock is None:
             raise OSError("sender is closed")
-        self.check_refused()
+        self.check_refused(time.monotonic())
         self._sock.send(data)
 
     def close(self) -> None:

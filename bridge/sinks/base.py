@@ -82,7 +82,13 @@ class Sink:
                 self._next_t + period, tick.t_s - period)
         if self._guard(self._write, tick):
             self.written += 1
-            self._out_times.append(self._clock())
+            now = self._clock()
+            q = self._out_times
+            q.append(now)
+            # trimmed here too, not only when someone reads the rate: a run that nobody watches
+            # (no status line, no tray) grew by 32 bytes per write, 46 MB an hour with 4 sinks
+            while now - q[0] > RATE_WINDOW_S:
+                q.popleft()
 
     def idle(self) -> None:
         """Called when a tick had no new frame (source stalled or slow)."""

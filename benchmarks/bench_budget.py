@@ -1,0 +1,201 @@
+"""Benchmark (not a test): issue 10's latency and CPU budget, for the bridge as a user runs it.
+
+    python benchmarks/bench_budget.py [--seconds 60] [--rate 100] [--load]
+
+A real ``slipper-bridge run`` process reads a real pty as its serial port. This script is the
+device and the three receivers:
+- a writer thread writes one samples frame per period into the pty master and notes when
+  ``os.write`` returned (the frame's last byte is then on the port);
+- three loopback UDP sockets stand for VRChat, the VMT driver and a VMC receiver. All three
+  sinks are on and send every frame.
+
+Figures:
+- **Latency per sink**: from a frame's last byte to the first datagram of that sink that arrives
+  after it, before the next frame. It includes the pty, the reader thread, the tick, encoding,
+  the send and this process's wake-up, so it is an upper bound on "inside the bridge".
+- **CPU** of the bridge process, user + sys, read from /proc over the run after a 5 s warm-up
+  (imports and start-up are not counted), as a share of one core.
+- **Frames**: written, estimated (the bridge's own count), and the sinks' datagrams.
+
+``--load`` keeps one core busy in another process while it runs: the output must still follow
+the input (a frame late is dropped, not queued).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import os
+import platform
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import tty
+from pathlib import Path
+
+from bridge.calibration.model import Calibration, save_calibration
+from bridge.protocols.slipper import encode_samples
+
+SINKS = ("vrchat", "vmt", "vmc")
+WARMUP_S = 5.0
+
+
+def pct(xs: list[float], p: float) -> float:
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(p * (len(xs) - 1)))] if xs else float("nan")
+
+
+def cpu_s(pid: int) -> float:
+    """User + sys seconds of ``pid`` so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _burn(stop: multiprocessing.synchronize.Event) -> None:  # type: ignore[name-defined]
+    x = 0
+    while not stop.is_set():
+        x = (x * 31 + 7) % 1000003
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--rate", type=float, default=100.0, help="device frames per second")
+    ap.add_argument("--load", action="store_true", help="keep one core busy meanwhile")
+    ap.add_argument("--profile", metavar="FILE.svg",
+                    help="sample the bridge with py-spy (if installed) into a flame graph")
+    args = ap.parse_args()
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}, {platform.system()} {platform.release()}")
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    port_path = os.ttyname(slave)
+    rx = {}
+    for name in SINKS:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        s.settimeout(0.2)
+        rx[name] = s
+    tmp = Path(tempfile.mkdtemp(prefix="slipper-budget-"))
+    cal = Calibration(standing_kg=(8.75,) * 8, twist_right_kg=(7.0, 7.0),
+                      twist_left_kg=(-7.0, -7.0), offset_counts=(0.0,) * 8,
+                      scale_kg_per_count=(8.75e-5,) * 8)
+    save_calibration(cal, tmp / "cal.json")
+    (tmp / "config.toml").write_text(f"""version = 2
+[source]
+url = "{port_path}"
+calibration = "{tmp / 'cal.json'}"
+[sinks.vrchat]
+host = "127.0.0.1"
+port = {rx['vrchat'].getsockname()[1]}
+head_yaw = "off"
+[sinks.vmt]
+enabled = true
+port = {rx['vmt'].getsockname()[1]}
+listen_port = 0
+[sinks.vmc]
+enabled = true
+port = {rx['vmc'].getsockname()[1]}
+rate_hz = 0.0
+[poses]
+openvr = "off"
+vrchat = false
+[oscquery]
+enabled = false
+[dashboard]
+enabled = false
+""")
+    arrivals: dict[str, list[float]] = {n: [] for n in SINKS}
+    writes: list[float] = []
+    stop = threading.Event()
+
+    def receive(name: str) -> None:
+        s = rx[name]
+        while not stop.is_set():
+            try:
+                s.recv(65535)
+            except TimeoutError:
+                continue
+            arrivals[name].append(time.perf_counter())
+
+    env = {**os.environ, "SLIPPER_BRIDGE_CONFIG_DIR": str(tmp),
+           "SLIPPER_BRIDGE_LOG_DIR": str(tmp / "logs")}
+    proc = subprocess.Popen([sys.executable, "-m", "bridge", "run", "--config",
+                             str(tmp / "config.toml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    threads = [threading.Thread(target=receive, args=(n,), daemon=True) for n in SINKS]
+    for t in threads:
+        t.start()
+    burner = None
+    burn_stop = multiprocessing.Event()
+    if args.load:
+        burner = multiprocessing.Process(target=_burn, args=(burn_stop,), daemon=True)
+        burner.start()
+    period = 1.0 / args.rate
+    time.sleep(2.0)                       # the bridge starts and opens the port
+    spy = None
+    if args.profile:
+        fmt = ["--format", "raw"] if args.profile.endswith(".txt") else []
+        spy = subprocess.Popen(["py-spy", "record", "--threads", *fmt, "-o", args.profile,
+                                "-d", str(int(WARMUP_S + args.seconds)), "-p", str(proc.pid)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    n_total = int((WARMUP_S + args.seconds) * args.rate)
+    t_next = time.perf_counter()
+    cpu0 = None
+    measured_from = None
+    for i in range(n_total):
+        while (now := time.perf_counter()) < t_next:
+            time.sleep(min(0.0005, t_next - now))
+        os.write(master, encode_samples(i & 0xFFFF, [100_000 + (i % 7) * 50] * 8))
+        writes.append(time.perf_counter())
+        t_next += period
+        if cpu0 is None and i >= WARMUP_S * args.rate:
+            cpu0, measured_from = cpu_s(proc.pid), i
+    cpu1 = cpu_s(proc.pid)
+    if spy is not None:
+        spy.wait(30)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=20)
+    stop.set()
+    for t in threads:
+        t.join(5)
+    if burner is not None:
+        burn_stop.set()
+        burner.join(5)
+    os.close(master)
+    os.close(slave)
+    assert measured_from is not None and cpu0 is not None
+
+    w = writes[measured_from:]
+    print(f"{args.rate:g} frames/s for {args.seconds:g} s (after {WARMUP_S:g} s of warm-up), "
+          f"sinks: {', '.join(SINKS)}" + (", one core kept busy" if args.load else ""))
+    for name in SINKS:
+        arr = arrivals[name]
+        lat, j = [], 0
+        for k, t_w in enumerate(w):
+            t_end = w[k + 1] if k + 1 < len(w) else t_w + period
+            while j < len(arr) and arr[j] < t_w:
+                j += 1
+            if j < len(arr) and arr[j] < t_end:
+                lat.append((arr[j] - t_w) * 1000)
+        print(f"  {name:7s} latency median {statistics.median(lat):.2f} ms, p99 "
+              f"{pct(lat, 0.99):.2f} ms, max {max(lat):.2f} ms; {len(lat)} of {len(w)} frames "
+              f"answered within their period ({len(arr)} datagrams in all)")
+    used = cpu1 - cpu0
+    print(f"  CPU of the bridge process: {used:.2f} s user+sys over {args.seconds:g} s = "
+          f"{100 * used / args.seconds:.2f} % of one core")
+    summary = [line for line in out.splitlines() if line.startswith("stopped after")]
+    print(f"  bridge: {summary[-1] if summary else err.strip()[-300:]}")
+    print(f"  frames written: {len(writes)}")
+    return 0 if proc.returncode == 0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
