@@ -1,0 +1,109 @@
+"""Property-based fuzzing of the file parsers a user feeds (issue 10): whatever the bytes, the
+config loader, the calibration loader and the replay CSV reader answer with their own one-line
+error, never another exception."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+from bridge.calibration.model import load_calibration
+from bridge.config import load_config
+from bridge.csvformat import CsvFormatError, read_load_csv
+from bridge.errors import CalibrationError, ConfigError
+
+FUZZ = settings(max_examples=150, deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
+TMP = Path(tempfile.mkdtemp(prefix="slipper-fuzz-"))
+
+json_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-10**6, 10**6)
+    | st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=20),
+    lambda inner: st.lists(inner, max_size=10) | st.dictionaries(st.text(max_size=15), inner,
+                                                                  max_size=8),
+    max_leaves=30)
+
+CAL_KEYS = ["format", "version", "standing_kg", "twist_right_kg", "twist_left_kg",
+            "offset_counts", "scale_kg_per_count", "user_mass_kg", "note", "gait", "created"]
+
+
+def _one_line(e: Exception) -> None:
+    assert str(e) and "\n" not in str(e).strip(), repr(e)
+
+
+@FUZZ
+@given(st.binary(max_size=400))
+def test_any_bytes_as_a_config_file_are_a_config_error(data):
+    p = TMP / "config.toml"
+    p.write_bytes(data)
+    try:
+        load_config(p)
+    except ConfigError as e:
+        _one_line(e)
+
+
+@FUZZ
+@given(st.dictionaries(st.sampled_from(["version", "source", "estimator", "sinks", "locomotion",
+                                         "dashboard", "poses", "x"]),
+                       st.dictionaries(st.text(max_size=12),
+                                       st.integers(-5, 70000) | st.floats() | st.text(max_size=8)
+                                       | st.lists(st.floats(), max_size=4) | st.booleans(),
+                                       max_size=5) | st.integers(0, 5),
+                       max_size=5))
+def test_any_tables_as_a_config_are_a_config_or_a_config_error(tables):
+    lines = []
+    for name, value in tables.items():
+        if isinstance(value, dict):
+            lines.append(f"[{name}]")
+            lines += [f"{json.dumps(k)} = {json.dumps(v)}" for k, v in value.items()]
+        else:
+            lines.insert(0, f"{name} = {value}")
+    p = TMP / "tables.toml"
+    p.write_text("\n".join(lines) + "\n")
+    try:
+        load_config(p)
+    except ConfigError as e:
+        _one_line(e)
+
+
+@FUZZ
+@given(st.dictionaries(st.sampled_from(CAL_KEYS), json_values, max_size=11))
+def test_any_json_as_a_calibration_is_a_calibration_error(d):
+    p = TMP / "cal.json"
+    p.write_text(json.dumps(d))
+    try:
+        load_calibration(p)
+    except CalibrationError as e:
+        _one_line(e)
+
+
+@FUZZ
+@given(st.binary(max_size=300))
+def test_any_bytes_as_a_calibration_file_are_a_calibration_error(data):
+    p = TMP / "cal.bin"
+    p.write_bytes(data)
+    try:
+        load_calibration(p)
+    except CalibrationError as e:
+        _one_line(e)
+
+
+@FUZZ
+@given(st.lists(st.lists(st.text(alphabet="0123456789.-eE,na", max_size=8), max_size=12),
+                max_size=8),
+       st.booleans())
+@example([["0.01", "1", "2", "3", "4", "5", "6", "7", "8"]], True)     # a good row parses
+def test_any_rows_as_a_recording_are_rows_or_a_csv_error(rows, header):
+    text = ("t_s,L0,L1,L2,L3,L4,L5,L6,L7\n" if header else "") + "\n".join(
+        ",".join(r) for r in rows)
+    p = TMP / "rec.csv"
+    p.write_text(text)
+    try:
+        for row in read_load_csv(p):
+            assert len(row.loads_kg) == 8
+    except CsvFormatError as e:
+        _one_line(e)
