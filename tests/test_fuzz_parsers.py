@@ -107,3 +107,32 @@ def test_any_rows_as_a_recording_are_rows_or_a_csv_error(rows, header):
             assert len(row.loads_kg) == 8
     except CsvFormatError as e:
         _one_line(e)
+
+
+osc_like = st.one_of(
+    st.binary(max_size=200),
+    st.builds(lambda a, b: b"#bundle\x00" + a + b, st.binary(min_size=8, max_size=8),
+              st.binary(max_size=120)),
+    st.builds(lambda addr, tags, rest: addr + b"\x00" * (4 - len(addr) % 4) + b"," + tags
+              + b"\x00" * (4 - (len(tags) + 1) % 4) + rest,
+              st.binary(min_size=1, max_size=12).map(lambda b: b"/" + b.replace(b"\x00", b"")),
+              st.text(alphabet="ifsbhtdcrmTFNIS[]", max_size=6).map(str.encode),
+              st.binary(max_size=60)),
+)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.lists(osc_like, min_size=1, max_size=5))
+def test_any_datagram_on_our_osc_port_is_parsed_or_counted(datagrams):
+    from bridge.net.osc_receiver import OscReceiver
+
+    rx = OscReceiver("127.0.0.1", 0)        # bound, not started: the parser is fed directly
+    try:
+        for data in datagrams:
+            rx.feed(data, 0.0)              # never raises, whatever the bytes
+        assert rx.malformed <= len(datagrams)
+        assert rx.received == len(rx.queue) + rx.dropped
+        for _, address, args in rx.queue:
+            assert isinstance(address, str) and isinstance(args, tuple)
+    finally:
+        rx.close()
