@@ -15,7 +15,6 @@ from typing import TextIO
 
 from bridge.calibration.model import Calibration
 from bridge.config import Config
-from bridge.locomotion import LocomotionParams
 from bridge.protocols.vrchat import (
     DEFAULT_HOST,
     DEFAULT_RECEIVE_PORT,
@@ -170,13 +169,11 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                     host, port, note = found[0], found[1], f"OSCQuery: {found[2]}"
             if host is None:
                 host, note = DEFAULT_HOST, "default"
-            lc = cfg.locomotion
             vrchat = VRChatSink(
                 host, port, mode=cfg.vrchat.mode, rate_hz=cfg.vrchat.rate_hz or None,
                 height_m=cfg.estimator.height_m, head_yaw=cfg.vrchat.head_yaw,
                 trackers=TrackerIds(*cfg.vrchat.tracker_ids),
-                locomotion=LocomotionParams(lc.walk_speed_mps, lc.turn_speed_dps, lc.dead_zone,
-                                            lc.window_s, lc.smoothing_s),
+                locomotion=cfg.locomotion.params(),
                 foot_tracker_height_m=cfg.vrchat.foot_tracker_height_m,
                 head_offset_m=tuple(cfg.vrchat.head_offset_m),
                 send_trackers=cfg.vrchat.trackers, target_note=note)
@@ -254,11 +251,8 @@ def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]
     if cfg.endpoints:
         from bridge.sinks.osc_endpoints import OscEndpointSink
 
-        lc = cfg.locomotion
         for spec in cfg.endpoints:
-            ep = OscEndpointSink(spec, LocomotionParams(lc.walk_speed_mps, lc.turn_speed_dps,
-                                                        lc.dead_zone, lc.window_s,
-                                                        lc.smoothing_s))
+            ep = OscEndpointSink(spec, cfg.locomotion.params())
             closers.append(ep.close)
             sinks.append(ep)
             notes.append(f"OSC endpoint {spec.name} -> {ep.target} ({len(spec.values)} values)")

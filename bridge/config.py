@@ -12,9 +12,12 @@ import math
 import tomllib
 from dataclasses import MISSING, Field, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from bridge.errors import ConfigError
+
+if TYPE_CHECKING:
+    from bridge.locomotion import LocomotionParams
 
 
 def _port(v: int) -> str | None:
@@ -170,6 +173,13 @@ class LocomotionConfig:
     dead_zone: float = opt(0.1, _fraction)
     window_s: float = opt(0.5, _positive)
     smoothing_s: float = opt(0.15, _non_negative)
+
+    def params(self) -> LocomotionParams:
+        """The LocomotionParams these keys stand for."""
+        from bridge.locomotion import LocomotionParams
+
+        return LocomotionParams(self.walk_speed_mps, self.turn_speed_dps, self.dead_zone,
+                                self.window_s, self.smoothing_s)
 
 
 @dataclass(frozen=True)
@@ -510,12 +520,12 @@ def set_values(cfg: Config, changes: dict[str, dict[str, Any]]) -> Config:
     return out
 
 
-def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path:
+def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | None:
     """Write ``changes`` into the config file at ``path`` (created with the defaults when
     missing), atomically; the previous file is kept as ``config.toml.bak``. Only the keys in
     ``changes`` change: the rest of the file, comments included, stays as it was, and what the
     environment or the command line set is not written. The new text is read back and checked
-    before it replaces the file. Returns the backup's path (or the file's when there was none).
+    before it replaces the file. Returns the backup's path, or None when there was no file.
     """
     import shutil
 
@@ -546,7 +556,7 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path:
     else:
         p.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(p, text)
-    return backup if exists else p
+    return backup if exists else None
 
 
 def _set_key(text: str, table: str, key: str, value: str) -> str:

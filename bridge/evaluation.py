@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -125,16 +125,24 @@ def still_t(t: Sequence[float], loads: np.ndarray, t_end: float) -> float:
     return t[moving[-1]] if moving else t_end
 
 
+def _waist_xz(f: RigFrame) -> tuple[float, float]:
+    return f.waist.position[0], f.waist.position[2]
+
+
+def _moved_m(frames: Sequence[RigFrame], t0: float,
+             where: Callable[[RigFrame], tuple[float, float]] = _xz) -> float:
+    """The farthest ``where`` gets, from ``t0`` on, from where it was at ``t0``."""
+    x0, z0 = where(_at(frames, t0))
+    return max(math.hypot(where(f)[0] - x0, where(f)[1] - z0) for f in frames if f.t_s >= t0)
+
+
 def creep_m(frames: Sequence[RigFrame], t_still: float) -> float:
     """Visible creep: how far the waist still moves once the user stands still."""
-    x0, _, z0 = _at(frames, t_still).waist.position
-    return max(math.hypot(f.waist.position[0] - x0, f.waist.position[2] - z0)
-               for f in frames if f.t_s >= t_still)
+    return _moved_m(frames, t_still, _waist_xz)
 
 
 def stop_overrun_m(frames: Sequence[RigFrame], t_end: float) -> float:
-    x0, z0 = _xz(_at(frames, t_end))
-    return max(math.hypot(_xz(f)[0] - x0, _xz(f)[1] - z0) for f in frames if f.t_s >= t_end)
+    return _moved_m(frames, t_end)
 
 
 def heading_change(frames: Sequence[RigFrame], t0: float, t1: float) -> float:
@@ -182,22 +190,21 @@ def calibrate_sim(realism: Realism, seed: int = 1) -> Calibration:
 
 def run_case(case: Case, mode: str) -> Result:
     src = SimSource(case.name, script=list(case.script), paced=False, realism=case.realism)
-    rows, totals, loads = [], [], []
+    rows = []
     while (f := src.read()) is not None:
         rows.append((f.t_s, f.values))
-        loads.append(f.values)
-        totals.append((sum(f.values[0:4]), sum(f.values[4:8])))
+    loads = np.array([v for _, v in rows])
+    totals = np.stack([loads[:, 0:4].sum(axis=1), loads[:, 4:8].sum(axis=1)], axis=1)
     frames = list(estimate_rows(rows, calibration=calibrate_sim(case.realism), mode=mode))
-    agree, err = contacts(frames, np.array(totals), src.model.mass_kg)
+    agree, err = contacts(frames, totals, src.model.mass_kg)
     r: dict = {"case": case.name, "mode": mode, "contact_agreement": agree, "step_error": err}
     if case.intent:
         r["start_lag_s"] = start_lag_s(frames, case.intent[0], case.direction)
         r["stop_overrun_m"] = stop_overrun_m(frames, case.intent[1])
-        t_still = still_t([row[0] for row in rows], np.array(loads), case.intent[1])
+        t_still = still_t([row[0] for row in rows], loads, case.intent[1])
         r["creep_m"] = creep_m(frames, t_still)
     if case.in_place:
-        x0, z0 = _xz(frames[0])
-        r["creep_m"] = max(math.hypot(_xz(f)[0] - x0, _xz(f)[1] - z0) for f in frames)
+        r["creep_m"] = _moved_m(frames, frames[0].t_s)
     if case.straight:
         t0, t1 = case.straight
         change = heading_change(frames, t0, t1)

@@ -31,19 +31,20 @@ CAL_KEYS = ["format", "version", "standing_kg", "twist_right_kg", "twist_left_kg
             "offset_counts", "scale_kg_per_count", "user_mass_kg", "note", "gait", "created"]
 
 
-def _one_line(e: Exception) -> None:
-    assert str(e) and "\n" not in str(e).strip(), repr(e)
+def _only_its_own_error(load, error: type[Exception], name: str, data: bytes) -> None:
+    """``load`` a file holding ``data``: it loads, or raises ``error`` in one line."""
+    p = TMP / name
+    p.write_bytes(data)
+    try:
+        load(p)
+    except error as e:
+        assert str(e) and "\n" not in str(e).strip(), repr(e)
 
 
 @FUZZ
 @given(st.binary(max_size=400))
 def test_any_bytes_as_a_config_file_are_a_config_error(data):
-    p = TMP / "config.toml"
-    p.write_bytes(data)
-    try:
-        load_config(p)
-    except ConfigError as e:
-        _one_line(e)
+    _only_its_own_error(load_config, ConfigError, "config.toml", data)
 
 
 @FUZZ
@@ -62,34 +63,20 @@ def test_any_tables_as_a_config_are_a_config_or_a_config_error(tables):
             lines += [f"{json.dumps(k)} = {json.dumps(v)}" for k, v in value.items()]
         else:
             lines.insert(0, f"{name} = {value}")
-    p = TMP / "tables.toml"
-    p.write_text("\n".join(lines) + "\n")
-    try:
-        load_config(p)
-    except ConfigError as e:
-        _one_line(e)
+    _only_its_own_error(load_config, ConfigError, "tables.toml",
+                        ("\n".join(lines) + "\n").encode())
 
 
 @FUZZ
 @given(st.dictionaries(st.sampled_from(CAL_KEYS), json_values, max_size=11))
 def test_any_json_as_a_calibration_is_a_calibration_error(d):
-    p = TMP / "cal.json"
-    p.write_text(json.dumps(d))
-    try:
-        load_calibration(p)
-    except CalibrationError as e:
-        _one_line(e)
+    _only_its_own_error(load_calibration, CalibrationError, "cal.json", json.dumps(d).encode())
 
 
 @FUZZ
 @given(st.binary(max_size=300))
 def test_any_bytes_as_a_calibration_file_are_a_calibration_error(data):
-    p = TMP / "cal.bin"
-    p.write_bytes(data)
-    try:
-        load_calibration(p)
-    except CalibrationError as e:
-        _one_line(e)
+    _only_its_own_error(load_calibration, CalibrationError, "cal.bin", data)
 
 
 @FUZZ
@@ -100,13 +87,12 @@ def test_any_bytes_as_a_calibration_file_are_a_calibration_error(data):
 def test_any_rows_as_a_recording_are_rows_or_a_csv_error(rows, header):
     text = ("t_s,L0,L1,L2,L3,L4,L5,L6,L7\n" if header else "") + "\n".join(
         ",".join(r) for r in rows)
-    p = TMP / "rec.csv"
-    p.write_text(text)
-    try:
+
+    def read(p: Path) -> None:
         for row in read_load_csv(p):
             assert len(row.loads_kg) == 8
-    except CsvFormatError as e:
-        _one_line(e)
+
+    _only_its_own_error(read, CsvFormatError, "rec.csv", text.encode())
 
 
 osc_like = st.one_of(

@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bridge.config import Config, save_values, set_values
-from bridge.locomotion import LocomotionParams
 
 if TYPE_CHECKING:
     from bridge.service import Service
@@ -31,12 +30,6 @@ TUNABLE: tuple[tuple[str, str], ...] = (
     ("locomotion", "dead_zone"),
     ("locomotion", "smoothing_s"),
 )
-
-
-def locomotion_params(cfg: Config) -> LocomotionParams:
-    lc = cfg.locomotion
-    return LocomotionParams(lc.walk_speed_mps, lc.turn_speed_dps, lc.dead_zone, lc.window_s,
-                            lc.smoothing_s)
 
 
 class Settings:
@@ -76,7 +69,7 @@ class Settings:
             # queued under the lock: two changes at once reach the tick in the order applied
             self.service.retune(
                 new.estimator.mode, new.estimator.param_overrides(),
-                locomotion_params(new) if changes.get("locomotion") else None,
+                new.locomotion.params() if changes.get("locomotion") else None,
                 estimator=bool(changes.get("estimator")))
         return self.current()
 
@@ -88,5 +81,5 @@ class Settings:
             self.unsaved = {}
         out = self.current()
         out["saved"] = sorted(f"{s}.{k}" for s, v in changes.items() for k in v)
-        out["backup"] = str(backup) if backup is not None and backup != self.config_path else ""
+        out["backup"] = str(backup) if backup is not None else ""
         return out

@@ -56,21 +56,19 @@ class LowPass2:
         if tau_s < 0:
             raise ValueError("low-pass time constant must be >= 0")
         self.tau_s = tau_s
-        self._a: float | None = None
+        self._a: float | None = None     # None: the next sample starts the filter
         self._b = 0.0
-        self._t: float | None = None
+        self._t = 0.0
 
-    def reset(self, value: float | None = None) -> None:
-        self._a = value
-        self._b = value if value is not None else 0.0
-        self._t = None
+    def reset(self) -> None:
+        self._a = None
 
     def update(self, x: float, t_s: float) -> float:
         if self._a is None or self.tau_s == 0:
             self._a = self._b = x
             self._t = t_s
             return x
-        dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
+        dt = max(0.0, t_s - self._t)
         self._t = t_s
         k = 1.0 - math.exp(-dt / self.tau_s)
         self._a += (x - self._a) * k

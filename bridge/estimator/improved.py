@@ -88,9 +88,7 @@ class _Foot:
     def __init__(self, standing_kg: float, p: ImprovedParams, pattern: StancePattern) -> None:
         self.standing_kg = standing_kg
         self.pattern = pattern
-        rows = pattern.table
-        self.cop_offset = ((sum(r[COP_U] for r in rows) / len(rows),
-                            sum(r[COP_V] for r in rows) / len(rows))
+        self.cop_offset = ((pattern.mean(COP_U), pattern.mean(COP_V))
                            if pattern.steps_learned else (0.0, 0.0))
         self.twist = LowPass2(p.twist_tau_s)
         self.last_residual: float | None = None   # mean d/F residual of its last stance
@@ -98,6 +96,11 @@ class _Foot:
         self.residual: tuple[float, float, float] | None = None
         self.run_sum = 0.0
         self.run_n = 0
+
+    def begin_stance(self, t_s: float) -> None:
+        """This foot's stance (and its roll-over) starts at ``t_s``."""
+        self.pattern.landed(t_s)
+        self.run_sum, self.run_n = 0.0, 0
 
 
 class ImprovedEstimator(PaperEstimator):
@@ -152,9 +155,8 @@ class ImprovedEstimator(PaperEstimator):
         f = self._feet[key]
         p = self.improved
         if down and not self._down[key]:
-            f.pattern.landed(t_s)
+            f.begin_stance(t_s)
             f.twist.reset()
-            f.run_sum, f.run_n = 0.0, 0
         elif not down and self._down[key]:
             self._learn(key, t_s)
             self._swing[key] = (0.0, 0.0)
@@ -166,8 +168,7 @@ class ImprovedEstimator(PaperEstimator):
         if (down and f.pattern.bin(t_s) is None and self._down_both()
                 and total > WEIGHT_SHIFT * (self._feet["r"].load + self._feet["l"].load)):
             # a standing foot takes the weight: the first step's stance (its roll-over) starts
-            f.pattern.landed(t_s)
-            f.run_sum, f.run_n = 0.0, 0
+            f.begin_stance(t_s)
         sig = foot_signals(cells)
         if not down or sig is None or total < p.min_load_fraction * f.standing_kg:
             f.residual = None
@@ -209,10 +210,8 @@ class ImprovedEstimator(PaperEstimator):
         the calibrated stance mean of stepping in place (``offset``, zero without one)."""
         if usual is None:
             return (0.0, 0.0)
-        rows = pattern.table
-        mu = sum(r[COP_U] for r in rows) / len(rows) - offset[0]
-        mv = sum(r[COP_V] for r in rows) / len(rows) - offset[1]
-        return (usual[COP_U] - mu, usual[COP_V] - mv)
+        return (usual[COP_U] - pattern.mean(COP_U) + offset[0],
+                usual[COP_V] - pattern.mean(COP_V) + offset[1])
 
     def _down_both(self) -> bool:
         return self._down["r"] and self._down["l"]

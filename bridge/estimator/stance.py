@@ -62,6 +62,10 @@ class StancePattern:
         self._sums = [[0.0] * CHANNELS for _ in range(BINS)]
         self._counts = [0] * BINS
 
+    def mean(self, channel: int) -> float:
+        """The usual value of ``channel`` over a whole stance (the mean of the slices)."""
+        return sum(row[channel] for row in self.table) / BINS
+
     def stance_twist_residual(self) -> float | None:
         """Mean of this stance's d/F minus the usual values so far (None: nothing to compare)."""
         num = 0.0

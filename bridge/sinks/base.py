@@ -64,11 +64,13 @@ class Sink:
     @property
     def rate_out_hz(self) -> float:
         """Successful writes per second over the last second of wall time."""
-        now = self._clock()
+        self._trim(self._clock())
+        return len(self._out_times) / RATE_WINDOW_S
+
+    def _trim(self, now: float) -> None:
         q = self._out_times
         while q and now - q[0] > RATE_WINDOW_S:
             q.popleft()
-        return len(q) / RATE_WINDOW_S
 
     def write(self, tick: Tick) -> None:
         """Rate-limit, then hand the tick to the backend; errors are counted and logged."""
@@ -83,12 +85,10 @@ class Sink:
         if self._guard(self._write, tick):
             self.written += 1
             now = self._clock()
-            q = self._out_times
-            q.append(now)
+            self._out_times.append(now)
             # trimmed here too, not only when someone reads the rate: a run that nobody watches
             # (no status line, no tray) grew by 32 bytes per write, 46 MB an hour with 4 sinks
-            while now - q[0] > RATE_WINDOW_S:
-                q.popleft()
+            self._trim(now)
 
     def idle(self) -> None:
         """Called when a tick had no new frame (source stalled or slow)."""
