@@ -50,10 +50,28 @@ def pct(xs: list[float], p: float) -> float:
     return xs[min(len(xs) - 1, int(p * (len(xs) - 1)))] if xs else float("nan")
 
 
-def cpu_s(pid: int) -> float:
-    """User + sys seconds of ``pid`` so far (Linux /proc)."""
+def cpu_split_s(pid: int) -> tuple[float, float]:
+    """User and sys seconds of ``pid`` so far (Linux /proc)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    tck = os.sysconf("SC_CLK_TCK")
+    return int(fields[11]) / tck, int(fields[12]) / tck
+
+
+def cpu_s(pid: int) -> float:
+    """User + sys seconds of ``pid`` so far."""
+    return sum(cpu_split_s(pid))
+
+
+def thread_cpu_s(pid: int) -> dict[int, float]:
+    """User + sys seconds of each thread of ``pid`` (the main thread's id is ``pid``)."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        out[int(task.name)] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return out
 
 
 def _burn(stop: multiprocessing.synchronize.Event) -> None:  # type: ignore[name-defined]
@@ -66,10 +84,15 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--rate", type=float, default=100.0, help="device frames per second")
+    ap.add_argument("--sinks", default=",".join(SINKS),
+                    help="the sinks to turn on, of vrchat,vmt,vmc ('none' for the pipeline alone)")
     ap.add_argument("--load", action="store_true", help="keep one core busy meanwhile")
     ap.add_argument("--profile", metavar="FILE.svg",
                     help="sample the bridge with py-spy (if installed) into a flame graph")
     args = ap.parse_args()
+    sinks = [] if args.sinks == "none" else args.sinks.split(",")
+    if not set(sinks) <= set(SINKS):
+        ap.error(f"--sinks: choose from {','.join(SINKS)} or none")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}, {platform.system()} {platform.release()}")
 
@@ -77,7 +100,7 @@ def main() -> int:
     tty.setraw(slave)
     port_path = os.ttyname(slave)
     rx = {}
-    for name in SINKS:
+    for name in SINKS:           # all three receivers exist; the config turns sinks on
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.bind(("127.0.0.1", 0))
         s.settimeout(0.2)
@@ -92,15 +115,16 @@ def main() -> int:
 url = "{port_path}"
 calibration = "{tmp / 'cal.json'}"
 [sinks.vrchat]
+enabled = {str('vrchat' in sinks).lower()}
 host = "127.0.0.1"
 port = {rx['vrchat'].getsockname()[1]}
 head_yaw = "off"
 [sinks.vmt]
-enabled = true
+enabled = {str('vmt' in sinks).lower()}
 port = {rx['vmt'].getsockname()[1]}
 listen_port = 0
 [sinks.vmc]
-enabled = true
+enabled = {str('vmc' in sinks).lower()}
 port = {rx['vmc'].getsockname()[1]}
 rate_hz = 0.0
 [poses]
@@ -157,7 +181,11 @@ enabled = false
         t_next += period
         if cpu0 is None and i >= WARMUP_S * args.rate:
             cpu0, measured_from = cpu_s(proc.pid), i
+            split0 = cpu_split_s(proc.pid)
+            threads0 = thread_cpu_s(proc.pid)
     cpu1 = cpu_s(proc.pid)
+    split1 = cpu_split_s(proc.pid)
+    threads1 = thread_cpu_s(proc.pid)
     if spy is not None:
         spy.wait(30)
     time.sleep(0.5)
@@ -175,8 +203,8 @@ enabled = false
 
     w = writes[measured_from:]
     print(f"{args.rate:g} frames/s for {args.seconds:g} s (after {WARMUP_S:g} s of warm-up), "
-          f"sinks: {', '.join(SINKS)}" + (", one core kept busy" if args.load else ""))
-    for name in SINKS:
+          f"sinks: {', '.join(sinks) or 'none'}" + (", one core kept busy" if args.load else ""))
+    for name in sinks:
         arr = arrivals[name]
         lat, j = [], 0
         for k, t_w in enumerate(w):
@@ -190,7 +218,13 @@ enabled = false
               f"answered within their period ({len(arr)} datagrams in all)")
     used = cpu1 - cpu0
     print(f"  CPU of the bridge process: {used:.2f} s user+sys over {args.seconds:g} s = "
-          f"{100 * used / args.seconds:.2f} % of one core")
+          f"{100 * used / args.seconds:.2f} % of one core (user "
+          f"{100 * (split1[0] - split0[0]) / args.seconds:.2f} %, sys "
+          f"{100 * (split1[1] - split0[1]) / args.seconds:.2f} %)")
+    per_thread = sorted(((threads1[k] - threads0.get(k, 0.0), k) for k in threads1), reverse=True)
+    print("  by thread: " + ", ".join(
+        f"{'main' if k == proc.pid else 'thread'} {100 * c / args.seconds:.2f} %"
+        for c, k in per_thread if c > 0))
     summary = [line for line in out.splitlines() if line.startswith("stopped after")]
     print(f"  bridge: {summary[-1] if summary else err.strip()[-300:]}")
     print(f"  frames written: {len(writes)}")

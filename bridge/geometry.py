@@ -108,7 +108,11 @@ class Pose:
         return Pose((-p[0], -p[1], -p[2]), qi)
 
     def is_finite(self) -> bool:
-        return all(math.isfinite(v) for v in (*self.position, *self.rotation))
+        x, y, z = self.position
+        qx, qy, qz, qw = self.rotation
+        isf = math.isfinite
+        return (isf(x) and isf(y) and isf(z) and isf(qx) and isf(qy) and isf(qz)
+                and isf(qw))
 
 
 def quat_to_matrix(q: Quat) -> tuple[tuple[float, float, float], ...]:

@@ -118,7 +118,9 @@ def test_a_port_that_goes_silent_is_reopened(tmp_path, caplog):
     try:
         assert len(read_n(src, 20)) == 20
         dev.rate_hz = 0.2            # the device hangs: one frame every 5 s
-        time.sleep(1.6)
+        end = time.monotonic() + 1.6
+        while time.monotonic() < end:   # the service keeps asking for frames meanwhile
+            src.read(0.1)
         assert src.reconnects >= 1 and "reconnects" in src.status()
         assert any("silent (no valid frame for 1 s)" in r.getMessage() for r in caplog.records)
         dev.rate_hz = 80.0

@@ -55,10 +55,33 @@ def encode_message(address: str | bytes, args: Sequence[float | int | str | bool
     return addr + osc_string("".join(tags)) + b"".join(body)
 
 
+_FLOAT_TAGS = [osc_string("," + "f" * n) for n in range(9)]
+_FLOAT_STRUCTS = [struct.Struct(f">{n}f") for n in range(9)]
+
+
 def encode_floats(address: bytes, values: Sequence[float]) -> bytes:
     """Fast path: a message of float32 arguments; ``address`` already ``osc_string``-encoded."""
     n = len(values)
+    if n < len(_FLOAT_TAGS):
+        return address + _FLOAT_TAGS[n] + _FLOAT_STRUCTS[n].pack(*values)
     return address + osc_string("," + "f" * n) + struct.pack(f">{n}f", *values)
+
+
+class MessageTemplate:
+    """A message whose address and leading arguments never change, followed by ``n_floats``
+    float32 arguments: the fixed part is laid out once, by ``encode_message`` itself (so the
+    bytes are the same), and each message only packs its floats."""
+
+    __slots__ = ("_floats", "_head")
+
+    def __init__(self, address: str, head: Sequence[float | int | str | bool] = (),
+                 n_floats: int = 0) -> None:
+        whole = encode_message(address, [*head, *([0.0] * n_floats)])
+        self._head = whole[:len(whole) - 4 * n_floats]
+        self._floats = struct.Struct(f">{n_floats}f")
+
+    def encode(self, *values: float) -> bytes:
+        return self._head + self._floats.pack(*values)
 
 
 def encode_bundle(messages: Iterable[bytes], timetag: bytes = IMMEDIATELY) -> bytes:

@@ -12,8 +12,10 @@ OSC over UDP, Unity's frame, quaternions x y z w.
 
 from __future__ import annotations
 
+import functools
+
 from bridge.geometry import Pose
-from bridge.protocols.osc import encode_message
+from bridge.protocols.osc import MessageTemplate, encode_message
 
 PERFORMER_PORT = 39540     # Assistant -> Performer
 MARIONETTE_PORT = 39539    # Performer -> Marionette
@@ -31,9 +33,14 @@ def pose_args(name: str, pose: Pose) -> list:
     return [name, *(float(v) for v in pose.position), *(float(v) for v in pose.rotation)]
 
 
+@functools.lru_cache(maxsize=64)
+def _device_template(address: str, serial: str) -> MessageTemplate:
+    return MessageTemplate(address, (serial,), n_floats=7)
+
+
 def device(address: str, serial: str, pose: Pose) -> bytes:
     """``/VMC/Ext/{Tra,Hmd,Con}/Pos`` (s serial, px py pz qx qy qz qw)."""
-    return encode_message(address, pose_args(serial, pose))
+    return _device_template(address, serial).encode(*pose.position, *pose.rotation)
 
 
 def root(pose: Pose) -> bytes:

@@ -16,8 +16,10 @@ An index is 0..57. The driver holds the last pose of a tracker until it is told 
 
 from __future__ import annotations
 
+import functools
+
 from bridge.geometry import Pose
-from bridge.protocols.osc import encode_message
+from bridge.protocols.osc import MessageTemplate
 
 DRIVER_PORT = 39570
 OUT_PORT = 39571
@@ -42,16 +44,20 @@ def unity_to_openvr_pose(pose: Pose) -> Pose:
     return Pose((x, y, -z), (-qx, -qy, qz, qw))
 
 
-def room_message(index: int, enable: int, pose: Pose, driver_frame: bool = False) -> bytes:
+@functools.lru_cache(maxsize=256)
+def _room_template(index: int, enable: int, driver_frame: bool) -> MessageTemplate:
     if not 0 <= index <= MAX_INDEX:
         raise ValueError(f"VMT tracker index {index} is outside 0..{MAX_INDEX}")
     if enable not in ENABLE_MODES:
         raise ValueError(f"VMT enable mode {enable} is not one of {sorted(ENABLE_MODES)}")
-    p = unity_to_openvr_pose(pose) if driver_frame else pose
     address = ADDR_ROOM_DRIVER if driver_frame else ADDR_ROOM_UNITY
-    return encode_message(address, [int(index), int(enable), 0.0,
-                                    *(float(v) for v in p.position),
-                                    *(float(v) for v in p.rotation)])
+    # index, enable, timeoffset, then x y z qx qy qz qw
+    return MessageTemplate(address, (int(index), int(enable), 0.0), n_floats=7)
+
+
+def room_message(index: int, enable: int, pose: Pose, driver_frame: bool = False) -> bytes:
+    p = unity_to_openvr_pose(pose) if driver_frame else pose
+    return _room_template(index, enable, driver_frame).encode(*p.position, *p.rotation)
 
 
 def disable_message(index: int) -> bytes:

@@ -3,47 +3,69 @@ the check-and-hold of values before they are encoded."""
 
 from __future__ import annotations
 
+import math
+
 from bridge.estimator.rig import RigFrame
-from bridge.geometry import Pose, quat_normalize
+from bridge.geometry import Pose
 
 FOOT_TRACKER_HEIGHT_M = 0.08  # a foot tracker sits on the ankle, above the sole
 MAX_ABS_VALUE = 1e5           # anything larger is not a pose (and would overflow a float32)
+MIN_QUAT_NORM2 = 1e-24        # quat_normalize's bound, squared: shorter has no direction
 
 
 def lift(p: Pose, dy: float) -> Pose:
     return Pose((p.position[0], p.position[1] + dy, p.position[2]), p.rotation)
 
 
+# The tracker sinks ask for the same poses of the same tick; the last answer is kept (one
+# tuple, swapped whole, so a reader never sees half of another tick's).
+_body_memo: tuple = (None, None, None)
+_room_memo: tuple = (None, None, None)
+
+
 def body_poses(rig: RigFrame, foot_height_m: float = FOOT_TRACKER_HEIGHT_M,
                in_place: bool = True) -> dict[str, Pose]:
     """Hip and foot trackers: with the travel taken out (the user's real place, for SteamVR and
-    VRChat's input mode) or with it (the travelled avatar)."""
+    VRChat's input mode) or with it (the travelled avatar). Treat the result as read-only."""
+    global _body_memo
+    key = (foot_height_m, in_place)
+    memo_rig, memo_key, memo = _body_memo
+    if memo_rig is rig and memo_key == key:
+        return memo
     if in_place:
         inv = rig.travel.inverse()
         waist, lf, rf = inv.compose(rig.waist), inv.compose(rig.lfoot), inv.compose(rig.rfoot)
     else:
         waist, lf, rf = rig.waist, rig.lfoot, rig.rfoot
-    return {"hip": waist, "left_foot": lift(lf, foot_height_m),
-            "right_foot": lift(rf, foot_height_m)}
+    out = {"hip": waist, "left_foot": lift(lf, foot_height_m),
+           "right_foot": lift(rf, foot_height_m)}
+    _body_memo = (rig, key, out)
+    return out
 
 
 def to_room(anchor: Pose | None, poses: dict[str, Pose]) -> dict[str, Pose]:
     """Slipper-frame poses into the room (SteamVR's standing space), for sinks whose receiver
-    has no head alignment of its own: the anchor a recentre set, applied to each."""
+    has no head alignment of its own: the anchor a recentre set, applied to each. Treat the
+    result as read-only."""
+    global _room_memo
     if anchor is None:
         return poses
-    return {k: anchor.compose(v) for k, v in poses.items()}
+    memo_anchor, memo_poses, memo = _room_memo
+    if memo_anchor is anchor and memo_poses is poses:
+        return memo
+    out = {k: anchor.compose(v) for k, v in poses.items()}
+    _room_memo = (anchor, poses, out)
+    return out
 
 
 def sendable(pose: Pose) -> bool:
     """Finite, of a sane size, and with a rotation that has a direction."""
-    if not pose.is_finite() or any(abs(v) >= MAX_ABS_VALUE for v in pose.position):
-        return False
-    try:
-        quat_normalize(pose.rotation)
-    except ValueError:
-        return False
-    return True
+    x, y, z = pose.position
+    qx, qy, qz, qw = pose.rotation
+    n2 = qx * qx + qy * qy + qz * qz + qw * qw
+    # every comparison with a NaN is False; an infinite value fails its bound
+    return (abs(x) < MAX_ABS_VALUE and abs(y) < MAX_ABS_VALUE and abs(z) < MAX_ABS_VALUE
+            and MIN_QUAT_NORM2 < n2 < math.inf)
 
 
 class HoldLastValid:

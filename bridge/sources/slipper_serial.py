@@ -4,16 +4,20 @@
 (``COM3``, ``/dev/ttyACM0``) or a pyserial URL (``loop://``, ``socket://host:port``,
 ``rfc2217://host:port``, ``hwgrep://PATTERN``) -- ports are opened with ``serial_for_url``.
 
-A reader thread owns the port: it decodes frames (bridge.protocols.slipper), turns the device's
-sequence numbers into steady sample times (SampleClock) and queues LoadFrames of raw HX711 codes
-for the tick. When the port goes away (unplugged) it says so, and reopens it with backoff until
-it returns; the service keeps running meanwhile (and VRChat's axes go to 0 on the idle ticks).
+The tick's own thread reads the port: it decodes frames (bridge.protocols.slipper), turns the
+device's sequence numbers into steady sample times (SampleClock) and returns LoadFrames of raw
+HX711 codes. When the port goes away (unplugged) it says so, and a background thread reopens it
+with backoff until it returns; the service keeps ticking meanwhile (and VRChat's axes go to 0
+on the idle ticks).
 Garbage, CRC errors, sequence gaps and channels that stop reporting are counted, never raised.
 """
 
 from __future__ import annotations
 
+import errno
 import logging
+import os
+import select
 import threading
 import time
 from collections import deque
@@ -36,7 +40,10 @@ log = logging.getLogger(__name__)
 
 DEFAULT_BAUD = 250_000
 NOMINAL_RATE_HZ = 80.0
-QUEUE_LEN = 64                 # ~0.8 s at 80 Hz; when full the oldest frame is dropped
+QUEUE_LEN = 64                 # a hard cap; the age limit below normally acts first
+MAX_AGE_S = 0.05               # a frame waiting longer than this is dropped when a newer one waits:
+                               # a slow tick skips frames (counted) instead of falling behind
+READ_CHUNK = 4096
 READ_TIMEOUT_S = 0.02
 IDENTIFY_TIMEOUT_S = 1.0
 BACKOFF_S = (0.25, 0.5, 1.0, 2.0, 4.0)
@@ -63,6 +70,14 @@ def _serial_for_url(url: str, baud: int):
 
 
 class SlipperSerialSource(Source):
+    """Reads in the caller's thread; only opening a port (which may block for seconds on a
+    Bluetooth COM port or an rfc2217 server) runs in a short-lived thread.
+
+    One thread for both reading and the tick means one wake-up per frame: a reader thread
+    handing frames to the tick cost a second wake-up and a lock hand-over for every frame,
+    about a third of the bridge's CPU at 100 frames/s (docs/performance.md).
+    """
+
     unit = UNIT_COUNTS
 
     def __init__(self, port: str, baud: int = DEFAULT_BAUD, url: str | None = None,
@@ -90,35 +105,157 @@ class SlipperSerialSource(Source):
         self._t_last: float | None = None
         self._t_offset = 0.0
         self._frames_this_connection = 0
-        self._queue: deque[LoadFrame] = deque()
-        self._cond = threading.Condition()
+        self._queue: deque[tuple[float, LoadFrame]] = deque()   # (arrival, frame)
+        self._ser: object | None = None          # the port being read (the caller's thread)
+        self._read: Callable[[float], bytes] | None = None
+        self._asked = self._last_frame = 0.0
+        self._connections = 0
+        self._attempt = 0                        # failed opens in a row: the backoff step
+        self._lock = threading.Lock()
+        self._opened = threading.Condition(self._lock)
+        self._handed: object | None = None       # a port the opener thread opened
+        self._opener: threading.Thread | None = None
         self._stop = threading.Event()
-        self._ser: object | None = None
-        self._connected_once = threading.Event()
-        if not wait_for_device:
+        if wait_for_device:
+            self._start_opener(delay_s=0.0)
+        else:
             # Open once now, so a mistyped or absent port is a clear error at start-up; later
             # losses (unplugging) are retried in the background.
             try:
-                self._ser = open_port(port, baud)
+                self._adopt(open_port(port, baud))
             except Exception as e:
                 raise ConfigError(f"cannot open the serial port {port}: {_reason(e)} "
                                   "('slipper-bridge ports' lists the serial ports; add "
                                   "?wait=1 to wait for the device)") from None
-        self._thread = threading.Thread(target=self._run, name=f"serial {port}", daemon=True)
-        self._thread.start()
+
+    # -- reading (the caller's thread) --------------------------------------------------------
+    def _read_internal(self, timeout_s: float | None) -> LoadFrame | None:
+        # the deadline is wall time: ``clock`` (injectable) only stamps arrivals
+        end = time.monotonic() + (READ_TIMEOUT_S if timeout_s is None else timeout_s)
+        while True:
+            q = self._queue
+            if q:
+                # The output follows the input: when the tick fell behind (a loaded machine),
+                # frames that waited too long are skipped and counted, not worked off one by
+                # one with a growing lag. A burst that arrived together (a USB adapter's
+                # latency timer) has one arrival time and is all kept.
+                if len(q) > 1 and self._clock() - q[0][0] > MAX_AGE_S:
+                    newest = q[-1][0]
+                    while len(q) > 1 and newest - q[0][0] > MAX_AGE_S:
+                        q.popleft()
+                        self.queue_drops += 1
+                return q.popleft()[1]
+            left = end - time.monotonic()
+            if left <= 0 or self.finished or self._stop.is_set():
+                return None
+            if self._ser is None:
+                self._wait_for_port(left)
+            else:
+                self._poll(min(left, READ_TIMEOUT_S))
+
+    def _poll(self, timeout_s: float) -> None:
+        """One read from the open port: frames go to the queue; a lost or silent port is
+        closed and reopened in the background."""
+        assert self._read is not None
+        try:
+            data = self._read(timeout_s)
+            now = self._clock()
+            if self.identity is None and now - self._asked > IDENTIFY_TIMEOUT_S:
+                self._ser.write(IDENTIFY_REQUEST)  # type: ignore[union-attr]
+                self._asked = now
+            frames_before = self._frames_this_connection
+            if data:
+                self._feed(data, now)
+            if self._frames_this_connection != frames_before:
+                self._last_frame = now
+                return
+            # an Uno or Nano resets when the port opens: give its bootloader time first
+            limit = SILENCE_S if self._frames_this_connection else STARTUP_GRACE_S
+            if now - self._last_frame > limit:
+                # Open, but no valid frame: a hung adapter or device. Reopen the port.
+                raise _Silent(f"no valid frame for {limit:g} s")
+        except _Silent as e:
+            self._lost(STATE_SILENT, str(e))
+        except Exception as e:   # unplugged: SerialException / OSError from read
+            self._lost(STATE_LOST, _reason(e))
+
+    def _adopt(self, ser: object) -> None:
+        """Start streaming from a freshly opened port: a new connection is a new stream (no
+        half frame, no sequence to continue), and source time goes on from the last one."""
+        self._ser = ser
+        self._read = _reader(ser)
+        self._connections += 1
+        if self._connections > 1:
+            self.reconnects += 1
+        self._set_state(STATE_CONNECTING)
+        self.decoder = FrameDecoder(stats=self.decoder.stats)
+        self.sample_clock = SampleClock(self.rate_hz)
+        self._t_offset = self._t_last + 1.0 / self.rate_hz if self._t_last is not None else 0.0
+        self._t0 = None
+        self._frames_this_connection = 0
+        self._asked = self._last_frame = self._clock()
+        try:
+            ser.write(IDENTIFY_REQUEST)  # type: ignore[attr-defined]
+        except Exception as e:
+            self._lost(STATE_LOST, _reason(e))
+
+    def _lost(self, state: str, reason: str) -> None:
+        self._set_state(state, reason)
+        streamed = self._frames_this_connection > 0
+        self._close_port()
+        if not self.reconnect:
+            self.finished = True
+            return
+        # Back off unless the connection really streamed: a port that opens and fails at once
+        # (a socket:// peer that hangs up) must not spin.
+        if streamed:
+            self._attempt = 0
+            self._start_opener(delay_s=0.0)
+        else:
+            self._start_opener(delay_s=BACKOFF_S[min(self._attempt, len(BACKOFF_S) - 1)])
+            self._attempt += 1
+
+    def _wait_for_port(self, timeout_s: float) -> None:
+        with self._opened:
+            if self._handed is None:
+                self._opened.wait(timeout_s)
+            ser, self._handed = self._handed, None
+        if ser is not None:
+            if self._stop.is_set():
+                _close_quietly(ser, self.port)
+            else:
+                self._adopt(ser)
+        elif self._opener is not None and not self._opener.is_alive() and not self.finished:
+            self.finished = not self.reconnect      # the opener gave up (reconnect=False)
+
+    # -- opening (a short-lived thread) -------------------------------------------------------
+    def _start_opener(self, delay_s: float) -> None:
+        if self._opener is not None and self._opener.is_alive():
+            return
+        self._opener = threading.Thread(target=self._open_loop, args=(delay_s,),
+                                        name=f"open {self.port}", daemon=True)
+        self._opener.start()
+
+    def _open_loop(self, delay_s: float) -> None:
+        attempt = self._attempt
+        if self._stop.wait(delay_s):
+            return
+        while not self._stop.is_set():
+            try:
+                ser = self._open_port(self.port, self.baud)
+            except Exception as e:
+                self._set_state(STATE_LOST, _reason(e))
+                if not self.reconnect:
+                    return
+                self._stop.wait(BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)])
+                attempt += 1
+                continue
+            with self._opened:
+                self._handed = ser
+                self._opened.notify_all()
+            return
 
     # -- the tick side ------------------------------------------------------------------------
-    def _read_internal(self, timeout_s: float | None) -> LoadFrame | None:
-        with self._cond:
-            if not self._queue:
-                self._cond.wait(timeout_s)
-            if self._queue:
-                return self._queue.popleft()
-        return None
-
-    def wait_connected(self, timeout_s: float) -> bool:
-        return self._connected_once.wait(timeout_s)
-
     def describe(self) -> str:
         return self.url
 
@@ -136,6 +273,8 @@ class SlipperSerialSource(Source):
         parts = [self.state + (f" ({self.state_reason})" if self.state_reason else "")]
         if self.sample_clock.dropped:
             parts.append(f"{self.sample_clock.dropped} dropped")
+        if self.queue_drops:
+            parts.append(f"{self.queue_drops} skipped (the tick fell behind)")
         if st.crc_errors:
             parts.append(f"{st.crc_errors} CRC errors")
         if st.garbage_bytes:
@@ -151,10 +290,16 @@ class SlipperSerialSource(Source):
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=5)
+        with self._opened:
+            self._opened.notify_all()
+        if self._opener is not None:
+            self._opener.join(timeout=5)
+        with self._opened:
+            handed, self._handed = self._handed, None
+        if handed is not None:
+            _close_quietly(handed, self.port)
         self._close_port()
 
-    # -- the reader thread --------------------------------------------------------------------
     def _set_state(self, state: str, reason: str = "") -> None:
         if (state, reason) != (self.state, self.state_reason):
             if state in (STATE_LOST, STATE_SILENT):
@@ -165,80 +310,9 @@ class SlipperSerialSource(Source):
         self.state, self.state_reason = state, reason
 
     def _close_port(self) -> None:
-        ser, self._ser = self._ser, None
+        ser, self._ser, self._read = self._ser, None, None
         if ser is not None:
-            try:
-                ser.close()  # type: ignore[attr-defined]
-            except Exception as e:
-                log.debug("closing %s: %s", self.port, e)
-
-    def _run(self) -> None:
-        attempt = 0
-        while not self._stop.is_set():
-            try:
-                if self._ser is None:
-                    self._ser = self._open_port(self.port, self.baud)
-            except Exception as e:
-                self._set_state(STATE_LOST, _reason(e))
-                if not self.reconnect:
-                    self.finished = True
-                    self._wake()
-                    return
-                self._stop.wait(BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)])
-                attempt += 1
-                continue
-            if self._connected_once.is_set():
-                self.reconnects += 1
-            self._set_state(STATE_CONNECTING)
-            self._connected_once.set()
-            # A new connection is a new stream: no half frame, no sequence to continue.
-            self.decoder = FrameDecoder(stats=self.decoder.stats)
-            self.sample_clock = SampleClock(self.rate_hz)
-            self._t_offset = self._t_last + 1.0 / self.rate_hz if self._t_last is not None else 0.0
-            self._t0 = None
-            self._frames_this_connection = 0
-            try:
-                self._stream()
-            except _Silent as e:
-                self._set_state(STATE_SILENT, str(e))
-            except Exception as e:   # unplugged: SerialException / OSError from read
-                self._set_state(STATE_LOST, _reason(e))
-            self._close_port()
-            if not self.reconnect:
-                self.finished = True
-                self._wake()
-                return
-            # Back off unless the connection really streamed: a port that opens and fails at
-            # once (a socket:// peer that hangs up) must not spin.
-            if self._frames_this_connection == 0:
-                self._stop.wait(BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)])
-                attempt += 1
-            else:
-                attempt = 0
-
-    def _stream(self) -> None:
-        ser = self._ser
-        assert ser is not None
-        ser.write(IDENTIFY_REQUEST)  # type: ignore[attr-defined]
-        asked = last_frame = self._clock()
-        while not self._stop.is_set():
-            waiting = getattr(ser, "in_waiting", 0)
-            data = ser.read(waiting or 1)  # type: ignore[attr-defined]
-            now = self._clock()
-            if self.identity is None and now - asked > IDENTIFY_TIMEOUT_S:
-                ser.write(IDENTIFY_REQUEST)  # type: ignore[attr-defined]
-                asked = now
-            frames_before = self._frames_this_connection
-            if data:
-                self._feed(data, now)
-            if self._frames_this_connection != frames_before:
-                last_frame = now
-                continue
-            # an Uno or Nano resets when the port opens: give its bootloader time first
-            limit = SILENCE_S if self._frames_this_connection else STARTUP_GRACE_S
-            if now - last_frame > limit:
-                # Open, but no valid frame: a hung adapter or device. Reopen the port.
-                raise _Silent(f"no valid frame for {limit:g} s")
+            _close_quietly(ser, self.port)
 
     def _feed(self, data: bytes, now: float) -> None:
         for frame in self.decoder.feed(data):
@@ -273,18 +347,60 @@ class SlipperSerialSource(Source):
         if self._t_last is not None and t_rel <= self._t_last:
             t_rel = self._t_last + 1e-6      # source time never goes backwards, reconnects too
         self._t_last = t_rel
-        frame = LoadFrame(t_s=t_rel, values=tuple(float(v) for v in f.values),
+        frame = LoadFrame(t_s=t_rel, values=tuple(map(float, f.values)),
                           seq=f.seq, status=f.faults | (f.flags << 8))
-        with self._cond:
-            if len(self._queue) >= QUEUE_LEN:
-                self._queue.popleft()
-                self.queue_drops += 1
-            self._queue.append(frame)
-            self._cond.notify()
+        q = self._queue
+        if len(q) >= QUEUE_LEN:
+            q.popleft()
+            self.queue_drops += 1
+        q.append((arrival, frame))
 
-    def _wake(self) -> None:
-        with self._cond:
-            self._cond.notify_all()
+
+def _close_quietly(ser: object, port: str) -> None:
+    try:
+        ser.close()  # type: ignore[attr-defined]
+    except Exception as e:
+        log.debug("closing %s: %s", port, e)
+
+
+def _reader(ser: object) -> Callable[[float], bytes]:
+    """A function that waits up to the given time for bytes and returns what has arrived.
+
+    A POSIX serial port (a USB adapter, a pty) is read straight from its descriptor: one
+    select and one read per wake-up take everything that is there. pyserial's ``read`` makes
+    two passes with an ioctl, a select and a read for each frame, which at 100 frames/s was a
+    third of the bridge's CPU. Every other port (Windows, socket://, loop://, rfc2217://) goes
+    through pyserial.
+    """
+    try:
+        from serial.serialposix import Serial as PosixSerial
+    except ImportError:           # Windows: no serialposix
+        PosixSerial = None
+    if PosixSerial is not None and isinstance(ser, PosixSerial) and ser.fd is not None:
+        fd = ser.fd
+
+        def read_fd(timeout_s: float) -> bytes:
+            ready, _, _ = select.select((fd,), (), (), timeout_s)
+            if not ready:
+                return b""
+            try:
+                data = os.read(fd, READ_CHUNK)
+            except OSError as e:
+                if e.errno in (errno.EAGAIN, errno.EINTR):
+                    return b""
+                raise
+            if not data:     # readable with nothing to read: the device is gone (Linux)
+                raise OSError(errno.EIO, "device reports readiness to read but returned no "
+                              "data (device disconnected?)")
+            return data
+
+        return read_fd
+
+    def read_pyserial(timeout_s: float) -> bytes:   # the port's own timeout applies
+        waiting = getattr(ser, "in_waiting", 0)
+        return ser.read(waiting or 1)  # type: ignore[attr-defined]
+
+    return read_pyserial
 
 
 def _reason(e: BaseException) -> str:
