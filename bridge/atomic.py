@@ -6,17 +6,20 @@ import contextlib
 import errno
 import functools
 import os
+import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TextIO
+from typing import IO, Any, TextIO, cast
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], encoding: str = "utf-8") -> Iterator[TextIO]:
-    """Open a temporary file beside ``path`` for writing; rename it over ``path`` on success.
+def _atomic(path: str | os.PathLike[str], opener: Callable[[int], IO[Any]]) -> Iterator[IO[Any]]:
+    """``opener(fd)`` on a temporary file beside ``path``, renamed over ``path`` on success.
 
-    If the block raises, the temporary file is removed and ``path`` is left as it was.
+    If the block raises, the temporary file is removed and ``path`` is left as it was. A failed
+    write (a full disk) names no file; it is raised naming ``path``, the file the user knows,
+    rather than nothing or the temporary name.
     """
     target = Path(path)
     if target.is_dir():
@@ -29,15 +32,27 @@ def atomic_open(path: str | os.PathLike[str], encoding: str = "utf-8") -> Iterat
         # mkstemp makes the file private (0600); give it the mode a plain open() would.
         with contextlib.suppress(OSError):
             os.chmod(tmp, 0o666 & ~_umask())
-        with os.fdopen(fd, "w", encoding=encoding, newline="") as f:
+        with opener(fd) as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as e:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(e, OSError) and e.errno is not None and e.filename in (None, tmp):
+            raise OSError(e.errno, e.strerror, str(target)) from e
         raise
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], encoding: str = "utf-8") -> Iterator[TextIO]:
+    """Open a temporary file beside ``path`` for writing; rename it over ``path`` on success.
+
+    If the block raises, the temporary file is removed and ``path`` is left as it was.
+    """
+    with _atomic(path, lambda fd: os.fdopen(fd, "w", encoding=encoding, newline="")) as f:
+        yield cast(TextIO, f)
 
 
 @functools.cache
@@ -55,3 +70,12 @@ def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "
     """Write ``text`` to ``path`` via a temporary file in the same folder and a rename."""
     with atomic_open(path, encoding) as f:
         f.write(text)
+
+
+def atomic_copy(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+    """Copy ``src`` to ``dst`` byte for byte (its times and mode too) via a temporary file and a
+    rename: a copy that fails half way (a full disk) leaves the old ``dst`` as it was."""
+    with open(src, "rb") as s, _atomic(dst, lambda fd: os.fdopen(fd, "wb")) as f:
+        shutil.copyfileobj(s, f)
+    with contextlib.suppress(OSError):
+        shutil.copystat(src, dst)

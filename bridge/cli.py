@@ -29,7 +29,7 @@ from bridge.config import (
     to_toml,
     with_overrides,
 )
-from bridge.errors import BridgeError, ConfigError
+from bridge.errors import BridgeError, CalibrationError, ConfigError
 from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.paths import default_calibration_path
 from bridge.sources.sim import SCENARIOS
@@ -203,6 +203,22 @@ def _stop_on_signals(stop: Callable[[], None]) -> Iterator[None]:
             signal.signal(sig, handler)
 
 
+@contextlib.contextmanager
+def _sigterm_as_ctrl_c() -> Iterator[None]:
+    """Until a command puts in its own stop (``_stop_on_signals``, while the bridge runs),
+    SIGTERM does what Ctrl-C does: what was opened is closed again (sockets, OSCQuery's goodbye)
+    and the exit is EXIT_INTERRUPTED, rather than a kill wherever start-up stood."""
+    try:
+        previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    except (ValueError, OSError):        # not the main thread (main() called from a test)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _config(args: argparse.Namespace) -> Config:
     from bridge.net.udp import parse_host_port
 
@@ -289,6 +305,7 @@ def _start_dashboard(session: object, cfg: Config, args: argparse.Namespace,
 def cmd_run(args: argparse.Namespace, record_to: str | None = None) -> int:
     from bridge.app import build_session
     from bridge.net.udp import parse_host_port
+    from bridge.sinks.recorder import RecorderSink
     from bridge.sinks.status import format_status
 
     cfg = _config(args)
@@ -300,19 +317,29 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None) -> int:
     calibration = _calibration_for(args, cfg)
     session = build_session(cfg, calibration=calibration, record_to=record_to,
                             vrchat_target=target)
-    _start_dashboard(session, cfg, args)
-    for line in session.notes:
-        if line.startswith("warning:"):
-            print(line, file=sys.stderr)
-        else:
-            _note(line)
     service = session.service
-    started = time.monotonic()
+    # from here on a signal stops the service (its first tick sees it), which closes the
+    # session: the axes go to 0 and the trackers off whenever it comes
     with _stop_on_signals(service.stop):
+        try:
+            _start_dashboard(session, cfg, args)
+        except BaseException:
+            session.close()
+            raise
+        for line in session.notes:
+            if line.startswith("warning:"):
+                print(line, file=sys.stderr)
+            else:
+                _note(line)
+        started = time.monotonic()
         session.run(seconds=args.seconds)
     elapsed = time.monotonic() - started
     print(f"stopped after {elapsed:.1f} s, {service.stats.frames} frames | "
           + format_status(service).split(" | ", 1)[1])
+    for sink in service.sinks:
+        if isinstance(sink, RecorderSink) and sink.stopped:     # a write failed (a full disk)
+            print(f"warning: the recording {sink.path} {sink.stopped}; the rows before that "
+                  "are kept", file=sys.stderr)
     if not service.ready:
         print("warning: no estimate was made: the standing baseline needs "
               f"{service.baseline.seconds:g} s of standing still on both slippers"
@@ -583,7 +610,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if capture.result is None:
         print("calibration not finished; nothing was written", file=sys.stderr)
         return EXIT_USER_ERROR
-    save_calibration(capture.result, out)
+    try:
+        save_calibration(capture.result, out)
+    except OSError as e:
+        raise CalibrationError(f"{out}: cannot write the calibration ({e.strerror or e}); "
+                               "the previous calibration, if any, is unchanged") from None
     print(f"calibration written to {out}")
     if source.unit == "counts" and args.cell_mass is None:
         print("note: every cell got the nominal scale (times one common factor with --mass); "
@@ -740,22 +771,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     from bridge.logs import setup_logging
 
-    # a file log for the long-running commands; the quick ones only talk to the console
-    setup_logging(args.verbose, to_file=args.command in ("run", "record", "calibrate",
-                                                                "tray"))
-    if args.command is None:
-        ap.print_help()
-        return EXIT_USER_ERROR
-    try:
-        return COMMANDS[args.command](args)
-    except BridgeError as e:
-        return _fail(str(e))
-    except OSError as e:
-        where = f"{e.filename}: " if e.filename else ""
-        return _fail(f"{where}{e.strerror or e}")
-    except KeyboardInterrupt:
-        print("\ninterrupted; nothing more was written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    with _sigterm_as_ctrl_c():
+        try:
+            # a file log for the long-running commands; the quick ones only talk to the console
+            setup_logging(args.verbose, to_file=args.command in ("run", "record", "calibrate",
+                                                                        "tray"))
+            if args.command is None:
+                ap.print_help()
+                return EXIT_USER_ERROR
+            return COMMANDS[args.command](args)
+        except BridgeError as e:
+            return _fail(str(e))
+        except OSError as e:
+            where = f"{e.filename}: " if e.filename else ""
+            return _fail(f"{where}{e.strerror or e}")
+        except KeyboardInterrupt:
+            print("\ninterrupted; nothing more was written", file=sys.stderr)
+            return EXIT_INTERRUPTED
 
 
 def _fail(message: str) -> int:

@@ -319,10 +319,27 @@ def migrate(data: dict[str, Any], src: str) -> dict[str, Any]:
     return data
 
 
+def backup_path(path: str | Path) -> Path:
+    """Where ``save_values`` keeps the file it replaced: ``config.toml.bak``."""
+    p = Path(path)
+    return p.with_name(p.name + ".bak")
+
+
+def _backup_hint(p: Path) -> str:
+    bak = backup_path(p)
+    return f"; the file as it was before the last save is {bak}" if bak.is_file() else ""
+
+
 def load_config(path: str | Path) -> Config:
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
+        if not text.strip():
+            # a file cut to nothing (a crash while an editor rewrote it): running on the
+            # defaults instead of the user's port and sinks would hide that
+            raise ConfigError(f"{p}: the file is empty (cut short by a crash or a full disk?); "
+                              f"delete it to run with the defaults{_backup_hint(p)}")
+        data = tomllib.loads(text)
     except FileNotFoundError:
         raise ConfigError(f"{p}: no such config file") from None
     except OSError as e:
@@ -332,9 +349,9 @@ def load_config(path: str | Path) -> Config:
         if "escape" in str(e).lower() or "hex value" in str(e).lower():
             hint = ("; a Windows path in \"double quotes\" needs \\\\ or forward slashes, or "
                     "use 'single quotes': url = 'C:\\Users\\you\\rec.csv'")
-        raise ConfigError(f"{p}: not valid TOML ({e}){hint}") from None
+        raise ConfigError(f"{p}: not valid TOML ({e}){hint}{_backup_hint(p)}") from None
     except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not UTF-8 text") from None
+        raise ConfigError(f"{p}: not UTF-8 text{_backup_hint(p)}") from None
     try:
         data = migrate(data, str(p))
     except ConfigError as e:
@@ -527,9 +544,7 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | 
     environment or the command line set is not written. The new text is read back and checked
     before it replaces the file. Returns the backup's path, or None when there was no file.
     """
-    import shutil
-
-    from bridge.atomic import atomic_write_text
+    from bridge.atomic import atomic_copy, atomic_write_text
 
     p = Path(path)
     exists = p.exists()
@@ -550,9 +565,9 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | 
             if getattr(getattr(check, name), key) != getattr(getattr(new, name), key):
                 raise ConfigError(f"{p}: {section_key(name)}.{key} could not be written in "
                                   "place; it was not changed")
-    backup = p.with_name(p.name + ".bak")
-    if exists:
-        shutil.copy2(p, backup)
+    backup = backup_path(p)
+    if exists:      # atomically too: a full disk must not cut the previous backup short
+        atomic_copy(p, backup)
     else:
         p.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(p, text)

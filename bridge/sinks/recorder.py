@@ -5,10 +5,15 @@ headset and controller poses (``head_x..head_qw``, ``lhand_*``, ``rhand_*``: roo
 when not tracked) and ``raw0..raw7`` when the source gives raw HX711 codes. A sidecar
 ``FILE.meta.json`` (written atomically) holds the format version, source, rate and the
 calibration used, so a replay can reproduce the live run.
+
+A write that fails (a full disk) stops the recording, not the bridge: the file is cut back to
+its last whole row, the sidecar says why it stopped, one error is logged and counted, and the
+other sinks go on.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -17,10 +22,15 @@ from typing import Any
 from bridge import __version__
 from bridge.atomic import atomic_write_text
 from bridge.csvformat import INPUT_COLUMNS, POSE_COLUMNS, pose_cells
+from bridge.errors import BridgeError
 from bridge.sensors import N_CELLS
 from bridge.sinks.base import Sink, Tick
 
 RECORDING_VERSION = 1
+
+
+class RecordingStopped(BridgeError):
+    """A write to the recording failed (a full disk); the recording stopped, the bridge did not."""
 
 
 def meta_path(csv_path: str | os.PathLike[str]) -> Path:
@@ -37,12 +47,8 @@ class RecorderSink(Sink):
         super().__init__()
         self.path = Path(path)
         self.raw = raw
-        self._f = self.path.open("w", newline="", encoding="utf-8")
-        cols = [*INPUT_COLUMNS, "seq", "status", *POSE_COLUMNS]
-        if raw:
-            cols += [f"raw{k}" for k in range(N_CELLS)]
-        self._f.write(",".join(cols) + "\n")
-        self._f.flush()
+        self.stopped = ""          # why the recording stopped early (a full disk), else ""
+        self._kept_bytes = 0       # the file's length up to its last whole row
         self._t0: float | None = None
         self.meta: dict[str, Any] = {
             "format": "slipper-bridge-recording", "version": RECORDING_VERSION,
@@ -50,14 +56,75 @@ class RecorderSink(Sink):
             "rate_hz": rate_hz, "units": "kg", "calibration": calibration, "frames": 0,
             "complete": False,
         }
-        self._write_meta()
+        cols = [*INPUT_COLUMNS, "seq", "status", *POSE_COLUMNS]
+        if raw:
+            cols += [f"raw{k}" for k in range(N_CELLS)]
+        header = ",".join(cols) + "\n"
+        try:
+            self._f = self.path.open("w", newline="", encoding="utf-8")
+            try:
+                self._f.write(header)
+                self._f.flush()
+                self._write_meta()
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    self._f.close()
+                raise
+        except OSError as e:
+            raise BridgeError(f"{self.path}: cannot record there ({e.strerror or e})") from None
+        self._kept_bytes = len(header.encode("utf-8"))
 
     def on_calibration(self, calibration: dict[str, Any]) -> None:
         self.meta["calibration"] = calibration
-        self._write_meta()
+        if not self.stopped:
+            # the service calls this outside the sink's guard: a full disk must not reach it
+            self._guard(self._update_meta)
+
+    def _update_meta(self) -> None:
+        try:
+            self._write_meta()
+        except OSError as e:
+            raise self._stop(e) from None
 
     def _write_meta(self) -> None:
         atomic_write_text(meta_path(self.path), json.dumps(self.meta, indent=2) + "\n")
+
+    def _append(self, text: str) -> None:
+        """Write and flush ``text`` (whole rows); a failure stops the recording."""
+        try:
+            self._f.write(text)
+            self._f.flush()
+        except OSError as e:
+            raise self._stop(e) from None
+        self._kept_bytes += len(text.encode("utf-8"))
+
+    def _stop(self, e: OSError) -> RecordingStopped:
+        """Stop recording after a failed write: close the file, cut it back to its last whole
+        row (a full disk can take half a row), say why in the sidecar. Returns the error to
+        raise, which the sink's guard counts and logs once."""
+        reason = e.strerror or str(e)
+        self.stopped = f"stopped after {self.written} frames: {reason}"
+        fd = -1
+        with contextlib.suppress(OSError, ValueError):
+            fd = os.dup(self._f.fileno())
+        # closing tries to flush what the disk refused once more; whatever gets through is
+        # cut off below with the rest of the half row
+        with contextlib.suppress(OSError):
+            self._f.close()
+        if fd >= 0:
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, self._kept_bytes)
+            os.close(fd)
+        self.meta.update(frames=self.written, complete=False, stopped=reason)
+        with contextlib.suppress(OSError):    # the old sidecar stays if this one cannot go
+            self._write_meta()
+        return RecordingStopped(f"{self.path}: cannot write ({reason}); the recording stopped "
+                                f"after {self.written} frames, which are kept, and the bridge "
+                                "goes on without it")
+
+    def write(self, tick: Tick) -> None:
+        if not self.stopped:
+            super().write(tick)
 
     def _write(self, tick: Tick) -> None:
         if self._t0 is None:
@@ -68,17 +135,21 @@ class RecorderSink(Sink):
                  str(tick.frame.seq), str(tick.frame.status), *pose_cells(tick.poses)]
         if self.raw:
             parts += [f"{v:.0f}" for v in tick.frame.values]
-        self._f.write(",".join(parts) + "\n")
-        self._f.flush()
+        self._append(",".join(parts) + "\n")
 
     def state(self) -> str:
+        if self.stopped:
+            return f"{self.path.name}: {self.stopped}"
         return f"recording {self.written} frames to {self.path.name}"
 
     def close(self) -> None:
         if self._f.closed:
             return
-        self._f.flush()
-        os.fsync(self._f.fileno())
+        try:
+            self._f.flush()
+            os.fsync(self._f.fileno())
+        except OSError as e:
+            raise self._stop(e) from None
         self._f.close()
         self.meta["frames"] = self.written
         self.meta["complete"] = True
