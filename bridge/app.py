@@ -29,6 +29,9 @@ from bridge.sources import open_source
 log = logging.getLogger(__name__)
 
 APP_NAME_PREFIX = "slipper-bridge-"
+MDNS_ALL_WARNING = ("warning: OSCQuery announces this bridge over mDNS (UDP 5353) on every "
+                    "network interface (oscquery.interfaces = \"all\"): other machines on the "
+                    "network see its name and ports; \"loopback\" keeps it on this machine")
 
 
 @dataclass
@@ -142,6 +145,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
 
             mdns = Mdns(cfg.oscquery.interfaces)
             closers.append(mdns.close)
+            if cfg.oscquery.interfaces != "loopback":
+                notes.append(MDNS_ALL_WARNING)
         if want_discovery:
             from bridge.net.oscquery import VRChatBrowser
 
@@ -265,17 +270,21 @@ def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]
 def _receiver(cfg: Config, closers: list[Callable[[], None]], notes: list[str]) -> object:
     """Our OSC receive port: advertised with OSCQuery (any free port unless one is given), or
     VRChat's classic output port 9001 without it."""
+    from bridge.net.exposure import exposure_warning
     from bridge.net.osc_receiver import OscReceiver
 
     port = cfg.oscquery.receive_port or (0 if cfg.oscquery.enabled else DEFAULT_RECEIVE_PORT)
     host = cfg.oscquery.receive_host
-    receiver = OscReceiver(host, port)
+    fix = ("choose another port with oscquery.receive_port (--vrchat-listen)"
+           + ("" if cfg.oscquery.enabled else ", or turn OSCQuery on to use any free one"))
+    receiver = OscReceiver(host, port, purpose="VRChat's pose output", fix=fix)
     closers.append(receiver.close)
     receiver.start()
     notes.append(f"OSC in on {host}:{receiver.port}")
-    if host not in ("127.0.0.1", "localhost"):
-        notes.append(f"warning: the OSC receive port listens on {host}, not only on this "
-                     "machine (oscquery.receive_host); anyone on that network can send to it")
+    warning = exposure_warning("the OSC receive port", host, receiver.port,
+                               "oscquery.receive_host")
+    if warning:
+        notes.append(warning)
     return receiver
 
 

@@ -8,8 +8,8 @@ an int 0/1, a packet that does not parse.
 
 from __future__ import annotations
 
+import logging
 import math
-import struct
 import threading
 import time
 from collections import Counter, deque
@@ -18,11 +18,15 @@ from dataclasses import dataclass, field
 
 from pythonosc.osc_bundle import OscBundle
 from pythonosc.osc_message import OscMessage
-from pythonosc.osc_packet import OscPacket, ParseError
 from pythonosc.parsing import osc_types
 
+from bridge.net.exposure import exposure_warning
+from bridge.net.osc_receiver import PARSE_ERRORS, parse
+from bridge.net.port_owner import bind_failure
 from bridge.net.udp_listener import UdpListener
 from bridge.protocols.vrchat import INPUT_AXES, INPUT_BUTTONS, known_tracker_addresses
+
+log = logging.getLogger(__name__)
 
 RATE_WINDOW_S = 1.0
 HISTORY_LEN = 20000
@@ -101,9 +105,12 @@ class MockVRChat:
             self._listener = UdpListener(host, port, self.handle_datagram, "mock-vrchat",
                                          recv_buffer=RECEIVE_BUFFER_BYTES, clock=clock)
         except OSError as e:
-            raise OSError(e.errno, f"cannot listen on {host}:{port} ({e.strerror}); is VRChat "
-                          "or another mock already running there?") from None
+            raise OSError(e.errno, bind_failure(host, port, "udp", e, "choose another --port",
+                                                "the mock VRChat")) from None
         self.host, self.port = self._listener.host, self._listener.port
+        warning = exposure_warning("the mock VRChat", host, self.port, "--host")
+        if warning:
+            log.warning("%s", warning.removeprefix("warning: "))
 
     # -- lifecycle ----------------------------------------------------------------------------
     def start(self) -> MockVRChat:
@@ -124,10 +131,11 @@ class MockVRChat:
         with self._lock:
             self.packets += 1
             try:
-                packet = OscPacket(data)
-            except (ParseError, ValueError, IndexError, struct.error) as e:
+                packet = parse(data)
+            except PARSE_ERRORS as e:
                 # python-osc raises more than ParseError on garbage (UnicodeDecodeError on a
-                # non-UTF-8 address, for one): none of it may stop the receiving thread
+                # non-UTF-8 address, RecursionError on bundles nested deep): none of it may
+                # stop the receiving thread
                 self._reject(f"malformed packet ({type(e).__name__})")
                 return
             if OscBundle.dgram_is_bundle(data):

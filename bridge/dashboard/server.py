@@ -25,7 +25,6 @@ import logging
 import threading
 import time
 from http import HTTPStatus
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -33,6 +32,8 @@ from typing import TYPE_CHECKING, Any
 from bridge.dashboard.feed import DashboardFeed
 from bridge.dashboard.settings import Settings
 from bridge.errors import ConfigError
+from bridge.net.http_limits import LimitedRequestHandler, LocalHTTPServer
+from bridge.net.port_owner import bind_failure
 
 if TYPE_CHECKING:
     from bridge.config import Config
@@ -76,12 +77,12 @@ class Dashboard:
         self._assets = {path: (_read_asset(name), ctype) for path, (name, ctype) in ASSETS.items()}
         handler = type("Handler", (_Handler,), {"dashboard": self})
         try:
-            self.httpd = ThreadingHTTPServer((HOST, port), handler)
+            self.httpd = LocalHTTPServer((HOST, port), handler)
         except OSError as e:
             self.feed.close()
-            raise DashboardError(f"dashboard: cannot listen on {HOST}:{port} ({e.strerror}); "
-                                 "is another slipper-bridge running? Set [dashboard] port "
-                                 "or enabled = false") from None
+            raise DashboardError(bind_failure(
+                HOST, port, "tcp", e, "set [dashboard] port or enabled = false",
+                lead="dashboard: cannot listen on")) from None
         self.httpd.daemon_threads = False      # server_close() waits for every handler
         self.port = self.httpd.server_address[1]
         self._thread = threading.Thread(target=self.httpd.serve_forever, name="dashboard",
@@ -148,7 +149,9 @@ def _read_asset(name: str) -> bytes:
     return resources.files("bridge.dashboard").joinpath("static", name).read_bytes()
 
 
-class _Handler(BaseHTTPRequestHandler):
+class _Handler(LimitedRequestHandler):
+    """Request line and headers are limited (bridge/net/http_limits.py), a body to MAX_BODY."""
+
     dashboard: Dashboard
     server_version = "slipper-bridge-dashboard"
     timeout = 3.0

@@ -1,9 +1,11 @@
-"""Our OSC receive port (VRChat sends its pose output here when OSCQuery says so).
+"""Our OSC receive ports: VRChat's pose output (when OSCQuery names the port, or 9001 without
+it) and the VMT driver's status.
 
 A thread receives datagrams on loopback, parses them with python-osc and queues
-``(wall_s, address, args)`` for the tick. Malformed or oversized packets are counted and
-dropped, never raised; when the queue is full the oldest message is dropped (counted), so a
-flood cannot grow memory or lag the tick.
+``(wall_s, address, args)`` for the tick. A datagram over MAX_OSC_DATAGRAM is dropped unread;
+one that does not parse (bundles nested too deep included) is dropped; when the queue is full
+the oldest message is dropped. Each is counted and logged (the first at once, then at most once
+a minute), never raised: a flood cannot grow memory, lag the tick or stop the receiving.
 """
 
 from __future__ import annotations
@@ -11,35 +13,81 @@ from __future__ import annotations
 import collections
 import logging
 import struct
+import threading
 import time
 from collections.abc import Callable
 
 from pythonosc.osc_packet import OscPacket, ParseError
 
 from bridge.errors import ConfigError
-from bridge.net.udp_listener import UdpListener
+from bridge.net.port_owner import bind_failure
+from bridge.net.udp_listener import LOG_EVERY_S, UdpListener
 
 log = logging.getLogger(__name__)
 
 QUEUE_LEN = 1024
+# What arrives here is small: a VRChat pose is 60 bytes, an avatar parameter or VMT's Alive
+# (its version and install path) a few hundred. 8 KiB leaves room for any bundle of those.
+MAX_OSC_DATAGRAM = 8192
+# python-osc parses nested bundles recursively; garbage may nest them until RecursionError
+PARSE_ERRORS = (ParseError, ValueError, IndexError, struct.error, RecursionError)
+
+_parsing = threading.local()
+
+
+class _PythonOscWarnings(logging.Filter):
+    """python-osc skips a bundle element it cannot identify with a warning on the root logger
+    that quotes its bytes: one log line per packet of a flood. While we parse, that warning
+    marks the datagram malformed instead (counted and logged like any other)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if getattr(_parsing, "active", False):
+            _parsing.junk = True
+            return False
+        return True
+
+
+_FILTER = _PythonOscWarnings()
+
+
+def parse(data: bytes) -> OscPacket:
+    """python-osc's parse, raising ParseError for a bundle with an element it skipped."""
+    logging.getLogger().addFilter(_FILTER)      # once: addFilter ignores a filter it has
+    _parsing.active, _parsing.junk = True, False
+    try:
+        packet = OscPacket(data)
+    finally:
+        _parsing.active = False
+    if _parsing.junk:
+        raise ParseError("a bundle element is neither a message nor a bundle")
+    return packet
 
 
 class OscReceiver:
     def __init__(self, host: str = "127.0.0.1", port: int = 0,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 purpose: str = "", fix: str = "choose another port") -> None:
+        """Bind ``host:port`` now; a taken port is a ConfigError naming the port, ``purpose``
+        (what the port is for) and who holds it."""
         self._clock = clock
         try:
-            self._listener = UdpListener(host, port, self.feed, "osc-receiver", clock=clock)
+            self._listener = UdpListener(host, port, self.feed, "osc-receiver", clock=clock,
+                                         max_datagram=MAX_OSC_DATAGRAM)
         except OSError as e:
-            raise ConfigError(f"cannot listen for OSC on {host}:{port} ({e.strerror}); another "
-                              "program (VRChat's own OSC port 9001, another OSC app?) holds it; "
-                              "choose another port") from None
+            raise ConfigError(bind_failure(host, port, "udp", e, fix, purpose,
+                                           lead="cannot listen for OSC on")) from None
         self.host, self.port = self._listener.host, self._listener.port
         self.queue: collections.deque[tuple[float, str, tuple]] = collections.deque(
             maxlen=QUEUE_LEN)
-        self.received = 0
-        self.malformed = 0
-        self.dropped = 0
+        self.received = 0       # messages queued
+        self.malformed = 0      # datagrams that did not parse
+        self.dropped = 0        # messages pushed out of a full queue (the tick fell behind)
+        self._log_at = {"malformed": -1e18, "dropped": -1e18}
+
+    @property
+    def oversized(self) -> int:
+        """Datagrams over MAX_OSC_DATAGRAM, dropped before parsing."""
+        return self._listener.oversized
 
     def start(self) -> OscReceiver:
         self._listener.start()
@@ -48,16 +96,33 @@ class OscReceiver:
     def feed(self, data: bytes, now: float) -> None:
         """Parse one datagram into the queue (the thread calls this; tests may too)."""
         try:
-            packet = OscPacket(data)
-        except (ParseError, ValueError, IndexError, struct.error) as e:
+            packet = parse(data)
+        except PARSE_ERRORS as e:
             self.malformed += 1
-            log.debug("malformed OSC packet dropped: %s", e)
+            self._throttled("malformed", now, "dropped a malformed OSC packet (%s: %s); %d "
+                            "so far", type(e).__name__, e, self.malformed)
             return
         for timed in packet.messages:
             if len(self.queue) == self.queue.maxlen:
                 self.dropped += 1
+                self._throttled("dropped", now, "the queue is full (%d messages: the tick "
+                                "is behind); dropped the oldest; %d so far", QUEUE_LEN,
+                                self.dropped)
             self.queue.append((now, timed.message.address, tuple(timed.message.params)))
             self.received += 1
+
+    def _throttled(self, kind: str, now: float, fmt: str, *args: object) -> None:
+        if now < self._log_at[kind]:
+            return
+        self._log_at[kind] = now + LOG_EVERY_S
+        log.warning("OSC in on %s:%d: " + fmt, self.host, self.port, *args)
+
+    def problems(self) -> str:
+        """What was dropped so far, for a status line ("" when nothing was)."""
+        parts = [f"{n} {what}" for n, what in ((self.malformed, "malformed"),
+                                               (self.oversized, "oversized"),
+                                               (self.dropped, "dropped (queue full)")) if n]
+        return ", ".join(parts)
 
     def drain(self) -> list[tuple[float, str, tuple]]:
         out = []

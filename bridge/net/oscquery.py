@@ -14,10 +14,11 @@ carries exactly one address, 127.0.0.1; and it expects the PTR record in the ans
 a response, which is what python-zeroconf sends for a PTR query.
 
 mDNS runs on the loopback interface by default (``interfaces="loopback"``); ``"all"`` also
-announces on the local network for setups where VRChat does not hear loopback multicast. Either
-way, every record points at 127.0.0.1 and the sockets we serve on (HTTP, OSC) listen on loopback
-only; zeroconf's own socket binds UDP 5353 on all addresses (needed to receive multicast) and
-joins the group on the chosen interfaces.
+announces on the local network for setups where VRChat does not hear loopback multicast (the
+session notes warn of it). Either way, every record points at 127.0.0.1 (or at the receive
+port's address when one is configured) and the HTTP server listens on loopback only; zeroconf's
+own socket binds UDP 5353 on all addresses (needed to receive multicast) and joins the group on
+the chosen interfaces only. zeroconf drops mDNS packets over 8966 bytes itself.
 """
 
 from __future__ import annotations
@@ -30,9 +31,12 @@ import socket
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 from urllib.parse import unquote, urlsplit
+
+from bridge.errors import ConfigError
+from bridge.net.http_limits import LimitedRequestHandler, LocalHTTPServer
+from bridge.net.port_owner import bind_failure
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +86,10 @@ def find_node(tree: dict[str, Any], path: str) -> dict[str, Any] | None:
     return cur
 
 
-class _Handler(BaseHTTPRequestHandler):
+class _Handler(LimitedRequestHandler):
+    """GET only (anything else is 501, and no body is ever read); the request line, headers
+    and time a client may take are limited (bridge/net/http_limits.py)."""
+
     server: _OscQueryHttpServer
 
     def do_GET(self) -> None:
@@ -115,10 +122,13 @@ class _Handler(BaseHTTPRequestHandler):
         log.debug("oscquery http: " + fmt, *args)
 
 
-class _OscQueryHttpServer(ThreadingHTTPServer):
+class _OscQueryHttpServer(LocalHTTPServer):
     daemon_threads = True
     tree: dict[str, Any]
     host_info: dict[str, Any]
+
+
+MDNS_PORT = 5353
 
 
 def _zeroconf(interfaces: str):  # -> zeroconf.Zeroconf (imported lazily)
@@ -126,9 +136,14 @@ def _zeroconf(interfaces: str):  # -> zeroconf.Zeroconf (imported lazily)
 
     if interfaces not in INTERFACE_CHOICES:
         raise ValueError(f"mDNS interfaces must be one of {', '.join(INTERFACE_CHOICES)}")
-    if interfaces == "loopback":
-        return Zeroconf(interfaces=[LOOPBACK], ip_version=IPVersion.V4Only)
-    return Zeroconf(interfaces=InterfaceChoice.All, ip_version=IPVersion.V4Only)
+    choice = [LOOPBACK] if interfaces == "loopback" else InterfaceChoice.All
+    try:
+        return Zeroconf(interfaces=choice, ip_version=IPVersion.V4Only)
+    except OSError as e:
+        raise ConfigError(bind_failure(
+            "0.0.0.0", MDNS_PORT, "udp", e, "set oscquery.enabled = false and give VRChat's "
+            "address with sinks.vrchat.host", "OSCQuery discovery",
+            lead="cannot listen for mDNS on")) from None
 
 
 class Mdns:
@@ -155,7 +170,13 @@ class OscQueryAdvertiser:
         self.mdns = mdns
         self.name = name
         self.osc_port = osc_port
-        self._http = _OscQueryHttpServer((LOOPBACK, http_port), _Handler)
+        try:
+            self._http = _OscQueryHttpServer((LOOPBACK, http_port), _Handler)
+        except OSError as e:
+            raise ConfigError(bind_failure(LOOPBACK, http_port, "tcp", e,
+                                           "choose another port (0: any free one)",
+                                           "the OSCQuery tree",
+                                           lead="cannot serve OSCQuery on")) from None
         self._http.tree = build_tree(nodes)
         self._http.host_info = {
             "NAME": name, "OSC_IP": osc_host, "OSC_PORT": osc_port, "OSC_TRANSPORT": "UDP",
