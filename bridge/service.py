@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from bridge.calibration.baseline import BASELINE_S, StandingBaseline
 from bridge.calibration.live import LiveCalibration
 from bridge.calibration.model import Calibration
+from bridge.cell_health import CellHealth
 from bridge.errors import CalibrationError
 from bridge.estimator import DEFAULT_MODE, check_mode, create_estimator
 from bridge.estimator.paper import PaperEstimator
@@ -97,6 +98,7 @@ class Service:
         # called at the end of every tick, in the tick thread (the tray's status snapshot)
         self.observers: list[Callable[[Service], None]] = []
         self.stats = ServiceStats()
+        self.cell_health = CellHealth()
         self._clock = clock
         self._arrivals: deque[float] = deque()
         self._stop = False
@@ -257,6 +259,11 @@ class Service:
             return True
         rig = None
         self.stats.last_loads = tuple(loads)
+        # a dead or saturated cell is estimated from its foot's other cells (bridge.cell_health)
+        bad = self.cell_health.update(frame.status)
+        est_loads = loads
+        if bad and self.calibration is not None and self.estimator is not None:
+            est_loads = self.cell_health.fill(loads, self.calibration.standing_kg, bad)
         self.room_poses = self._poll_poses(frame.poses, now)
         if self.room_poses.head is not None:
             if self.auto_recenter and (self._head_last_seen is None
@@ -283,7 +290,7 @@ class Service:
                 for s in self.sinks:
                     s.on_calibration(cal.to_json_dict())
         else:
-            rig = self.estimator.step(loads, frame.t_s, poses)
+            rig = self.estimator.step(est_loads, frame.t_s, poses)
             self.stats.last_rig = rig
         # sinks (the recorder) get the poses in the slippers' frame, after any recentre, so a
         # replay of a recording needs no anchor to reproduce the live run

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
 import select
 import threading
 import time
@@ -27,11 +28,18 @@ def pattern(k: int, n: int) -> int:
 
 class FakeSlippers:
     def __init__(self, link: Path, rate_hz: float = 80.0, garbage_every: int = 0,
-                 dead_channel: int | None = None) -> None:
+                 dead_channel: int | None = None, flip_every: int = 0,
+                 saturated_channel: int | None = None, trickle: bool = False) -> None:
         self.link = Path(link)
         self.rate_hz = rate_hz
         self.garbage_every = garbage_every
         self.dead_channel = dead_channel
+        self.flip_every = flip_every              # flip one bit in every Nth frame
+        self.flipped = 0
+        self.saturated_channel = saturated_channel  # this channel reads the converter's rail
+        self.trickle = trickle                    # write each frame a byte at a time
+        self._rng = random.Random(7)
+        self._restart_pending = False
         self.sent = 0
         self.identify_requests = 0
         self._seq = 0
@@ -53,6 +61,11 @@ class FakeSlippers:
             self._master, self._slave = master, slave
             if restart:
                 self._seq, self._boot = 0, True
+
+    def restart(self) -> None:
+        """The firmware restarts without the port closing (a watchdog, a brown-out): its
+        sequence starts again at 0 with the boot flag."""
+        self._restart_pending = True
 
     def unplug(self) -> None:
         with self._lock:
@@ -102,17 +115,33 @@ class FakeSlippers:
                 time.sleep(min(0.01, next_t - now))
                 continue
             next_t = max(next_t + period, now - period)
+            if self._restart_pending:      # applied here, by the only thread that counts
+                self._restart_pending = False
+                self._seq, self._boot = 0, True
             n = self._seq
             values = [pattern(k, n) for k in range(8)]
             faults = 0
             if self.dead_channel is not None:
                 faults = 1 << self.dead_channel
                 values[self.dead_channel] = 0
+            if self.saturated_channel is not None:
+                values[self.saturated_channel] = 0x7FFFFF
             data = encode_samples(n, values, faults, FLAG_BOOT if self._boot else 0)
             if self.garbage_every and n % self.garbage_every == 0:
                 data = b"\x00\xa5garbage" + data
+            if self.flip_every and n % self.flip_every == 0:
+                bit = self._rng.randrange(len(data) * 8)
+                flipped = bytearray(data)
+                flipped[bit // 8] ^= 1 << (bit % 8)
+                data = bytes(flipped)
+                self.flipped += 1
             try:
-                os.write(master, data)
+                if self.trickle:       # one byte per write: the host sees many short reads
+                    for i in range(len(data)):
+                        os.write(master, data[i:i + 1])
+                        time.sleep(0.0002)
+                else:
+                    os.write(master, data)
             except OSError:
                 continue
             self._boot = False

@@ -27,6 +27,9 @@ def format_status(service: Service) -> str:
     link = getattr(src, "status", None)
     if callable(link):
         parts.append(link())
+    cells = service.cell_health.describe()
+    if cells:
+        parts.append(cells)
     rig = service.stats.last_rig
     if not service.ready:
         b = service.baseline

@@ -23,6 +23,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 
+from bridge.cell_health import SATURATED_SHIFT
 from bridge.errors import ConfigError
 from bridge.protocols.slipper import (
     FLAG_BOOT,
@@ -41,7 +42,7 @@ log = logging.getLogger(__name__)
 DEFAULT_BAUD = 250_000
 NOMINAL_RATE_HZ = 80.0
 QUEUE_LEN = 64                 # a hard cap; the age limit below normally acts first
-MAX_AGE_S = 0.05               # a frame waiting longer than this is dropped when a newer one waits:
+MAX_AGE_S = 0.05               # a waiting frame this much older than the newest is skipped:
                                # a slow tick skips frames (counted) instead of falling behind
 READ_CHUNK = 4096
 READ_TIMEOUT_S = 0.02
@@ -49,6 +50,8 @@ IDENTIFY_TIMEOUT_S = 1.0
 BACKOFF_S = (0.25, 0.5, 1.0, 2.0, 4.0)
 PYSERIAL_SCHEMES = ("loop", "socket", "rfc2217", "hwgrep", "spy", "alt", "cp2110")
 
+INT24_MAX = 0x7FFFFF     # an HX711 code on a rail: saturated (or a floating input)
+INT24_MIN = -0x800000
 SILENCE_S = 1.0          # an open port that gives no valid frame for this long is reopened
 STARTUP_GRACE_S = 3.0    # ... counted from the first frame; before it, this long
 
@@ -100,12 +103,14 @@ class SlipperSerialSource(Source):
         self.queue_drops = 0
         self.channel_faults = [0] * N_CELLS
         self.faulty_now = 0           # bit k: channel k gave no reading in the latest frame
+        self.saturated_now = 0        # bit k: channel k's code is on the converter's rail
+        self.channel_saturations = [0] * N_CELLS
         self.duplicates = 0
         self._t0: float | None = None
         self._t_last: float | None = None
         self._t_offset = 0.0
         self._frames_this_connection = 0
-        self._queue: deque[tuple[float, LoadFrame]] = deque()   # (arrival, frame)
+        self._queue: deque[LoadFrame] = deque()
         self._ser: object | None = None          # the port being read (the caller's thread)
         self._read: Callable[[float], bytes] | None = None
         self._asked = self._last_frame = 0.0
@@ -135,16 +140,16 @@ class SlipperSerialSource(Source):
         while True:
             q = self._queue
             if q:
-                # The output follows the input: when the tick fell behind (a loaded machine),
-                # frames that waited too long are skipped and counted, not worked off one by
-                # one with a growing lag. A burst that arrived together (a USB adapter's
-                # latency timer) has one arrival time and is all kept.
-                if len(q) > 1 and self._clock() - q[0][0] > MAX_AGE_S:
-                    newest = q[-1][0]
-                    while len(q) > 1 and newest - q[0][0] > MAX_AGE_S:
-                        q.popleft()
-                        self.queue_drops += 1
-                return q.popleft()[1]
+                if self._ser is not None:
+                    self._poll(0.0)       # what arrived meanwhile, so the newest is known
+                # The output follows the input: a frame more than MAX_AGE_S of sample time
+                # older than the newest one waiting is skipped and counted. A tick that falls
+                # behind (a loaded machine) so skips frames instead of working them off one by
+                # one with a growing lag; two frames a USB adapter delivers together are kept.
+                while len(q) > 1 and q[-1].t_s - q[0].t_s > MAX_AGE_S:
+                    q.popleft()
+                    self.queue_drops += 1
+                return q.popleft()
             left = end - time.monotonic()
             if left <= 0 or self.finished or self._stop.is_set():
                 return None
@@ -281,11 +286,10 @@ class SlipperSerialSource(Source):
             parts.append(f"{st.garbage_bytes} garbage bytes")
         if self.reconnects:
             parts.append(f"{self.reconnects} reconnects")
-        dead = [CELL_LABELS[k] for k in range(N_CELLS) if self.faulty_now & (1 << k)]
-        if dead:
-            parts.append("no reading from " + ", ".join(f"L{k}" for k in range(N_CELLS)
-                                                       if self.faulty_now & (1 << k))
-                         + f" ({', '.join(dead)})")
+        if self.faulty_now:
+            parts.append("no reading from " + _cells(self.faulty_now))
+        if self.saturated_now:
+            parts.append(_cells(self.saturated_now) + " saturated (a broken wire?)")
         return ", ".join(parts)
 
     def close(self) -> None:
@@ -343,17 +347,30 @@ class SlipperSerialSource(Source):
             for k in range(N_CELLS):
                 if f.faults & (1 << k):
                     self.channel_faults[k] += 1
+        saturated = 0
+        for k, v in enumerate(f.values):
+            if v >= INT24_MAX or v <= INT24_MIN:
+                saturated |= 1 << k
+                self.channel_saturations[k] += 1
+        self.saturated_now = saturated
         t_rel = t - self._t0
         if self._t_last is not None and t_rel <= self._t_last:
             t_rel = self._t_last + 1e-6      # source time never goes backwards, reconnects too
         self._t_last = t_rel
-        frame = LoadFrame(t_s=t_rel, values=tuple(map(float, f.values)),
-                          seq=f.seq, status=f.faults | (f.flags << 8))
+        frame = LoadFrame(t_s=t_rel, values=tuple(map(float, f.values)), seq=f.seq,
+                          status=f.faults | (f.flags << 8) | (saturated << SATURATED_SHIFT))
         q = self._queue
         if len(q) >= QUEUE_LEN:
             q.popleft()
             self.queue_drops += 1
-        q.append((arrival, frame))
+        q.append(frame)
+
+
+def _cells(mask: int) -> str:
+    """``L5, L6 (left heel-right, left heel-left)``"""
+    ks = [k for k in range(N_CELLS) if mask & (1 << k)]
+    return (", ".join(f"L{k}" for k in ks)
+            + f" ({', '.join(CELL_LABELS[k] for k in ks)})")
 
 
 def _close_quietly(ser: object, port: str) -> None:
@@ -398,6 +415,8 @@ def _reader(ser: object) -> Callable[[float], bytes]:
 
     def read_pyserial(timeout_s: float) -> bytes:   # the port's own timeout applies
         waiting = getattr(ser, "in_waiting", 0)
+        if not waiting and timeout_s <= 0:
+            return b""                # only asked what is there already
         return ser.read(waiting or 1)  # type: ignore[attr-defined]
 
     return read_pyserial

@@ -1,0 +1,242 @@
+"""Device faults (issue 10): what a user's slippers can do wrong, and what the bridge does.
+
+Through a real pty (tests/fake_slippers.py, the serial source reading it as a USB port):
+bit flips, frames trickled a byte at a time, a firmware restart without the port closing, a
+saturated channel, a tick that falls behind. Through the simulator and the real estimator: a
+dead cell while the user walks. Unplugging, a stalled device, garbage and a dead channel's
+status are in tests/test_serial_source.py; the real firmware's own faults in
+tests/test_firmware_sim.py.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import pytest
+
+from bridge.calibration.model import Calibration
+from bridge.cell_health import SATURATED_SHIFT
+from bridge.service import Service
+from bridge.sinks.base import Sink, Tick
+from bridge.sinks.status import format_status
+from bridge.sources import open_source
+from bridge.sources.base import IteratorSource, LoadFrame
+from bridge.sources.sim import SimSource
+from tests.fake_slippers import FakeSlippers, pattern
+from tests.helpers import onsets
+
+
+def read_n(src, n, timeout_s=10.0):
+    out = []
+    end = time.monotonic() + timeout_s
+    while len(out) < n and time.monotonic() < end:
+        f = src.read(0.2)
+        if f is not None:
+            out.append(f)
+    return out
+
+
+def intact(f: LoadFrame) -> bool:
+    return f.values == tuple(float(pattern(k, f.seq)) for k in range(8))
+
+
+@pytest.fixture
+def make_device(tmp_path):
+    made = []
+
+    def make(**kw):
+        dev = FakeSlippers(tmp_path / f"tty{len(made)}", **kw).start()
+        made.append(dev)
+        return dev
+
+    yield make
+    for dev in made:
+        dev.stop()
+
+
+def test_bit_flips_are_caught_never_passed_on(make_device):
+    dev = make_device(flip_every=3)
+    src = open_source(f"serial://{dev.link}")
+    try:
+        frames = read_n(src, 120)
+        assert len(frames) == 120 and dev.flipped >= 30
+        # A flipped bit anywhere (sync, length, payload, CRC) never yields a wrong sample.
+        assert all(intact(f) for f in frames)
+        st = src.decoder.stats
+        assert st.crc_errors + st.garbage_bytes > 0
+        # about a third of the frames are lost to the flips, and counted as such
+        assert src.sample_clock.dropped >= 20
+        assert "dropped" in src.status()
+    finally:
+        src.close()
+
+
+def test_frames_trickled_a_byte_at_a_time_arrive_whole(make_device):
+    dev = make_device(trickle=True)
+    src = open_source(f"serial://{dev.link}")
+    try:
+        frames = read_n(src, 60)
+        assert len(frames) == 60 and all(intact(f) for f in frames)
+        gaps = [b.t_s - a.t_s for a, b in itertools.pairwise(frames[20:])]
+        assert max(abs(g - 0.0125) for g in gaps) < 0.002     # times stay steady
+        assert src.decoder.stats.crc_errors == 0
+    finally:
+        src.close()
+
+
+def test_a_firmware_restart_on_an_open_port_goes_on_without_a_jump(make_device):
+    dev = make_device()
+    src = open_source(f"serial://{dev.link}")
+    try:
+        before = read_n(src, 80)
+        dev.restart()                      # sequence back to 0, boot flag, port still open
+        after = read_n(src, 80)
+        assert len(after) == 80
+        assert any(f.seq < 40 for f in after)               # the restart happened
+        times = [f.t_s for f in before + after]
+        assert all(b > a for a, b in itertools.pairwise(times))    # source time goes on
+        assert times[-1] - times[0] < (len(times) + 10) * 0.0125   # ... without a jump
+        assert src.sample_clock.dropped < 10                # not 65 000 "lost" frames
+    finally:
+        src.close()
+
+
+class Keep(Sink):
+    name = "keep"
+
+    def __init__(self, delay_s: float = 0.0) -> None:
+        super().__init__()
+        self.ticks: list[Tick] = []
+        self.delay_s = delay_s
+
+    def _write(self, tick: Tick) -> None:
+        self.ticks.append(tick)
+        if self.delay_s:
+            time.sleep(self.delay_s)          # a loaded machine: the tick takes this long
+
+
+CAL = Calibration(standing_kg=(8.75,) * 8, twist_right_kg=(7.0, 7.0),
+                  twist_left_kg=(-7.0, -7.0), offset_counts=(-400_000.0,) * 8,
+                  scale_kg_per_count=(1e-4,) * 8)
+
+
+def test_a_tick_that_falls_behind_skips_frames_instead_of_lagging(make_device):
+    dev = make_device()
+    src = open_source(f"serial://{dev.link}")
+    keep = Keep(delay_s=0.03)                 # 30 ms a tick for 12.5 ms frames
+    svc = Service(src, [keep], calibration=CAL)
+    try:
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            svc.tick()
+        sent_at_end = dev.sent
+        last_seq = keep.ticks[-1].frame.seq
+    finally:
+        svc.close()
+    # the output follows the input: the frame worked on last is at most a few frames old
+    # (50 ms of age is allowed, plus the tick itself), not seconds behind
+    assert (sent_at_end - 1 - last_seq) % 65536 <= 8
+    assert src.queue_drops > 30 and "skipped (the tick fell behind)" in src.status()
+    assert src.dropped_frames >= src.queue_drops
+    # one frame per tick: never several frames' worth batched into one output
+    seqs = [t.frame.seq for t in keep.ticks]
+    assert len(seqs) == len(set(seqs))
+
+
+def test_a_saturated_channel_is_named_and_estimated(make_device):
+    dev = make_device(saturated_channel=2)
+    src = open_source(f"serial://{dev.link}")
+    keep = Keep()
+    svc = Service(src, [keep], calibration=CAL)
+    try:
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            svc.tick()
+        status = format_status(svc)
+    finally:
+        svc.close()
+    assert src.channel_saturations[2] > 50
+    assert "L2 (right heel-left) saturated" in status
+    assert "estimating L2 (right heel-left) from the foot's other cells" in status
+    assert all(t.frame.status >> SATURATED_SHIFT == 1 << 2 for t in keep.ticks)
+    # the rail is ~840 kg on this calibration; the estimator never saw it
+    assert keep.ticks[-1].loads_kg[2] > 500                  # as measured (recorded)
+    rig = keep.ticks[-1].rig
+    assert rig is not None and math.hypot(*rig.waist.position[::2]) < 0.5
+
+
+def walk(scenario: str, dead_cell: int | None, flagged: bool = True,
+         seconds: float = 10.0) -> tuple[list, Service]:
+    """The simulated user through the real service and estimator; from 2 s on, ``dead_cell``
+    stops reading: the firmware repeats its last value and flags it, as on a real device."""
+    sim = SimSource(scenario, seconds=seconds, paced=False)
+
+    def frames():
+        held = None
+        for f in sim._frames:
+            values, status = list(f.values), 0
+            if dead_cell is not None and f.t_s >= 2.0:
+                held = values[dead_cell] if held is None else held
+                values[dead_cell] = held
+                status = (1 << dead_cell) if flagged else 0
+            yield LoadFrame(f.t_s, tuple(values), f.seq, status)
+
+    keep = Keep()
+    svc = Service(IteratorSource("sim", frames(), paced=False), [keep],
+                  calibration=sim.true_calibration())
+    while svc.tick():
+        pass
+    return [t.rig for t in keep.ticks if t.rig is not None], svc
+
+
+def travel(rig) -> float:
+    return math.hypot(rig.travel.position[0], rig.travel.position[2])
+
+
+@pytest.mark.parametrize("cell", [1, 5, 7])
+def test_a_dead_cell_degrades_the_estimate_instead_of_breaking_it(cell):
+    ok, _ = walk("walk_forward", None)
+    dead, svc = walk("walk_forward", cell)
+    foot = "contact_r" if cell < 4 else "contact_l"
+    steps_ok = onsets([getattr(r, foot) for r in ok])
+    # the foot with the dead cell still steps, the avatar still walks ahead, and no turn
+    # appears from nowhere
+    assert onsets([getattr(r, foot) for r in dead]) >= 0.8 * steps_ok
+    assert travel(dead[-1]) > 0.8 * travel(ok[-1])
+    assert abs(dead[-1].heading_deg) < 15.0
+    assert "estimating L" in format_status(svc)
+    # without the device's flag (the held value taken at its word) the same walk goes wrong:
+    # this is what the cell check is for
+    naive, _ = walk("walk_forward", cell, flagged=False)
+    assert (onsets([getattr(r, foot) for r in naive]) < 0.5 * steps_ok
+            or travel(naive[-1]) < 0.5 * travel(ok[-1])
+            or abs(naive[-1].heading_deg) > 30.0)
+
+
+def test_a_whole_dead_foot_stands_still():
+    sim_frames, _ = walk("stand", None)
+    dead = []
+    sim = SimSource("step", seconds=8.0, paced=False)
+
+    def frames():
+        for f in sim._frames:
+            values = list(f.values)
+            status = 0
+            if f.t_s >= 2.0:                 # the left slipper's cable comes loose
+                values[4:8] = [0.0] * 4
+                status = 0xF0
+            yield LoadFrame(f.t_s, tuple(values), f.seq, status)
+
+    keep = Keep()
+    svc = Service(IteratorSource("sim", frames(), paced=False), [keep],
+                  calibration=sim.true_calibration())
+    while svc.tick():
+        pass
+    dead = [t.rig for t in keep.ticks if t.rig is not None and t.t_s > 2.5]
+    # the dead foot is held down (no phantom steps, no slide); the other foot still steps
+    assert all(r.contact_l for r in dead)
+    assert onsets([r.contact_r for r in dead]) >= 3
+    assert travel(dead[-1]) < 0.3
+    assert sim_frames    # the intact standing run for comparison ran too
