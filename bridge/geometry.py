@@ -115,6 +115,25 @@ class Pose:
                 and isf(qw))
 
 
+MAX_POSE_M = 1e4        # a tracked device this far from the origin is not a pose
+
+
+def checked_pose(p: Pose) -> Pose | None:
+    """``p`` with a unit rotation, or None when it is no pose at all: a non-finite or absurd
+    position, a rotation of zero or non-finite length. Cheap when ``p`` is fine."""
+    x, y, z = p.position
+    qx, qy, qz, qw = p.rotation
+    n2 = qx * qx + qy * qy + qz * qz + qw * qw
+    # every comparison with a NaN is False
+    if not (abs(x) < MAX_POSE_M and abs(y) < MAX_POSE_M and abs(z) < MAX_POSE_M
+            and 1e-12 < n2 < math.inf):
+        return None
+    if abs(n2 - 1.0) < 1e-9:
+        return p
+    n = math.sqrt(n2)
+    return Pose(p.position, (qx / n, qy / n, qz / n, qw / n))
+
+
 def quat_to_matrix(q: Quat) -> tuple[tuple[float, float, float], ...]:
     """Rotation matrix (rows) of a unit quaternion."""
     x, y, z, w = q

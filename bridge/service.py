@@ -6,6 +6,7 @@ Without a calibration file the service takes a standing baseline first (Standing
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import queue
 import time
@@ -22,7 +23,7 @@ from bridge.estimator import DEFAULT_MODE, check_mode, create_estimator
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.estimator.rig import RigFrame, TrackedPoses
-from bridge.geometry import Pose
+from bridge.geometry import Pose, checked_pose
 from bridge.sinks.base import Sink, Tick
 from bridge.sources.base import UNIT_COUNTS, LoadFrame, Source
 from bridge.sources.poses import NO_POSES, PoseSource, merge
@@ -30,6 +31,7 @@ from bridge.sources.poses import NO_POSES, PoseSource, merge
 log = logging.getLogger(__name__)
 
 READ_TIMEOUT_S = 0.1
+NOMINAL_DT_S = 0.0125          # a source that does not say its rate: the firmware's 80 Hz
 RATE_WINDOW_S = 1.0
 CMD_STOP = "stop"
 CMD_PAUSE = "pause"
@@ -52,6 +54,9 @@ class ServiceStats:
     last_loads: tuple[float, ...] | None = None   # kg, the last frame's (dashboard)
     started_wall_s: float = 0.0
     last_frame_wall_s: float | None = None
+    time_jumps: int = 0          # frames whose source time went backwards (re-timed)
+    estimator_errors: int = 0    # estimator steps that raised (logged; estimator restarted)
+    bad_poses: int = 0           # headset/controller poses dropped as invalid
 
 
 class Service:
@@ -99,6 +104,8 @@ class Service:
         self.observers: list[Callable[[Service], None]] = []
         self.stats = ServiceStats()
         self.cell_health = CellHealth()
+        self._t_offset = 0.0                 # added to source time after a jump back
+        self._t_last: float | None = None
         self._clock = clock
         self._arrivals: deque[float] = deque()
         self._stop = False
@@ -247,6 +254,7 @@ class Service:
         self.stats.last_frame_wall_s = now
         self._update_rate(now)
         self.stats.frames += 1
+        frame = self._monotonic(frame)
         if self.calibrating is not None:
             self._feed_calibration(frame)
         if self.source.unit != UNIT_COUNTS:
@@ -290,8 +298,7 @@ class Service:
                 for s in self.sinks:
                     s.on_calibration(cal.to_json_dict())
         else:
-            rig = self.estimator.step(est_loads, frame.t_s, poses)
-            self.stats.last_rig = rig
+            rig = self._estimate(est_loads, frame.t_s, poses)
         # sinks (the recorder) get the poses in the slippers' frame, after any recentre, so a
         # replay of a recording needs no anchor to reproduce the live run
         tick = Tick(t_s=frame.t_s, frame=frame, loads_kg=tuple(loads), rig=rig, wall_s=now,
@@ -301,6 +308,42 @@ class Service:
         self.stats.ticks += 1
         self._notify()
         return True
+
+    def _monotonic(self, frame: LoadFrame) -> LoadFrame:
+        """Source time never goes backwards for the estimator, the sinks and a recording: a
+        jump back (a replay spliced from two files, a device that reset without saying so) is
+        counted, logged, and the timeline continues one nominal period after the last frame."""
+        t = frame.t_s + self._t_offset
+        last = self._t_last
+        if last is not None and t <= last:
+            dt = 1.0 / self.source.rate_hz if self.source.rate_hz else NOMINAL_DT_S
+            self.stats.time_jumps += 1
+            # (repeats are held back by the log's throttle, bridge.logs)
+            log.warning("%s: source time did not advance (%.3f s back); continuing from the "
+                        "last frame (%d such frames)", self.source.describe(), last - t,
+                        self.stats.time_jumps)
+            self._t_offset += last - t + dt
+            t = frame.t_s + self._t_offset
+        self._t_last = t
+        return frame if t == frame.t_s else dataclasses.replace(frame, t_s=t)
+
+    def _estimate(self, loads: Sequence[float], t_s: float, poses: TrackedPoses
+                  ) -> RigFrame | None:
+        """One estimator step. A failure is a bug, but it must not stop the bridge beside a
+        running game: it is logged with its traceback (throttled), counted, and the estimator
+        starts afresh from the calibration; the sinks hold their last poses meanwhile."""
+        assert self.estimator is not None
+        try:
+            rig = self.estimator.step(loads, t_s, poses)
+        except Exception:
+            self.stats.estimator_errors += 1
+            log.exception("the estimator failed; restarting it (%d failures so far)",
+                          self.stats.estimator_errors)
+            if self.calibration is not None:
+                self.estimator = self._build_estimator(self.calibration)
+            return None
+        self.stats.last_rig = rig
+        return rig
 
     def _notify(self) -> None:
         for fn in self.observers:
@@ -348,7 +391,13 @@ class Service:
         inv = self._anchor_inv
 
         def conv(x: Pose | None) -> Pose | None:
-            return None if x is None or not x.is_finite() else inv.compose(x)
+            if x is None:
+                return None
+            checked = checked_pose(x)     # NaN, inf, a zero-length rotation: no pose
+            if checked is None:
+                self.stats.bad_poses += 1
+                return None
+            return inv.compose(checked)
 
         return TrackedPoses(conv(p.head), conv(p.left_hand), conv(p.right_hand))
 

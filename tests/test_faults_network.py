@@ -113,7 +113,7 @@ def test_a_taken_vmt_status_port_leaves_the_trackers_running_and_names_the_holde
             state = sink.state()
         finally:
             sink.close()
-    assert "cannot listen for the VMT driver" in state
+    assert "the VMT driver's status" in state and "sinks.vmt.listen_port" in state
     assert f"127.0.0.1:{port}" in state and f"pid {proc.pid}" in state
 
 

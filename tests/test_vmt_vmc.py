@@ -198,7 +198,7 @@ def test_vmt_works_without_its_status_port(tmp_path):
     taken.bind(("127.0.0.1", 0))         # VMT Manager holds 39571 while it is open
     try:
         sink = VMTSink("127.0.0.1", free_udp_port(), listen_port=taken.getsockname()[1])
-        assert "cannot listen for the VMT driver" in sink.state()
+        assert "the VMT driver's status" in sink.state() and "sinks.vmt.listen_port" in sink.state()
         sink.close()
     finally:
         taken.close()

@@ -106,7 +106,7 @@ class StancePattern:
         x = (t_s - self._landed_t) / self.stance_s
         if x >= STANDING_FACTOR:
             return None
-        return min(BINS - 1, int(x * BINS))
+        return max(0, min(BINS - 1, int(x * BINS)))    # never before the landing
 
     def observe(self, t_s: float, signals: Sequence[float]
                 ) -> tuple[float, float, float] | None:

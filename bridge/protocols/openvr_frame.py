@@ -13,6 +13,8 @@ from collections.abc import Sequence
 
 from bridge.geometry import Pose, quat_from_matrix, quat_to_matrix
 
+ROTATION_TOLERANCE = 0.05
+
 
 def openvr_to_unity(m34: Sequence[Sequence[float]]) -> Pose:
     """A pose from OpenVR's 3x4 ``mDeviceToAbsoluteTracking`` rows [R | t]."""
@@ -22,6 +24,12 @@ def openvr_to_unity(m34: Sequence[Sequence[float]]) -> Pose:
     ru = ((r[0][0], r[0][1], -r[0][2]),
           (r[1][0], r[1][1], -r[1][2]),
           (-r[2][0], -r[2][1], r[2][2]))
+    det = (ru[0][0] * (ru[1][1] * ru[2][2] - ru[1][2] * ru[2][1])
+           - ru[0][1] * (ru[1][0] * ru[2][2] - ru[1][2] * ru[2][0])
+           + ru[0][2] * (ru[1][0] * ru[2][1] - ru[1][1] * ru[2][0]))
+    if not abs(det - 1.0) < ROTATION_TOLERANCE:     # NaN fails too
+        # a driver that lost tracking can hand out zeros (or garbage) and still say "valid"
+        raise ValueError(f"not a rotation matrix (determinant {det:.3g})")
     return Pose((t[0], t[1], -t[2]), quat_from_matrix(ru))
 
 

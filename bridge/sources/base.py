@@ -49,7 +49,8 @@ class Source:
             frame = self._read_internal(remaining)
             if frame is None:
                 return None
-            if len(frame.values) == N_CELLS and all(math.isfinite(v) for v in frame.values):
+            if (len(frame.values) == N_CELLS and math.isfinite(frame.t_s)
+                    and all(math.isfinite(v) for v in frame.values)):
                 self.frames_read += 1
                 return frame
             self.bad_frames += 1

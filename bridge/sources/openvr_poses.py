@@ -17,7 +17,7 @@ import logging
 from types import ModuleType
 
 from bridge.estimator.rig import TrackedPoses
-from bridge.geometry import Pose
+from bridge.geometry import Pose, checked_pose
 from bridge.protocols.openvr_frame import openvr_to_unity
 from bridge.sources.poses import NO_POSES, PoseSource
 
@@ -67,6 +67,7 @@ class OpenVRPoses(PoseSource):
                       if openvr is None else "connecting to SteamVR")
         self.connected = False
         self.connects = 0
+        self.rejected = 0        # device poses SteamVR called valid that were not (NaN, zeros)
         self._next_try = 0.0
         self._poses = None
         self._hmd_seen = 0.0
@@ -155,10 +156,19 @@ class OpenVRPoses(PoseSource):
         p = self._poses[index]
         if not (p.bPoseIsValid and p.bDeviceIsConnected):
             return None
-        pose = openvr_to_unity(p.mDeviceToAbsoluteTracking.m)
-        return pose if pose.is_finite() else None
+        try:
+            pose = openvr_to_unity(p.mDeviceToAbsoluteTracking.m)
+        except ValueError:          # NaN, or zeros a driver reports as "valid": no pose
+            self.rejected += 1
+            return None
+        if checked_pose(pose) is None:
+            self.rejected += 1
+            return None
+        return pose
 
     def status(self) -> str:
+        if self.rejected:
+            return f"{self.state}, {self.rejected} invalid poses dropped"
         return self.state
 
     def close(self) -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from bridge.estimator.rig import TrackedPoses
-from bridge.geometry import Pose, unity_euler_to_quat
+from bridge.geometry import MAX_POSE_M, Pose, unity_euler_to_quat
 from bridge.net.osc_receiver import OscReceiver
 from bridge.protocols.vrchat import vrsystem_address
 from bridge.sources.poses import PoseSource
@@ -40,7 +40,8 @@ class VRChatPoses(PoseSource):
                 self.ignored += 1
                 continue
             if len(args) != 6 or not all(isinstance(a, float) and math.isfinite(a)
-                                         for a in args):
+                                         for a in args) or not all(
+                                             abs(a) < MAX_POSE_M for a in args[:3]):
                 self.rejected += 1
                 continue
             x, y, z, ex, ey, ez = args
@@ -61,4 +62,7 @@ class VRChatPoses(PoseSource):
             return f"waiting for VRChat's poses on 127.0.0.1:{port}"
         if self.stale(self.receiver._clock()):
             return f"VRChat's poses stale (nothing for {self.stale_s:g} s) on port {port}"
-        return f"VRChat poses on port {port}: {self.received} received"
+        rejected = f", {self.rejected} invalid dropped" if self.rejected else ""
+        problems = self.receiver.problems()
+        return (f"VRChat poses on port {port}: {self.received} received{rejected}"
+                + (f"; {problems}" if problems else ""))
