@@ -674,10 +674,9 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 def _upgrade_config(path: Path) -> int:
     """Rewrite an older file in the current version; the old file is kept beside it."""
-    import shutil
     import tomllib
 
-    from bridge.atomic import atomic_write_text
+    from bridge.atomic import atomic_copy, atomic_write_text
     from bridge.config import CONFIG_VERSION
 
     cfg = load_config(path)          # validates, migrating in memory
@@ -690,7 +689,7 @@ def _upgrade_config(path: Path) -> int:
     while backup.exists():           # an earlier upgrade's backup is kept too
         backup = path.with_name(f"{path.name}.v{version}.bak.{n}")
         n += 1
-    shutil.copy2(path, backup)
+    atomic_copy(path, backup)        # whole or not at all (a full disk), then the rewrite
     atomic_write_text(path, to_toml(cfg))
     print(f"{path}: upgraded from version {version} to {CONFIG_VERSION} (every key written "
           f"out, comments not kept); the old file is {backup}")
