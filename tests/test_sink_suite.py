@@ -108,6 +108,19 @@ class SinkSuite:
             floats = [a for m in cap.messages for a in m[3] if isinstance(a, float)]
             assert floats and all(math.isfinite(a) for a in floats)
 
+    def test_a_receiver_that_is_down_never_stops_the_service(self):
+        # nobody listens: Linux answers each datagram with ICMP port unreachable, and the next
+        # send on the connected socket raises ConnectionRefusedError (Windows: a reset)
+        from bridge.sinks.base import HEALTH_NO_RECEIVER
+        from tests.helpers import closed_udp_port
+
+        sink = self.make(closed_udp_port())
+        svc = Service(SimSource("walk_forward", seconds=2.0, paced=False), [sink])
+        svc.run()                                   # closing (shutdown messages) included
+        assert svc.stats.frames == 450              # every frame went through the tick
+        assert sink.errors > 0 and sink.last_error_refused
+        assert sink.health() == HEALTH_NO_RECEIVER
+
 
 class TestVRChatSink(SinkSuite):
     expected = {"/tracking/trackers/1/position": "fff", "/tracking/trackers/1/rotation": "fff",

@@ -25,7 +25,7 @@ class LoadFrame:
     t_s: float
     values: tuple[float, ...]
     seq: int = 0
-    status: int = 0
+    status: int = 0       # bits 0-7 no-reading faults, 8-15 device flags, 16-23 saturated
     poses: TrackedPoses | None = None   # headset/controllers recorded with it (replays)
 
 
