@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 
 from bridge.calibration.model import Calibration
 from bridge.estimator.params import EstimatorParams
@@ -87,3 +88,14 @@ def wait_for(pred, timeout_s: float = 15.0, what: str = "condition"):
             return got
         time.sleep(0.05)
     raise AssertionError(f"timed out waiting for {what}")
+
+
+def read_n(src, n: int, timeout_s: float = 10.0, poll_s: float = 0.2) -> list:
+    """Up to ``n`` frames from ``src``, reading as a service would, for at most ``timeout_s``."""
+    out = []
+    end = time.monotonic() + timeout_s
+    while len(out) < n and time.monotonic() < end:
+        f = src.read(poll_s)
+        if f is not None:
+            out.append(f)
+    return out

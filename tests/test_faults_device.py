@@ -25,17 +25,7 @@ from bridge.sources import open_source
 from bridge.sources.base import IteratorSource, LoadFrame
 from bridge.sources.sim import SimSource
 from tests.fake_slippers import FakeSlippers, pattern
-from tests.helpers import onsets
-
-
-def read_n(src, n, timeout_s=10.0):
-    out = []
-    end = time.monotonic() + timeout_s
-    while len(out) < n and time.monotonic() < end:
-        f = src.read(0.2)
-        if f is not None:
-            out.append(f)
-    return out
+from tests.helpers import onsets, read_n
 
 
 def intact(f: LoadFrame) -> bool:
@@ -167,20 +157,15 @@ def test_a_saturated_channel_is_named_and_estimated(make_device):
     assert rig is not None and math.hypot(*rig.waist.position[::2]) < 0.5
 
 
-def walk(scenario: str, dead_cell: int | None, flagged: bool = True,
-         seconds: float = 10.0) -> tuple[list, Service]:
-    """The simulated user through the real service and estimator; from 2 s on, ``dead_cell``
-    stops reading: the firmware repeats its last value and flags it, as on a real device."""
+def run_faulty(scenario: str, fault, seconds: float = 10.0) -> tuple[list, Service]:
+    """The simulated user through the real service and estimator. ``fault(values, t_s)`` may
+    change a frame's loads in place and returns its status bits, as a real device would send."""
     sim = SimSource(scenario, seconds=seconds, paced=False)
 
     def frames():
-        held = None
         for f in sim._frames:
-            values, status = list(f.values), 0
-            if dead_cell is not None and f.t_s >= 2.0:
-                held = values[dead_cell] if held is None else held
-                values[dead_cell] = held
-                status = (1 << dead_cell) if flagged else 0
+            values = list(f.values)
+            status = fault(values, f.t_s)
             yield LoadFrame(f.t_s, tuple(values), f.seq, status)
 
     keep = Keep()
@@ -189,6 +174,22 @@ def walk(scenario: str, dead_cell: int | None, flagged: bool = True,
     while svc.tick():
         pass
     return [t.rig for t in keep.ticks if t.rig is not None], svc
+
+
+def walk(scenario: str, dead_cell: int | None, flagged: bool = True) -> tuple[list, Service]:
+    """From 2 s on, ``dead_cell`` stops reading: the firmware repeats its last value and
+    flags it (``flagged=False``: the repeated value taken at its word)."""
+    held: list[float] = []
+
+    def fault(values, t_s):
+        if dead_cell is None or t_s < 2.0:
+            return 0
+        if not held:
+            held.append(values[dead_cell])
+        values[dead_cell] = held[0]
+        return (1 << dead_cell) if flagged else 0
+
+    return run_faulty(scenario, fault)
 
 
 def travel(rig) -> float:
@@ -216,27 +217,15 @@ def test_a_dead_cell_degrades_the_estimate_instead_of_breaking_it(cell):
 
 
 def test_a_whole_dead_foot_stands_still():
-    sim_frames, _ = walk("stand", None)
-    dead = []
-    sim = SimSource("step", seconds=8.0, paced=False)
+    def cable_loose(values, t_s):          # the left slipper's cable comes loose at 2 s
+        if t_s < 2.0:
+            return 0
+        values[4:8] = [0.0] * 4
+        return 0xF0
 
-    def frames():
-        for f in sim._frames:
-            values = list(f.values)
-            status = 0
-            if f.t_s >= 2.0:                 # the left slipper's cable comes loose
-                values[4:8] = [0.0] * 4
-                status = 0xF0
-            yield LoadFrame(f.t_s, tuple(values), f.seq, status)
-
-    keep = Keep()
-    svc = Service(IteratorSource("sim", frames(), paced=False), [keep],
-                  calibration=sim.true_calibration())
-    while svc.tick():
-        pass
-    dead = [t.rig for t in keep.ticks if t.rig is not None and t.t_s > 2.5]
+    rigs, _ = run_faulty("step", cable_loose, seconds=8.0)
+    dead = [r for r in rigs if r.t_s > 2.5]
     # the dead foot is held down (no phantom steps, no slide); the other foot still steps
     assert all(r.contact_l for r in dead)
     assert onsets([r.contact_r for r in dead]) >= 3
     assert travel(dead[-1]) < 0.3
-    assert sim_frames    # the intact standing run for comparison ran too

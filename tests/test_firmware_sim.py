@@ -15,7 +15,7 @@ import time
 import pytest
 
 from bridge.sources import open_source
-from tests.helpers import free_udp_port
+from tests.helpers import free_udp_port, read_n
 
 SIM_LIMIT_S = "60"   # simulated seconds; the tests stop the harness long before
 
@@ -54,13 +54,7 @@ def sim(harness_binary, firmware_elf):
 
 
 def read_frames(src, n, timeout_s=60.0):
-    out = []
-    end = time.monotonic() + timeout_s
-    while len(out) < n and time.monotonic() < end:
-        f = src.read(0.5)
-        if f is not None:
-            out.append(f)
-    return out
+    return read_n(src, n, timeout_s, poll_s=0.5)
 
 
 def conversion_index(f, k: int = 0) -> int:

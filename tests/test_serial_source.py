@@ -14,6 +14,7 @@ from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources import open_source
 from bridge.sources.slipper_serial import STATE_LOST, STATE_STREAMING
 from tests.fake_slippers import FakeSlippers, pattern
+from tests.helpers import read_n
 
 
 @pytest.fixture
@@ -22,15 +23,6 @@ def device(tmp_path):
     yield dev
     dev.stop()
 
-
-def read_n(src, n, timeout_s=10.0):
-    out = []
-    end = time.monotonic() + timeout_s
-    while len(out) < n and time.monotonic() < end:
-        f = src.read(0.2)
-        if f is not None:
-            out.append(f)
-    return out
 
 
 def test_frames_arrive_as_raw_codes_with_steady_times(device):
