@@ -368,14 +368,20 @@ def cmd_tray(args: argparse.Namespace) -> int:
                 else None if simulated else default_calibration_path())
     session = build_session(cfg, calibration=calibration, vrchat_target=(
         parse_host_port(args.vrchat, 9000) if args.vrchat else None), allow_uncalibrated=True)
-    _start_dashboard(session, cfg, args, calibration_path=cal_path)
-    for line in session.notes:      # no terminal to print them on: they go to the log file
-        if line.startswith("warning:"):
-            log.warning("%s", line.removeprefix("warning: "))
-        else:
-            log.info("%s", line)
-    app = TrayApp(session, config_path=Path(cfg.path) if cfg.path else config_dir() / CONFIG_FILE,
-                  log_folder=log_dir(), calibration_path=cal_path, countdown_s=args.countdown)
+    try:                            # till the tray runs (and closes it), a signal closes it here
+        _start_dashboard(session, cfg, args, calibration_path=cal_path)
+        for line in session.notes:  # no terminal to print them on: they go to the log file
+            if line.startswith("warning:"):
+                log.warning("%s", line.removeprefix("warning: "))
+            else:
+                log.info("%s", line)
+        app = TrayApp(session,
+                      config_path=Path(cfg.path) if cfg.path else config_dir() / CONFIG_FILE,
+                      log_folder=log_dir(), calibration_path=cal_path,
+                      countdown_s=args.countdown)
+    except BaseException:
+        session.close()
+        raise
     started = time.monotonic()
     rc = run_tray(app, seconds=args.seconds)
     print(f"stopped after {time.monotonic() - started:.1f} s, {session.service.stats.frames} "
@@ -439,20 +445,25 @@ def cmd_demo(args: argparse.Namespace) -> int:
         session = build_session(cfg, vrchat_target=("127.0.0.1", mock.port),
                                 vrchat_note="the demo's mock VRChat", extra_sinks=[DemoView()])
         session.status.enabled = False
-        if args.dashboard:
-            import tempfile
-
-            from bridge.app import start_dashboard
-
-            # the demo's Save goes to a scratch file, never to the user's own config
-            scratch = Path(tempfile.mkdtemp(prefix="slipper-bridge-demo-")) / CONFIG_FILE
-            url = start_dashboard(
-                session, with_overrides(cfg, dashboard={"port": args.dashboard_port}),
-                config_path=scratch, calibration_path=None)
-            print(f"dashboard: {url}" if url else session.notes[-1], flush=True)
         service = session.service
-        started = time.monotonic()
+        # from here a signal stops the service, which closes the session (as in cmd_run)
         with _stop_on_signals(service.stop):
+            if args.dashboard:
+                import tempfile
+
+                from bridge.app import start_dashboard
+
+                # the demo's Save goes to a scratch file, never to the user's own config
+                scratch = Path(tempfile.mkdtemp(prefix="slipper-bridge-demo-")) / CONFIG_FILE
+                try:
+                    url = start_dashboard(
+                        session, with_overrides(cfg, dashboard={"port": args.dashboard_port}),
+                        config_path=scratch, calibration_path=None)
+                except BaseException:
+                    session.close()
+                    raise
+                print(f"dashboard: {url}" if url else session.notes[-1], flush=True)
+            started = time.monotonic()
             session.run(seconds=args.seconds)
         time.sleep(0.2)   # let the last datagrams (the zeroed axes) arrive
         view.draw(f"What VRChat received (mock VRChat on 127.0.0.1:{mock.port}):\n"
