@@ -48,6 +48,7 @@ class LoadRow:
     t_s: float
     loads_kg: tuple[float, ...]
     poses: TrackedPoses | None = None
+    status: int = 0          # the recorded status bits (bridge.cell_health); 0 without a column
 
 
 def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
@@ -87,6 +88,7 @@ def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
         pose_idx = {part: [names.index(f"{prefix}_{f}") for f in POSE_FIELDS]
                     for prefix, part in POSE_PARTS
                     if all(f"{prefix}_{f}" in names for f in POSE_FIELDS)}
+        status_idx = names.index("status") if "status" in names else None
         need = max(idx) + 1
         prev_t: float | None = None
         line = 1
@@ -119,7 +121,17 @@ def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
                                      f"before is at {prev_t:g} s)")
             prev_t = t
             poses = _row_poses(p, line, row, pose_idx) if pose_idx else None
-            yield LoadRow(line, t, tuple(vals[1:]), poses)
+            status = 0
+            if status_idx is not None and status_idx < len(row) and row[status_idx].strip():
+                cell = row[status_idx].strip()
+                try:
+                    status = int(cell)
+                except ValueError:
+                    raise CsvFormatError(f"{p}:{line}: status is {cell!r}, not a whole "
+                                         "number") from None
+                if not 0 <= status < 1 << 24:
+                    raise CsvFormatError(f"{p}:{line}: status {status} is outside 0..2^24-1")
+            yield LoadRow(line, t, tuple(vals[1:]), poses, status)
 
 
 def _row_poses(p: Path, line: int, row: list[str],

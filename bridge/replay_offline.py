@@ -15,6 +15,7 @@ from pathlib import Path
 from bridge.atomic import atomic_open
 from bridge.calibration.baseline import BASELINE_S, STILL_MAX_STD_KG, StandingBaseline
 from bridge.calibration.model import Calibration
+from bridge.cell_health import CellHealth
 from bridge.csvformat import OUTPUT_COLUMNS, OUTPUT_EXTRA_COLUMNS, output_row, read_load_csv
 from bridge.errors import BridgeError, CalibrationError, CsvFormatError
 from bridge.estimator import DEFAULT_MODE, create_estimator
@@ -47,7 +48,8 @@ class ReplaySummary:
 
 
 def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
-                                 | tuple[float, Sequence[float], TrackedPoses | None]],
+                                 | tuple[float, Sequence[float], TrackedPoses | None]
+                                 | tuple[float, Sequence[float], TrackedPoses | None, int]],
                   calibration: Calibration | None = None, mode: str = DEFAULT_MODE,
                   params: EstimatorParams | None = None,
                   on_calibration: Callable[[Calibration, StandingBaseline | None], None]
@@ -57,7 +59,9 @@ def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
 
     Without ``calibration`` the rows of the first 2 s are held back until the standing baseline
     (their mean) is known, then estimated like the rest: no row is left without an estimate.
-    A row may carry a third element, the headset and controller poses of that row.
+    A row may carry a third element, the headset and controller poses of that row, and a
+    fourth, its status bits: a dead or saturated cell is then estimated from its foot's other
+    cells, as the live service does (bridge.cell_health), so a replay gives the live estimate.
     """
     it = iter(rows)
     held: list[tuple[float, Sequence[float]]] = []
@@ -78,8 +82,13 @@ def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
     if params is None and height_m is not None:
         params = EstimatorParams.defaults_for(calibration.standing_kg, height_m)
     est = create_estimator(calibration, mode, params)
+    health = CellHealth()
     for row in itertools.chain(held, it):
-        yield est.step(row[1], row[0], row[2] if len(row) > 2 else None)
+        loads = row[1]
+        bad = health.update(row[3]) if len(row) > 3 else 0
+        if bad:
+            loads = health.fill(loads, calibration.standing_kg, bad)
+        yield est.step(loads, row[0], row[2] if len(row) > 2 else None)
 
 
 def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
@@ -120,7 +129,7 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
     rig = None
     t_first = 0.0
     next_progress = started + 1.0
-    source_rows = ((r.t_s, r.loads_kg, r.poses) for r in read_load_csv(src))
+    source_rows = ((r.t_s, r.loads_kg, r.poses, r.status) for r in read_load_csv(src))
     with atomic_open(dst) as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow([*OUTPUT_COLUMNS, *OUTPUT_EXTRA_COLUMNS])

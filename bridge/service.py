@@ -335,10 +335,11 @@ class Service:
         assert self.estimator is not None
         try:
             rig = self.estimator.step(loads, t_s, poses)
-        except Exception:
+        except Exception as e:
             self.stats.estimator_errors += 1
-            log.exception("the estimator failed; restarting it (%d failures so far)",
-                          self.stats.estimator_errors)
+            # a stable first argument: the log's throttle holds back the repeats
+            log.exception("the estimator failed (%s); restarting it (%d failures so far)",
+                          type(e).__name__, self.stats.estimator_errors)
             if self.calibration is not None:
                 self.estimator = self._build_estimator(self.calibration)
             return None

@@ -29,7 +29,8 @@ def pattern(k: int, n: int) -> int:
 class FakeSlippers:
     def __init__(self, link: Path, rate_hz: float = 80.0, garbage_every: int = 0,
                  dead_channel: int | None = None, flip_every: int = 0,
-                 saturated_channel: int | None = None, trickle: bool = False) -> None:
+                 saturated_channel: int | None = None, trickle: bool = False,
+                 burst: int = 1) -> None:
         self.link = Path(link)
         self.rate_hz = rate_hz
         self.garbage_every = garbage_every
@@ -37,7 +38,9 @@ class FakeSlippers:
         self.flip_every = flip_every              # flip one bit in every Nth frame
         self.flipped = 0
         self.saturated_channel = saturated_channel  # this channel reads the converter's rail
-        self.trickle = trickle                    # write each frame a byte at a time
+        self.trickle = trickle                    # write each frame in many small pieces
+        self.burst = burst                        # hold frames back, write this many at once
+        self._held = b""
         self._rng = random.Random(7)
         self._restart_pending = False
         self.sent = 0
@@ -136,10 +139,15 @@ class FakeSlippers:
                 data = bytes(flipped)
                 self.flipped += 1
             try:
-                if self.trickle:       # one byte per write: the host sees many short reads
-                    for i in range(len(data)):
-                        os.write(master, data[i:i + 1])
-                        time.sleep(0.0002)
+                if self.trickle:       # 4 bytes a write: the host sees many short reads
+                    for i in range(0, len(data), 4):
+                        os.write(master, data[i:i + 4])
+                        time.sleep(0.00005)
+                elif self.burst > 1:   # a Bluetooth or network link: several frames at once
+                    self._held += data
+                    if (n + 1) % self.burst == 0:
+                        os.write(master, self._held)
+                        self._held = b""
                 else:
                     os.write(master, data)
             except OSError:

@@ -96,13 +96,17 @@ def test_a_firmware_restart_on_an_open_port_goes_on_without_a_jump(make_device):
 class Keep(Sink):
     name = "keep"
 
-    def __init__(self, delay_s: float = 0.0) -> None:
+    def __init__(self, delay_s: float = 0.0, device: FakeSlippers | None = None) -> None:
         super().__init__()
         self.ticks: list[Tick] = []
+        self.sent_then: list[int] = []    # how many frames the device had sent at each tick
         self.delay_s = delay_s
+        self.device = device
 
     def _write(self, tick: Tick) -> None:
         self.ticks.append(tick)
+        if self.device is not None:
+            self.sent_then.append(self.device.sent)
         if self.delay_s:
             time.sleep(self.delay_s)          # a loaded machine: the tick takes this long
 
@@ -115,24 +119,37 @@ CAL = Calibration(standing_kg=(8.75,) * 8, twist_right_kg=(7.0, 7.0),
 def test_a_tick_that_falls_behind_skips_frames_instead_of_lagging(make_device):
     dev = make_device()
     src = open_source(f"serial://{dev.link}")
-    keep = Keep(delay_s=0.03)                 # 30 ms a tick for 12.5 ms frames
+    keep = Keep(delay_s=0.03, device=dev)     # 30 ms a tick for 12.5 ms frames
     svc = Service(src, [keep], calibration=CAL)
     try:
         end = time.monotonic() + 3.0
         while time.monotonic() < end:
             svc.tick()
-        sent_at_end = dev.sent
-        last_seq = keep.ticks[-1].frame.seq
     finally:
         svc.close()
-    # the output follows the input: the frame worked on last is at most a few frames old
-    # (50 ms of age is allowed, plus the tick itself), not seconds behind
-    assert (sent_at_end - 1 - last_seq) % 65536 <= 8
+    # the output follows the input: the frame a tick works on is a few frames old (it waited
+    # at most 50 ms), not seconds behind; the median over the last second, so one stall of
+    # this slow machine does not decide it
+    lags = sorted((sent - 1 - t.frame.seq) % 65536
+                  for sent, t in zip(keep.sent_then[-33:], keep.ticks[-33:], strict=True))
+    assert lags[len(lags) // 2] <= 6
     assert src.queue_drops > 30 and "skipped (the tick fell behind)" in src.status()
     assert src.dropped_frames >= src.queue_drops
     # one frame per tick: never several frames' worth batched into one output
     seqs = [t.frame.seq for t in keep.ticks]
     assert len(seqs) == len(set(seqs))
+
+
+def test_bursts_from_the_link_are_worked_off_not_skipped(make_device):
+    dev = make_device(burst=8)                # 100 ms of frames in one write, as a BT link
+    src = open_source(f"serial://{dev.link}")
+    try:
+        frames = read_n(src, 160)
+        assert len(frames) == 160 and all(intact(f) for f in frames)
+        assert src.queue_drops == 0 and "skipped" not in src.status()
+        assert [f.seq for f in frames] == list(range(frames[0].seq, frames[0].seq + 160))
+    finally:
+        src.close()
 
 
 def test_a_saturated_channel_is_named_and_estimated(make_device):
@@ -229,3 +246,43 @@ def test_a_whole_dead_foot_stands_still():
     assert all(r.contact_l for r in dead)
     assert onsets([r.contact_r for r in dead]) >= 3
     assert travel(dead[-1]) < 0.3
+
+
+def test_a_recording_with_a_dead_cell_replays_to_the_live_estimate(tmp_path):
+    """live == replay: the recording keeps the measured loads and the status bits, and both
+    the offline replay and a replay through the service estimate the dead cell the same way."""
+    from bridge.csvformat import read_load_csv
+    from bridge.replay_offline import estimate_rows
+    from bridge.sinks.recorder import RecorderSink
+
+    sim = SimSource("walk_forward", seconds=8.0, paced=False)
+    cal = sim.true_calibration()
+    held: list[float] = []
+
+    def frames():
+        for f in sim._frames:
+            values, status = list(f.values), 0
+            if f.t_s >= 2.0:
+                held[:] = held or [values[5]]
+                values[5], status = held[0], 1 << 5
+            yield LoadFrame(f.t_s, tuple(values), f.seq, status)
+
+    rec = RecorderSink(tmp_path / "dead.csv", source_url="sim")
+    keep = Keep()
+    live = Service(IteratorSource("sim", frames(), paced=False), [keep, rec], calibration=cal)
+    while live.tick():
+        pass
+    live.close()
+    live_last = keep.ticks[-1].rig
+    rows = list(read_load_csv(tmp_path / "dead.csv"))
+    assert any(r.status == 1 << 5 for r in rows)
+    offline = list(estimate_rows(((r.t_s, r.loads_kg, r.poses, r.status) for r in rows), cal))
+    keep2 = Keep()
+    replayed = Service(open_source(f"replay://{tmp_path / 'dead.csv'}?paced=0"), [keep2],
+                       calibration=cal)
+    while replayed.tick():
+        pass
+    for last in (offline[-1], keep2.ticks[-1].rig):
+        assert last.travel.position == pytest.approx(live_last.travel.position, abs=1e-6)
+        assert last.heading_deg == pytest.approx(live_last.heading_deg, abs=1e-6)
+    assert live_last.travel.position[2] > 2.0       # and the live walk did walk

@@ -173,6 +173,7 @@ def test_an_estimator_failure_is_logged_and_the_bridge_runs_on(caplog):
     while svc.tick():
         pass
     assert svc.stats.estimator_errors == 1
-    assert any("the estimator failed; restarting it" in r.getMessage() for r in caplog.records)
+    assert any("the estimator failed (ZeroDivisionError); restarting it" in r.getMessage()
+               for r in caplog.records)
     assert len(keep.ticks) == len(loads)        # every frame still reached the sinks
     assert keep.ticks[-1].rig is not None       # and the restarted estimator estimates

@@ -81,6 +81,8 @@ def test_every_listener_of_a_full_bridge_is_on_loopback(tmp_path):
         session.close()
 
 
+@pytest.mark.skipif(sys.platform == "darwin",
+                    reason="macOS binds only 127.0.0.1 of 127/8 unless an alias is added")
 def test_choosing_another_address_is_one_warning_line_naming_listener_address_and_key():
     cfg = with_overrides(defaults(), source={"url": "sim://tour"}, vrchat={"enabled": False},
                          oscquery={"enabled": False, "receive_host": "127.0.0.2",

@@ -39,7 +39,7 @@ class ReplaySource(IteratorSource):
                         first_t = row.t_s
                     last_t = row.t_s - first_t
                     yield LoadFrame(t_s=offset + last_t, values=row.loads_kg, seq=seq & 0xFFFF,
-                                    poses=row.poses)
+                                    status=row.status, poses=row.poses)
                     seq += 1
             except CsvFormatError as e:
                 self.error = e

@@ -42,7 +42,7 @@ log = logging.getLogger(__name__)
 DEFAULT_BAUD = 250_000
 NOMINAL_RATE_HZ = 80.0
 QUEUE_LEN = 64                 # a hard cap; the age limit below normally acts first
-MAX_AGE_S = 0.05               # a waiting frame this much older than the newest is skipped:
+MAX_AGE_S = 0.05               # a frame that waited this long is skipped when a newer one waits:
                                # a slow tick skips frames (counted) instead of falling behind
 READ_CHUNK = 4096
 READ_TIMEOUT_S = 0.02
@@ -110,7 +110,7 @@ class SlipperSerialSource(Source):
         self._t_last: float | None = None
         self._t_offset = 0.0
         self._frames_this_connection = 0
-        self._queue: deque[LoadFrame] = deque()
+        self._queue: deque[tuple[float, LoadFrame]] = deque()   # (arrival, frame)
         self._ser: object | None = None          # the port being read (the caller's thread)
         self._read: Callable[[float], bytes] | None = None
         self._asked = self._last_frame = 0.0
@@ -120,6 +120,7 @@ class SlipperSerialSource(Source):
         self._opened = threading.Condition(self._lock)
         self._handed: object | None = None       # a port the opener thread opened
         self._opener: threading.Thread | None = None
+        self._opening = False                    # an opener thread is at work (under _lock)
         self._stop = threading.Event()
         if wait_for_device:
             self._start_opener(delay_s=0.0)
@@ -137,19 +138,22 @@ class SlipperSerialSource(Source):
     def _read_internal(self, timeout_s: float | None) -> LoadFrame | None:
         # the deadline is wall time: ``clock`` (injectable) only stamps arrivals
         end = time.monotonic() + (READ_TIMEOUT_S if timeout_s is None else timeout_s)
+        q = self._queue
+        if q and self._ser is not None:
+            self._poll(0.0)     # frames left from before: take in what arrived meanwhile
         while True:
-            q = self._queue
             if q:
-                if self._ser is not None:
-                    self._poll(0.0)       # what arrived meanwhile, so the newest is known
-                # The output follows the input: a frame more than MAX_AGE_S of sample time
-                # older than the newest one waiting is skipped and counted. A tick that falls
-                # behind (a loaded machine) so skips frames instead of working them off one by
-                # one with a growing lag; two frames a USB adapter delivers together are kept.
-                while len(q) > 1 and q[-1].t_s - q[0].t_s > MAX_AGE_S:
-                    q.popleft()
-                    self.queue_drops += 1
-                return q.popleft()
+                # The output follows the input: a frame that has waited more than MAX_AGE_S
+                # is skipped and counted when a newer one waits. A tick that falls behind (a
+                # loaded machine) so skips frames instead of working them off one by one with
+                # a growing lag; a burst that arrived together (a Bluetooth or network link, a
+                # USB adapter's latency timer) is worked off at once, none skipped.
+                if len(q) > 1 and self._clock() - q[0][0] > MAX_AGE_S:
+                    now = self._clock()
+                    while len(q) > 1 and now - q[0][0] > MAX_AGE_S:
+                        q.popleft()
+                        self.queue_drops += 1
+                return q.popleft()[1]
             left = end - time.monotonic()
             if left <= 0 or self.finished or self._stop.is_set():
                 return None
@@ -230,35 +234,51 @@ class SlipperSerialSource(Source):
                 _close_quietly(ser, self.port)
             else:
                 self._adopt(ser)
-        elif self._opener is not None and not self._opener.is_alive() and not self.finished:
-            self.finished = not self.reconnect      # the opener gave up (reconnect=False)
+        else:
+            with self._lock:
+                idle = not self._opening and self._handed is None
+            if idle and not self.finished and not self._stop.is_set():
+                if not self.reconnect:
+                    self.finished = True            # the opener gave up (reconnect=False)
+                else:                               # nobody is opening: start again
+                    self._start_opener(BACKOFF_S[min(self._attempt, len(BACKOFF_S) - 1)])
 
     # -- opening (a short-lived thread) -------------------------------------------------------
     def _start_opener(self, delay_s: float) -> None:
-        if self._opener is not None and self._opener.is_alive():
-            return
+        with self._lock:
+            if self._opening:
+                return
+            self._opening = True
         self._opener = threading.Thread(target=self._open_loop, args=(delay_s,),
                                         name=f"open {self.port}", daemon=True)
         self._opener.start()
 
     def _open_loop(self, delay_s: float) -> None:
         attempt = self._attempt
-        if self._stop.wait(delay_s):
-            return
-        while not self._stop.is_set():
-            try:
-                ser = self._open_port(self.port, self.baud)
-            except Exception as e:
-                self._set_state(STATE_LOST, _reason(e))
-                if not self.reconnect:
+        ser = None
+        try:
+            if self._stop.wait(delay_s):
+                return
+            while not self._stop.is_set():
+                try:
+                    ser = self._open_port(self.port, self.baud)
                     return
-                self._stop.wait(BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)])
-                attempt += 1
-                continue
+                except Exception as e:
+                    self._set_state(STATE_LOST, _reason(e))
+                    if not self.reconnect:
+                        return
+                    self._stop.wait(BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)])
+                    attempt += 1
+        finally:
             with self._opened:
-                self._handed = ser
+                self._opening = False
+                if ser is not None and self._stop.is_set():
+                    # close() gave up waiting for a slow open (a Bluetooth COM port): the
+                    # port is closed here, not left open till the process ends
+                    _close_quietly(ser, self.port)
+                elif ser is not None:
+                    self._handed = ser
                 self._opened.notify_all()
-            return
 
     # -- the tick side ------------------------------------------------------------------------
     def describe(self) -> str:
@@ -293,6 +313,8 @@ class SlipperSerialSource(Source):
         return ", ".join(parts)
 
     def close(self) -> None:
+        """Call from the thread that reads (the service closes its source in its own tick
+        thread); from another thread, stop the service instead."""
         self._stop.set()
         with self._opened:
             self._opened.notify_all()
@@ -363,7 +385,7 @@ class SlipperSerialSource(Source):
         if len(q) >= QUEUE_LEN:
             q.popleft()
             self.queue_drops += 1
-        q.append(frame)
+        q.append((arrival, frame))
 
 
 def _cells(mask: int) -> str:
@@ -393,7 +415,8 @@ def _reader(ser: object) -> Callable[[float], bytes]:
         from serial.serialposix import Serial as PosixSerial
     except ImportError:           # Windows: no serialposix
         PosixSerial = None
-    if PosixSerial is not None and isinstance(ser, PosixSerial) and ser.fd is not None:
+    # exactly the POSIX class: subclasses (spy:// logs what it reads) keep their own read
+    if PosixSerial is not None and type(ser) is PosixSerial and ser.fd is not None:
         fd = ser.fd
 
         def read_fd(timeout_s: float) -> bytes:
