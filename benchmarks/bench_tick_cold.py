@@ -1,0 +1,129 @@
+"""Benchmark (not a test): one tick's CPU hot (back to back) and cold (after a 10 ms sleep).
+
+    python benchmarks/bench_tick_cold.py [--ticks 400]
+
+The real service with the VRChat, VMT and VMC sinks sending to loopback sockets, fed raw
+frames from memory (no port), as ``run`` builds it. Each tick's CPU is taken with
+``time.thread_time()`` around ``Service.tick``; the median of ``--ticks`` ticks is printed:
+- hot: ticks back to back (the caches hold the bridge's code and data);
+- cold: a 10 ms sleep before each tick, as at 100 frames/s.
+Then the same without sinks. The gap between hot and cold is what a wake-up costs beyond the
+work itself on this machine (docs/performance.md, "Budget").
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import socket
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from bridge.app import build_session
+from bridge.calibration.model import Calibration
+from bridge.config import load_config
+from bridge.sources.base import UNIT_COUNTS, LoadFrame, Source
+
+
+class Frames(Source):
+    """Raw frames from memory, one per read, never waiting."""
+
+    unit = UNIT_COUNTS
+    rate_hz = 100.0
+
+    def __init__(self) -> None:
+        super().__init__("memory")
+        self.i = 0
+
+    def _read_internal(self, timeout_s: float | None) -> LoadFrame | None:
+        self.i += 1
+        return LoadFrame(self.i * 0.01, tuple(100_000.0 + (self.i % 7) * 50 for _ in range(8)),
+                         seq=self.i & 0xFFFF)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ticks", type=int, default=400)
+    args = ap.parse_args()
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}, {platform.system()} {platform.release()}")
+    rx = []
+    for _ in range(3):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        s.setblocking(False)
+        rx.append(s)
+    tmp = Path(tempfile.mkdtemp(prefix="slipper-cold-"))
+    (tmp / "config.toml").write_text(f"""version = 2
+[source]
+url = "sim://stand"
+[sinks.vrchat]
+host = "127.0.0.1"
+port = {rx[0].getsockname()[1]}
+head_yaw = "off"
+[sinks.vmt]
+enabled = true
+port = {rx[1].getsockname()[1]}
+listen_port = 0
+[sinks.vmc]
+enabled = true
+port = {rx[2].getsockname()[1]}
+rate_hz = 0.0
+[poses]
+openvr = "off"
+vrchat = false
+[oscquery]
+enabled = false
+[dashboard]
+enabled = false
+""")
+    cal = Calibration(standing_kg=(8.75,) * 8, twist_right_kg=(7.0, 7.0),
+                      twist_left_kg=(-7.0, -7.0), offset_counts=(0.0,) * 8,
+                      scale_kg_per_count=(8.75e-5,) * 8)
+    with open(os.devnull, "w") as devnull:
+        session = build_session(load_config(tmp / "config.toml"), calibration=cal,
+                                status_stream=devnull)
+        svc = session.service
+        svc.source.close()
+        svc.source = Frames()
+
+        def drain() -> None:
+            for s in rx:
+                try:
+                    while True:
+                        s.recv(65535)
+                except BlockingIOError:
+                    pass
+
+        def median_tick(gap_s: float) -> float:
+            cpu = []
+            for k in range(args.ticks):
+                if gap_s:
+                    time.sleep(gap_s)
+                c0 = time.thread_time()
+                svc.tick()
+                cpu.append(time.thread_time() - c0)
+                if gap_s or k % 20 == 0:
+                    drain()
+            return 1e6 * statistics.median(cpu)
+
+        for _ in range(300):          # warm-up: the estimator's baseline state, the caches
+            svc.tick()
+        drain()
+        all_sinks = list(svc.sinks)
+        for label, sinks in (("VRChat + VMT + VMC", all_sinks), ("no sinks", all_sinks[:1])):
+            svc.sinks = sinks
+            print(f"  {label:18s} tick CPU median: hot {median_tick(0.0):6.0f} us, "
+                  f"cold (after 10 ms asleep) {median_tick(0.01):6.0f} us")
+        svc.sinks = all_sinks
+        session.close()
+    for s in rx:
+        s.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
