@@ -122,3 +122,50 @@ def test_any_datagram_on_our_osc_port_is_parsed_or_counted(datagrams):
             assert isinstance(address, str) and isinstance(args, tuple)
     finally:
         rx.close()
+
+
+osc_args = st.lists(
+    st.floats(allow_nan=True, allow_infinity=True) | st.floats(-1e6, 1e6)
+    | st.integers(-(2**31), 2**31 - 1) | st.text(max_size=12) | st.booleans() | st.none()
+    | st.binary(max_size=8), max_size=8).map(tuple)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(st.tuples(
+    st.sampled_from(["/tracking/vrsystem/head/pose", "/tracking/vrsystem/leftwrist/pose",
+                     "/tracking/vrsystem/rightwrist/pose", "/VMT/Out/Alive",
+                     "/VMT/Out/Unavailable", "/avatar/parameters/x"]) | st.text(max_size=20),
+    osc_args), min_size=1, max_size=12))
+@example([("/VMT/Out/Alive", ("v1\r\n2",)), ("/VMT/Out/Unavailable", (7, "driver\nbroken")),
+          ("/tracking/vrsystem/head/pose", (0.0, 1.6, 0.0, 1e300, float("inf"), 0.0))])
+def test_any_osc_message_into_our_handlers_is_taken_or_counted(messages):
+    """The handlers after the parser: VRChat's pose output and the VMT driver's status. Any
+    address with any arguments is taken, ignored or counted; a pose that comes out is a pose."""
+    import math
+
+    from bridge.net.osc_receiver import OscReceiver
+    from bridge.sinks.steamvr_driver_shim import VMTSink
+    from bridge.sources.vrchat_poses import VRChatPoses
+    from tests.helpers import free_udp_port
+
+    rx = OscReceiver("127.0.0.1", 0)        # bound, not started: messages are put in directly
+    vmt = VMTSink("127.0.0.1", free_udp_port(), listen_port=None, clock=lambda: 0.1)
+    try:
+        poses = VRChatPoses(rx)
+        for address, args in messages:
+            rx.queue.append((0.0, address, args))
+        got = poses.poll(0.1)
+        assert poses.received + poses.rejected + poses.ignored == len(messages)
+        for p in (got.head, got.left_hand, got.right_hand):
+            if p is not None:
+                assert all(math.isfinite(v) for v in (*p.position, *p.rotation))
+                assert math.isclose(sum(q * q for q in p.rotation), 1.0, abs_tol=1e-6)
+        vmt.receiver = rx                   # the same messages as the VMT driver's status
+        for address, args in messages:
+            rx.queue.append((0.0, address, args))
+        vmt._read_driver()
+        assert isinstance(vmt.driver_state, str) and "\n" not in vmt.driver_state
+    finally:
+        vmt.receiver = None
+        vmt.close()
+        rx.close()

@@ -84,11 +84,11 @@ class VMTSink(Sink):
         for t, address, args in self.receiver.drain():
             if address == vmt.ADDR_ALIVE:
                 self._alive_at = t
-                self.driver_version = str(args[0]) if args else ""
+                self.driver_version = _one_line(args[0]) if args else ""
             elif address == vmt.ADDR_UNAVAILABLE:
                 # VMT sends this after every Alive; code 0 means "OK"
                 code = int(args[0]) if args and isinstance(args[0], int) else -1
-                reason = str(args[1]) if len(args) > 1 else ""
+                reason = _one_line(args[1]) if len(args) > 1 else ""
                 if code == 0:
                     self.unavailable = ""
                 elif code == vmt.UNAVAILABLE_ROOM_MATRIX:
@@ -157,3 +157,8 @@ class VMTSink(Sink):
         self._sender.close()
         if self.receiver is not None:
             self.receiver.close()
+
+
+def _one_line(value: object, limit: int = 60) -> str:
+    """A value the driver sent, made safe for the one-line status: no line breaks, bounded."""
+    return " ".join(str(value).split())[:limit]
