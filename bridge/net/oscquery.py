@@ -252,7 +252,9 @@ class VRChatBrowser:
             log.info("OSCQuery: %s found but could not be resolved", name)
             return
         host = info.parsed_addresses()[0]   # VRChat uses the first A record; so do we
-        self.found = (host, int(info.port), name.split(".")[0])
+        # the name is the peer's: one line, bounded, before it reaches a status line or log
+        label = " ".join(name.split(".")[0].split())[:64]
+        self.found = (host, int(info.port), label)
         self._event.set()
         if self._on_found is not None:
             self._on_found(*self.found)
