@@ -38,7 +38,9 @@ import time
 import tty
 from pathlib import Path
 
-from bridge.calibration.model import Calibration, save_calibration
+from loopback_sinks import RAW_CALIBRATION, config_toml
+
+from bridge.calibration.model import save_calibration
 from bridge.protocols.slipper import encode_samples
 
 SINKS = ("vrchat", "vmt", "vmc")
@@ -106,35 +108,10 @@ def main() -> int:
         s.settimeout(0.2)
         rx[name] = s
     tmp = Path(tempfile.mkdtemp(prefix="slipper-budget-"))
-    cal = Calibration(standing_kg=(8.75,) * 8, twist_right_kg=(7.0, 7.0),
-                      twist_left_kg=(-7.0, -7.0), offset_counts=(0.0,) * 8,
-                      scale_kg_per_count=(8.75e-5,) * 8)
-    save_calibration(cal, tmp / "cal.json")
-    (tmp / "config.toml").write_text(f"""version = 2
-[source]
-url = "{port_path}"
-calibration = "{tmp / 'cal.json'}"
-[sinks.vrchat]
-enabled = {str('vrchat' in sinks).lower()}
-host = "127.0.0.1"
-port = {rx['vrchat'].getsockname()[1]}
-head_yaw = "off"
-[sinks.vmt]
-enabled = {str('vmt' in sinks).lower()}
-port = {rx['vmt'].getsockname()[1]}
-listen_port = 0
-[sinks.vmc]
-enabled = {str('vmc' in sinks).lower()}
-port = {rx['vmc'].getsockname()[1]}
-rate_hz = 0.0
-[poses]
-openvr = "off"
-vrchat = false
-[oscquery]
-enabled = false
-[dashboard]
-enabled = false
-""")
+    save_calibration(RAW_CALIBRATION, tmp / "cal.json")
+    (tmp / "config.toml").write_text(config_toml(
+        f'url = "{port_path}"\ncalibration = "{tmp / "cal.json"}"',
+        {n: rx[n].getsockname()[1] for n in SINKS}, tuple(sinks)))
     arrivals: dict[str, list[float]] = {n: [] for n in SINKS}
     writes: list[float] = []
     stop = threading.Event()

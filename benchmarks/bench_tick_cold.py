@@ -22,8 +22,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from loopback_sinks import RAW_CALIBRATION, config_toml
+
 from bridge.app import build_session
-from bridge.calibration.model import Calibration
 from bridge.config import load_config
 from bridge.sources.base import UNIT_COUNTS, LoadFrame, Source
 
@@ -57,32 +58,10 @@ def main() -> int:
         s.setblocking(False)
         rx.append(s)
     tmp = Path(tempfile.mkdtemp(prefix="slipper-cold-"))
-    (tmp / "config.toml").write_text(f"""version = 2
-[source]
-url = "sim://stand"
-[sinks.vrchat]
-host = "127.0.0.1"
-port = {rx[0].getsockname()[1]}
-head_yaw = "off"
-[sinks.vmt]
-enabled = true
-port = {rx[1].getsockname()[1]}
-listen_port = 0
-[sinks.vmc]
-enabled = true
-port = {rx[2].getsockname()[1]}
-rate_hz = 0.0
-[poses]
-openvr = "off"
-vrchat = false
-[oscquery]
-enabled = false
-[dashboard]
-enabled = false
-""")
-    cal = Calibration(standing_kg=(8.75,) * 8, twist_right_kg=(7.0, 7.0),
-                      twist_left_kg=(-7.0, -7.0), offset_counts=(0.0,) * 8,
-                      scale_kg_per_count=(8.75e-5,) * 8)
+    names = ("vrchat", "vmt", "vmc")
+    (tmp / "config.toml").write_text(config_toml(
+        'url = "sim://stand"', {n: s.getsockname()[1] for n, s in zip(names, rx, strict=True)}))
+    cal = RAW_CALIBRATION
     with open(os.devnull, "w") as devnull:
         session = build_session(load_config(tmp / "config.toml"), calibration=cal,
                                 status_stream=devnull)
