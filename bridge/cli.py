@@ -37,6 +37,7 @@ from bridge.sources.sim import SCENARIOS
 DEFAULT_SOURCE = "sim://tour"
 DEMO_SOURCE = "sim://tour"
 EXIT_USER_ERROR = 2
+EXIT_RECORDING_STOPPED = 3     # run/record ran to the end, but the recording stopped early
 EXIT_INTERRUPTED = 130
 
 log = logging.getLogger("bridge")
@@ -336,8 +337,10 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None) -> int:
     elapsed = time.monotonic() - started
     print(f"stopped after {elapsed:.1f} s, {service.stats.frames} frames | "
           + format_status(service).split(" | ", 1)[1])
+    recording_failed = False
     for sink in service.sinks:
         if isinstance(sink, RecorderSink) and sink.stopped:     # a write failed (a full disk)
+            recording_failed = True
             print(f"warning: the recording {sink.path} {sink.stopped}; the rows before that "
                   "are kept", file=sys.stderr)
     if not service.ready:
@@ -348,7 +351,8 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None) -> int:
     err = getattr(service.source, "error", None)
     if err is not None:
         raise err
-    return 0
+    # the bridge ran on, but the recording asked for is incomplete: a script must notice
+    return EXIT_RECORDING_STOPPED if recording_failed else 0
 
 
 def cmd_tray(args: argparse.Namespace) -> int:

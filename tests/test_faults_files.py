@@ -23,6 +23,7 @@ from pathlib import Path
 import pytest
 
 from bridge.calibration.model import Calibration, save_calibration
+from bridge.cli import EXIT_RECORDING_STOPPED
 from bridge.config import load_config, save_values
 from bridge.csvformat import read_load_csv
 from bridge.errors import ConfigError
@@ -270,7 +271,8 @@ def test_a_half_row_at_the_file_size_limit_is_cut_off_and_the_bridge_runs_on(tmp
         finally:
             p.send_signal(signal.SIGTERM)
             _, err = p.communicate(timeout=30)
-    assert p.returncode == 0, err
+    # stopped cleanly, and says so in its exit status: the recording asked for is incomplete
+    assert p.returncode == EXIT_RECORDING_STOPPED, err
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len([ln for ln in lines if ln.startswith("ERROR")]) == 1, err
     assert f"{rec}: cannot write (File too large)" in err
