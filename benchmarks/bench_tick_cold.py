@@ -7,8 +7,9 @@ frames from memory (no port), as ``run`` builds it. Each tick's CPU is taken wit
 ``time.thread_time()`` around ``Service.tick``; the median of ``--ticks`` ticks is printed:
 - hot: ticks back to back (the caches hold the bridge's code and data);
 - cold: a 10 ms sleep before each tick, as at 100 frames/s.
-Then the same without sinks. The gap between hot and cold is what a wake-up costs beyond the
-work itself on this machine (docs/performance.md, "Budget").
+Then the same without sinks, and the three datagrams alone (the kernel's share). The gap
+between hot and cold is what a wake-up costs beyond the work itself on this machine
+(docs/performance.md, "Budget").
 """
 
 from __future__ import annotations
@@ -99,6 +100,32 @@ def main() -> int:
                   f"cold (after 10 ms asleep) {median_tick(0.01):6.0f} us")
         svc.sinks = all_sinks
         session.close()
+    # the kernel's share: the three datagrams alone, on connected loopback sockets
+    tx = []
+    for r in rx:
+        t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        t.connect(r.getsockname())
+        tx.append(t)
+    payload = b"\0" * 300
+    for label, gap in (("hot", 0.0), ("cold (after 10 ms asleep)", 0.01)):
+        cpu = []
+        for _ in range(args.ticks):
+            if gap:
+                time.sleep(gap)
+            c0 = time.thread_time()
+            for t in tx:
+                t.send(payload)
+            cpu.append(time.thread_time() - c0)
+            for r in rx:
+                try:
+                    while True:
+                        r.recv(65535)
+                except BlockingIOError:
+                    pass
+        print(f"  three 300-byte UDP sends alone, {label}: "
+              f"{1e6 * statistics.median(cpu):.0f} us")
+    for t in tx:
+        t.close()
     for s in rx:
         s.close()
     return 0
