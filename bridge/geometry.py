@@ -116,18 +116,27 @@ class Pose:
 
 
 MAX_POSE_M = 1e4        # a tracked device this far from the origin is not a pose
+MIN_ROTATION_NORM2 = 1e-12  # a rotation shorter than this (squared length) has no direction
+
+
+def within(p: Pose, max_abs_m: float, min_quat_norm2: float) -> bool:
+    """Every coordinate under ``max_abs_m`` and a rotation with a direction: finite, squared
+    length above ``min_quat_norm2``. Every comparison with a NaN is False, and an infinite
+    value fails its bound."""
+    x, y, z = p.position
+    qx, qy, qz, qw = p.rotation
+    n2 = qx * qx + qy * qy + qz * qz + qw * qw
+    return (abs(x) < max_abs_m and abs(y) < max_abs_m and abs(z) < max_abs_m
+            and min_quat_norm2 < n2 < math.inf)
 
 
 def checked_pose(p: Pose) -> Pose | None:
     """``p`` with a unit rotation, or None when it is no pose at all: a non-finite or absurd
     position, a rotation of zero or non-finite length. Cheap when ``p`` is fine."""
-    x, y, z = p.position
+    if not within(p, MAX_POSE_M, MIN_ROTATION_NORM2):
+        return None
     qx, qy, qz, qw = p.rotation
     n2 = qx * qx + qy * qy + qz * qz + qw * qw
-    # every comparison with a NaN is False
-    if not (abs(x) < MAX_POSE_M and abs(y) < MAX_POSE_M and abs(z) < MAX_POSE_M
-            and 1e-12 < n2 < math.inf):
-        return None
     if abs(n2 - 1.0) < 1e-9:
         return p
     n = math.sqrt(n2)

@@ -3,10 +3,8 @@ the check-and-hold of values before they are encoded."""
 
 from __future__ import annotations
 
-import math
-
 from bridge.estimator.rig import RigFrame
-from bridge.geometry import Pose
+from bridge.geometry import Pose, within
 
 FOOT_TRACKER_HEIGHT_M = 0.08  # a foot tracker sits on the ankle, above the sole
 MAX_ABS_VALUE = 1e5           # anything larger is not a pose (and would overflow a float32)
@@ -60,12 +58,7 @@ def to_room(anchor: Pose | None, poses: dict[str, Pose]) -> dict[str, Pose]:
 
 def sendable(pose: Pose) -> bool:
     """Finite, of a sane size, and with a rotation that has a direction."""
-    x, y, z = pose.position
-    qx, qy, qz, qw = pose.rotation
-    n2 = qx * qx + qy * qy + qz * qz + qw * qw
-    # every comparison with a NaN is False; an infinite value fails its bound
-    return (abs(x) < MAX_ABS_VALUE and abs(y) < MAX_ABS_VALUE and abs(z) < MAX_ABS_VALUE
-            and MIN_QUAT_NORM2 < n2 < math.inf)
+    return within(pose, MAX_ABS_VALUE, MIN_QUAT_NORM2)
 
 
 class HoldLastValid:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from bridge.estimator.rig import TrackedPoses
-from bridge.geometry import MAX_POSE_M, Pose, unity_euler_to_quat
+from bridge.geometry import Pose, checked_pose, unity_euler_to_quat
 from bridge.net.osc_receiver import OscReceiver
 from bridge.protocols.vrchat import vrsystem_address
 from bridge.sources.poses import PoseSource
@@ -40,12 +40,15 @@ class VRChatPoses(PoseSource):
                 self.ignored += 1
                 continue
             if len(args) != 6 or not all(isinstance(a, float) and math.isfinite(a)
-                                         for a in args) or not all(
-                                             abs(a) < MAX_POSE_M for a in args[:3]):
+                                         for a in args):
                 self.rejected += 1
                 continue
             x, y, z, ex, ey, ez = args
-            self._latest[part] = (t, Pose((x, y, z), unity_euler_to_quat(ex, ey, ez)))
+            pose = checked_pose(Pose((x, y, z), unity_euler_to_quat(ex, ey, ez)))
+            if pose is None:          # a head kilometres away
+                self.rejected += 1
+                continue
+            self._latest[part] = (t, pose)
             self.received += 1
         fresh = {}
         for part, (t, pose) in self._latest.items():
