@@ -34,8 +34,9 @@ _DIAGONAL = (1, -1, 1, -1)
 
 
 def cell_names(mask: int) -> str:
-    """``L5 (left heel-right), L6 (...)`` for the set bits of ``mask``."""
-    return ", ".join(f"L{k} ({CELL_LABELS[k]})" for k in range(N_CELLS) if mask & (1 << k))
+    """``L5, L6 (left heel-right, left heel-left)`` for the set bits of ``mask``."""
+    ks = [k for k in range(N_CELLS) if mask & (1 << k)]
+    return ", ".join(f"L{k}" for k in ks) + f" ({', '.join(CELL_LABELS[k] for k in ks)})"
 
 
 class CellHealth:
@@ -46,7 +47,6 @@ class CellHealth:
         self._missing = [0] * N_CELLS        # consecutive frames without a reading
         self.dead = 0
         self.saturated = 0
-        self.filled_frames = 0               # frames in which at least one cell was replaced
 
     @property
     def bad(self) -> int:
@@ -69,6 +69,15 @@ class CellHealth:
         self.saturated = (status >> SATURATED_SHIFT) & 0xFF
         return self.dead | self.saturated
 
+    def checked(self, loads: Sequence[float], status: int,
+                standing_kg: Sequence[float] | None) -> Sequence[float]:
+        """One frame: ``update`` with its status, then ``loads`` with the bad cells filled in
+        (as they are while there is no standing calibration to fill them from)."""
+        bad = self.update(status)
+        if bad and standing_kg is not None:
+            return self.fill(loads, standing_kg, bad)
+        return loads
+
     def describe(self) -> str:
         """A few words for the status line, or "" when every cell is fine."""
         bad = self.bad
@@ -79,15 +88,14 @@ class CellHealth:
     def fill(self, loads: Sequence[float], standing_kg: Sequence[float], bad: int
              ) -> tuple[float, ...]:
         """``loads`` with each bad cell replaced (see the module docstring)."""
-        self.filled_frames += 1
         out = list(loads)
-        whole_foot_dead = []
         for cells in FEET:
             good = [k for k in cells if not bad & (1 << k)]
             if len(good) == len(cells):
                 continue
-            if not good:
-                whole_foot_dead.append(cells)
+            if not good:              # the whole foot (its cable): its standing loads, held
+                for k in cells:
+                    out[k] = standing_kg[k]
                 continue
             g_now = sum(loads[k] for k in good)
             g_standing = sum(standing_kg[k] for k in good)
@@ -105,7 +113,4 @@ class CellHealth:
             for k in cells:
                 if bad & (1 << k):
                     out[k] = standing_kg[k] * scale
-        for cells in whole_foot_dead:
-            for k in cells:
-                out[k] = standing_kg[k]
         return tuple(out)

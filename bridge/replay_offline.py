@@ -84,10 +84,8 @@ def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
     est = create_estimator(calibration, mode, params)
     health = CellHealth()
     for row in itertools.chain(held, it):
-        loads = row[1]
-        bad = health.update(row[3]) if len(row) > 3 else 0
-        if bad:
-            loads = health.fill(loads, calibration.standing_kg, bad)
+        loads = health.checked(row[1], row[3] if len(row) > 3 else 0,
+                               calibration.standing_kg)
         yield est.step(loads, row[0], row[2] if len(row) > 2 else None)
 
 

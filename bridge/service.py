@@ -268,10 +268,9 @@ class Service:
         rig = None
         self.stats.last_loads = tuple(loads)
         # a dead or saturated cell is estimated from its foot's other cells (bridge.cell_health)
-        bad = self.cell_health.update(frame.status)
-        est_loads = loads
-        if bad and self.calibration is not None and self.estimator is not None:
-            est_loads = self.cell_health.fill(loads, self.calibration.standing_kg, bad)
+        est_loads = self.cell_health.checked(
+            loads, frame.status, self.calibration.standing_kg
+            if self.calibration is not None and self.estimator is not None else None)
         self.room_poses = self._poll_poses(frame.poses, now)
         if self.room_poses.head is not None:
             if self.auto_recenter and (self._head_last_seen is None

@@ -23,7 +23,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 
-from bridge.cell_health import SATURATED_SHIFT
+from bridge.cell_health import SATURATED_SHIFT, cell_names
 from bridge.errors import ConfigError
 from bridge.protocols.slipper import (
     FLAG_BOOT,
@@ -32,7 +32,7 @@ from bridge.protocols.slipper import (
     Identity,
     SampleFrame,
 )
-from bridge.sensors import CELL_LABELS, N_CELLS
+from bridge.sensors import N_CELLS
 from bridge.sources.base import UNIT_COUNTS, LoadFrame, Source
 from bridge.sources.sample_clock import SampleClock
 from bridge.urls import SourceUrl, parse_source_url
@@ -148,7 +148,7 @@ class SlipperSerialSource(Source):
                 # loaded machine) so skips frames instead of working them off one by one with
                 # a growing lag; a burst that arrived together (a Bluetooth or network link, a
                 # USB adapter's latency timer) is worked off at once, none skipped.
-                if len(q) > 1 and self._clock() - q[0][0] > MAX_AGE_S:
+                if len(q) > 1:
                     now = self._clock()
                     while len(q) > 1 and now - q[0][0] > MAX_AGE_S:
                         q.popleft()
@@ -221,7 +221,7 @@ class SlipperSerialSource(Source):
             self._attempt = 0
             self._start_opener(delay_s=0.0)
         else:
-            self._start_opener(delay_s=BACKOFF_S[min(self._attempt, len(BACKOFF_S) - 1)])
+            self._start_opener(delay_s=_backoff(self._attempt))
             self._attempt += 1
 
     def _wait_for_port(self, timeout_s: float) -> None:
@@ -241,7 +241,7 @@ class SlipperSerialSource(Source):
                 if not self.reconnect:
                     self.finished = True            # the opener gave up (reconnect=False)
                 else:                               # nobody is opening: start again
-                    self._start_opener(BACKOFF_S[min(self._attempt, len(BACKOFF_S) - 1)])
+                    self._start_opener(_backoff(self._attempt))
 
     # -- opening (a short-lived thread) -------------------------------------------------------
     def _start_opener(self, delay_s: float) -> None:
@@ -267,7 +267,7 @@ class SlipperSerialSource(Source):
                     self._set_state(STATE_LOST, _reason(e))
                     if not self.reconnect:
                         return
-                    self._stop.wait(BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)])
+                    self._stop.wait(_backoff(attempt))
                     attempt += 1
         finally:
             with self._opened:
@@ -307,9 +307,9 @@ class SlipperSerialSource(Source):
         if self.reconnects:
             parts.append(f"{self.reconnects} reconnects")
         if self.faulty_now:
-            parts.append("no reading from " + _cells(self.faulty_now))
+            parts.append("no reading from " + cell_names(self.faulty_now))
         if self.saturated_now:
-            parts.append(_cells(self.saturated_now) + " saturated (a broken wire?)")
+            parts.append(cell_names(self.saturated_now) + " saturated (a broken wire?)")
         return ", ".join(parts)
 
     def close(self) -> None:
@@ -370,10 +370,11 @@ class SlipperSerialSource(Source):
                 if f.faults & (1 << k):
                     self.channel_faults[k] += 1
         saturated = 0
-        for k, v in enumerate(f.values):
-            if v >= INT24_MAX or v <= INT24_MIN:
-                saturated |= 1 << k
-                self.channel_saturations[k] += 1
+        if max(f.values) >= INT24_MAX or min(f.values) <= INT24_MIN:   # rarely: look closer
+            for k, v in enumerate(f.values):
+                if v >= INT24_MAX or v <= INT24_MIN:
+                    saturated |= 1 << k
+                    self.channel_saturations[k] += 1
         self.saturated_now = saturated
         t_rel = t - self._t0
         if self._t_last is not None and t_rel <= self._t_last:
@@ -388,11 +389,9 @@ class SlipperSerialSource(Source):
         q.append((arrival, frame))
 
 
-def _cells(mask: int) -> str:
-    """``L5, L6 (left heel-right, left heel-left)``"""
-    ks = [k for k in range(N_CELLS) if mask & (1 << k)]
-    return (", ".join(f"L{k}" for k in ks)
-            + f" ({', '.join(CELL_LABELS[k] for k in ks)})")
+def _backoff(attempt: int) -> float:
+    """The wait before the next open after ``attempt`` failed ones."""
+    return BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)]
 
 
 def _close_quietly(ser: object, port: str) -> None:
