@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import logging.handlers
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -50,6 +51,22 @@ class ThrottleFilter(logging.Filter):
         if len(self._seen) > 1000:          # bounded: forget the oldest half
             for k in sorted(self._seen, key=lambda k: self._seen[k][0])[:500]:
                 del self._seen[k]
+        return True
+
+
+class Every:
+    """``due(kind, now)`` is True the first time for each kind, then at most once every
+    ``period_s``: for a drop that can come thousands of times a second (a flood), so that no
+    log record is even made for the repeats."""
+
+    def __init__(self, period_s: float = THROTTLE_S) -> None:
+        self.period_s = period_s
+        self._next: dict[str, float] = {}
+
+    def due(self, kind: str, now: float) -> bool:
+        if now < self._next.get(kind, -math.inf):
+            return False
+        self._next[kind] = now + self.period_s
         return True
 
 

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from pythonosc.osc_packet import OscPacket, ParseError
 
 from bridge.errors import ConfigError
+from bridge.logs import Every
 from bridge.net.port_owner import bind_failure
 from bridge.net.udp_listener import LOG_EVERY_S, UdpListener
 
@@ -82,7 +83,7 @@ class OscReceiver:
         self.received = 0       # messages queued
         self.malformed = 0      # datagrams that did not parse
         self.dropped = 0        # messages pushed out of a full queue (the tick fell behind)
-        self._log_at = {"malformed": -1e18, "dropped": -1e18}
+        self._log = Every(LOG_EVERY_S)
 
     @property
     def oversized(self) -> int:
@@ -112,10 +113,8 @@ class OscReceiver:
             self.received += 1
 
     def _throttled(self, kind: str, now: float, fmt: str, *args: object) -> None:
-        if now < self._log_at[kind]:
-            return
-        self._log_at[kind] = now + LOG_EVERY_S
-        log.warning("OSC in on %s:%d: " + fmt, self.host, self.port, *args)
+        if self._log.due(kind, now):
+            log.warning("OSC in on %s:%d: " + fmt, self.host, self.port, *args)
 
     def problems(self) -> str:
         """What was dropped so far, for a status line ("" when nothing was)."""

@@ -16,10 +16,12 @@ import threading
 import time
 from collections.abc import Callable
 
+from bridge.logs import THROTTLE_S, Every
+
 log = logging.getLogger(__name__)
 
 MAX_DATAGRAM = 65535
-LOG_EVERY_S = 60.0         # a repeated drop is logged at most this often, with the count
+LOG_EVERY_S = THROTTLE_S   # a repeated drop is logged at most this often, with the count
 WSAEMSGSIZE = 10040        # Windows: the datagram was larger than the buffer (and is lost)
 
 
@@ -36,7 +38,7 @@ class UdpListener:
         self.max_datagram = max_datagram
         self.oversized = 0          # datagrams above max_datagram, dropped unread
         self.handler_errors = 0     # datagrams whose handler raised
-        self._log_at: dict[str, float] = {}
+        self._log = Every(LOG_EVERY_S)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         if recv_buffer:
             with contextlib.suppress(OSError):
@@ -91,11 +93,8 @@ class UdpListener:
 
     def _throttled(self, kind: str, fmt: str, *args: object) -> None:
         """Log the first of a kind of drop at once, then at most every LOG_EVERY_S."""
-        now = self._clock()
-        if now < self._log_at.get(kind, -1e18):
-            return
-        self._log_at[kind] = now + LOG_EVERY_S
-        log.warning(fmt, self.name, self.host, self.port, *args)
+        if self._log.due(kind, self._clock()):
+            log.warning(fmt, self.name, self.host, self.port, *args)
 
     def close(self) -> None:
         self._stop.set()
