@@ -177,6 +177,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--gaitpdb", metavar="DIR",
                     help="PhysioNet gaitpdb records (default: ../shared/data/gaitpdb beside "
                          "the project, when present)")
+    ev.add_argument("--users", type=int, default=None, metavar="N",
+                    help="simulated users of the randomised held-out population (default "
+                         "12; 0 leaves the held-out rows out)")
+    ev.add_argument("--data", metavar="DIR",
+                    help="the folder holding gaitpdb/ and gaitpdb-more/ for the real folds "
+                         "(default: ../shared/data beside the project)")
 
     sub.add_parser("scenarios", help="list the simulated scenarios (sim://NAME)")
     dash = sub.add_parser("dashboard", help="open the running bridge's live dashboard in the "
@@ -736,7 +742,8 @@ def cmd_import_gaitpdb(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from bridge.evaluation import SUITE, evaluate, table
+    from bridge.evaluation import SUITE, evaluate, heldout, table
+    from bridge.evaluation import folds as folds_mod
 
     if args.gaitpdb:
         gaitpdb: Path | None = Path(args.gaitpdb)
@@ -745,11 +752,33 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     else:
         default = Path(__file__).resolve().parents[2] / "shared" / "data" / "gaitpdb"
         gaitpdb = default if any(default.glob("*_??.txt")) else None
+    users = heldout.DEFAULT_USERS if args.users is None else args.users
+    if users < 0:
+        raise ConfigError("--users: expected 0 or more simulated users")
+    data = Path(args.data) if args.data else folds_mod.shared_data()
+    if args.data and not data.is_dir():
+        raise ConfigError(f"{data}: no such folder (expected one holding gaitpdb/ and "
+                          "gaitpdb-more/)")
     modes = MODES if args.mode == "both" else (args.mode,)
     n = len(SUITE) + (len(list(gaitpdb.glob("*_??.txt"))) if gaitpdb else 0)
     print(f"{n} cases x {len(modes)} mode(s); real records: {gaitpdb or 'none found'}",
           file=sys.stderr)
     print(table(evaluate(modes, gaitpdb)))
+    if users == 0:
+        return 0
+    fold_records = folds_mod.records(data) if users else {}
+    found = sum(len(v) for v in fold_records.values())
+    print(f"held out: {users} simulated users (bridge/loadgen.py), {found} real records in "
+          f"folds under {data}", file=sys.stderr)
+
+    def progress(line: str) -> None:
+        print(f"  {line}", file=sys.stderr, flush=True)
+
+    pop = heldout.population(modes, users, progress=progress)
+    real = heldout.real(modes, {k: v for k, v in fold_records.items() if v}, progress)
+    text, _met = heldout.held_out_table(pop, real, modes, users)
+    print()
+    print(text)
     return 0
 
 

@@ -11,8 +11,8 @@ from bridge.evaluation import SUITE, run_case
 
 def test_evaluate_prints_one_row_per_case_and_mode(gaitpdb_dir, tmp_path):
     r = subprocess.run([sys.executable, "-m", "bridge", "evaluate", "--gaitpdb",
-                        str(gaitpdb_dir)], capture_output=True, text=True, timeout=300,
-                       cwd=tmp_path)
+                        str(gaitpdb_dir), "--users", "0"], capture_output=True, text=True,
+                       timeout=300, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     rows = [line for line in r.stdout.splitlines()[2:] if line.strip()]
     records = len(list(gaitpdb_dir.glob("*_??.txt")))
