@@ -1,5 +1,3 @@
-import sys
+from bridge.cli import entry
 
-from bridge.cli import main
-
-sys.exit(main())
+entry()

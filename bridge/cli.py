@@ -833,6 +833,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_INTERRUPTED
 
 
+def entry() -> None:
+    """The console command (and ``python -m bridge``): ``main``, then the exit. Everything is
+    closed once ``main`` returns, so a Ctrl-C that comes now (a second, impatient one, after the
+    first one's clean stop) is ignored instead of killing the interpreter's last steps with a
+    KeyboardInterrupt traceback and a signal exit status."""
+    rc = main()
+    with contextlib.suppress(ValueError, OSError):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(rc)
+
+
 def _fail(message: str) -> int:
     """One line on the console, and in the log file; with no console at all (the tray started
     by SteamVR through pythonw.exe) a message box, so the error is not lost."""
