@@ -766,7 +766,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     print(table(evaluate(modes, gaitpdb)))
     if users == 0:
         return 0
-    fold_records = folds_mod.records(data) if users else {}
+    fold_records = folds_mod.records(data)
     found = sum(len(v) for v in fold_records.values())
     print(f"held out: {users} simulated users (bridge/loadgen.py), {found} real records in "
           f"folds under {data}", file=sys.stderr)

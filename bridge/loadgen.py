@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 RATE_HZ = 100.0
 POINTS = tuple(-0.9 + 1.8 * i / 7 for i in range(8))   # along the foot, heel (-1) to toe (+1)
@@ -107,7 +107,6 @@ class Act:
 @dataclass
 class _Foot:
     right: bool
-    phase_off: float = 0.0
     wobble_phase: dict[str, float] = field(default_factory=dict)
 
 
@@ -269,6 +268,3 @@ def _smooth(x: float) -> float:
     x = min(1.0, max(0.0, x))
     return x * x * (3.0 - 2.0 * x)
 
-
-def with_mass(user: User, mass_kg: float) -> User:
-    return replace(user, mass_kg=mass_kg)

@@ -23,13 +23,18 @@ from pathlib import Path
 import numpy as np
 
 from bridge.estimator.rig import RigFrame
-from bridge.evaluation.suite import onsets
+from bridge.evaluation.suite import (
+    _at,
+    _xz,
+    onsets,
+    start_lag_s,
+    stop_overrun_m,
+    turn_first_s,
+)
 from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
 from bridge.replay_offline import estimate_rows
 
 STAND_S = 2.5
-START_TRAVEL_M = 0.10
-TURN_FIRST_DEG = 10.0
 CONTACT_FRACTION = 0.10     # issue 16's reference: a foot's total above 10 % of body weight
 DEFAULT_USERS = 12
 
@@ -69,29 +74,20 @@ ROWS: tuple[Row, ...] = (
 )
 
 
-def _xz(f: RigFrame) -> tuple[float, float]:
-    return f.travel.position[0], f.travel.position[2]
-
-
 def _frames(rows: Sequence[tuple[float, Sequence[float]]], mode: str) -> list[RigFrame]:
     return list(estimate_rows(rows, mode=mode))
 
 
-def _index(frames: Sequence[RigFrame], t: float) -> int:
-    return min(range(len(frames)), key=lambda k: abs(frames[k].t_s - t))
-
-
 def max_turn_deg(frames: Sequence[RigFrame], t0: float) -> float:
     """The largest heading change from ``t0`` on (deg)."""
-    i = _index(frames, t0)
-    h0 = frames[i].heading_deg
-    return max(abs(f.heading_deg - h0) for f in frames[i:])
+    h0 = _at(frames, t0).heading_deg
+    return max(abs(f.heading_deg - h0) for f in frames if f.t_s >= t0)
 
 
 def travel_ratio(frames: Sequence[RigFrame], t0: float, along: tuple[float, float]) -> float:
     """Sideways over along-track travel from ``t0`` to the end (inf when it went nowhere the
     way it should)."""
-    x0, z0 = _xz(frames[_index(frames, t0)])
+    x0, z0 = _xz(_at(frames, t0))
     x1, z1 = _xz(frames[-1])
     dx, dz = x1 - x0, z1 - z0
     a = dx * along[0] + dz * along[1]
@@ -99,24 +95,8 @@ def travel_ratio(frames: Sequence[RigFrame], t0: float, along: tuple[float, floa
     return s / a if a > 0.05 else math.inf
 
 
-def first_turn_s(frames: Sequence[RigFrame], t0: float, sign: float) -> float:
-    i = _index(frames, t0)
-    h0 = frames[i].heading_deg
-    for f in frames[i:]:
-        if sign * (f.heading_deg - h0) >= TURN_FIRST_DEG:
-            return f.t_s - t0
-    return math.inf
-
-
-def first_travel_s(frames: Sequence[RigFrame], t0: float,
-                   direction: tuple[float, float]) -> float:
-    i = _index(frames, t0)
-    x0, z0 = _xz(frames[i])
-    for f in frames[i:]:
-        x, z = _xz(f)
-        if (x - x0) * direction[0] + (z - z0) * direction[1] >= START_TRAVEL_M:
-            return f.t_s - t0
-    return math.inf
+def _or_never(seconds: float | None) -> float:
+    return math.inf if seconds is None else seconds
 
 
 def first_liftoff_s(rows: Sequence[tuple[float, Sequence[float]]], t0: float,
@@ -171,15 +151,13 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
                 elif name == "toe":
                     put(mode, "toe_turn", max_turn_deg(fr, STAND_S))
                 elif name == "twist":
-                    put(mode, "twist_first", first_turn_s(fr, STAND_S + 2.0, sign))
+                    put(mode, "twist_first", _or_never(turn_first_s(fr, STAND_S + 2.0, sign)))
                 elif name == "start":
                     lift = first_liftoff_s(rows, STAND_S, user.mass_kg)
                     put(mode, "start_after_liftoff",
-                        first_travel_s(fr, STAND_S, direction) - lift)
-                else:
-                    x0, z0 = _xz(fr[_index(fr, STAND_S)])
-                    put(mode, "in_place_travel",
-                        max(math.hypot(_xz(f)[0] - x0, _xz(f)[1] - z0) for f in fr))
+                        _or_never(start_lag_s(fr, STAND_S, direction)) - lift)
+                else:   # the farthest the travel gets from where the stepping started
+                    put(mode, "in_place_travel", stop_overrun_m(fr, STAND_S))
         if progress is not None:
             progress(f"user {seed}: {user.stride_hz:.2f} strides/s, {user.mass_kg:.0f} kg")
     return out
