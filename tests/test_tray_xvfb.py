@@ -122,7 +122,9 @@ def test_tray_icon_shows_state_and_its_menu_drives_the_service(xorg: XProbe,
         try:
             icon_win = _wait(xorg.find_icon, what="the icon docked in the tray")
             _wait(lambda: "running" in xorg.title(icon_win), what="running")
-            assert xorg.colour(icon_win) == COLOURS["running"]
+            # a freshly docked icon may not be painted yet (it reads black): wait, as for the
+            # other colours below
+            _wait(lambda: xorg.colour(icon_win) == COLOURS["running"], 5, "the running colour")
 
             _menu_item(app.icon, "Pause")(app.icon)
             _wait(lambda: "paused" in xorg.title(icon_win), what="the paused tooltip")
