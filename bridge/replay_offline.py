@@ -18,7 +18,7 @@ from bridge.calibration.model import Calibration
 from bridge.cell_health import CellHealth
 from bridge.csvformat import OUTPUT_COLUMNS, OUTPUT_EXTRA_COLUMNS, output_row, read_load_csv
 from bridge.errors import BridgeError, CalibrationError, CsvFormatError
-from bridge.estimator import DEFAULT_MODE, create_estimator
+from bridge.estimator import DEFAULT_MODE, PaperEstimator, create_estimator
 from bridge.estimator.params import EstimatorParams
 from bridge.estimator.rig import RigFrame, TrackedPoses
 from bridge.sinks.recorder import meta_path
@@ -54,6 +54,8 @@ def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
                   params: EstimatorParams | None = None,
                   on_calibration: Callable[[Calibration, StandingBaseline | None], None]
                   | None = None, height_m: float | None = None,
+                  factory: Callable[[Calibration, EstimatorParams | None], PaperEstimator]
+                  | None = None,
                   ) -> Iterator[RigFrame]:
     """Estimate every (t_s, loads_kg) row, one RigFrame per row, in one pass.
 
@@ -62,6 +64,7 @@ def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
     A row may carry a third element, the headset and controller poses of that row, and a
     fourth, its status bits: a dead or saturated cell is then estimated from its foot's other
     cells, as the live service does (bridge.cell_health), so a replay gives the live estimate.
+    ``factory`` builds the estimator instead of ``mode`` (tools that look inside one).
     """
     it = iter(rows)
     held: list[tuple[float, Sequence[float]]] = []
@@ -81,7 +84,8 @@ def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
         on_calibration(calibration, baseline)
     if params is None and height_m is not None:
         params = EstimatorParams.defaults_for(calibration.standing_kg, height_m)
-    est = create_estimator(calibration, mode, params)
+    est = (factory(calibration, params) if factory is not None
+           else create_estimator(calibration, mode, params))
     health = CellHealth()
     for row in itertools.chain(held, it):
         loads = health.checked(row[1], row[3] if len(row) > 3 else 0,

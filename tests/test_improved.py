@@ -1,20 +1,25 @@
-"""The improved estimator (issue 8): no turning by itself on real and simulated walking, real
-turns in both directions, the paper's contact detection, and the gait profile it learns from the
-calibration's stepping in place."""
+"""The improved estimator (issues 8 and 16): no turning by itself on real and simulated walking,
+nor from a loose heel or a toe pressing sideways; real turns in both directions; stepping in
+place stays in place; the body-weight contact; the pair readings; the walk calibration."""
 
 from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from bridge.calibration.capture import STEP_WALK, CalibrationCapture, sim_activity
-from bridge.calibration.model import Calibration, GaitProfile, load_calibration, save_calibration
+from bridge.calibration.model import Calibration, load_calibration, save_calibration
 from bridge.errors import CalibrationError
 from bridge.estimator import create_estimator
 from bridge.estimator.filters import LowPass2
-from bridge.estimator.stance import BINS, StancePattern
+from bridge.estimator.improved import ImprovedEstimator, population_prior
+from bridge.estimator.stance import StanceMean, minmod, pair_lean, pair_signals, pair_twist
 from bridge.evaluation import REALISTIC, SUITE, calibrate_sim, run_case, run_record
+from bridge.evaluation.heldout import max_turn_deg
+from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
+from bridge.replay_offline import estimate_rows
 from bridge.sources.sim import SimSource
 
 
@@ -25,34 +30,57 @@ def suite():
             for mode in ("paper", "improved")}
 
 
+# -- the pair readings ---------------------------------------------------------------------
+def _foot(toe_right, heel_right, heel_left, toe_left):
+    return [toe_right, heel_right, heel_left, toe_left]
+
+
+def test_pairs_tell_a_twist_from_a_loose_heel_and_from_a_lean():
+    still = pair_signals(_foot(5.0, 5.0, 5.0, 5.0))
+    twisted = pair_signals(_foot(6.0, 4.0, 6.0, 4.0))    # toe pushed right, heel left
+    heel_only = pair_signals(_foot(5.0, 4.0, 6.0, 5.0))  # the heel pair rocks, toes unchanged
+    leaning = pair_signals(_foot(6.0, 6.0, 4.0, 4.0))    # both pairs shift right
+    assert still is not None and twisted is not None and heel_only and leaning
+    d = [(s[0] - still[0], s[1] - still[1]) for s in (twisted, heel_only, leaning)]
+    assert pair_twist(*d[0]) == pytest.approx(0.1)       # a right twist reads as + d/F
+    assert pair_twist(*d[1]) == 0.0                       # a loose heel is no twist
+    assert pair_twist(*d[2]) == 0.0                       # nor is a lean
+    assert pair_lean(*d[2]) == pytest.approx(0.2) and pair_lean(*d[0]) == 0.0
+    assert minmod(0.02, 0.03) == 0.02 and minmod(-0.02, 0.03) == 0.0
+    # a pair that carries almost nothing says nothing about its balance
+    assert pair_signals(_foot(0.1, 5.0, 5.0, 0.1))[3] is False
+
+
+def test_a_stance_reads_like_the_standing_baseline_of_the_same_loads():
+    m = StanceMean()
+    for cells in ([8.0, 2.0, 1.0, 4.0], [2.0, 9.0, 7.0, 1.0], [5.0, 5.0, 5.0, 5.0]):
+        m.add(cells, 0.01)
+    mean = np.mean([[8.0, 2.0, 1.0, 4.0], [2.0, 9.0, 7.0, 1.0], [5.0, 5.0, 5.0, 5.0]], axis=0)
+    assert m.close() == pytest.approx(pair_signals(mean)[:3])
+    assert m.last is not None and m.mean() is None       # closed: the next stance starts
+
+
+# -- the project's own simulator ------------------------------------------------------------
 def test_walking_straight_does_not_turn_the_avatar(suite):
     for name in ("straight walk 30 s", "backward, wobbling heel", "start-stop forward"):
         paper, improved = suite[(name, "paper")], suite[(name, "improved")]
         assert abs(paper.false_turn_deg) > 15.0, name            # the baseline does turn
-        assert abs(improved.false_turn_deg) <= 3.0, name          # issue 8: <= 3 deg
+        assert abs(improved.false_turn_deg) <= 3.0, name
 
 
-def test_a_deliberate_twist_turns_both_ways_at_least_as_far_as_paper(suite):
+def test_a_deliberate_twist_turns_both_ways_alike(suite):
     right = suite[("turn right", "improved")]
     left = suite[("turn left", "improved")]
-    assert right.turn_deg >= suite[("turn right", "paper")].turn_deg
-    assert left.turn_deg <= suite[("turn left", "paper")].turn_deg
+    assert right.turn_deg >= 0.8 * suite[("turn right", "paper")].turn_deg
+    assert right.turn_deg > 60.0 and left.turn_deg < -60.0
     assert abs(right.turn_deg + left.turn_deg) < 0.25 * right.turn_deg   # no side is favoured
-    assert right.turn_first_s <= suite[("turn right", "paper")].turn_first_s
+    assert right.turn_first_s is not None and right.turn_first_s <= 2.0
 
 
-def test_contact_detection_is_the_papers(suite):
+def test_contact_is_the_foot_against_the_body_weight(suite):
     for c in SUITE:
         p, i = suite[(c.name, "paper")], suite[(c.name, "improved")]
-        assert i.contact_agreement >= p.contact_agreement and i.step_error == p.step_error
-
-
-def test_real_walking_turns_far_less_than_in_paper_mode(gaitpdb_dir):
-    for path in sorted(gaitpdb_dir.glob("*_??.txt")):
-        paper, improved = run_record(path, "paper"), run_record(path, "improved")
-        assert abs(paper.false_turn) > 100.0, path.name
-        assert abs(improved.false_turn) < 0.2 * abs(paper.false_turn), path.name
-        assert improved.contact_agreement == paper.contact_agreement
+        assert i.contact_agreement >= p.contact_agreement and i.step_error == 0, c.name
 
 
 def test_stepping_in_place_stays_in_place(suite):
@@ -62,34 +90,57 @@ def test_stepping_in_place_stays_in_place(suite):
     assert improved.creep_m <= 0.03
 
 
-def test_a_stop_leaves_no_travel_and_the_start_is_forward(suite):
+def test_a_stop_leaves_no_travel_and_the_start_goes_the_way_of_the_lean(suite):
     for name in ("start-stop forward", "start-stop left"):
         r = suite[(name, "improved")]
         assert r.stop_overrun_m <= 0.03 and r.creep_m <= 0.01
-        assert r.start_lag_s is not None and r.start_lag_s <= 0.15
-        assert r.start_lag_s < suite[(name, "paper")].start_lag_s
+        # the lean is read over whole stances: a start takes about one step
+        assert r.start_lag_s is not None and r.start_lag_s <= 0.8
 
 
-def test_the_pattern_learns_a_stance_and_keeps_a_turn_out_of_it():
-    pat = StancePattern(rate_per_step=0.5, stance_s=0.5)
-    for step in range(6):
-        t0 = step * 1.0
-        pat.landed(t0)
-        for k in range(50):
-            pat.observe(t0 + k * 0.01, (-0.04 + 0.001 * k, 0.1, -0.5 + 0.02 * k))
-        pat.lifted(t0 + 0.5)
-    assert pat.steps_learned == 6
-    per_bin = 50 / BINS          # frames of the 0.5 s stance in each slice
-    first, last = (per_bin - 1) / 2, 50 - (per_bin + 1) / 2     # their mean frame index
-    assert pat.table[0][0] == pytest.approx(-0.04 + 0.001 * first, abs=0.003)
-    assert pat.table[BINS - 1][2] == pytest.approx(-0.5 + 0.02 * last, abs=0.03)
-    before = [row[0] for row in pat.table]
-    pat.landed(10.0)
-    for k in range(50):       # the same stance with a twist of +0.03 on top
-        pat.observe(10.0 + k * 0.01, (-0.04 + 0.001 * k + 0.03, 0.1, -0.5 + 0.02 * k))
-    assert pat.stance_twist_residual() == pytest.approx(0.03, abs=0.004)
-    pat.lifted(10.5, twist_turn=0.03)
-    assert [row[0] for row in pat.table] == pytest.approx(before, abs=0.003)
+# -- real walks and the second load generator ------------------------------------------------
+def test_real_walking_does_not_turn(gaitpdb_dir):
+    for path in sorted(gaitpdb_dir.glob("*_??.txt")):
+        paper, improved = run_record(path, "paper"), run_record(path, "improved")
+        assert abs(paper.false_turn) > 100.0, path.name
+        assert abs(improved.false_turn) < 10.0, path.name
+        assert improved.contact_agreement > paper.contact_agreement, path.name
+
+
+def test_a_loose_heel_or_a_toe_pressing_sideways_turns_no_one():
+    for seed in (2, 7):
+        user = draw_user(seed)
+        for dist, lean in ((Disturbance("heel", 0.18, 5.0, True), -0.35),
+                           (Disturbance("heel", 0.18, 5.0, False), -0.35),
+                           (Disturbance("toe", 0.18, 7.0, False), 0.35)):
+            rows = LoadGenerator(user, (dist,)).run([Act(2.5), Act(12.0, True, (0.0, lean))])
+            paper = max_turn_deg(list(estimate_rows(rows, mode="paper")), 2.5)
+            improved = max_turn_deg(list(estimate_rows(rows, mode="improved")), 2.5)
+            assert paper > 15.0, (seed, dist)     # the paper turns (its 4.4 failure)
+            assert improved <= 3.0, (seed, dist)
+
+
+def test_an_uncalibrated_user_turns_with_a_twist_while_stepping():
+    user = draw_user(6)
+    for sign in (1.0, -1.0):
+        rows = LoadGenerator(user).run([Act(2.5), Act(2.0, True),
+                                        Act(6.0, True, twist=sign * 0.09)])
+        frames = list(estimate_rows(rows, mode="improved"))
+        assert sign * frames[-1].heading_deg > 30.0
+
+
+# -- the prior and the walk calibration --------------------------------------------------------
+def test_the_prior_was_fitted_on_the_tune_fold_only():
+    from bridge.evaluation.folds import records
+
+    prior = population_prior()
+    assert 0 < prior.twist_off < prior.twist_on < 0.05
+    assert 0 < prior.side_off < prior.side_on < 0.5
+    data = records()
+    if not data["tune"]:
+        pytest.skip("../shared/data is absent")
+    assert sorted(prior.fitted_on) == sorted(p.stem for p in data["tune"])
+    assert not set(prior.fitted_on) & {p.stem for p in data["report"]}
 
 
 def test_the_low_pass_does_not_depend_on_the_sample_rate():
@@ -104,17 +155,20 @@ def test_the_low_pass_does_not_depend_on_the_sample_rate():
     assert 0.85 < out[80] < 0.95 and out[80] == pytest.approx(out[100], abs=0.01)
 
 
-def test_calibration_with_walk_stores_the_gait_and_the_estimator_uses_it(tmp_path):
+def test_calibration_with_walk_stores_the_walking_neutral_and_sharpens_the_turn(tmp_path):
     cal = calibrate_sim(REALISTIC)
-    assert cal.gait is not None and min(cal.gait.steps) >= 6
-    right, left = cal.gait.pattern
-    # the simulated user's roll-over: opposite diagonal loading on the two feet
-    assert sum(r[0] for r in right) < 0 < sum(r[0] for r in left)
+    assert cal.gait is not None and cal.gait.signals == 2 and min(cal.gait.steps) >= 6
+    (right,), (left,) = cal.gait.pattern
+    # the simulated roll-over: a twist-like diagonal of opposite sign on the two feet
+    assert right[0] - right[1] < 0 < left[0] - left[1]
     path = save_calibration(cal, tmp_path / "cal.json")
     again = load_calibration(path)
     assert again.gait == cal.gait
     est = create_estimator(again, "improved")
-    assert est.gait_profile() is not None      # seeded: no learning phase
+    plain = create_estimator(Calibration.from_standing(cal.standing_kg), "improved")
+    assert isinstance(est, ImprovedEstimator) and isinstance(plain, ImprovedEstimator)
+    assert est.gait_profile() is not None      # seeded: the user's own neutral from the start
+    assert est._twist_on < plain._twist_on     # the user's own (quieter) gait sets the level
 
 
 def test_the_walk_step_fails_clearly_when_the_user_does_not_step():
@@ -133,10 +187,14 @@ def test_the_walk_step_fails_clearly_when_the_user_does_not_step():
 def test_a_bad_gait_section_names_the_field(tmp_path):
     cal = calibrate_sim(REALISTIC)
     d = cal.to_json_dict()
-    d["gait"]["pattern_left"][3] = [0.9, 0.0, 0.0]
+    d["gait"]["pattern_left"][0] = [0.9, 9.0, 0.0]
     p = tmp_path / "bad.json"
     p.write_text(json.dumps(d))
-    with pytest.raises(CalibrationError, match=r"gait\.pattern_left\[3\]"):
+    with pytest.raises(CalibrationError, match=r"gait\.pattern_left\[0\]"):
+        load_calibration(p)
+    d["gait"]["pattern_left"] = [[0.0, 0.0, 0.0]] * 4
+    p.write_text(json.dumps(d))
+    with pytest.raises(CalibrationError, match=r"gait\.pattern_left: expected 1 row"):
         load_calibration(p)
     d["gait"] = {"stance_s": [0.6, 0.6]}
     p.write_text(json.dumps(d))
@@ -144,12 +202,15 @@ def test_a_bad_gait_section_names_the_field(tmp_path):
         load_calibration(p)
 
 
-def test_without_a_gait_the_improved_mode_learns_before_it_turns():
-    cal = Calibration.from_standing(calibrate_sim(REALISTIC).standing_kg)
-    est = create_estimator(cal, "improved")
-    src = SimSource("turn_right", seconds=2.0, paced=False, realism=REALISTIC)
-    headings = []
-    while (f := src.read()) is not None:
-        headings.append(est.step(f.values, f.t_s).heading_deg)
-    assert headings[-1] == 0.0      # two seconds of steps: still learning the user's roll-over
-    assert isinstance(est.gait_profile(), GaitProfile)
+def test_an_issue_8_gait_still_loads_and_is_not_used(tmp_path):
+    cal = calibrate_sim(REALISTIC)
+    d = cal.to_json_dict()
+    d["gait"] = {"stance_s": [0.6, 0.6], "steps": [8, 8], "twist_noise": 0.004,
+                 "pattern_right": [[-0.01, 0.1, -0.4]] * 4,
+                 "pattern_left": [[0.01, -0.1, -0.4]] * 4}
+    p = tmp_path / "old.json"
+    p.write_text(json.dumps(d))
+    old = load_calibration(p)
+    assert old.gait is not None and old.gait.signals == 1
+    est = create_estimator(old, "improved")
+    assert isinstance(est, ImprovedEstimator) and est.gait_profile() is None

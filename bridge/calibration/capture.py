@@ -399,7 +399,7 @@ class CalibrationCapture:
         from bridge.estimator.improved import ImprovedEstimator
 
         assert self._partial is not None
-        est = ImprovedEstimator(self._partial)
+        est = ImprovedEstimator(self._partial, walk_calibration=True)
         for s, t in zip(self._samples, self._times, strict=True):
             est.step(self._kg(s), t)
         profile = est.gait_profile()

@@ -47,21 +47,32 @@ def _now_iso() -> str:
     return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
 
 
-GAIT_BINS = 4
-GAIT_CHANNELS = 3   # twist fraction d/F, centre of pressure u, v (half-foot units)
+GAIT_BINS = 4       # rows per foot of a version-1 profile (issue 8's stance slices)
+GAIT_CHANNELS = 3   # version 1: d/F, u, v; version 2: x_toe, x_heel, v (half-foot units)
+
+
+def gait_rows(signals: int) -> int:
+    """Rows per foot of a gait profile of this version."""
+    return GAIT_BINS if signals == 1 else 1
 
 
 @dataclass(frozen=True)
 class GaitProfile:
-    """The user's own roll-over while stepping in place without turning (the calibration's
-    last, optional step): per foot, the usual (d/F, u, v) in 8 slices of a stance, the usual
-    stance duration and how many steps it was learned from. The improved estimator subtracts
-    it (docs/algorithm.md)."""
+    """The user's own stepping in place without turning (the calibration's last, optional
+    step), learned with the improved estimator's own learner.
+
+    ``signals`` 2 (issue 16): per foot one row, how the toe pair's and the heel pair's sideways
+    centres and the foot's fore-aft centre sit over an ordinary stance, relative to how the
+    foot stood (its walking neutral). ``signals`` 1 (issue 8, still read, no longer used): 4
+    stance slices of (d/F, u, v). docs/algorithm.md gives the meaning."""
 
     stance_s: tuple[float, float]
     pattern: tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]
     steps: tuple[int, int]
     twist_noise: float = 0.005    # rms of d/F around the pattern while stepping (gait noise)
+    # what the pattern's first two channels are: 1, eq. 12's d/F and the centre of pressure u
+    # (before issue 16); 2, the pair-read twist and sideways lean (estimator/stance.py)
+    signals: int = 2
 
     def errors(self) -> list[str]:
         errs = []
@@ -75,12 +86,14 @@ class GaitProfile:
             if not self.steps[i] >= 1:
                 errs.append(f"gait.steps[{i}]: needs at least one step")
             rows = self.pattern[i]
-            if len(rows) != GAIT_BINS or any(len(r) != GAIT_CHANNELS for r in rows):
-                errs.append(f"gait.pattern_{foot}: expected {GAIT_BINS} rows of "
+            n = gait_rows(self.signals)
+            if len(rows) != n or any(len(r) != GAIT_CHANNELS for r in rows):
+                errs.append(f"gait.pattern_{foot}: expected {n} row{'s' if n > 1 else ''} of "
                             f"{GAIT_CHANNELS} numbers")
                 continue
             for b, r in enumerate(rows):
-                if not all(math.isfinite(x) for x in r) or abs(r[0]) > 0.5 or max(
+                first = 0.5 if self.signals == 1 else 1.5   # d/F, or a pair's x_toe
+                if not all(math.isfinite(x) for x in r) or abs(r[0]) > first or max(
                         abs(r[1]), abs(r[2])) > 1.5:
                     errs.append(f"gait.pattern_{foot}[{b}]: {list(r)} is not a plausible "
                                 "twist fraction and centre of pressure")
@@ -88,7 +101,7 @@ class GaitProfile:
 
     def to_json_dict(self) -> dict[str, Any]:
         return {"stance_s": list(self.stance_s), "steps": list(self.steps),
-                "twist_noise": self.twist_noise,
+                "twist_noise": self.twist_noise, "signals": self.signals,
                 "pattern_right": [list(r) for r in self.pattern[0]],
                 "pattern_left": [list(r) for r in self.pattern[1]]}
 
@@ -97,17 +110,21 @@ class GaitProfile:
         if not isinstance(d, dict):
             raise CalibrationError("gait: expected an object")
         unknown = sorted(set(d) - {"stance_s", "steps", "pattern_right", "pattern_left",
-                                   "twist_noise"})
+                                   "twist_noise", "signals"})
         if unknown:
             raise CalibrationError(f"gait.{unknown[0]}: unknown field")
         for key in ("stance_s", "steps", "pattern_right", "pattern_left"):
             if key not in d:
                 raise CalibrationError(f"gait.{key}: missing")
+        signals = _number(d, "signals") if "signals" in d else 1
+        if signals not in (1, 2):
+            raise CalibrationError(f"gait.signals: {signals} is not 1 or 2")
+        n = gait_rows(int(signals))
         pattern = []
         for key in ("pattern_right", "pattern_left"):
             rows = d[key]
-            if not isinstance(rows, list) or len(rows) != GAIT_BINS:
-                raise CalibrationError(f"gait.{key}: expected {GAIT_BINS} rows")
+            if not isinstance(rows, list) or len(rows) != n:
+                raise CalibrationError(f"gait.{key}: expected {n} row{'s' if n > 1 else ''}")
             pattern.append(tuple(_numbers({key: r}, key, GAIT_CHANNELS) for r in rows))
         steps = _numbers(d, "steps", 2)
         if any(x != int(x) for x in steps):
@@ -115,7 +132,8 @@ class GaitProfile:
         noise = _number(d, "twist_noise") if "twist_noise" in d else 0.005
         return GaitProfile(stance_s=_numbers(d, "stance_s", 2),  # type: ignore[arg-type]
                            pattern=(pattern[0], pattern[1]),
-                           steps=(int(steps[0]), int(steps[1])), twist_noise=noise)
+                           steps=(int(steps[0]), int(steps[1])), twist_noise=noise,
+                           signals=int(signals))
 
 
 @dataclass(frozen=True)

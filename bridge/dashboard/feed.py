@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from bridge.estimator.stance import foot_signals
+from bridge.estimator.stance import centre_of_pressure
 from bridge.health import NO_FRAMES_AFTER_S, assess
 from bridge.sinks.status import StatusLine
 
@@ -118,8 +118,8 @@ def snapshot(service: Service, now: float) -> dict[str, Any]:
     if loads is not None:
         cop = []
         for cells in (loads[0:4], loads[4:8]):
-            sig = foot_signals(cells)
-            cop.append(None if sig is None or sum(cells) < 1.0 else [_r(sig[1]), _r(sig[2])])
+            c = centre_of_pressure(cells)
+            cop.append(None if c is None or sum(cells) < 1.0 else [_r(c[0]), _r(c[1])])
         out["cop"] = {"r": cop[0], "l": cop[1]}
     rig = service.stats.last_rig
     if rig is not None:

@@ -1,127 +1,250 @@
-"""``mode = "improved"``: the paper's rig control with its three measured weaknesses fixed.
+"""``mode = "improved"``: the paper's rig control, driven by what feet and load cells do.
 
 It keeps the paper's structure (eqs 1-16: a foot moves only in the air, it lands where it was,
-a twist turns the swing foot, the bases follow the support foot) and changes what drives it:
+a twist turns the swing foot, the bases follow the support foot) and changes what drives it.
+docs/algorithm.md ("improved mode") gives the measurement behind every constant.
 
-- **Turning** reads each foot's twist as a fraction of that foot's own load and subtracts the
-  foot's *own roll-over pattern* (``stance.StancePattern``: what d/F normally does at this
-  point of a stance, learned step by step, without the part both feet share when that part
-  is a turn). What is left is low-passed and averaged over the stance; a turn starts above
-  3 sigma of the user's own gait noise when a second foot agrees (the last step, or the other
-  foot when both are down), and eq. 16 turns it into Final_rot.
-- **Stepping** drives the swing foot with the *lean*: the support foot's centre of pressure
-  minus the shape of its usual heel-to-toe sweep (the sweep alone moved the paper's swing foot
-  back and forth by tens of centimetres in every step), through a dead zone with hysteresis.
-  The swing foot's displacement only grows during a swing and freezes at touch-down, so a stop
-  never pulls a foot back.
-- **Waist** adds the lean through a short critically damped low-pass instead of eq. 7's
-  100-frame moving average (a second of lag).
-- **Heading** is the mean of the two feet's yaws, the swing foot's included, so a turn shows
-  from the first swing instead of at the next support change.
-
-docs/algorithm.md ("improved mode") gives the reasons and the measurements.
+- **Pairs, not diagonals.** Each foot is read pair by pair (``stance.pair_signals``): a twist
+  moves the toe pair's and the heel pair's sideways balance in opposite senses together, a
+  sideways lean moves both the same way, a loose heel or a toe pressing sideways moves one.
+- **Stances, not instants.** What a foot stands for is the load-weighted mean of its stance
+  so far (once it has carried part of a usual stance), else its last stance's, held while it
+  swings; standing still, it is the low-passed reading. Roll-over and a wobble change within a
+  stance; a twist and a lean last.
+- **Both feet.** A twist and a lean are the body's: both feet show them. Roll-over, a foot
+  placed off its line and a loose heel are each foot's own, mostly a mirror image across the
+  feet. The turn is what both feet agree on (``minmod``), the sideways lean too; fore-aft is
+  the mean of the feet.
+- **Learning that cannot learn a turn away.** Each foot's walking neutral (how its pairs sit
+  in an ordinary stance, relative to how it stood) starts from the standing baseline and the
+  population prior (``prior.json``, fitted offline on real walks) and is refined step by step
+  with the part in which the two feet *differ*. What they share (a turn, a lean) is learned
+  at a small rate only, so a cell's zero creeping over minutes fades while a deliberate turn
+  keeps its force. ``calibrate --walk`` only gives the neutral a better start.
+- **Contact** is the foot's total against shares of the body weight, with the narrow
+  hysteresis real walks need and no dwell: a touch-down is reported in the frame the load
+  crosses.
+- **Stepping** drives the swing foot with the lean through a dead zone per axis; the swing
+  foot's displacement only grows during a swing and freezes at touch-down. **Waist** adds the
+  lean through a short critically damped low-pass; **heading** is the mean of the feet's yaws.
 """
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib import resources
 
 from bridge.calibration.model import Calibration, GaitProfile
+from bridge.estimator.contact import ContactDetector, ContactParams
 from bridge.estimator.filters import LowPass2
 from bridge.estimator.paper import MIN_TOTAL_KG, PaperEstimator
 from bridge.estimator.params import EstimatorParams
 from bridge.estimator.rig import PHASE_AIR
-from bridge.estimator.stance import COP_U, COP_V, TWIST, StancePattern, foot_signals
+from bridge.estimator.stance import (
+    COP_V,
+    PAIR_MIN_SHARE,
+    X_HEEL,
+    X_TOE,
+    StanceMean,
+    minmod,
+    pair_lean,
+    pair_signals,
+    pair_twist,
+)
 from bridge.geometry import Vec3
 
-# A foot that stood still starts its roll-over about this long before the other foot lifts ...
-FIRST_STANCE_LEAD_S = 0.06
-# ... or when it takes this share of the weight (the shift that starts a first step).
-WEIGHT_SHIFT = 0.6
 # A swinging foot carrying this share of its standing load is touching down.
 TOUCH_FRACTION = 0.15
+PRIOR_FILE = "prior.json"
+
+Triple = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class Prior:
+    """What real walking taught offline (tools/fit_prior.py on the tune fold)."""
+
+    twist_on: float         # cross-foot pair twist (d/F) that starts a turn ...
+    twist_off: float        # ... and below which it ends
+    side_on: float          # sideways lean (both feet, both pairs) that starts travel ...
+    side_off: float         # ... and ends it
+    fitted_on: tuple[str, ...]
+
+
+@functools.cache
+def population_prior() -> Prior:
+    """The prior shipped beside this module as data (``prior.json``)."""
+    text = resources.files("bridge.estimator").joinpath(PRIOR_FILE).read_text(encoding="utf-8")
+    d = json.loads(text)
+    return Prior(twist_on=float(d["twist_on"]), twist_off=float(d["twist_off"]),
+                 side_on=float(d["side_on"]), side_off=float(d["side_off"]),
+                 fitted_on=tuple(d["fitted_on"]))
+
+
+def _triple(v: Sequence[float]) -> Triple:
+    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 @dataclass(frozen=True, slots=True)
 class ImprovedParams:
-    """What the improved mode adds to the paper's parameters (defaults: docs/algorithm.md)."""
+    """What the improved mode adds to the paper's parameters (docs/algorithm.md)."""
 
-    # turning
-    twist_tau_s: float = 0.05     # low-pass of each foot's twist residual (two one-poles)
-    twist_on: float = 0.010       # |residual d/F| that starts a turn, at least ...
-    twist_off: float = 0.005      # ... and the level below which it ends, at least;
-    noise_on: float = 3.0         # in units of the user's own gait noise (rms), at least
-    noise_off: float = 1.5
-    noise_agree: float = 3.0      # the last stance agrees with a turn beyond this many sigma ...
-    agree_double: bool = True     # ... or both feet do, when both are down
-    decisive: float = 3.0         # a twist this many times the start level needs no agreement
-    noise_tau_s: float = 10.0     # how fast the gait noise is learned (while not turning)
-    turn_leak: float = 0.1        # share of a turn's common twist learned as roll-over anyway
-    turn_gain: float = 1.7        # Final_rot per step relative to the paper's eq. 16
-    learn_steps: int = 6          # steps per foot learned before any turn is believed
-    pattern_rate: float = 0.15    # how much of each new step goes into the learned pattern
+    # contact: the foot's total against shares of the body weight (calibrated standing total)
+    contact_on: float = 0.11
+    contact_off: float = 0.09
+    # readings
     min_load_fraction: float = 0.25   # a foot's signals count above this share of its standing
+    hold_tau_s: float = 0.05      # low-pass of the reading while standing
+    settle: float = 0.3           # a stance's pairs speak for it once it carried this share
+    first_stance_s: float = 0.4   # of the last one's load (before any: this long at standing)
+    standing_s: float = 0.6       # both feet down this long after a lift-off: standing
+    min_stance_s: float = 0.15    # a stance outside these is not a step to learn from
+    max_stance_s: float = 2.5
+    # learning the walking neutral, per step: what the feet do differently is each foot's own
+    differ_rate: float = 0.4      # (a plain mean of the first steps, then this rate); what
+    prior_steps: int = 1          # they share (a turn, a lean) is never learned
+    # turning: a calibrated walk's own noise, else the prior's levels (None)
+    twist_on: float | None = None     # cross-foot pair twist (d/F) that starts a turn ...
+    twist_off: float | None = None    # ... and below which it ends
+    noise_on: float = 4.0         # with a calibrated walk: this many times its twist noise,
+    twist_floor: float = 0.006    # at least this, at most the prior's level
+    turn_gain: float = 1.7        # Final_rot per step relative to the paper's eq. 16
     # stepping
-    lean_tau_s: float = 0.005     # low-pass of the lean (centre of pressure residual)
-    lean_on: float = 0.12         # |lean| (half-foot units) that starts travel ...
-    lean_off: float = 0.03        # ... and ends it, with a calibrated gait;
-    lean_on_uncalibrated: float = 0.15    # without one the roll-over's own mean stays in the
-    lean_off_uncalibrated: float = 0.06   # lean, and the dead zone must cover it
+    lean_on: float = 0.10         # |fore-aft lean| (half-foot units) that starts travel ...
+    lean_off: float = 0.05        # ... and ends it
+    side_on: float | None = None  # |sideways lean| that starts travel (None: the prior's) ...
+    side_off: float | None = None  # ... and ends it
     # waist
     waist_tau_s: float = 0.08     # low-pass of the waist's lean offset
 
     def __post_init__(self) -> None:
-        if not 0 <= self.twist_off < self.twist_on:
+        if (self.twist_on is not None and self.twist_off is not None
+                and not 0 <= self.twist_off < self.twist_on):
             raise ValueError("improved: need 0 <= twist_off < twist_on")
-        if not (0 <= self.lean_off < self.lean_on
-                and 0 <= self.lean_off_uncalibrated < self.lean_on_uncalibrated):
+        if not 0 <= self.lean_off < self.lean_on:
             raise ValueError("improved: need 0 <= lean_off < lean_on")
-        if min(self.twist_tau_s, self.lean_tau_s, self.waist_tau_s) < 0:
+        if (self.side_on is not None and self.side_off is not None
+                and not 0 <= self.side_off < self.side_on):
+            raise ValueError("improved: need 0 <= side_off < side_on")
+        if not 0 <= self.contact_off < self.contact_on:
+            raise ValueError("improved: need 0 <= contact_off < contact_on")
+        if min(self.hold_tau_s, self.waist_tau_s) < 0:
             raise ValueError("improved: time constants must be >= 0")
+        if not 0 <= self.differ_rate <= 1:
+            raise ValueError("improved: need 0 <= differ_rate <= 1")
 
 
 class _Foot:
-    """One foot's learned pattern, filters and dead-zone state."""
+    """One foot: its neutral, its stance means and its standing reading."""
 
-    def __init__(self, standing_kg: float, p: ImprovedParams, pattern: StancePattern) -> None:
-        self.standing_kg = standing_kg
-        self.pattern = pattern
-        self.cop_offset = ((pattern.mean(COP_U), pattern.mean(COP_V))
-                           if pattern.steps_learned else (0.0, 0.0))
-        self.twist = LowPass2(p.twist_tau_s)
-        self.last_residual: float | None = None   # mean d/F residual of its last stance
+    def __init__(self, standing: Sequence[float], offset: Triple, steps: int,
+                 p: ImprovedParams) -> None:
+        self.standing_kg = sum(standing)
+        sig = pair_signals(standing)
+        # how this foot stood for the baseline: a user standing a little off centre is not
+        # leaning, and a foot's pairs rarely balance exactly
+        self.stand: Triple = ((sig[0], sig[1], sig[2]) if sig is not None and sig[3]
+                              else (0.0, 0.0, sig[2] if sig is not None else 0.0))
+        self.offset = list(offset)      # walking neutral minus the standing one
+        self.steps = steps              # steps learned (the prior's or calibration's count)
+        self.stance = StanceMean()
+        self.in_stance = False
+        self.landed_t: float | None = None
+        self.hold = [LowPass2(p.hold_tau_s) for _ in range(4)]
+        self.held = False
         self.load = 0.0
-        self.residual: tuple[float, float, float] | None = None
-        self.run_sum = 0.0
-        self.run_n = 0
+        self.t: float | None = None
 
-    def begin_stance(self, t_s: float) -> None:
-        """This foot's stance (and its roll-over) starts at ``t_s``."""
-        self.pattern.landed(t_s)
-        self.run_sum, self.run_n = 0.0, 0
+    def rel(self, m: Sequence[float], walking: bool = True) -> Triple:
+        """``m`` (x_toe, x_heel, v) relative to how the foot stood, and to its walking neutral
+        when ``walking``."""
+        o = self.offset if walking else (0.0, 0.0, 0.0)
+        return (m[0] - self.stand[0] - o[0], m[1] - self.stand[1] - o[1],
+                m[2] - self.stand[2] - o[2])
+
+    def hold_value(self) -> Triple:
+        """The low-passed standing reading, relative to how the foot stood."""
+        sig = pair_signals([lp.value for lp in self.hold]) if self.held else None
+        if sig is None or not sig[3]:
+            return (0.0, 0.0, 0.0 if sig is None else sig[2] - self.stand[2])
+        return self.rel(sig[:3], walking=False)
+
+    def reading(self, standing: bool, settle_kg_s: float) -> Triple:
+        """What this foot stands for now, relative to its neutral: standing, the low-passed
+        reading; else each pair over this stance once the foot has carried ``settle_kg_s``
+        (fore-aft, over its last whole stance), else over its last stance, else the reading it
+        stood with."""
+        if standing:
+            return self.hold_value()
+        before = (self.rel(self.stance.last) if self.stance.last is not None
+                  else self.hold_value())
+        if not self.in_stance or self.stance.weight < settle_kg_s:
+            return before
+        # each pair as this stance has it once it carried a share of the settling load (the
+        # toe pair comes late in a stance), else as the last stance had it
+        now = self.stance.pairs(PAIR_MIN_SHARE * settle_kg_s)
+        o = self.offset
+        # fore-aft, a stance reads its heel first and its toe last: only a whole one counts
+        return (now[0] - self.stand[0] - o[0] if now[0] is not None else before[0],
+                now[1] - self.stand[1] - o[1] if now[1] is not None else before[1], before[2])
 
 
 class ImprovedEstimator(PaperEstimator):
     mode = "improved"
 
     def __init__(self, calibration: Calibration, params: EstimatorParams | None = None,
-                 improved: ImprovedParams | None = None) -> None:
+                 improved: ImprovedParams | None = None, *, walk_calibration: bool = False
+                 ) -> None:
+        """``walk_calibration``: the user is stepping in place without turning or leaning on
+        purpose (``calibrate --walk``), so what both feet share is learned too."""
         super().__init__(calibration, params)
         self.improved = p = improved or ImprovedParams()
-        stand_r, stand_l = calibration.foot_standing_kg
-        self._feet = {"r": _Foot(stand_r, p, self._seed(0)), "l": _Foot(stand_l, p, self._seed(1))}
-        self._turning = False
+        self._learn_common = walk_calibration
+        prior = population_prior()
+        body = sum(calibration.foot_standing_kg)
+        contact = ContactParams(p.contact_on, p.contact_off, 0.0)
+        self._contact_r = ContactDetector(body, contact)
+        self._contact_l = ContactDetector(body, contact)
         gait = calibration.gait
-        self._noise_var = (gait.twist_noise if gait is not None else p.twist_off) ** 2
-        self._noise_n = 0 if gait is None else 10**6   # frames learned (a calibration: many)
-        self._last_stance: float | None = None   # mean d/F residual of the last stance
-        self._noise_t: float | None = None
-        self._leaning = False
+        self._calibrated = gait is not None and gait.signals == 2
+        nl = calibration.standing_kg
+        if self._calibrated:
+            assert gait is not None
+            starts = (_triple(gait.pattern[0][0]), _triple(gait.pattern[1][0]))
+            steps = gait.steps
+        else:
+            # the real records have no standing to measure a walking neutral against: each foot
+            # starts from how it stood and learns the rest from its first steps
+            starts, steps = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), (p.prior_steps, p.prior_steps)
+        self._own_from = steps
+        on, off = prior.twist_on, prior.twist_off
+        if self._calibrated:
+            assert gait is not None
+            # the user's own walk: its twist noise, as sharp as the floor allows
+            on = min(on, max(p.twist_floor, p.noise_on * gait.twist_noise))
+            off = on * prior.twist_off / prior.twist_on
+        self._side = (p.side_on if p.side_on is not None else prior.side_on,
+                      p.side_off if p.side_off is not None else prior.side_off)
+        if not 0 <= self._side[1] < self._side[0]:
+            raise ValueError("improved: need 0 <= side_off < side_on")
+        self._twist_on = p.twist_on if p.twist_on is not None else on
+        self._twist_off = p.twist_off if p.twist_off is not None else off
+        if not 0 <= self._twist_off < self._twist_on:
+            raise ValueError("improved: need 0 <= twist_off < twist_on")
+        self._noise = [0.0, 0]      # sum of squares and count of the twist reading, stepping
+        self.twist_reading = 0.0    # the cross-foot pair twist of this frame (d/F, + right)
+        self.lean_reading = (0.0, 0.0)  # the sideways and fore-aft lean, before the dead zones
+        self._feet = {"r": _Foot(nl[0:4], starts[0], steps[0], p),
+                      "l": _Foot(nl[4:8], starts[1], steps[1], p)}
+        self._turning = False
+        self._standing = True
+        self._both_down_t: float | None = None   # since when both feet are down
+        self._leaning = [False, False]   # sideways, fore-aft
         self._lean = (0.0, 0.0)
-        self._lean_u = LowPass2(p.lean_tau_s)
-        self._lean_v = LowPass2(p.lean_tau_s)
         self._waist_x = LowPass2(p.waist_tau_s)
         self._waist_z = LowPass2(p.waist_tau_s)
         self._waist_y = LowPass2(p.waist_tau_s)
@@ -130,99 +253,120 @@ class ImprovedEstimator(PaperEstimator):
         # metres of COG per unit of lean: the paper's single-support foot COG for the same lean
         self._cog_per_lean = self.params.foot_gain[0] * sum(self._nl) / 2.0
 
-    def _seed(self, foot: int) -> StancePattern:
-        """The user's calibrated stepping pattern, or an empty one to learn from the first steps."""
-        g = self.calibration.gait
-        rate = self.improved.pattern_rate
-        if g is None:
-            return StancePattern(rate)
-        return StancePattern(rate, g.pattern[foot], g.stance_s[foot], g.steps[foot])
-
     def gait_profile(self) -> GaitProfile | None:
-        """What has been learned of the user's stepping so far (None before the first steps)."""
-        r, lf = self._feet["r"].pattern, self._feet["l"].pattern
-        if not (r.steps_learned and lf.steps_learned):
+        """The walking neutral learned from the user's own steps so far (None before a step of
+        each foot): what ``calibrate --walk`` stores."""
+        fr, fl = self._feet["r"], self._feet["l"]
+        own = (fr.steps - self._own_from[0], fl.steps - self._own_from[1])
+        if min(own) < 1 and not self._calibrated:
             return None
-        return GaitProfile(stance_s=(r.stance_s, lf.stance_s),
-                           pattern=(tuple(tuple(x) for x in r.table),
-                                    tuple(tuple(x) for x in lf.table)),
-                           steps=(r.steps_learned, lf.steps_learned),
-                           twist_noise=math.sqrt(self._noise_var))
+        return GaitProfile(stance_s=(self._stance_s(fr), self._stance_s(fl)),
+                           pattern=((tuple(fr.offset),), (tuple(fl.offset),)),
+                           steps=(fr.steps, fl.steps), twist_noise=self.twist_noise(),
+                           signals=2)
+
+    def twist_noise(self) -> float:
+        """The rms of the cross-foot twist reading over the steps seen so far."""
+        s, n = self._noise
+        return min(0.2, math.sqrt(s / n)) if n else 0.0
+
+    @staticmethod
+    def _stance_s(f: _Foot) -> float:
+        w = f.stance.last_weight
+        return min(1.5, max(0.25, w / (1.2 * f.standing_kg))) if w > 0 else 0.6
 
     # -- per-frame signals, before the paper's turning step ---------------------------------
     def _observe(self, key: str, cells: Sequence[float], total: float, down: bool,
                  t_s: float) -> None:
         f = self._feet[key]
         p = self.improved
+        other = self._feet["l" if key == "r" else "r"]
         if down and not self._down[key]:
-            f.begin_stance(t_s)
-            f.twist.reset()
+            f.stance.restart()
+            f.in_stance, f.landed_t = True, t_s
         elif not down and self._down[key]:
-            self._learn(key, t_s)
-            self._swing[key] = (0.0, 0.0)
-            other = self._feet["l" if key == "r" else "r"].pattern
-            if other.bin(t_s) is None:
-                # the first step after standing, without a weight shift seen before it
-                other.landed(t_s - FIRST_STANCE_LEAD_S)
+            self._lifted(key, t_s)
+            if not other.in_stance:
+                # the first step from standing: the support foot's stance starts now
+                other.stance.restart()
+                other.in_stance, other.landed_t = True, t_s
         self._down[key] = down
-        if (down and f.pattern.bin(t_s) is None and self._down_both()
-                and total > WEIGHT_SHIFT * (self._feet["r"].load + self._feet["l"].load)):
-            # a standing foot takes the weight: the first step's stance (its roll-over) starts
-            f.begin_stance(t_s)
-        sig = foot_signals(cells)
-        if not down or sig is None or total < p.min_load_fraction * f.standing_kg:
-            f.residual = None
+        dt = 0.0 if f.t is None else min(0.05, max(0.0, t_s - f.t))
+        f.t = t_s
+        if not down:
             return
-        usual = f.pattern.observe(t_s, sig)
-        shape_u, shape_v = self._shape(f.pattern, usual, f.cop_offset)
-        r = f.twist.update(sig[TWIST] - (usual[TWIST] if usual else 0.0), t_s)
-        # the turn reads the stance so far, not one moment of it: the toe-off is the most
-        # variable part of a step and is exactly when the swing foot lands
-        f.run_sum += r
-        f.run_n += 1
-        r = f.run_sum / f.run_n
-        f.residual = (r, sig[COP_U] - shape_u, sig[COP_V] - shape_v)
+        if f.in_stance:
+            f.stance.add(cells, dt)
+        if total < p.min_load_fraction * f.standing_kg:
+            return
+        if self._standing:
+            # standing still: as it comes, low-passed
+            for lp, c in zip(f.hold, cells, strict=True):
+                lp.update(c, t_s)
+            f.held = True
 
-    def _learn(self, key: str, t_s: float) -> None:
-        """A stance ended: learn it as roll-over, except for the part both feet agree on when
-        that part is large enough to be a turn (a twist turns both feet the same way; roll-over
-        loads them diagonally in opposite senses)."""
+    def _lifted(self, key: str, t_s: float) -> None:
+        """A foot left the ground: learn its stance, with the part in which the feet differ
+        (each foot's own roll-over and placement) at once and the part they share (a turn, a
+        lean) slowly."""
         f = self._feet[key]
         other = self._feet["l" if key == "r" else "r"]
-        m = f.pattern.stance_twist_residual()
-        turn = 0.0
-        if m is not None and other.last_residual is not None:
-            common = (m + other.last_residual) / 2.0
-            if abs(common) >= self.improved.twist_on:
-                # a turn, mostly: a share of it is learned all the same, so a bias that only
-                # looks like a turn (a cell's zero creeping since the calibration) fades out
-                # within a minute of stepping while a deliberate turn keeps most of its force
-                turn = common * (1.0 - self.improved.turn_leak)
-        f.last_residual = m
-        self._last_stance = m
-        f.pattern.lifted(t_s, twist_turn=turn)
+        p = self.improved
+        self._standing = False
+        self._swing[key] = (0.0, 0.0)
+        dur = t_s - f.landed_t if f.landed_t is not None else 0.0
+        was = f.in_stance
+        f.in_stance = False
+        whole = f.stance.close()
+        if not was or whole is None or not p.min_stance_s <= dur <= p.max_stance_s:
+            return
+        m = f.rel(whole)
+        o = (other.rel(other.stance.last) if other.stance.last is not None
+             else other.hold_value())
+        a = p.differ_rate if p.differ_rate == 0 else max(p.differ_rate, 1.0 / (f.steps + 1))
+        # In the pairs' own terms: the twist (toe and heel pair in opposite senses), the
+        # sideways shift (both the same way) and fore-aft. Of each, only the half in which
+        # this foot differs from the other is learned: a turn and a lean are the body's and
+        # show on both feet; roll-over and placement are each foot's own, mostly mirrored.
+        tw, tw_o = (m[X_TOE] - m[X_HEEL]) / 2.0, (o[X_TOE] - o[X_HEEL]) / 2.0
+        sd, sd_o = (m[X_TOE] + m[X_HEEL]) / 2.0, (o[X_TOE] + o[X_HEEL]) / 2.0
+        d_tw, d_sd = a * (tw - tw_o) / 2.0, a * (sd - sd_o) / 2.0
+        d_v = a * (m[COP_V] - o[COP_V]) / 2.0
+        if self._learn_common:
+            # the calibration's stepping in place: nothing the feet share is a turn or a lean
+            d_tw, d_sd, d_v = a * tw, a * sd, a * m[COP_V]
+        f.offset[X_TOE] += d_tw + d_sd
+        f.offset[X_HEEL] += d_sd - d_tw
+        f.offset[COP_V] += d_v
+        f.steps += 1
 
-    @staticmethod
-    def _shape(pattern: StancePattern, usual: tuple[float, float, float] | None,
-               offset: tuple[float, float]) -> tuple[float, float]:
-        """The usual centre of pressure of stepping in place: the learned heel-to-toe sweep
-        without its mean (so a lean the user holds for many steps is never learned away) plus
-        the calibrated stance mean of stepping in place (``offset``, zero without one)."""
-        if usual is None:
-            return (0.0, 0.0)
-        return (usual[COP_U] - pattern.mean(COP_U) + offset[0],
-                usual[COP_V] - pattern.mean(COP_V) + offset[1])
+    def _update_standing(self, t_s: float) -> None:
+        if not (self._down["r"] and self._down["l"]):
+            self._both_down_t = None
+            return
+        if self._both_down_t is None:
+            self._both_down_t = t_s
+        if self._standing:
+            return
+        if t_s - self._both_down_t > self.improved.standing_s:
+            self._standing = True
+            for f in self._feet.values():
+                # a new start reads how the user stands then, not the walk before it
+                f.stance.restart()
+                f.stance.last = None
+                f.in_stance = False
+                for lp in f.hold:
+                    lp.reset()
+                f.held = False
 
-    def _down_both(self) -> bool:
-        return self._down["r"] and self._down["l"]
-
-    def _weighted(self, channel: int) -> float | None:
-        num = den = 0.0
+    def _readings(self) -> tuple[Triple, Triple]:
+        p = self.improved
+        out = []
         for f in self._feet.values():
-            if f.residual is not None:
-                num += f.load * f.residual[channel]
-                den += f.load
-        return num / den if den > 0 else None
+            last = f.stance.last_weight
+            typical = last if last > 0 else p.first_stance_s * f.standing_kg
+            out.append(f.reading(self._standing, p.settle * typical))
+        return out[0], out[1]
 
     # -- the paper's hooks -------------------------------------------------------------------
     def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
@@ -230,45 +374,28 @@ class ImprovedEstimator(PaperEstimator):
         self._feet["r"].load, self._feet["l"].load = total_r, total_l
         self._observe("r", cells_r, total_r, phase in ("double", "right"), t_s)
         self._observe("l", cells_l, total_l, phase in ("double", "left"), t_s)
-        self._update_lean(t_s)
-        p = self.improved
-        e = self._weighted(0)
-        learned = min(f.pattern.steps_learned for f in self._feet.values()) >= p.learn_steps
-        if e is None or not learned or total_r + total_l <= MIN_TOTAL_KG:
+        self._update_standing(t_s)
+        rr, rl = self._readings()
+        self._update_lean(rr, rl)
+        if self._standing or total_r + total_l <= MIN_TOTAL_KG:
             self._turning = False
             return 0.0
-        sigma = math.sqrt(self._noise_var)
-        on, off = max(p.twist_on, p.noise_on * sigma), max(p.twist_off, p.noise_off * sigma)
-        last = self._last_stance
-        level = max(p.twist_off, p.noise_agree * sigma)
-        # Consecutive steps agree: the stance that just ended twisted the same way.
-        agree = last is not None and last * e > 0 and abs(last) > level
-        dt = 0.0 if self._noise_t is None else max(0.0, t_s - self._noise_t)
-        self._noise_t = t_s
-        stepping = any(not f.pattern.standing for f in self._feet.values())
-        if stepping and not (self._turning or agree) and p.noise_tau_s > 0:
-            # the user's gait noise, from ordinary steps: a twist that the last step shares is
-            # (the start of) a turn, and must not raise the level it has to reach
-            # a plain mean of the first frames, then a slow forgetting
-            self._noise_n += 1
-            a = max(1.0 - math.exp(-dt / p.noise_tau_s), 1.0 / self._noise_n)
-            self._noise_var += (e * e - self._noise_var) * a
-        if self._turning:
-            self._turning = abs(e) > off
-        else:
-            both = [f.residual[TWIST] for f in self._feet.values() if f.residual is not None]
-            if p.agree_double and len(both) == 2:
-                # both feet down and twisted the same way now: the other foot agrees at once
-                agree = agree or all(r * e > 0 and abs(r) > level for r in both)
-            self._turning = abs(e) > on and (agree or abs(e) > p.decisive * on)
+        # A twist turns both feet the same way, each foot's two pairs in opposite senses;
+        # roll-over, a loose heel and a foot of its own only ever show on part of them.
+        e = minmod(pair_twist(rr[X_TOE], rr[X_HEEL]), pair_twist(rl[X_TOE], rl[X_HEEL]))
+        self.twist_reading = e
+        if not self._turning and all(f.stance.last is not None for f in self._feet.values()):
+            self._noise[0] += e * e
+            self._noise[1] += 1
+        on, off = self._twist_on, self._twist_off
+        self._turning = abs(e) > (off if self._turning else on)
         if not self._turning:
             return 0.0
         eff = math.copysign(abs(e) - off, e)
         # Eq. 16 with the foot's share of the load taken out: the paper divides a single-support
         # foot's twist (twice its standing load) by the standing twist maximum, so a step turns
-        # by theta_max * 2 * (d/F) / (d_max/F_standing). Using the stance's residual instead of
-        # this instant's load keeps the turn steady up to the landing that commits it.
-        k = 2.0 * p.turn_gain * eff / self._twist_max(eff)
+        # by theta_max * 2 * (d/F) / (d_max/F_standing).
+        k = 2.0 * self.improved.turn_gain * eff / self._twist_max(eff)
         return self.params.theta_max_deg * max(-1.0, min(1.0, k))
 
     def _twist_max(self, sign: float) -> float:
@@ -279,21 +406,21 @@ class ImprovedEstimator(PaperEstimator):
               for k, f in enumerate(self._feet.values())]
         return sum(fr) / len(fr)
 
-    def _update_lean(self, t_s: float) -> None:
+    def _update_lean(self, rr: Triple, rl: Triple) -> None:
         p = self.improved
-        u, v = self._weighted(1), self._weighted(2)
-        if u is None or v is None:
-            return
-        u, v = self._lean_u.update(u, t_s), self._lean_v.update(v, t_s)
-        mag = math.hypot(u, v)
-        on, off = ((p.lean_on, p.lean_off) if self.calibration.gait is not None
-                   else (p.lean_on_uncalibrated, p.lean_off_uncalibrated))
-        self._leaning = mag > (off if self._leaning else on)
-        if not self._leaning or mag == 0:
-            self._lean = (0.0, 0.0)
-        else:
-            k = (mag - off) / mag
-            self._lean = (u * k, v * k)
+        # sideways, what both pairs of both feet agree on: the outward loading of ordinary
+        # walking is a mirror image; fore-aft, the mean of the feet
+        u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
+        v = (rr[COP_V] + rl[COP_V]) / 2.0
+        self.lean_reading = (u, v)
+        out = []
+        for axis, (x, on, off) in enumerate(((u, *self._side),
+                                             (v, p.lean_on, p.lean_off))):
+            self._leaning[axis] = abs(x) > (off if self._leaning[axis] else on)
+            # past the dead zone the step follows the whole lean: a first step as long as the
+            # lean asks for, not one shortened by the dead zone
+            out.append(x if self._leaning[axis] else 0.0)
+        self._lean = (out[0], out[1])
 
     def _swing_drive(self, foot: str, support_cog: Vec3, t_s: float) -> tuple[float, float]:
         g = self.params.foot_step_gain
@@ -303,7 +430,7 @@ class ImprovedEstimator(PaperEstimator):
         f = self._feet[foot]
         if f.load > TOUCH_FRACTION * f.standing_kg:
             # the foot is touching down: what the support foot reads now is the landing, not
-            # the lean, so the step is where it was (the contact is confirmed a dwell later)
+            # the lean, so the step is where it was
             return have
         # It only grows (a stop never pulls a swinging foot back), unless the lean turns round.
         if (math.hypot(*want) > math.hypot(*have)
@@ -321,3 +448,4 @@ class ImprovedEstimator(PaperEstimator):
 
     def _heading(self) -> float:
         return (self._r_yaw + self._l_yaw) / 2.0
+

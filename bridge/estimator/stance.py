@@ -1,135 +1,132 @@
-"""A foot's own roll-over pattern: what its twist and centre of pressure do over a normal stance.
+"""What one foot's cells say, pair by pair, and what it stood for over a stance.
 
-A real foot takes its load on the outer heel and leaves on the inner forefoot. Over one stance the
-centre of pressure sweeps heel -> toe and the diagonal load difference of eq. 12 runs a
-pattern of its own (of opposite sign on the two feet), although the foot does not twist at
-all. ``StancePattern`` learns that pattern per foot, as the mean of (twist, u, v) in
-``BINS`` slices of the stance (time since landing over the usual stance duration), so the
-estimator can subtract it and keep what the user adds: a deliberate twist, a lean.
+A slipper has a toe pair (toe-right, toe-left) and a heel pair (heel-right, heel-left). Each
+pair's own sideways balance, ``x_toe = (tr - tl) / toe`` and ``x_heel = (hr - hl) / heel``,
+tells apart what eq. 12's single diagonal d mixes up:
 
-Everything is per foot and normalised by the foot's own load, so it does not depend on body mass
-or on how the weight is shared. Deterministic: time is an argument.
+- a **twist** (a torque about the vertical axis) pushes the toe one way and the heel the other:
+  x_toe and x_heel move in *opposite* senses, together;
+- a **sideways lean** moves both the *same* way;
+- a **loose heel** rocking, or a toe pressing sideways, moves *one* pair only.
+
+``pair_twist`` and ``pair_lean`` keep only what both pairs agree on (``minmod``). Everything is
+a ratio of the foot's own loads, so it does not depend on body mass or on how the weight is
+shared between the feet. Deterministic: time is an argument.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
-BINS = 4
-CHANNELS = 3            # twist fraction d/F, centre of pressure u (right), v (forward)
-TWIST, COP_U, COP_V = 0, 1, 2
-# A stance longer than this many usual stances is standing, not stepping: no pattern applies.
-STANDING_FACTOR = 1.6
-DEFAULT_STANCE_S = 0.6
-MIN_STANCE_S = 0.25
-MAX_STANCE_S = 1.5
+X_TOE, X_HEEL, COP_V = 0, 1, 2
+CHANNELS = 3
+
+# A pair of cells (the toe pair or the heel pair) carrying less than this share of the foot's
+# load says nothing about its own sideways balance: its ratio is then noise and partial contact.
+PAIR_MIN_SHARE = 0.15
 
 
-def foot_signals(cells: Sequence[float]) -> tuple[float, float, float] | None:
-    """(d/F, u, v) of one foot's cells (toe-right, heel-right, heel-left, toe-left): eq. 12's
-    twist over the foot's load and its centre of pressure in half-foot units. None when the foot
-    carries (almost) nothing."""
+def minmod(a: float, b: float) -> float:
+    """The part two readings agree on: 0 when their signs differ, else the smaller one."""
+    if a > 0.0 and b > 0.0:
+        return min(a, b)
+    if a < 0.0 and b < 0.0:
+        return max(a, b)
+    return 0.0
+
+
+def pair_signals(cells: Sequence[float]) -> tuple[float, float, float, bool] | None:
+    """(x_toe, x_heel, v, pairs valid) of one foot's cells (toe-right, heel-right, heel-left,
+    toe-left): the toe pair's and the heel pair's sideways centres of pressure and the foot's
+    centre of pressure forward, v = (toe - heel) / total, all in half-foot units.
+
+    The x values are 0 and ``pairs valid`` is False while either pair carries less than
+    ``PAIR_MIN_SHARE`` of the foot's load. None when the foot carries (almost) nothing."""
     tr, hr, hl, tl = cells
     f = tr + hr + hl + tl
     if f <= 1e-6:
         return None
-    return (((tr + hl) - (hr + tl)) / 2.0 / f, ((tr + hr) - (hl + tl)) / f,
-            ((tr + tl) - (hr + hl)) / f)
+    toe, heel = tr + tl, hr + hl
+    v = (toe - heel) / f
+    if min(toe, heel) < PAIR_MIN_SHARE * f:
+        return (0.0, 0.0, v, False)
+    return ((tr - tl) / toe, (hr - hl) / heel, v, True)
 
 
-class StancePattern:
-    """Learns and looks up one foot's usual (d/F, u, v) over its stance."""
+def centre_of_pressure(cells: Sequence[float]) -> tuple[float, float] | None:
+    """(u right, v forward) of one foot's cells in half-foot units; None when it carries
+    (almost) nothing."""
+    tr, hr, hl, tl = cells
+    f = tr + hr + hl + tl
+    if f <= 1e-6:
+        return None
+    return ((tr + hr - hl - tl) / f, (tr + tl - hr - hl) / f)
 
-    def __init__(self, rate_per_step: float = 0.15,
-                 table: Sequence[Sequence[float]] | None = None,
-                 stance_s: float = DEFAULT_STANCE_S, steps_learned: int = 0) -> None:
-        if not 0.0 <= rate_per_step <= 1.0:
-            raise ValueError("rate_per_step must be within [0, 1]")
-        self.rate_per_step = rate_per_step
-        self.table = ([[float(x) for x in row] for row in table] if table is not None
-                      else [[0.0] * CHANNELS for _ in range(BINS)])
-        if len(self.table) != BINS or any(len(row) != CHANNELS for row in self.table):
-            raise ValueError(f"a stance pattern has {BINS} rows of {CHANNELS} values")
-        self.stance_s = min(MAX_STANCE_S, max(MIN_STANCE_S, stance_s))
-        self.steps_learned = steps_learned if table is not None else 0
-        self._landed_t: float | None = None
-        self._sums = [[0.0] * CHANNELS for _ in range(BINS)]
-        self._counts = [0] * BINS
 
-    def landed(self, t_s: float) -> None:
-        self._landed_t = t_s
-        self._sums = [[0.0] * CHANNELS for _ in range(BINS)]
-        self._counts = [0] * BINS
+def pair_twist(dx_toe: float, dx_heel: float) -> float:
+    """The twist both pairs agree on (+ right), halved so that a twist spread evenly over the
+    foot reads as eq. 12's d/F."""
+    return minmod(dx_toe, -dx_heel) / 2.0
 
-    def mean(self, channel: int) -> float:
-        """The usual value of ``channel`` over a whole stance (the mean of the slices)."""
-        return sum(row[channel] for row in self.table) / BINS
 
-    def stance_twist_residual(self) -> float | None:
-        """Mean of this stance's d/F minus the usual values so far (None: nothing to compare)."""
-        num = 0.0
-        n = 0
-        for b in range(BINS):
-            if self._counts[b]:
-                num += self._sums[b][TWIST] - self._counts[b] * self.table[b][TWIST]
-                n += self._counts[b]
-        return num / n if n else None
+def pair_lean(dx_toe: float, dx_heel: float) -> float:
+    """The sideways shift both pairs agree on (+ right, half-foot units)."""
+    return minmod(dx_toe, dx_heel)
 
-    def lifted(self, t_s: float, twist_turn: float = 0.0) -> None:
-        """The stance ended: fold it into the pattern if it was a step (not standing).
-        ``twist_turn`` is the part of this stance's d/F that was a deliberate turn: it is not
-        learned as roll-over."""
-        if self._landed_t is None:
-            return
-        dur = t_s - self._landed_t
-        self._landed_t = None
-        if not MIN_STANCE_S <= dur <= MAX_STANCE_S or sum(self._counts) == 0:
-            return
-        # a plain mean of the first steps, then an exponential forgetting of old ones
-        a = max(self.rate_per_step, 1.0 / (self.steps_learned + 1))
-        self.stance_s += a * (dur - self.stance_s)
-        for b in range(BINS):
-            n = self._counts[b]
-            if n == 0:      # a stance shorter than usual: its last slices stay as they were
-                continue
-            mean = [self._sums[b][c] / n for c in range(CHANNELS)]
-            mean[TWIST] -= twist_turn
-            for c in range(CHANNELS):
-                self.table[b][c] += a * (mean[c] - self.table[b][c])
-        self.steps_learned += 1
 
-    def bin(self, t_s: float) -> int | None:
-        """The stance slice at ``t_s``, None in swing or when the foot is standing."""
-        if self._landed_t is None:
-            return None
-        x = (t_s - self._landed_t) / self.stance_s
-        if x >= STANDING_FACTOR:
-            return None
-        return max(0, min(BINS - 1, int(x * BINS)))    # never before the landing
+class StanceMean:
+    """A foot's pairs over the stance so far, and over its last whole stance, as ratios of
+    summed loads: x_toe = sum(tr - tl) / sum(toe), x_heel = sum(hr - hl) / sum(heel),
+    v = sum(toe - heel) / sum(total). Each pair thus counts in proportion to what it carried
+    (a toe pair that barely touched says little), and a stance reads like the standing baseline,
+    which is the same ratio of mean loads."""
 
-    def observe(self, t_s: float, signals: Sequence[float]
-                ) -> tuple[float, float, float] | None:
-        """Record this frame of the stance; return the usual values at this point (None when
-        standing, in swing, or when nothing has been learned yet)."""
-        b = self.bin(t_s)
-        if b is None:
-            return None
-        for c in range(CHANNELS):
-            self._sums[b][c] += signals[c]
-        self._counts[b] += 1
-        if not self.steps_learned:
-            return None
-        # between the slices' centres, linearly: the sweep is smooth, the slices are not
-        assert self._landed_t is not None
-        x = min(BINS - 0.5, (t_s - self._landed_t) / self.stance_s * BINS) - 0.5
-        lo = max(0, min(BINS - 1, math.floor(x)))
-        hi = min(BINS - 1, lo + 1)
-        w = min(1.0, max(0.0, x - lo))
-        a, c = self.table[lo], self.table[hi]
-        return (a[0] + w * (c[0] - a[0]), a[1] + w * (c[1] - a[1]), a[2] + w * (c[2] - a[2]))
+    __slots__ = ("_s", "last", "last_weight")
+
+    def __init__(self) -> None:
+        self._s = [0.0] * 6     # toe diff, toe, heel diff, heel, toe - heel, total (kg s)
+        self.last: tuple[float, float, float] | None = None
+        self.last_weight = 0.0
+
+    def add(self, cells: Sequence[float], dt: float) -> None:
+        tr, hr, hl, tl = cells
+        s = self._s
+        s[0] += (tr - tl) * dt
+        s[1] += (tr + tl) * dt
+        s[2] += (hr - hl) * dt
+        s[3] += (hr + hl) * dt
+        s[4] += (tr + tl - hr - hl) * dt
+        s[5] += (tr + hr + hl + tl) * dt
 
     @property
-    def standing(self) -> bool:
-        """Down for longer than a step takes (or never seen landing)."""
-        return self._landed_t is None
+    def weight(self) -> float:
+        """kg s carried so far this stance."""
+        return self._s[5]
+
+    def mean(self) -> tuple[float, float, float] | None:
+        """This stance's (x_toe, x_heel, v) so far; None until both pairs carried
+        ``PAIR_MIN_SHARE`` of what the foot did."""
+        s = self._s
+        if s[5] <= 0 or min(s[1], s[3]) < PAIR_MIN_SHARE * s[5]:
+            return None
+        return (s[0] / s[1], s[2] / s[3], s[4] / s[5])
+
+    def pairs(self, min_kg_s: float) -> tuple[float | None, float | None, float | None]:
+        """Each pair's ratio so far once that pair has carried ``min_kg_s`` (early in a
+        stance only the heel pair has), and v once the foot has."""
+        s = self._s
+        return (s[0] / s[1] if s[1] >= min_kg_s else None,
+                s[2] / s[3] if s[3] >= min_kg_s else None,
+                s[4] / s[5] if s[5] >= min_kg_s else None)
+
+    def close(self) -> tuple[float, float, float] | None:
+        """The stance ended: its means become the last ones (kept when it had none)."""
+        m = self.mean()
+        if m is not None:
+            self.last, self.last_weight = m, self._s[5]
+        self.restart()
+        return m
+
+    def restart(self) -> None:
+        """A stance starts without the last one ending (the first step from standing)."""
+        self._s = [0.0] * 6

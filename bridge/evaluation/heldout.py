@@ -84,14 +84,24 @@ def max_turn_deg(frames: Sequence[RigFrame], t0: float) -> float:
     return max(abs(f.heading_deg - h0) for f in frames if f.t_s >= t0)
 
 
-def travel_ratio(frames: Sequence[RigFrame], t0: float, along: tuple[float, float]) -> float:
-    """Sideways over along-track travel from ``t0`` to the end (inf when it went nowhere the
-    way it should)."""
+def travel_ratio(frames: Sequence[RigFrame], t0: float, along: tuple[float, float],
+                 signed: bool = True) -> float:
+    """Sideways over along-track travel from ``t0`` to the end.
+
+    ``signed``: the travel must go the way ``along`` says (inf when it went less than 5 cm that
+    way). Otherwise (the real walks, whose baseline is their own first 2 s of walking, so that
+    forward and backward are both what a walk may read) the along-track distance counts either
+    way, and a walk that went nowhere at all (under 5 cm both ways) has no sideways travel: 0.
+    """
     x0, z0 = _xz(_at(frames, t0))
     x1, z1 = _xz(frames[-1])
     dx, dz = x1 - x0, z1 - z0
     a = dx * along[0] + dz * along[1]
     s = abs(-dx * along[1] + dz * along[0])
+    if not signed:
+        a = abs(a)
+        if a <= 0.05 and s <= 0.05:
+            return 0.0
     return s / a if a > 0.05 else math.inf
 
 
@@ -171,7 +181,7 @@ def real_record(path: Path, mode: str) -> dict[str, float]:
     frames = _frames(list(zip(rec.t_s.tolist(), rec.loads_kg.tolist(), strict=True)), mode)
     minutes = (frames[-1].t_s - frames[0].t_s) / 60.0
     drift = max_turn_deg(frames, frames[0].t_s) / minutes
-    side = travel_ratio(frames, frames[0].t_s, (0.0, 1.0))
+    side = travel_ratio(frames, frames[0].t_s, (0.0, 1.0), signed=False)
     agree, lags = [], []
     for foot, total in (("r", rec.total_right_kg), ("l", rec.total_left_kg)):
         ours = np.array([getattr(f, f"contact_{foot}") for f in frames])
