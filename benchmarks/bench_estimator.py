@@ -2,7 +2,7 @@
 
     python benchmarks/bench_estimator.py [--frames N] [--gaitpdb DIR]
 
-Prints median and p99 of one ``step()`` in microseconds, measured frame by frame with
+Prints median and p99 of one ``step()`` in microseconds per mode, measured frame by frame with
 perf_counter_ns over simulated walking, and the end-to-end throughput of ``replay_file``
 (CSV in -> estimator -> CSV out) in frames per second.
 """
@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from bridge.calibration.model import Calibration
-from bridge.estimator import create_estimator
+from bridge.estimator import MODES, create_estimator
 from bridge.replay_offline import replay_file
 from bridge.sources.sim import SimSource
 
@@ -32,12 +32,13 @@ def sim_rows(scenario: str, seconds: float) -> list[tuple[float, tuple[float, ..
     return rows
 
 
-def bench_step(rows: list[tuple[float, tuple[float, ...]]], repeats: int) -> list[float]:
+def bench_step(rows: list[tuple[float, tuple[float, ...]]], repeats: int,
+               mode: str = "paper") -> list[float]:
     cal = Calibration.from_standing([8.75] * 8)
     samples = []
     clock = time.perf_counter_ns
     for _ in range(repeats):
-        est = create_estimator(cal)
+        est = create_estimator(cal, mode)
         for t, loads in rows:
             t0 = clock()
             est.step(loads, t)
@@ -62,11 +63,12 @@ def main() -> int:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, {platform.system()}")
     rows = sim_rows("walk_forward", args.seconds)
-    samples = bench_step(rows, args.repeats)
-    samples.sort()
-    p99 = samples[int(0.99 * (len(samples) - 1))]
-    print(f"estimator step (paper mode): median {statistics.median(samples):.1f} us, "
-          f"p99 {p99:.1f} us over {len(samples)} frames")
+    for mode in MODES:
+        samples = bench_step(rows, args.repeats, mode)
+        samples.sort()
+        p99 = samples[int(0.99 * (len(samples) - 1))]
+        print(f"estimator step ({mode} mode): median {statistics.median(samples):.1f} us, "
+              f"p99 {p99:.1f} us over {len(samples)} frames")
 
     with tempfile.TemporaryDirectory() as d:
         src, out = Path(d) / "in.csv", Path(d) / "out.csv"
