@@ -353,7 +353,7 @@ class ImprovedEstimator(PaperEstimator):
             for f in self._feet.values():
                 # a new start reads how the user stands then, not the walk before it
                 f.stance.restart()
-                f.stance.last = None
+                f.stance.last = f.stance.before = None
                 f.in_stance = False
                 for lp in f.hold:
                     lp.reset()
@@ -411,6 +411,14 @@ class ImprovedEstimator(PaperEstimator):
         # sideways, what both pairs of both feet agree on: the outward loading of ordinary
         # walking is a mirror image; fore-aft, the mean of the feet
         u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
+        # ... and so does each foot's stance before that one: a real walk's sideways balance
+        # wanders from stance to stance, a lean lasts
+        prev = []
+        for f in self._feet.values():
+            b = f.stance.last if f.in_stance else f.stance.before
+            prev.append(pair_lean(*f.rel(b)[:2]) if b is not None else None)
+        if prev[0] is not None and prev[1] is not None:
+            u = minmod(u, minmod(prev[0], prev[1]))
         v = (rr[COP_V] + rl[COP_V]) / 2.0
         self.lean_reading = (u, v)
         out = []
@@ -448,4 +456,3 @@ class ImprovedEstimator(PaperEstimator):
 
     def _heading(self) -> float:
         return (self._r_yaw + self._l_yaw) / 2.0
-

@@ -81,11 +81,12 @@ class StanceMean:
     (a toe pair that barely touched says little), and a stance reads like the standing baseline,
     which is the same ratio of mean loads."""
 
-    __slots__ = ("_s", "last", "last_weight")
+    __slots__ = ("_s", "before", "last", "last_weight")
 
     def __init__(self) -> None:
         self._s = [0.0] * 6     # toe diff, toe, heel diff, heel, toe - heel, total (kg s)
         self.last: tuple[float, float, float] | None = None
+        self.before: tuple[float, float, float] | None = None   # the stance before the last
         self.last_weight = 0.0
 
     def add(self, cells: Sequence[float], dt: float) -> None:
@@ -123,7 +124,7 @@ class StanceMean:
         """The stance ended: its means become the last ones (kept when it had none)."""
         m = self.mean()
         if m is not None:
-            self.last, self.last_weight = m, self._s[5]
+            self.before, self.last, self.last_weight = self.last, m, self._s[5]
         self.restart()
         return m
 
