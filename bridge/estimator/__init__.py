@@ -21,8 +21,9 @@ def check_mode(mode: str) -> None:
 
 def create_estimator(calibration: Calibration, mode: str = DEFAULT_MODE,
                      params: EstimatorParams | None = None) -> PaperEstimator:
-    """Build the estimator for ``mode`` ("paper" is the faithful baseline, "improved" fixes its
-    false turns and lag: docs/algorithm.md)."""
+    """Build the estimator for ``mode`` ("paper" is the faithful baseline; "improved" reads each
+    slipper's toe and heel pairs over stances, against false turns and drift:
+    docs/algorithm.md)."""
     check_mode(mode)
     if mode == "improved":
         return ImprovedEstimator(calibration, params)
