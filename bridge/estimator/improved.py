@@ -107,6 +107,7 @@ class ImprovedParams:
     # learning the walking neutral, per step: what the feet do differently is each foot's own
     differ_rate: float = 0.4      # (a plain mean of the first steps, then this rate); what
     prior_steps: int = 1          # they share (a turn, a lean) is never learned
+    recent_rate: float = 0.3      # how fast a foot's recent stances (a turn's start) follow it
     # turning: a calibrated walk's own noise, else the prior's levels (None)
     twist_on: float | None = None     # cross-foot pair twist (d/F) that starts a turn ...
     twist_off: float | None = None    # ... and below which it ends
@@ -152,6 +153,7 @@ class _Foot:
         self.offset = list(offset)      # walking neutral minus the standing one
         self.steps = steps              # steps learned (the prior's or calibration's count)
         self.stance = StanceMean()
+        self.recent: Triple | None = None   # its recent whole stances (absolute means)
         self.in_stance = False
         self.landed_t: float | None = None
         self.hold = [LowPass2(p.hold_tau_s) for _ in range(4)]
@@ -237,6 +239,7 @@ class ImprovedEstimator(PaperEstimator):
             raise ValueError("improved: need 0 <= twist_off < twist_on")
         self._noise = [0.0, 0]      # sum of squares and count of the twist reading, stepping
         self.twist_reading = 0.0    # the cross-foot pair twist of this frame (d/F, + right)
+        self._ref: tuple[Triple, Triple] | None = None   # each foot's stance before a turn
         self.lean_reading = (0.0, 0.0)  # the sideways and fore-aft lean, before the dead zones
         self._feet = {"r": _Foot(nl[0:4], starts[0], steps[0], p),
                       "l": _Foot(nl[4:8], starts[1], steps[1], p)}
@@ -321,6 +324,14 @@ class ImprovedEstimator(PaperEstimator):
         if not was or whole is None or not p.min_stance_s <= dur <= p.max_stance_s:
             return
         m = f.rel(whole)
+        if self._ref is None:
+            # how this foot's recent stances sat, whatever its neutral: a twist starts as a
+            # change from there (held still during a turn)
+            r = p.recent_rate
+            f.recent = whole if f.recent is None else (
+                f.recent[0] + r * (whole[0] - f.recent[0]),
+                f.recent[1] + r * (whole[1] - f.recent[1]),
+                f.recent[2] + r * (whole[2] - f.recent[2]))
         o = (other.rel(other.stance.last) if other.stance.last is not None
              else other.hold_value())
         a = p.differ_rate if p.differ_rate == 0 else max(p.differ_rate, 1.0 / (f.steps + 1))
@@ -354,6 +365,7 @@ class ImprovedEstimator(PaperEstimator):
                 # a new start reads how the user stands then, not the walk before it
                 f.stance.restart()
                 f.stance.last = f.stance.before = None
+                f.recent = None
                 f.in_stance = False
                 for lp in f.hold:
                     lp.reset()
@@ -367,6 +379,7 @@ class ImprovedEstimator(PaperEstimator):
             typical = last if last > 0 else p.first_stance_s * f.standing_kg
             out.append(f.reading(self._standing, p.settle * typical))
         return out[0], out[1]
+
 
     # -- the paper's hooks -------------------------------------------------------------------
     def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
@@ -388,7 +401,29 @@ class ImprovedEstimator(PaperEstimator):
             self._noise[0] += e * e
             self._noise[1] += 1
         on, off = self._twist_on, self._twist_off
-        self._turning = abs(e) > (off if self._turning else on)
+        fr, fl = self._feet["r"], self._feet["l"]
+        if self._ref is None and fr.recent is not None and fl.recent is not None:
+            # A twist is also a change: both pairs of both feet moving apart from where that
+            # foot's recent stances sat. A foot whose pairs sit off its neutral (a heel that
+            # presses sideways in walking, a roll-over not yet learned) hides a twist from the
+            # reading above, not from this one; the turn is then read against those stances
+            # until it ends.
+            ar, al = fr.rel(fr.recent), fl.rel(fl.recent)
+            ec = minmod(pair_twist(rr[X_TOE] - ar[X_TOE], rr[X_HEEL] - ar[X_HEEL]),
+                        pair_twist(rl[X_TOE] - al[X_TOE], rl[X_HEEL] - al[X_HEEL]))
+            if abs(ec) > on and abs(ec) > abs(e):
+                self._ref = (fr.recent, fl.recent)
+        if self._ref is not None:
+            ar, al = fr.rel(self._ref[0]), fl.rel(self._ref[1])
+            et = minmod(pair_twist(rr[X_TOE] - ar[X_TOE], rr[X_HEEL] - ar[X_HEEL]),
+                        pair_twist(rl[X_TOE] - al[X_TOE], rl[X_HEEL] - al[X_HEEL]))
+            if abs(et) > off and abs(et) >= abs(e):
+                e, self._turning = et, True
+            else:
+                self._ref = None
+                self._turning = abs(e) > (off if self._turning else on)
+        else:
+            self._turning = abs(e) > (off if self._turning else on)
         if not self._turning:
             return 0.0
         eff = math.copysign(abs(e) - off, e)
@@ -456,3 +491,4 @@ class ImprovedEstimator(PaperEstimator):
 
     def _heading(self) -> float:
         return (self._r_yaw + self._l_yaw) / 2.0
+
