@@ -309,9 +309,8 @@ class ImprovedEstimator(PaperEstimator):
             f.held = True
 
     def _lifted(self, key: str, t_s: float) -> None:
-        """A foot left the ground: learn its stance, with the part in which the feet differ
-        (each foot's own roll-over and placement) at once and the part they share (a turn, a
-        lean) slowly."""
+        """A foot left the ground: learn its stance, only the part in which the feet differ
+        (each foot's own roll-over and placement; in a walk calibration, all of it)."""
         f = self._feet[key]
         other = self._feet["l" if key == "r" else "r"]
         p = self.improved
@@ -363,8 +362,7 @@ class ImprovedEstimator(PaperEstimator):
             self._standing = True
             for f in self._feet.values():
                 # a new start reads how the user stands then, not the walk before it
-                f.stance.restart()
-                f.stance.last = f.stance.before = None
+                f.stance.forget()
                 f.recent = None
                 f.in_stance = False
                 for lp in f.hold:
@@ -380,7 +378,6 @@ class ImprovedEstimator(PaperEstimator):
             out.append(f.reading(self._standing, p.settle * typical))
         return out[0], out[1]
 
-
     # -- the paper's hooks -------------------------------------------------------------------
     def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
               total_l: float, phase: str, t_s: float) -> float:
@@ -395,7 +392,7 @@ class ImprovedEstimator(PaperEstimator):
             return 0.0
         # A twist turns both feet the same way, each foot's two pairs in opposite senses;
         # roll-over, a loose heel and a foot of its own only ever show on part of them.
-        e = minmod(pair_twist(rr[X_TOE], rr[X_HEEL]), pair_twist(rl[X_TOE], rl[X_HEEL]))
+        e = _cross_twist(rr, rl)
         self.twist_reading = e
         if not self._turning and all(f.stance.last is not None for f in self._feet.values()):
             self._noise[0] += e * e
@@ -408,15 +405,11 @@ class ImprovedEstimator(PaperEstimator):
             # presses sideways in walking, a roll-over not yet learned) hides a twist from the
             # reading above, not from this one; the turn is then read against those stances
             # until it ends.
-            ar, al = fr.rel(fr.recent), fl.rel(fl.recent)
-            ec = minmod(pair_twist(rr[X_TOE] - ar[X_TOE], rr[X_HEEL] - ar[X_HEEL]),
-                        pair_twist(rl[X_TOE] - al[X_TOE], rl[X_HEEL] - al[X_HEEL]))
+            ec = _cross_twist(rr, rl, fr.rel(fr.recent), fl.rel(fl.recent))
             if abs(ec) > on and abs(ec) > abs(e):
                 self._ref = (fr.recent, fl.recent)
         if self._ref is not None:
-            ar, al = fr.rel(self._ref[0]), fl.rel(self._ref[1])
-            et = minmod(pair_twist(rr[X_TOE] - ar[X_TOE], rr[X_HEEL] - ar[X_HEEL]),
-                        pair_twist(rl[X_TOE] - al[X_TOE], rl[X_HEEL] - al[X_HEEL]))
+            et = _cross_twist(rr, rl, fr.rel(self._ref[0]), fl.rel(self._ref[1]))
             if abs(et) > off and abs(et) >= abs(e):
                 e, self._turning = et, True
             else:
@@ -492,3 +485,12 @@ class ImprovedEstimator(PaperEstimator):
     def _heading(self) -> float:
         return (self._r_yaw + self._l_yaw) / 2.0
 
+
+_ZERO: Triple = (0.0, 0.0, 0.0)
+
+
+def _cross_twist(rr: Triple, rl: Triple, ref_r: Triple = _ZERO, ref_l: Triple = _ZERO
+                 ) -> float:
+    """The pair twist both feet agree on, each foot read against its ``ref``."""
+    return minmod(pair_twist(rr[X_TOE] - ref_r[X_TOE], rr[X_HEEL] - ref_r[X_HEEL]),
+                  pair_twist(rl[X_TOE] - ref_l[X_TOE], rl[X_HEEL] - ref_l[X_HEEL]))

@@ -131,3 +131,8 @@ class StanceMean:
     def restart(self) -> None:
         """A stance starts without the last one ending (the first step from standing)."""
         self._s = [0.0] * 6
+
+    def forget(self) -> None:
+        """Standing again: no stance is under way and none before it counts."""
+        self.restart()
+        self.last = self.before = None
