@@ -14,7 +14,7 @@ from bridge.calibration.model import Calibration, load_calibration, save_calibra
 from bridge.errors import CalibrationError
 from bridge.estimator import create_estimator
 from bridge.estimator.filters import LowPass2
-from bridge.estimator.improved import ImprovedEstimator, population_prior
+from bridge.estimator.improved import ImprovedEstimator, ImprovedParams, population_prior
 from bridge.estimator.stance import StanceMean, minmod, pair_lean, pair_signals, pair_twist
 from bridge.evaluation import REALISTIC, SUITE, calibrate_sim, run_case, run_record
 from bridge.evaluation.heldout import max_turn_deg
@@ -129,6 +129,23 @@ def test_an_uncalibrated_user_turns_with_a_twist_while_stepping():
         assert sign * frames[-1].heading_deg > 30.0
 
 
+def test_a_gentle_twist_is_found_as_a_change_from_the_recent_stances():
+    # Two slow steppers whose feet sit far off any neutral a few steps can teach: the reading
+    # against the neutral misses a gentle twist, its change from each foot's stances before it
+    # does not (docs/algorithm.md, "turn as a change")
+    level_only = ImprovedParams(change_on=9.0, change_off=8.0)
+    for seed in (9, 18):
+        user = draw_user(seed)
+        for sign in (1.0, -1.0):
+            rows = LoadGenerator(user).run([Act(2.5), Act(2.0, True),
+                                            Act(6.0, True, twist=sign * 0.045)])
+            found = list(estimate_rows(rows, mode="improved"))
+            missed = list(estimate_rows(rows, factory=lambda cal, params: ImprovedEstimator(
+                cal, params, level_only)))
+            assert sign * found[-1].heading_deg > 15.0, (seed, sign)
+            assert abs(missed[-1].heading_deg) < 8.0, (seed, sign)
+
+
 # -- the prior and the walk calibration --------------------------------------------------------
 def test_the_prior_was_fitted_on_the_tune_fold_only():
     from bridge.evaluation.folds import records
@@ -136,6 +153,8 @@ def test_the_prior_was_fitted_on_the_tune_fold_only():
     prior = population_prior()
     assert 0 < prior.twist_off < prior.twist_on < 0.05
     assert 0 < prior.side_off < prior.side_on < 0.5
+    # a change from the recent stances is read finer than the reading against the neutral
+    assert 0 < prior.change_off < prior.change_on < prior.twist_on
     data = records()
     if not data["tune"]:
         pytest.skip("../shared/data is absent")

@@ -12,6 +12,14 @@ travel switched off, and the estimator's own readings are collected while the wa
 - ``twist_off``: 0.7 of ``twist_on``, so a turn ends as soon as the reading falls back a third
   below its start (with the records' own floor instead, about 0.003, JuCo04_01 turned
   8 deg/min where it now turns 3.8: the brief crossings of straight walks ran on);
+- ``change_on``: the turn from a *change* of the cross-foot pair twist from each foot's recent
+  stances, with the reading against the neutral switched off: the smallest level (in steps of
+  0.001 from 0.003) at which no tune record turns by more than half the drift target
+  (2.5 deg/min of 5), so that the two readings together stay inside it; ``change_off`` 0.7 of
+  it, as for ``twist_off``. (Straight walks change from stance to stance far less than they sit
+  off a neutral learned from a few steps: the change's 99.5th percentile is at most 0.0035
+  where the reading's is 0.016, but a change, once latched, runs on, so the level is set on
+  the turning it causes, not on how often it is crossed);
 - ``side_on``: the largest 90th percentile of the sideways lean both feet agree on, rounded up
   to 0.01 (the real walks' sideways balance wanders far more from stance to stance than a
   user stepping in place does); ``side_off`` half of it.
@@ -39,7 +47,10 @@ from bridge.replay_offline import estimate_rows
 
 OUT = Path(__file__).resolve().parents[1] / "bridge" / "estimator" / "prior.json"
 # turning and sideways travel off: what straight walking reads, not what a turn did to it
-QUIET = ImprovedParams(twist_on=9.0, twist_off=8.0, side_on=9.0, side_off=8.0)
+QUIET = ImprovedParams(twist_on=9.0, twist_off=8.0, side_on=9.0, side_off=8.0,
+                       change_on=9.0, change_off=8.0)
+CHANGE_LEVELS = tuple(round(0.003 + 0.001 * k, 3) for k in range(8))   # 0.003 .. 0.010
+DRIFT_BUDGET = 2.5      # deg/min: half the held-out target, the other half the reading's
 
 
 def readings(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -60,6 +71,16 @@ def readings(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
     list(estimate_rows(rows, factory=lambda cal, params: Quiet(cal, params, QUIET)))
     return np.array(twist), np.array(side)
+
+
+def change_drift(rows: list, level: float) -> float:
+    """deg/min one record turns with only the change reading, at ``level``."""
+    from bridge.evaluation.heldout import max_turn_deg
+
+    p = ImprovedParams(twist_on=9.0, twist_off=8.0, change_on=level,
+                       change_off=round(0.7 * level, 6))
+    fr = list(estimate_rows(rows, factory=lambda cal, params: ImprovedEstimator(cal, params, p)))
+    return max_turn_deg(fr, fr[0].t_s) / ((fr[-1].t_s - fr[0].t_s) / 60.0)
 
 
 def up(x: float, step: float) -> float:
@@ -84,17 +105,35 @@ def main() -> int:
               f"{per[p.stem]['twist_p99_5']:.4f} max {per[p.stem]['twist_max']:.4f}, "
               f"sideways p90 {per[p.stem]['side_p90']:.3f}")
     on = up(max(r["twist_p99_5"] for r in per.values()), 0.001)
+    from bridge.gaitpdb import load_record
+
+    tune_rows = {}
+    for p in paths:
+        rec = load_record(p)
+        tune_rows[p.stem] = list(zip(rec.t_s.tolist(), rec.loads_kg.tolist(), strict=True))
+    change = CHANGE_LEVELS[-1]
+    for level in CHANGE_LEVELS:
+        drifts = {k: change_drift(rows, level) for k, rows in tune_rows.items()}
+        worst = max(drifts, key=drifts.__getitem__)
+        print(f"change level {level:.3f}: worst drift {drifts[worst]:.2f} deg/min ({worst})")
+        if drifts[worst] <= DRIFT_BUDGET:
+            change = level
+            for k, v in drifts.items():
+                per[k]["change_drift"] = v
+            break
     side = up(max(r["side_p90"] for r in per.values()), 0.01)
     doc = {"about": "population prior of the improved estimator: fitted by tools/fit_prior.py "
                     "on the tune fold of PhysioNet gaitpdb (ODC-By 1.0, see docs/algorithm.md)",
            "twist_on": on, "twist_off": round(0.7 * on, 3),
            "side_on": side, "side_off": round(side / 2.0, 6),
+           "change_on": change, "change_off": round(0.7 * change, 6),
            "fitted_on": sorted(per),
            "records": {k: {m: round(v, 5) for m, v in r.items()} for k, r in sorted(per.items())}}
     with atomic_open(args.out) as f:
         json.dump(doc, f, indent=1)
         f.write("\n")
-    print(f"{args.out}: twist on {doc['twist_on']} off {doc['twist_off']}, sideways on "
+    print(f"{args.out}: twist on {doc['twist_on']} off {doc['twist_off']}, change on "
+          f"{doc['change_on']} off {doc['change_off']}, sideways on "
           f"{doc['side_on']} off {doc['side_off']}, from {len(per)} records")
     return 0
 

@@ -15,6 +15,10 @@ docs/algorithm.md ("improved mode") gives the measurement behind every constant.
   placed off its line and a loose heel are each foot's own, mostly a mirror image across the
   feet. The turn is what both feet agree on (``minmod``), the sideways lean too; fore-aft is
   the mean of the feet.
+- **A turn is also a change** of both pairs of both feet from where each foot's stances before
+  it sat, read at levels of its own (straight walking changes from stance to stance far less
+  than it sits off a neutral learned from a few steps), then against those stances until it
+  ends.
 - **Learning that cannot learn a turn away.** Each foot's walking neutral (how its pairs sit
   in an ordinary stance, relative to how it stood) starts from the standing baseline and the
   population prior (``prior.json``, fitted offline on real walks) and is refined step by step
@@ -72,6 +76,8 @@ class Prior:
     twist_off: float        # ... and below which it ends
     side_on: float          # sideways lean (both feet, both pairs) that starts travel ...
     side_off: float         # ... and ends it
+    change_on: float        # a change of the cross-foot pair twist from the recent stances
+    change_off: float       # that starts a turn, and below which it ends
     fitted_on: tuple[str, ...]
 
 
@@ -82,6 +88,7 @@ def population_prior() -> Prior:
     d = json.loads(text)
     return Prior(twist_on=float(d["twist_on"]), twist_off=float(d["twist_off"]),
                  side_on=float(d["side_on"]), side_off=float(d["side_off"]),
+                 change_on=float(d["change_on"]), change_off=float(d["change_off"]),
                  fitted_on=tuple(d["fitted_on"]))
 
 
@@ -111,6 +118,8 @@ class ImprovedParams:
     # turning: a calibrated walk's own noise, else the prior's levels (None)
     twist_on: float | None = None     # cross-foot pair twist (d/F) that starts a turn ...
     twist_off: float | None = None    # ... and below which it ends
+    change_on: float | None = None    # its change from the recent stances that starts one
+    change_off: float | None = None   # ... and below which it ends (None: the prior's)
     noise_on: float = 4.0         # with a calibrated walk: this many times its twist noise,
     twist_floor: float = 0.006    # at least this, at most the prior's level
     turn_gain: float = 1.7        # Final_rot per step relative to the paper's eq. 16
@@ -154,6 +163,7 @@ class _Foot:
         self.steps = steps              # steps learned (the prior's or calibration's count)
         self.stance = StanceMean()
         self.recent: Triple | None = None   # its recent whole stances (absolute means)
+        self.pending: Triple | None = None  # the last whole stance, not yet among them
         self.in_stance = False
         self.landed_t: float | None = None
         self.hold = [LowPass2(p.hold_tau_s) for _ in range(4)]
@@ -237,6 +247,12 @@ class ImprovedEstimator(PaperEstimator):
         self._twist_off = p.twist_off if p.twist_off is not None else off
         if not 0 <= self._twist_off < self._twist_on:
             raise ValueError("improved: need 0 <= twist_off < twist_on")
+        self._change_on = p.change_on if p.change_on is not None else min(
+            prior.change_on, self._twist_on)
+        self._change_off = p.change_off if p.change_off is not None else (
+            self._change_on * prior.change_off / prior.change_on)
+        if not 0 <= self._change_off < self._change_on:
+            raise ValueError("improved: need 0 <= change_off < change_on")
         self._noise = [0.0, 0]      # sum of squares and count of the twist reading, stepping
         self.twist_reading = 0.0    # the cross-foot pair twist of this frame (d/F, + right)
         self._ref: tuple[Triple, Triple] | None = None   # each foot's stance before a turn
@@ -244,6 +260,7 @@ class ImprovedEstimator(PaperEstimator):
         self._feet = {"r": _Foot(nl[0:4], starts[0], steps[0], p),
                       "l": _Foot(nl[4:8], starts[1], steps[1], p)}
         self._turning = False
+        self._level = False          # turning on the reading against the neutral
         self._standing = True
         self._both_down_t: float | None = None   # since when both feet are down
         self._leaning = [False, False]   # sideways, fore-aft
@@ -325,12 +342,15 @@ class ImprovedEstimator(PaperEstimator):
         m = f.rel(whole)
         if self._ref is None:
             # how this foot's recent stances sat, whatever its neutral: a twist starts as a
-            # change from there (held still during a turn)
+            # change from there (held still during a turn). The stance just ended joins them
+            # one stance late, so that a twist that began within it is not half taken in.
             r = p.recent_rate
-            f.recent = whole if f.recent is None else (
-                f.recent[0] + r * (whole[0] - f.recent[0]),
-                f.recent[1] + r * (whole[1] - f.recent[1]),
-                f.recent[2] + r * (whole[2] - f.recent[2]))
+            prev, f.pending = f.pending, whole
+            if prev is not None:
+                f.recent = prev if f.recent is None else (
+                    f.recent[0] + r * (prev[0] - f.recent[0]),
+                    f.recent[1] + r * (prev[1] - f.recent[1]),
+                    f.recent[2] + r * (prev[2] - f.recent[2]))
         o = (other.rel(other.stance.last) if other.stance.last is not None
              else other.hold_value())
         a = p.differ_rate if p.differ_rate == 0 else max(p.differ_rate, 1.0 / (f.steps + 1))
@@ -363,7 +383,7 @@ class ImprovedEstimator(PaperEstimator):
             for f in self._feet.values():
                 # a new start reads how the user stands then, not the walk before it
                 f.stance.forget()
-                f.recent = None
+                f.recent = f.pending = None
                 f.in_stance = False
                 for lp in f.hold:
                     lp.reset()
@@ -388,7 +408,8 @@ class ImprovedEstimator(PaperEstimator):
         rr, rl = self._readings()
         self._update_lean(rr, rl)
         if self._standing or total_r + total_l <= MIN_TOTAL_KG:
-            self._turning = False
+            self._turning = self._level = False
+            self._ref = None
             return 0.0
         # A twist turns both feet the same way, each foot's two pairs in opposite senses;
         # roll-over, a loose heel and a foot of its own only ever show on part of them.
@@ -399,27 +420,31 @@ class ImprovedEstimator(PaperEstimator):
             self._noise[1] += 1
         on, off = self._twist_on, self._twist_off
         fr, fl = self._feet["r"], self._feet["l"]
+        # the reading against the neutral, with its own levels
+        self._level = abs(e) > (off if self._level else on)
+        eff = math.copysign(abs(e) - off, e) if self._level else 0.0
         if self._ref is None and fr.recent is not None and fl.recent is not None:
             # A twist is also a change: both pairs of both feet moving apart from where that
             # foot's recent stances sat. A foot whose pairs sit off its neutral (a heel that
             # presses sideways in walking, a roll-over not yet learned) hides a twist from the
-            # reading above, not from this one; the turn is then read against those stances
+            # reading above, not from this one. Straight walking changes far less from stance
+            # to stance than it sits off a neutral learned from a few steps, so a change has
+            # levels of its own (the prior's); the turn is then read against those stances
             # until it ends.
             ec = _cross_twist(rr, rl, fr.rel(fr.recent), fl.rel(fl.recent))
-            if abs(ec) > on and abs(ec) > abs(e):
+            if abs(ec) > self._change_on:
                 self._ref = (fr.recent, fl.recent)
         if self._ref is not None:
             et = _cross_twist(rr, rl, fr.rel(self._ref[0]), fl.rel(self._ref[1]))
-            if abs(et) > off and abs(et) >= abs(e):
-                e, self._turning = et, True
+            if abs(et) > self._change_off:
+                ch = math.copysign(abs(et) - self._change_off, et)
+                if abs(ch) > abs(eff):
+                    eff = ch
             else:
                 self._ref = None
-                self._turning = abs(e) > (off if self._turning else on)
-        else:
-            self._turning = abs(e) > (off if self._turning else on)
+        self._turning = eff != 0.0
         if not self._turning:
             return 0.0
-        eff = math.copysign(abs(e) - off, e)
         # Eq. 16 with the foot's share of the load taken out: the paper divides a single-support
         # foot's twist (twice its standing load) by the standing twist maximum, so a step turns
         # by theta_max * 2 * (d/F) / (d_max/F_standing).
