@@ -156,7 +156,7 @@ def test_a_nan_pose_is_never_sent_the_last_valid_one_is():
         sink.write(Tick(0.0, frame, frame.values, good))
         bad = replace(_rig(est, 0.01), waist=Pose((math.nan, 0.9, 0.0)))
         sink.write(Tick(0.01, frame, frame.values, bad))
-        inf = replace(_rig(est, 0.02), lfoot=Pose((0.0, math.inf, 0.0)))
+        inf = replace(_rig(est, 0.02), lfoot_in_place=Pose((0.0, math.inf, 0.0)))
         sink.write(Tick(0.02, frame, frame.values, inf))
         sink.close()
         settle(mock)

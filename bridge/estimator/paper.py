@@ -24,6 +24,7 @@ from bridge.calibration.model import Calibration
 from bridge.estimator.cog import all_cog, foot_cog, twist
 from bridge.estimator.contact import ContactDetector
 from bridge.estimator.filters import MovingAverage3
+from bridge.estimator.in_place import InPlaceFeet
 from bridge.estimator.params import HEAD_ROOT_RATIO, WAIST_HEIGHT_RATIO, EstimatorParams
 from bridge.estimator.rig import (
     PHASE_AIR,
@@ -92,6 +93,7 @@ class PaperEstimator:
         self._r_yaw_base = self._l_yaw_base = 0.0
         self._was_down_r = self._was_down_l = True
         self._support: str | None = None  # last single-support foot: "r" or "l"
+        self._in_place = InPlaceFeet(half)
         self._last_loads: list[float] | None = None
         self.invalid_frames = 0
         self.frames = 0
@@ -182,6 +184,8 @@ class PaperEstimator:
         # pose to now) applied to the measured poses.
         heading = self._heading()
         travel = Pose.from_yaw(wbp_x, 0.0, wbp_z, heading)
+        r_in_place, l_in_place = self._in_place.update(t_s, heading, rfoot, lfoot, down_r,
+                                                       down_l)
         # A part that is not tracked (no headset, a stale stream) falls back to its rest pose
         # carried by the waist: the head over the waist, the hands hanging at its sides.
         rig_tf = waist.compose(self._waist_rest_inv)
@@ -196,6 +200,7 @@ class PaperEstimator:
             heading_deg=heading, final_rot_deg=final_rot,
             cog_all=cog, cog_r=rcog, cog_l=lcog, travel=travel,
             head=head, left_hand=lh, right_hand=rh, measured=measured,
+            rfoot_in_place=r_in_place, lfoot_in_place=l_in_place,
         )
 
     # -- the paper's choices, as hooks a refined mode can replace ------------------------------

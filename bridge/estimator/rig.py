@@ -50,6 +50,10 @@ class RigFrame:
     left_hand: Pose | None = None    # hand rigs (paper 3.3), travel included
     right_hand: Pose | None = None
     measured: TrackedPoses | None = None   # the poses as measured (slipper frame)
+    # the feet under the body, travel and heading taken out (estimator/in_place.py): what a
+    # foot tracker at the user's real place shows
+    rfoot_in_place: Pose | None = None
+    lfoot_in_place: Pose | None = None
 
     def in_place(self, pose: Pose) -> Pose:
         """``pose`` (world frame, travel included) with the travel taken out: where it is

@@ -24,17 +24,26 @@ _room_memo: tuple = (None, None, None)
 def body_poses(rig: RigFrame, foot_height_m: float = FOOT_TRACKER_HEIGHT_M,
                in_place: bool = True) -> dict[str, Pose]:
     """Hip and foot trackers: with the travel taken out (the user's real place, for SteamVR and
-    VRChat's input mode) or with it (the travelled avatar). Treat the result as read-only."""
+    VRChat's input mode) or with it (the travelled avatar). Treat the result as read-only.
+
+    The feet are the estimate's feet under the body (``RigFrame.rfoot_in_place``,
+    estimator/in_place.py): side by side in the body's frame through turns and side steps, a
+    swinging foot displaced by a step, never a stride. The travelled avatar's feet are those,
+    carried by the travel, so its legs stay under it too."""
     global _body_memo
     key = (foot_height_m, in_place)
     memo_rig, memo_key, memo = _body_memo
     if memo_rig is rig and memo_key == key:
         return memo
+    inv = rig.travel.inverse()
+    if rig.rfoot_in_place is not None and rig.lfoot_in_place is not None:
+        lf, rf = rig.lfoot_in_place, rig.rfoot_in_place
+    else:   # an estimate from elsewhere, without them
+        lf, rf = inv.compose(rig.lfoot), inv.compose(rig.rfoot)
     if in_place:
-        inv = rig.travel.inverse()
-        waist, lf, rf = inv.compose(rig.waist), inv.compose(rig.lfoot), inv.compose(rig.rfoot)
+        waist = inv.compose(rig.waist)
     else:
-        waist, lf, rf = rig.waist, rig.lfoot, rig.rfoot
+        waist, lf, rf = rig.waist, rig.travel.compose(lf), rig.travel.compose(rf)
     out = {"hip": waist, "left_foot": lift(lf, foot_height_m),
            "right_foot": lift(rf, foot_height_m)}
     _body_memo = (rig, key, out)
