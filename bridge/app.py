@@ -18,6 +18,7 @@ from bridge.config import Config
 from bridge.protocols.vrchat import (
     DEFAULT_HOST,
     DEFAULT_RECEIVE_PORT,
+    DEFAULT_SEND_PORT,
     VRSYSTEM_POSES,
     vrsystem_address,
 )
@@ -96,13 +97,16 @@ class _Discovered:
     """Carries a late OSCQuery discovery from zeroconf's thread to the tick, without a race:
     a VRChat found before the service exists is kept and handed over when it does."""
 
-    def __init__(self) -> None:
+    def __init__(self, keep_port: int | None = None) -> None:
         self._lock = threading.Lock()
+        self._keep_port = keep_port     # a port the user set: discovery gives the host only
         self._service: Service | None = None
         self._sink: object | None = None
         self._pending: tuple[str, int, str] | None = None
 
     def found(self, host: str, port: int, name: str) -> None:
+        if self._keep_port is not None:
+            port, name = self._keep_port, f"{name}, port {self._keep_port} as set"
         with self._lock:
             if self._service is None:
                 self._pending = (host, port, name)
@@ -137,7 +141,11 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
     closers.append(source.close)
     try:
         mdns = browser = None
-        discovered = _Discovered()
+        # VRChat keeps advertising 9000 when --osc moved its input port: a port the user set
+        # is kept, and discovery only finds the host
+        keep_port = (vrchat_target[1] if vrchat_target is not None
+                     else cfg.vrchat.port or None)
+        discovered = _Discovered(keep_port)
         want_discovery = (cfg.vrchat.enabled and cfg.oscquery.enabled
                           and _vrchat_target(cfg, vrchat_target, vrchat_note)[0] is None)
         if cfg.oscquery.enabled:
@@ -171,7 +179,11 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             if browser is not None:
                 found = browser.wait(cfg.oscquery.discovery_wait_s)
                 if found is not None:
-                    host, port, note = found[0], found[1], f"OSCQuery: {found[2]}"
+                    host, note = found[0], f"OSCQuery: {found[2]}"
+                    if keep_port is None:
+                        port = found[1]
+                    else:
+                        note += f", port {port} as set"
             if host is None:
                 host, note = DEFAULT_HOST, "default"
             vrchat = VRChatSink(
@@ -215,9 +227,10 @@ def _vrchat_target(cfg: Config, explicit: tuple[str, int] | None, note: str
                    ) -> tuple[str | None, int, str]:
     if explicit is not None:
         return explicit[0], explicit[1], note
+    port = cfg.vrchat.port or DEFAULT_SEND_PORT
     if cfg.vrchat.host:
-        return cfg.vrchat.host, cfg.vrchat.port, "config"
-    return None, cfg.vrchat.port, ""
+        return cfg.vrchat.host, port, "config"
+    return None, port, ""
 
 
 def duplicate_tracker_warning(cfg: Config) -> str | None:

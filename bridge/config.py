@@ -28,6 +28,10 @@ def _port_or_zero(v: int) -> str | None:
     return None if 0 <= v <= 65535 else f"{v} is not a port (0-65535, 0 = any free port)"
 
 
+def _port_or_default(v: int) -> str | None:
+    return None if 0 <= v <= 65535 else f"{v} is not a port (1-65535, or 0 for the default)"
+
+
 def _positive(v: float) -> str | None:
     return None if v > 0 else f"{v} must be greater than 0"
 
@@ -125,7 +129,8 @@ class VRChatConfig:
     trackers: bool = opt(True, doc="send OSC trackers (false: locomotion input only, e.g. "
                                    "with SteamVR trackers through VMT)")
     host: str = opt("", doc="empty: find VRChat with OSCQuery, else 127.0.0.1")
-    port: int = opt(9000, _port)
+    port: int = opt(0, _port_or_default, "0: 9000, or the port OSCQuery finds VRChat on; another "
+                    "port is kept even then (VRChat advertises 9000 after --osc moved it)")
     mode: str = opt("input", _one_of("input", "travel"))
     rate_hz: float = opt(0.0, _non_negative, "0: every frame")
     head_yaw: str = opt("snap", _one_of("snap", "stream", "off"))

@@ -21,7 +21,7 @@ def write(tmp_path, text):
 
 def test_defaults():
     cfg = defaults()
-    assert cfg.vrchat.port == 9000 and cfg.vrchat.mode == "input"
+    assert cfg.vrchat.port == 0 and cfg.vrchat.mode == "input"   # 0: 9000 or discovered
     assert cfg.vrchat.tracker_ids == [1, 2, 3]
     assert cfg.oscquery.interfaces == "loopback"       # nothing leaves the machine by default
 
@@ -173,7 +173,7 @@ def test_versions(tmp_path, text, words):
     with pytest.raises(ConfigError) as e:
         load_config(p)
     assert words in str(e.value)
-    assert load_config(write(tmp_path, "version = 1\n")).vrchat.port == 9000
+    assert load_config(write(tmp_path, "version = 1\n")).vrchat.port == 0
     assert load_config(write(tmp_path, "[vrchat]\nport = 9005\n")).vrchat.port == 9005  # v1
 
 
@@ -341,7 +341,7 @@ def test_config_commands(isolated_config):
      "SLIPPER_BRIDGE_SINKS_VRCHAT_PROT: no such configuration key (did you mean "
      "SLIPPER_BRIDGE_SINKS_VRCHAT_PORT?)"),
     ({"SLIPPER_BRIDGE_SINKS_VRCHAT_PORT": "70000"},
-     "SLIPPER_BRIDGE_SINKS_VRCHAT_PORT: 70000 is not a port (1-65535)"),
+     "SLIPPER_BRIDGE_SINKS_VRCHAT_PORT: 70000 is not a port (1-65535, or 0 for the default)"),
     ({"SLIPPER_BRIDGE_POSES_VRCHAT": "maybe"},
      "SLIPPER_BRIDGE_POSES_VRCHAT: 'maybe' is not a valid poses.vrchat"),
     ({"SLIPPER_BRIDGE_SINKS_VMT_INDICES": "[0, 0, 1]"},

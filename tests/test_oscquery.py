@@ -96,11 +96,10 @@ def test_our_browser_finds_a_vrchat_client(mdns):
 
 
 
-def _cfg(wait_s: float):
-    # the fallback target is a free port, not 9000 where a real VRChat may listen
+def _cfg(wait_s: float, **vrchat):
+    # no port set: 9000 until OSCQuery finds VRChat (nothing listens on 9000 here)
     return with_overrides(defaults(), source={"url": "sim://walk_forward?seconds=3&speed=3"},
-                          vrchat={"port": free_udp_port()},
-                          oscquery={"discovery_wait_s": wait_s})
+                          vrchat=vrchat, oscquery={"discovery_wait_s": wait_s})
 
 
 def test_the_bridge_sends_to_the_vrchat_it_discovers():
@@ -120,10 +119,30 @@ def test_the_bridge_sends_to_the_vrchat_it_discovers():
             fake.close()
 
 
+def test_a_port_the_user_set_is_kept_when_vrchat_is_found():
+    # VRChat started with --osc=9123:127.0.0.1:9001 still advertises 9000 (vrchat-community/osc
+    # issues): discovery may give the address, never replace the port the user set
+    with MockVRChat("127.0.0.1", 0) as mock:
+        fake = Mdns("loopback")
+        adv = OscQueryAdvertiser(fake, unique_name(VRCHAT_PREFIX), 9000, [],
+                                 publish_json=False).start()
+        try:
+            session = build_session(_cfg(5.0, port=mock.port))
+            assert session.vrchat.target == f"127.0.0.1:{mock.port}"
+            assert "OSCQuery" in session.vrchat.target_note
+            assert f"port {mock.port} as set" in session.vrchat.target_note
+            session.run()
+            time.sleep(0.3)
+            assert mock.packets > 100
+        finally:
+            adv.close()
+            fake.close()
+
+
 def test_a_vrchat_that_starts_later_is_picked_up():
     cfg = _cfg(0.0)
     session = build_session(cfg)
-    assert session.vrchat.target == f"127.0.0.1:{cfg.vrchat.port}"     # the fallback
+    assert session.vrchat.target == "127.0.0.1:9000"     # the fallback
     with MockVRChat("127.0.0.1", 0) as mock:
         fake = Mdns("loopback")
         adv = OscQueryAdvertiser(fake, unique_name(VRCHAT_PREFIX), mock.port, [],
