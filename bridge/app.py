@@ -342,5 +342,6 @@ def _pose_sources(cfg: Config, receiver: object | None, closers: list[Callable[[
     if cfg.poses.vrchat and receiver is not None:
         from bridge.sources.vrchat_poses import VRChatPoses
 
-        sources.append(VRChatPoses(receiver, cfg.poses.stale_s))  # type: ignore[arg-type]
+        sources.append(VRChatPoses(receiver, cfg.poses.stale_s,  # type: ignore[arg-type]
+                                   advertised=cfg.oscquery.enabled))
     return sources

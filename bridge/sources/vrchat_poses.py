@@ -2,8 +2,10 @@
 
 VRChat sends ``/tracking/vrsystem/head/pose``, ``/leftwrist/pose`` and ``/rightwrist/pose``,
 six floats each: position x y z (metres) and Unity Euler angles x y z (degrees), in its tracking
-space, to the port our OSCQuery advertisement names (or to 9001, VRChat's classic output port,
-when OSCQuery is off). A pose older than ``stale_s`` is dropped: the rig then falls back
+space, but only to apps it found through OSCQuery, and only once the user turned on its
+"Allow Sending Head and Wrist VR Tracking OSC Data" setting (and accepted its notice). Without
+OSCQuery the receive port (9001, VRChat's classic output port) gets VRChat's avatar parameters
+but never a pose. A pose older than ``stale_s`` is dropped: the rig then falls back
 (docs/vrchat.md).
 """
 
@@ -18,6 +20,7 @@ from bridge.protocols.vrchat import vrsystem_address
 from bridge.sources.poses import PoseSource
 
 STALE_S = 0.5
+POSE_SETTING = "Allow Sending Head and Wrist VR Tracking OSC Data"
 _PARTS = {vrsystem_address("head"): "head", vrsystem_address("leftwrist"): "left_hand",
           vrsystem_address("rightwrist"): "right_hand"}
 
@@ -25,9 +28,13 @@ _PARTS = {vrsystem_address("head"): "head", vrsystem_address("leftwrist"): "left
 class VRChatPoses(PoseSource):
     name = "vrchat poses"
 
-    def __init__(self, receiver: OscReceiver, stale_s: float = STALE_S) -> None:
+    def __init__(self, receiver: OscReceiver, stale_s: float = STALE_S,
+                 advertised: bool = True) -> None:
+        """``advertised``: the receive port is announced with OSCQuery (VRChat sends its poses
+        to nothing else)."""
         self.receiver = receiver
         self.stale_s = stale_s
+        self.advertised = advertised
         self._latest: dict[str, tuple[float, Pose]] = {}
         self.received = 0
         self.rejected = 0     # pose messages with the wrong arguments or non-finite values
@@ -62,7 +69,13 @@ class VRChatPoses(PoseSource):
     def status(self) -> str:
         port = self.receiver.port
         if not self._latest:
-            return f"waiting for VRChat's poses on 127.0.0.1:{port}"
+            if not self.advertised:
+                return (f"no VRChat poses on port {port}: VRChat sends them only to apps it "
+                        "finds with OSCQuery (turn oscquery.enabled on)")
+            heard = ("; VRChat's OSC arrives, its poses do not"
+                     if self.ignored else "")
+            return (f"waiting for VRChat's poses on port {port}{heard}: in VRChat turn on "
+                    f"OSC > \"{POSE_SETTING}\" and accept its notice")
         if self.stale(self.receiver._clock()):
             return f"VRChat's poses stale (nothing for {self.stale_s:g} s) on port {port}"
         rejected = f", {self.rejected} invalid dropped" if self.rejected else ""
