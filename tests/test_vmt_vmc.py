@@ -372,3 +372,36 @@ def test_vmc_port_follows_the_target():
         sink = VMCSink("127.0.0.1", None, target=target)
         assert sink.target.endswith(f":{port}")
         sink.close()
+
+
+def test_by_default_vmt_manager_keeps_its_port_and_the_driver_is_still_diagnosed():
+    """VMT Manager binds 39571 (where the driver reports) and does not work when another
+    program holds it: by default the sink leaves it free, and tells from its own sends whether
+    a driver listens. SteamVR and VMT cannot run here: a plain UDP socket is the driver."""
+    sink = VMTSink("127.0.0.1", free_udp_port())            # nobody there
+    try:
+        assert sink.receiver is None
+        manager = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            manager.bind(("127.0.0.1", vmt.OUT_PORT))       # what VMT Manager does
+        except OSError as e:   # another program on this machine holds it: not ours
+            assert "39571" not in sink.state(), e
+        finally:
+            manager.close()
+        svc = Service(SimSource("stand", seconds=30.0, paced=False), [sink])
+        end = time.monotonic() + 5.0
+        while "no VMT driver listens" not in sink.state() and time.monotonic() < end:
+            svc.tick()
+            time.sleep(0.01)
+        assert "no VMT driver listens" in sink.state()
+        svc.close()
+    finally:
+        sink.close()
+    with OscCapture() as driver:
+        sink = VMTSink("127.0.0.1", driver.port)
+        svc = Service(SimSource("stand", seconds=3.0, paced=False), [sink])
+        for _ in range(50):
+            svc.tick()
+            time.sleep(0.005)
+        assert "port 127.0.0.1:" in sink.state() and "is open" in sink.state()
+        svc.close()

@@ -3,8 +3,14 @@ over OSC (bridge/protocols/vmt.py). Writing our own OpenVR driver is out of scop
 
 Sends the hip and both feet, in place (travel removed: SteamVR games see the user's real body,
 and the avatar's walking comes from VRChat's input or the game's own locomotion), one
-``/VMT/Room/Unity`` message per tracker per tick in one bundle. Listens on the driver's output
-port for ``/VMT/Out/Alive`` and ``/VMT/Out/Unavailable`` and shows the driver's state.
+``/VMT/Room/Unity`` message per tracker per tick in one bundle.
+
+The driver's state: VMT Manager binds UDP 39571, where the driver sends ``/VMT/Out/*``, and
+does not work when another program holds it (VMT's docs/note_en.md), so by default the bridge
+does not listen there. It then reads the driver's presence from its own sends: a driver that
+does not run refuses them (ICMP port unreachable, seen by the connected send socket). Given a
+``listen_port`` (VMT Manager closed, or the driver's ``SendPort`` in VMT's setting.json moved
+to another port), it also reads ``/VMT/Out/Alive`` and ``/VMT/Out/Unavailable``.
 
 VMT holds a pose until told otherwise, so on shutdown, pause and source loss every tracker we
 drove gets ``enable 0``.
@@ -26,6 +32,7 @@ from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, body_poses
 log = logging.getLogger(__name__)
 
 STALE_S = 0.3          # no frame for this long: the trackers are disabled until frames return
+REFUSED_RECENT_S = 1.0  # a refusal this recent: the driver's port is closed
 ALIVE_TIMEOUT_S = 3.0  # the driver says Alive about once a second while SteamVR runs
 DISABLE_REPEATS = 3
 ROLES = ("hip", "left_foot", "right_foot")
@@ -36,7 +43,7 @@ class VMTSink(Sink):
 
     def __init__(self, host: str = "127.0.0.1", port: int = vmt.DRIVER_PORT,
                  indices: tuple[int, int, int] = (0, 1, 2), enable: int = vmt.ENABLE_TRACKER,
-                 driver_frame: bool = False, listen_port: int | None = vmt.OUT_PORT,
+                 driver_frame: bool = False, listen_port: int | None = None,
                  rate_hz: float | None = None,
                  foot_tracker_height_m: float = FOOT_TRACKER_HEIGHT_M,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -80,6 +87,7 @@ class VMTSink(Sink):
     # -- driver status -------------------------------------------------------------------------
     def _read_driver(self) -> None:
         if self.receiver is None:
+            self._driver_from_sends()
             return
         for t, address, args in self.receiver.drain():
             if address == vmt.ADDR_ALIVE:
@@ -105,6 +113,18 @@ class VMTSink(Sink):
             self.driver_state = f"VMT driver {self.driver_version} alive".replace("  ", " ")
         if self.unavailable and alive:
             self.driver_state += f", {self.unavailable}"
+
+    def _driver_from_sends(self) -> None:
+        """Without the status port: a driver that does not run refuses our datagrams."""
+        t = self.last_error_t
+        if self.last_error_refused and t is not None and (
+                self._clock() - t <= REFUSED_RECENT_S):
+            self.driver_state = (f"no VMT driver listens on {self.target} (is SteamVR running "
+                                 "with VMT?)")
+        elif self.written:
+            self.driver_state = (f"the VMT driver's port {self.target} is open (its status is "
+                                 "not read: sinks.vmt.listen_port = 0 leaves 39571 to VMT "
+                                 "Manager)")
 
     # -- Sink hooks -----------------------------------------------------------------------------
     def _write(self, tick: Tick) -> None:
