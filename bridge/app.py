@@ -30,9 +30,12 @@ from bridge.sources import open_source
 log = logging.getLogger(__name__)
 
 APP_NAME_PREFIX = "slipper-bridge-"
-MDNS_ALL_WARNING = ("warning: OSCQuery announces this bridge over mDNS (UDP 5353) on every "
-                    "network interface (oscquery.interfaces = \"all\"): other machines on the "
-                    "network see its name and ports; \"loopback\" keeps it on this machine")
+MDNS_ALL_NOTE = ("OSCQuery announces this bridge over mDNS (UDP 5353) on this PC's networks "
+                 "too (VRChat does not hear loopback): other machines there see its name and "
+                 "ports, which answer only this machine (docs/security.md); "
+                 "oscquery.interfaces = \"loopback\" keeps it here")
+NO_LAN_NOTE = ("warning: no local network found: OSCQuery announces on loopback only, where "
+               "VRChat's mDNS may not hear it; VRChat then gets the bridge's default port only")
 
 
 @dataclass
@@ -151,20 +154,23 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         if cfg.oscquery.enabled:
             from bridge.net.oscquery import Mdns
 
-            mdns = Mdns(cfg.oscquery.interfaces)
+            lan = _lan_plan(cfg)
+            mdns = Mdns(cfg.oscquery.interfaces if lan.host is not None else "loopback")
             closers.append(mdns.close)
             if cfg.oscquery.interfaces != "loopback":
-                notes.append(MDNS_ALL_WARNING)
+                notes.append(MDNS_ALL_NOTE if lan.host is not None else NO_LAN_NOTE)
         if want_discovery:
             from bridge.net.oscquery import VRChatBrowser
 
             browser = VRChatBrowser(mdns, on_found=discovered.found)  # type: ignore[arg-type]
             closers.append(browser.close)
         receiver = adv = None
+        if not cfg.oscquery.enabled:
+            lan = _LanPlan(None, False)
         if cfg.oscquery.enabled or cfg.poses.vrchat:
-            receiver = _receiver(cfg, closers, notes)
+            receiver = _receiver(cfg, lan, closers, notes)
         if cfg.oscquery.enabled:
-            adv = _advertise(receiver, mdns, closers, notes)
+            adv = _advertise(receiver, mdns, lan, closers, notes)
         pose_sources = _pose_sources(cfg, receiver, closers, notes)
 
         sinks: list[Sink] = []
@@ -280,20 +286,51 @@ def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]
     return sinks
 
 
-def _receiver(cfg: Config, closers: list[Callable[[], None]], notes: list[str]) -> object:
+@dataclass(frozen=True)
+class _LanPlan:
+    """Where OSCQuery meets VRChat off loopback: ``host``, the local-network address announced
+    (None: loopback only); ``open``, whether other machines may use it (a Quest)."""
+
+    host: str | None
+    open: bool
+
+
+def _lan_plan(cfg: Config) -> _LanPlan:
+    from bridge.net.exposure import ANY_HOSTS, exposed
+    from bridge.net.lan import primary_lan_address
+
+    q = cfg.oscquery
+    if exposed(q.receive_host):
+        # the user asked for the network (a Quest): there, and announced there
+        host = q.receive_host if q.receive_host not in ANY_HOSTS else (
+            q.address or primary_lan_address() or "127.0.0.1")
+        return _LanPlan(host, True)
+    if q.interfaces == "loopback":
+        return _LanPlan(None, False)
+    return _LanPlan(q.address or primary_lan_address(), False)
+
+
+def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
+              notes: list[str]) -> object:
     """Our OSC receive port: advertised with OSCQuery (any free port unless one is given), or
-    VRChat's classic output port 9001 without it."""
+    VRChat's classic output port 9001 without it. On this PC, with OSCQuery announced on the
+    network, it also receives on the announced address, from this machine only."""
     from bridge.net.exposure import exposure_warning
+    from bridge.net.lan import OwnAddresses
     from bridge.net.osc_receiver import OscReceiver
 
     port = cfg.oscquery.receive_port or (0 if cfg.oscquery.enabled else DEFAULT_RECEIVE_PORT)
     host = cfg.oscquery.receive_host
     fix = ("choose another port with oscquery.receive_port (--vrchat-listen)"
            + ("" if cfg.oscquery.enabled else ", or turn OSCQuery on to use any free one"))
-    receiver = OscReceiver(host, port, purpose="VRChat's pose output", fix=fix)
+    also = [lan.host] if lan.host is not None and not lan.open else []
+    own = OwnAddresses()
+    receiver = OscReceiver(host, port, purpose="VRChat's pose output", fix=fix,
+                           also_on=also, allow_also=own.__contains__)
     closers.append(receiver.close)
     receiver.start()
-    notes.append(f"OSC in on {host}:{receiver.port}")
+    notes.append(f"OSC in on {host}:{receiver.port}"
+                 + (f" and {also[0]}:{receiver.port} (this machine only)" if also else ""))
     warning = exposure_warning("the OSC receive port", host, receiver.port,
                                "oscquery.receive_host")
     if warning:
@@ -301,30 +338,19 @@ def _receiver(cfg: Config, closers: list[Callable[[], None]], notes: list[str]) 
     return receiver
 
 
-def _advertise(receiver: object, mdns: object, closers: list[Callable[[], None]],
-               notes: list[str]) -> object:
+def _advertise(receiver: object, mdns: object, lan: _LanPlan,
+               closers: list[Callable[[], None]], notes: list[str]) -> object:
+    from bridge.net.lan import OwnAddresses
     from bridge.net.oscquery import OscQueryAdvertiser, unique_name
 
-    host = getattr(receiver, "host", "127.0.0.1")
     adv = OscQueryAdvertiser(mdns, unique_name(APP_NAME_PREFIX), receiver.port,  # type: ignore[arg-type, attr-defined]
-                             _tracker_nodes(), osc_host=advertised_address(host))
+                             _tracker_nodes(), lan_host=lan.host,
+                             allow=None if lan.open else OwnAddresses().__contains__)
     closers.append(adv.close)
     adv.start()
-    notes.append(f"OSCQuery: advertising {adv.name} (HTTP on 127.0.0.1:{adv.http_port})")
+    where = "127.0.0.1" if lan.host is None else f"127.0.0.1 and {lan.host}"
+    notes.append(f"OSCQuery: advertising {adv.name} (HTTP on {where}:{adv.http_port})")
     return adv
-
-
-def advertised_address(bound: str) -> str:
-    """The address to put in our OSCQuery records for a port bound to ``bound``: itself, or for
-    "every interface" this machine's own address (what a Quest on the LAN can reach)."""
-    import socket
-
-    if bound in ("", "0.0.0.0"):
-        try:
-            return socket.gethostbyname(socket.gethostname())
-        except OSError:
-            return "127.0.0.1"
-    return bound
 
 
 def _pose_sources(cfg: Config, receiver: object | None, closers: list[Callable[[], None]],

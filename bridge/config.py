@@ -28,6 +28,18 @@ def _port_or_zero(v: int) -> str | None:
     return None if 0 <= v <= 65535 else f"{v} is not a port (0-65535, 0 = any free port)"
 
 
+def _ipv4_or_empty(v: str) -> str | None:
+    import ipaddress
+
+    if not v:
+        return None
+    try:
+        ipaddress.IPv4Address(v)
+    except ValueError:
+        return f"{v!r} is not an IPv4 address (like 192.168.1.20), nor empty"
+    return None
+
+
 def _port_or_default(v: int) -> str | None:
     return None if 0 <= v <= 65535 else f"{v} is not a port (1-65535, or 0 for the default)"
 
@@ -156,7 +168,9 @@ class VMTConfig:
     enable: int = opt(1, lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
                       "1 tracker, 7 VIVE-tracker compatible, 2/3/5/6 controllers")
     frame: str = opt("unity", _one_of("unity", "driver"), "/VMT/Room/Unity or /VMT/Room/Driver")
-    listen_port: int = opt(39571, _port_or_zero, "the driver's status; 0: do not listen")
+    listen_port: int = opt(0, _port_or_zero, "0: do not listen (VMT Manager needs 39571, "
+                                              "where the driver reports); a port: read the "
+                                              "driver's status there")
     rate_hz: float = opt(0.0, _non_negative, "0: every frame")
 
 
@@ -198,7 +212,11 @@ class PosesConfig:
 @dataclass(frozen=True)
 class OscQueryConfig:
     enabled: bool = opt(True)
-    interfaces: str = opt("loopback", _one_of("loopback", "all"))
+    interfaces: str = opt("all", _one_of("loopback", "all"),
+                          "all: announce on this PC's networks too, with its local-network "
+                          "address (VRChat's mDNS does not hear loopback); loopback: only here")
+    address: str = opt("", _ipv4_or_empty, "the local-network address to announce; empty: "
+                                           "the default route's")
     receive_port: int = opt(0, _port_or_zero, "0: any free port with OSCQuery, 9001 without")
     receive_host: str = opt("127.0.0.1", doc="where our OSC port listens; a Quest running "
                                              "VRChat on its own needs this PC's LAN address")

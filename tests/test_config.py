@@ -23,7 +23,7 @@ def test_defaults():
     cfg = defaults()
     assert cfg.vrchat.port == 0 and cfg.vrchat.mode == "input"   # 0: 9000 or discovered
     assert cfg.vrchat.tracker_ids == [1, 2, 3]
-    assert cfg.oscquery.interfaces == "loopback"       # nothing leaves the machine by default
+    assert cfg.oscquery.interfaces == "all"   # VRChat does not hear loopback (issue 17)
 
 
 def test_file_values_reach_the_vrchat_sink(tmp_path):

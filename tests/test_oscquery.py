@@ -25,7 +25,6 @@ from bridge.net.oscquery import (
     VRChatBrowser,
     unique_name,
 )
-from tests.helpers import free_udp_port
 
 
 @pytest.fixture
@@ -69,6 +68,16 @@ def test_our_advertisement_is_found_and_serves_the_tree(mdns):
         assert host_info["OSC_PORT"] == 45678 and host_info["OSC_TRANSPORT"] == "UDP"
         sub = json.load(urllib.request.urlopen(base + "/tracking/vrsystem", timeout=5))
         assert "head" in sub["CONTENTS"]
+        # attributes as the OSCQuery proposal's examples answer them: a pure container has
+        # no TYPE ({ }), a method has one, a write-only method has no value to read (204)
+        assert json.load(urllib.request.urlopen(base + "/tracking?TYPE", timeout=5)) == {}
+        pose = "/tracking/vrsystem/head/pose"
+        assert json.load(urllib.request.urlopen(base + pose + "?TYPE", timeout=5)) == {
+            "TYPE": "ffffff"}
+        assert urllib.request.urlopen(base + pose + "?VALUE", timeout=5).status == 204
+        with pytest.raises(urllib.error.HTTPError) as e:
+            urllib.request.urlopen(base + pose + "?NOT_AN_ATTRIBUTE", timeout=5)
+        assert e.value.code == 400
         with pytest.raises(urllib.error.HTTPError) as e:
             urllib.request.urlopen(base + "/nothing/here", timeout=5)
         assert e.value.code == 404
@@ -213,7 +222,3 @@ def test_a_quest_setup_listens_and_advertises_where_it_is_told():
         assert host_info["OSC_IP"] == "127.0.0.2"
     finally:
         session.close()
-    from bridge.app import advertised_address
-
-    assert advertised_address("0.0.0.0")          # this machine's own address
-    assert advertised_address("192.0.2.7") == "192.0.2.7"

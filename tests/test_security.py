@@ -1,7 +1,7 @@
-"""Security (issue 10): every listener on loopback unless the user chooses otherwise (and is
-warned), the HTTP servers' limits, and config values that are never run as code. Real sockets
-on 127.0.0.1 throughout; nothing here sends a packet off this machine (mDNS on "all" interfaces
-would, so that choice is tested through its warning text only)."""
+"""Security (issues 10, 17): every listener on loopback unless the user chooses otherwise (and
+is warned), but for OSCQuery's announced local-network address, whose ports take only this
+machine (tests/test_oscquery_lan.py tries them from another host in a network namespace); the
+HTTP servers' limits, and config values that are never run as code."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from bridge.app import MDNS_ALL_WARNING, build_session, start_dashboard
+from bridge.app import MDNS_ALL_NOTE, build_session, start_dashboard
 from bridge.config import defaults, env_overrides, load_config, with_overrides
 from bridge.dashboard import Dashboard
 from bridge.errors import ConfigError
@@ -51,32 +51,60 @@ def _listening_sockets() -> set[tuple[str, str, int]]:
     return found
 
 
-@pytest.mark.skipif(not LINUX, reason="reads the process's sockets from /proc")
-def test_every_listener_of_a_full_bridge_is_on_loopback(tmp_path):
-    before = _listening_sockets()
+def _full_bridge(tmp_path, **oscquery):
     cfg = with_overrides(
         defaults(), source={"url": "sim://tour"}, poses={"openvr": "off"},
         vrchat={"port": free_udp_port(), "trackers": False},   # found by OSCQuery, else this
-        oscquery={"discovery_wait_s": 0.0},
+        oscquery={"discovery_wait_s": 0.0, **oscquery},
         vmt={"enabled": True, "port": free_udp_port(), "listen_port": free_udp_port()},
         vmc={"enabled": True, "port": free_udp_port()},
         dashboard={"enabled": True, "port": free_tcp_port()})
+    before = _listening_sockets()
     session = build_session(cfg)
+    assert start_dashboard(session, cfg, config_path=tmp_path / "config.toml",
+                           calibration_path=None)
+    opened = _listening_sockets() - before
+    vmt = next(s for s in session.service.sinks if s.name == "steamvr")
+    expected = {("udp", "127.0.0.1", session.receiver.port),
+                ("udp", "127.0.0.1", vmt.receiver.port),
+                ("tcp", "127.0.0.1", session.advertiser.http_port),
+                ("tcp", "127.0.0.1", cfg.dashboard.port)}
+    assert expected <= opened                           # each listener was seen
+    return session, {s for s in opened if s[1] != "127.0.0.1"}
+
+
+@pytest.mark.skipif(not LINUX, reason="reads the process's sockets from /proc")
+def test_with_oscquery_kept_on_loopback_every_listener_is_on_loopback(tmp_path):
+    session, exposed = _full_bridge(tmp_path, interfaces="loopback")
     try:
-        assert start_dashboard(session, cfg, config_path=tmp_path / "config.toml",
-                               calibration_path=None)
-        opened = _listening_sockets() - before
-        vmt = next(s for s in session.service.sinks if s.name == "steamvr")
-        expected = {("udp", "127.0.0.1", session.receiver.port),
-                    ("udp", "127.0.0.1", vmt.receiver.port),
-                    ("tcp", "127.0.0.1", session.advertiser.http_port),
-                    ("tcp", "127.0.0.1", cfg.dashboard.port)}
-        assert expected <= opened                           # each listener was seen ...
-        exposed = {s for s in opened if s[1] != "127.0.0.1"}
-        # ... and the only one off loopback is zeroconf's, which must bind 0.0.0.0:5353 to
-        # receive multicast at all (it joins the group on the loopback interface only)
+        # the only one off loopback is zeroconf's, which must bind 0.0.0.0:5353 to receive
+        # multicast at all (it joins the group on the loopback interface only)
         assert exposed <= {("udp", "0.0.0.0", MDNS_PORT)}, exposed
         assert not [n for n in session.notes if n.startswith("warning:")]
+    finally:
+        session.close()
+
+
+@pytest.mark.skipif(not LINUX, reason="reads the process's sockets from /proc")
+def test_by_default_only_mdns_and_the_announced_address_leave_loopback(tmp_path):
+    from bridge.net.lan import own_addresses
+
+    session, exposed = _full_bridge(tmp_path)
+    try:
+        lan = session.advertiser.lan_host
+        if lan is None:             # a machine with no network: loopback only, and said so
+            assert exposed <= {("udp", "0.0.0.0", MDNS_PORT)}, exposed
+            assert any("no local network found" in n for n in session.notes)
+            return
+        assert lan in own_addresses() and lan != "127.0.0.1"
+        allowed = {("udp", "0.0.0.0", MDNS_PORT), ("udp", lan, session.receiver.port),
+                   ("tcp", lan, session.advertiser.http_port)}
+        # zeroconf binds 5353 on each interface it announces on, too
+        assert {s for s in exposed if s[2] != MDNS_PORT} <= allowed, exposed
+        assert ("udp", lan, session.receiver.port) in exposed
+        assert ("tcp", lan, session.advertiser.http_port) in exposed
+        assert not [n for n in session.notes if n.startswith("warning:")]
+        assert any("answer only this machine" in n for n in session.notes)
     finally:
         session.close()
 
@@ -99,7 +127,7 @@ def test_choosing_another_address_is_one_warning_line_naming_listener_address_an
     assert "every network interface (0.0.0.0:9001)" in exposure_warning(
         "the OSC receive port", "0.0.0.0", 9001, "oscquery.receive_host")
     assert exposure_warning("the OSC receive port", "localhost", 9001, "k") is None
-    assert "oscquery.interfaces" in MDNS_ALL_WARNING and "5353" in MDNS_ALL_WARNING
+    assert "oscquery.interfaces" in MDNS_ALL_NOTE and "5353" in MDNS_ALL_NOTE
 
 
 # -- HTTP limits -----------------------------------------------------------------------------------

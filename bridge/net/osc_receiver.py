@@ -1,7 +1,8 @@
 """Our OSC receive ports: VRChat's pose output (when OSCQuery names the port, or 9001 without
 it) and the VMT driver's status.
 
-A thread receives datagrams on loopback, parses them with python-osc and queues
+A thread receives datagrams on loopback (and, for VRChat's OSCQuery, on a local-network address
+that accepts only this machine: ``also_on``), parses them with python-osc and queues
 ``(wall_s, address, args)`` for the tick. A datagram over MAX_OSC_DATAGRAM is dropped unread;
 one that does not parse (bundles nested too deep included) is dropped; when the queue is full
 the oldest message is dropped. Each is counted and logged (the first at once, then at most once
@@ -15,7 +16,7 @@ import logging
 import struct
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from pythonosc.osc_packet import OscPacket, ParseError
 
@@ -67,17 +68,31 @@ def parse(data: bytes) -> OscPacket:
 class OscReceiver:
     def __init__(self, host: str = "127.0.0.1", port: int = 0,
                  clock: Callable[[], float] = time.monotonic,
-                 purpose: str = "", fix: str = "choose another port") -> None:
+                 purpose: str = "", fix: str = "choose another port",
+                 also_on: Sequence[str] = (), allow_also: Callable[[str], bool] | None = None
+                 ) -> None:
         """Bind ``host:port`` now; a taken port is a ConfigError naming the port, ``purpose``
-        (what the port is for) and who holds it."""
+        (what the port is for) and who holds it. ``also_on``: more addresses to receive on, at
+        the same port, each taking only senders ``allow_also`` accepts."""
         self._clock = clock
+        self._listeners: list[UdpListener] = []
         try:
             self._listener = UdpListener(host, port, self.feed, "osc-receiver", clock=clock,
                                          max_datagram=MAX_OSC_DATAGRAM)
+            self._listeners.append(self._listener)
+            port = self._listener.port
+            for extra in also_on:
+                self._listeners.append(UdpListener(
+                    extra, port, self.feed, "osc-receiver", clock=clock,
+                    max_datagram=MAX_OSC_DATAGRAM, allow=allow_also))
         except OSError as e:
-            raise ConfigError(bind_failure(host, port, "udp", e, fix, purpose,
+            for listener in self._listeners:
+                listener.close()
+            where = also_on[len(self._listeners) - 1] if self._listeners else host
+            raise ConfigError(bind_failure(where, port, "udp", e, fix, purpose,
                                            lead="cannot listen for OSC on")) from None
         self.host, self.port = self._listener.host, self._listener.port
+        self.also_on = tuple(also_on)
         self.queue: collections.deque[tuple[float, str, tuple]] = collections.deque(
             maxlen=QUEUE_LEN)
         self.received = 0       # messages queued
@@ -88,10 +103,16 @@ class OscReceiver:
     @property
     def oversized(self) -> int:
         """Datagrams over MAX_OSC_DATAGRAM, dropped before parsing."""
-        return self._listener.oversized
+        return sum(lst.oversized for lst in self._listeners)
+
+    @property
+    def refused(self) -> int:
+        """Datagrams from other machines on an address only this machine may use."""
+        return sum(lst.refused for lst in self._listeners)
 
     def start(self) -> OscReceiver:
-        self._listener.start()
+        for listener in self._listeners:
+            listener.start()
         return self
 
     def feed(self, data: bytes, now: float) -> None:
@@ -120,6 +141,7 @@ class OscReceiver:
         """What was dropped so far, for a status line ("" when nothing was)."""
         parts = [f"{n} {what}" for n, what in ((self.malformed, "malformed"),
                                                (self.oversized, "oversized"),
+                                               (self.refused, "from other machines refused"),
                                                (self.dropped, "dropped (queue full)")) if n]
         return ", ".join(parts)
 
@@ -131,4 +153,5 @@ class OscReceiver:
         return out
 
     def close(self) -> None:
-        self._listener.close()
+        for listener in self._listeners:
+            listener.close()

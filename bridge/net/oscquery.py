@@ -3,22 +3,22 @@
 A small layer over python-zeroconf rather than a dependency on a young OSCQuery package: what we
 need is two mDNS service records and one read-only HTTP JSON tree.
 
-- ``_oscjson._tcp`` points at an HTTP server (loopback) serving the OSCQuery tree, which has a
+- ``_oscjson._tcp`` points at an HTTP server serving the OSCQuery tree, which has a
   ``/tracking/vrsystem`` node: VRChat sends ``/tracking/vrsystem/*/pose`` to apps that list it.
 - ``_osc._udp`` points at our UDP receive port.
 - VRChat itself advertises ``_osc._udp`` as ``VRChat-Client-XXXXXX``; we send to what it
   advertises (it advertises 127.0.0.1).
 
-VRChat's mDNS quirks: it reads the first A record of a service, so every record we publish
-carries exactly one address, 127.0.0.1; and it expects the PTR record in the answer section of
-a response, which is what python-zeroconf sends for a PTR query.
-
-mDNS runs on the loopback interface by default (``interfaces="loopback"``); ``"all"`` also
-announces on the local network for setups where VRChat does not hear loopback multicast (the
-session notes warn of it). Either way, every record points at 127.0.0.1 (or at the receive
-port's address when one is configured) and the HTTP server listens on loopback only; zeroconf's
-own socket binds UDP 5353 on all addresses (needed to receive multicast) and joins the group on
-the chosen interfaces only. zeroconf drops mDNS packets over 8966 bytes itself.
+Where VRChat can see it: VRChat's mDNS library (MeaMod.DNS) ignores loopback interfaces, and
+VRChat sends its OSC to the address of the ``_oscjson._tcp`` record it found, at HOST_INFO's
+OSC_PORT (vrchat-community/osc#169; vrc-oscquery-lib's discovery). So by default
+(``interfaces="all"``) the records carry this PC's network address (``lan_host``), announced on
+every interface, and the tree and the receive port listen on that address too, taking only
+this machine's own connections and datagrams (docs/security.md); ``"loopback"`` keeps
+everything on 127.0.0.1. VRChat reads the first A record of a service, so every record carries
+exactly one address, and it expects the PTR record in the answer section of a response, which
+is what python-zeroconf sends for a PTR query. zeroconf's own socket binds UDP 5353 on all
+addresses (needed to receive multicast); it drops mDNS packets over 8966 bytes itself.
 """
 
 from __future__ import annotations
@@ -46,6 +46,10 @@ VRCHAT_PREFIX = "VRChat-Client-"
 LOOPBACK = "127.0.0.1"
 INTERFACE_CHOICES = ("loopback", "all")
 ACCESS_NONE, ACCESS_READ, ACCESS_WRITE, ACCESS_READWRITE = 0, 1, 2, 3
+# the attributes the OSCQuery proposal defines (HOST_INFO is answered on its own)
+ATTRIBUTES = frozenset({"FULL_PATH", "CONTENTS", "TYPE", "ACCESS", "VALUE", "RANGE",
+                        "DESCRIPTION", "TAGS", "EXTENDED_TYPE", "UNIT", "CRITICAL", "CLIPMODE",
+                        "OVERLOADS"})
 
 
 @dataclass(frozen=True)
@@ -103,10 +107,17 @@ class _Handler(LimitedRequestHandler):
             return
         if url.query:
             attr = url.query.upper()
-            if attr not in node:
-                self.send_error(204 if attr == "VALUE" else 400, "no such attribute")
+            if attr not in ATTRIBUTES:
+                self.send_error(400, "not an OSCQuery attribute")
                 return
-            self._json({attr: node[attr]})
+            if attr == "VALUE" and not node.get("ACCESS", 0) & ACCESS_READ:
+                # the spec: no value to read (ACCESS 0 or write-only) is 204 No Content
+                self.send_response(204)
+                self.send_header("Content-Length", "0")
+                self.end_headers()
+                return
+            # the spec's own example: a pure container asked for its TYPE answers { }
+            self._json({attr: node[attr]} if attr in node else {})
             return
         self._json(node)
 
@@ -126,6 +137,18 @@ class _OscQueryHttpServer(LocalHTTPServer):
     daemon_threads = True
     tree: dict[str, Any]
     host_info: dict[str, Any]
+    allow: Callable[[str], bool] | None = None
+    refused = 0
+
+    def verify_request(self, request: Any, client_address: Any) -> bool:
+        """A local-network address that only this machine may use: a connection from
+        anywhere else is closed unanswered (and counted)."""
+        if self.allow is not None and not self.allow(client_address[0]):
+            self.refused += 1
+            log.info("OSCQuery: refused a connection from %s, which is not this machine",
+                     client_address[0])
+            return False
+        return True
 
 
 MDNS_PORT = 5353
@@ -160,43 +183,69 @@ class Mdns:
 
 
 class OscQueryAdvertiser:
-    """Serves the OSCQuery tree on loopback HTTP and publishes both mDNS records."""
+    """Serves the OSCQuery tree over HTTP and publishes both mDNS records.
+
+    ``lan_host``: the local-network address to announce (VRChat's mDNS does not hear loopback,
+    and VRChat sends to the ``_oscjson._tcp`` record's address, vrchat-community/osc#169). The
+    tree is then served there too, at the same port, and both records and HOST_INFO carry that
+    address, never 127.0.0.1. Unless ``lan_open`` (a Quest, which is another machine), only
+    this machine may connect there (``allow``). Without ``lan_host`` everything is loopback.
+    """
 
     def __init__(self, mdns: Mdns, name: str, osc_port: int, nodes: Sequence[OscNode],
                  http_port: int = 0, publish_json: bool = True,
-                 osc_host: str = LOOPBACK) -> None:
+                 osc_host: str = LOOPBACK, lan_host: str | None = None,
+                 allow: Callable[[str], bool] | None = None) -> None:
         from zeroconf import ServiceInfo
 
         self.mdns = mdns
         self.name = name
         self.osc_port = osc_port
-        try:
-            self._http = _OscQueryHttpServer((LOOPBACK, http_port), _Handler)
-        except OSError as e:
-            raise ConfigError(bind_failure(LOOPBACK, http_port, "tcp", e,
-                                           "choose another port (0: any free one)",
-                                           "the OSCQuery tree",
-                                           lead="cannot serve OSCQuery on")) from None
-        self._http.tree = build_tree(nodes)
-        self._http.host_info = {
-            "NAME": name, "OSC_IP": osc_host, "OSC_PORT": osc_port, "OSC_TRANSPORT": "UDP",
+        self._servers: list[_OscQueryHttpServer] = []
+        tree = build_tree(nodes)
+        advertised = lan_host or osc_host
+        host_info = {
+            "NAME": name, "OSC_IP": advertised, "OSC_PORT": osc_port, "OSC_TRANSPORT": "UDP",
             "EXTENSIONS": {"ACCESS": True, "CLIPMODE": False, "RANGE": False, "TYPE": True,
                            "VALUE": False},
         }
-        self.http_port = self._http.server_address[1]
-        self._thread = threading.Thread(target=self._http.serve_forever, name="oscquery-http",
-                                        daemon=True)
+        for host in (LOOPBACK, *([lan_host] if lan_host and lan_host != LOOPBACK else [])):
+            try:
+                server = _OscQueryHttpServer((host, http_port), _Handler)
+            except OSError as e:
+                for done in self._servers:
+                    done.server_close()
+                raise ConfigError(bind_failure(host, http_port, "tcp", e,
+                                               "choose another port (0: any free one)",
+                                               "the OSCQuery tree",
+                                               lead="cannot serve OSCQuery on")) from None
+            server.tree, server.host_info = tree, host_info
+            if host != LOOPBACK:
+                server.allow = allow
+            self._servers.append(server)
+            http_port = server.server_address[1]       # the LAN one takes the same port
+        self._http = self._servers[0]
+        self.http_port = http_port
+        self.lan_host = lan_host
+        self._threads = [threading.Thread(target=srv.serve_forever, name="oscquery-http",
+                                          daemon=True) for srv in self._servers]
         host = f"{name.lower()}.local."
         self._infos = [ServiceInfo(OSC_UDP, f"{name}.{OSC_UDP}",
-                                   addresses=[socket.inet_aton(osc_host)], port=osc_port,
+                                   addresses=[socket.inet_aton(advertised)], port=osc_port,
                                    server=host)]
         if publish_json:
             self._infos.append(ServiceInfo(OSC_JSON, f"{name}.{OSC_JSON}",
-                                           addresses=[socket.inet_aton(LOOPBACK)],
+                                           addresses=[socket.inet_aton(lan_host or LOOPBACK)],
                                            port=self.http_port, server=host))
 
+    @property
+    def refused(self) -> int:
+        """Connections to the local-network address from other machines, closed unanswered."""
+        return sum(srv.refused for srv in self._servers)
+
     def start(self) -> OscQueryAdvertiser:
-        self._thread.start()
+        for thread in self._threads:
+            thread.start()
         for info in self._infos:
             self.mdns.zc.register_service(info, allow_name_change=True)
         # Another service may already have had the name: keep what was registered.
@@ -212,10 +261,11 @@ class OscQueryAdvertiser:
         for info in self._infos:
             with contextlib.suppress(Exception):
                 self.mdns.zc.unregister_service(info)
-        if self._thread.is_alive():     # shutdown() would wait for ever on a server not serving
-            self._http.shutdown()
-            self._thread.join(timeout=5)
-        self._http.server_close()
+        for srv, thread in zip(self._servers, self._threads, strict=True):
+            if thread.is_alive():     # shutdown() would wait for ever on a server not serving
+                srv.shutdown()
+                thread.join(timeout=5)
+            srv.server_close()
 
 
 def unique_name(prefix: str) -> str:

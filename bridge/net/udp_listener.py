@@ -2,8 +2,10 @@
 the mock VRChat). The callback runs in that thread; it must hand work to the tick through a
 queue, never act on the service itself.
 
-A datagram larger than ``max_datagram`` is counted and dropped before the callback sees it, and
-a callback that raises is counted and logged: no datagram can stop the thread.
+A datagram larger than ``max_datagram`` is counted and dropped before the callback sees it, so
+is one from a sender ``allow`` refuses (a port on a local-network address that only this
+machine may use), and a callback that raises is counted and logged: no datagram can stop the
+thread.
 """
 
 from __future__ import annotations
@@ -29,10 +31,14 @@ class UdpListener:
     def __init__(self, host: str, port: int, handler: Callable[[bytes, float], None],
                  name: str, recv_buffer: int | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 max_datagram: int = MAX_DATAGRAM) -> None:
+                 max_datagram: int = MAX_DATAGRAM,
+                 allow: Callable[[str], bool] | None = None) -> None:
         """Bind now (so a taken port fails at start-up); ``start()`` begins receiving.
-        Raises OSError from bind unchanged: the caller words the message."""
+        Raises OSError from bind unchanged: the caller words the message. ``allow(sender
+        address)``: False drops the datagram unread (counted in ``refused``)."""
         self._handler = handler
+        self._allow = allow
+        self.refused = 0            # datagrams from a sender ``allow`` refused
         self._clock = clock
         self.name = name
         self.max_datagram = max_datagram
@@ -67,7 +73,7 @@ class UdpListener:
         bufsize = min(self.max_datagram + 1, MAX_DATAGRAM)
         while not self._stop.is_set():
             try:
-                data, _ = self._sock.recvfrom(bufsize)
+                data, sender = self._sock.recvfrom(bufsize)
             except TimeoutError:
                 continue
             except OSError as e:
@@ -75,6 +81,11 @@ class UdpListener:
                     return
                 if e.errno in (errno.EMSGSIZE, WSAEMSGSIZE):
                     self._oversized()
+                continue
+            if self._allow is not None and not self._allow(sender[0]):
+                self.refused += 1
+                self._throttled("refused", "%s on %s:%d: dropped a datagram from %s, which "
+                                "is not this machine; %d so far", sender[0], self.refused)
                 continue
             if len(data) > self.max_datagram:
                 self._oversized()
