@@ -134,11 +134,16 @@ def test_travel_mode_sends_the_travelled_pose_and_no_input():
     assert hip[-1][2] - hip[0][2] > 0.8          # the hip tracker walks forward
 
 
-def test_head_yaw_is_a_snap_not_a_stream():
+def test_without_a_headset_the_head_is_only_sent_to_align():
+    """Issue 17: VRChat aligns the trackers' space on every head position it gets ("fully
+    aligned per frame (no lerp)", its trackers doc), so an estimated head streamed every tick
+    would make the trackers follow the real headset (a crouch would sink the feet). Without a
+    headset pose the head goes out only with an alignment: at start, on a few ticks against
+    UDP loss. (VRChat cannot run here: what it does with them is its documentation's word.)"""
     mock, _, _ = run_into_mock("stand", 4.0)
-    # 2 s of estimate: one single message at the start (the next is due after 5 s)
-    assert mock.stats["/tracking/trackers/head/rotation"].count == 1
-    assert mock.stats["/tracking/trackers/head/position"].count > 150
+    assert mock.stats["/tracking/trackers/head/rotation"].count == 3
+    assert mock.stats["/tracking/trackers/head/position"].count == 3
+    assert mock.stats["/tracking/trackers/1/position"].count > 150
 
 
 def _rig(est, t):
@@ -227,7 +232,7 @@ def test_pause_zeroes_the_axes_and_stops_sending():
         svc.close()
 
 
-def test_head_yaw_snaps_once_without_a_headset_and_again_on_resume():
+def test_the_alignment_is_sent_again_on_resume():
     from bridge.service import CMD_RESUME
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
@@ -239,7 +244,7 @@ def test_head_yaw_snaps_once_without_a_headset_and_again_on_resume():
             clock[0] += 0.01
             svc.tick()
         settle(mock)
-        assert mock.stats["/tracking/trackers/head/rotation"].count == 1
+        assert mock.stats["/tracking/trackers/head/rotation"].count == 3    # never periodic
         svc.commands.put(CMD_PAUSE)
         svc.tick()
         svc.commands.put(CMD_RESUME)
@@ -247,11 +252,11 @@ def test_head_yaw_snaps_once_without_a_headset_and_again_on_resume():
             clock[0] += 0.01
             svc.tick()
         settle(mock)
-        assert mock.stats["/tracking/trackers/head/rotation"].count == 2
+        assert mock.stats["/tracking/trackers/head/rotation"].count == 6
         svc.close()
 
 
-def test_with_a_headset_the_head_is_its_pose_and_yaw_resnaps_every_5_s():
+def test_with_a_headset_the_head_is_its_pose_every_tick_and_the_yaw_only_at_start():
     from bridge.estimator.rig import TrackedPoses
     from bridge.geometry import quat_rotate, yaw_quat
     from bridge.sinks.base import Tick
@@ -270,8 +275,11 @@ def test_with_a_headset_the_head_is_its_pose_and_yaw_resnaps_every_5_s():
         sink.close()
         settle(mock)
         rots = mock.values("/tracking/trackers/head/rotation")
-        assert len(rots) == 3                                     # at 0, 5 and 10 s
+        # on the first ticks only: VRChat eases its yaw towards each one, and a re-send while
+        # the head turns would lock in the pose's latency (SlimeVR sends it on reset only)
+        assert len(rots) == 3
         assert rots[0] == pytest.approx((0.0, 30.0, 0.0), abs=1e-4)
+        assert mock.stats["/tracking/trackers/head/position"].count == 1100
         # the head-bone root: 10 cm below and 8 cm behind the headset, in its own frame
         off = quat_rotate(yaw_quat(30.0), (0.0, -0.10, -0.08))
         want = (0.2 + off[0], 1.62 + off[1], 0.1 + off[2])

@@ -49,7 +49,7 @@ HEAD_YAW_SNAP = "snap"      # single messages, far apart: each one snaps the ali
 HEAD_YAW_STREAM = "stream"  # every tick: VRChat eases towards it
 HEAD_YAW_OFF = "off"
 HEAD_YAW_POLICIES = (HEAD_YAW_SNAP, HEAD_YAW_STREAM, HEAD_YAW_OFF)
-HEAD_SNAP_PERIOD_S = 5.0    # > VRChat's 300 ms stream window, so each message is a snap
+ALIGN_REPEATS = 3           # an alignment goes out on this many ticks (UDP may lose one)
 STALE_S = 0.3               # no frame for this long: the axes go to 0
 ZERO_REPEATS = 3            # UDP may lose one: the final zeros are sent this many times
 # From a headset's pose (between the eyes) to the head-bone root, in the headset's own frame:
@@ -109,7 +109,7 @@ class VRChatSink(Sink):
         self._axes_last_sent: Axes | None = None
         self._axes_last_sent_at = 0.0
         self._last_write_wall: float | None = None
-        self._next_head_snap: float | None = None
+        self._align_left = ALIGN_REPEATS   # ticks that still carry the alignment
         self._head_was_real = False
         self._closed = False
 
@@ -122,12 +122,12 @@ class VRChatSink(Sink):
         """Send to another address from now on (OSCQuery found VRChat elsewhere)."""
         self._sender.retarget(host, port)
         self.target_note = note
-        self._next_head_snap = None   # a new receiver needs the alignment again
+        self._align_left = ALIGN_REPEATS   # a new receiver needs the alignment again
         log.info("VRChat OSC: sending to %s:%d%s", host, port, f" ({note})" if note else "")
 
     def realign(self) -> None:
         """Send the head alignment again on the next tick (recentre)."""
-        self._next_head_snap = None
+        self._align_left = ALIGN_REPEATS
 
     # -- poses ----------------------------------------------------------------------------------
     def tracker_poses(self, rig: RigFrame) -> dict[str, Pose]:
@@ -183,9 +183,15 @@ class VRChatSink(Sink):
                 msgs += enc.pose_messages(tracker, p)
         head = self._checked("head", poses["head"]) if poses else None
         if head is not None:
-            msgs += enc.pose_messages("head", head, with_rotation=False)
             real_head = rig.measured is not None and rig.measured.head is not None
-            if self._head_yaw_due(now, real_head):
+            align = self._alignment_due(real_head)
+            # VRChat aligns the trackers' space on the head position every frame it gets one
+            # (its trackers doc: "fully aligned per frame (no lerp)"), so only a measured head
+            # goes out every tick; an estimated one only with an alignment, so that the real
+            # headset's crouch or lean does not carry every tracker with it
+            if real_head or align:
+                msgs += enc.pose_messages("head", head, with_rotation=False)
+            if self.head_yaw == HEAD_YAW_STREAM or (self.head_yaw == HEAD_YAW_SNAP and align):
                 msgs.append(enc.head_yaw_message(head.yaw_deg))
         send_axes = False
         if self.mode == MODE_INPUT:
@@ -205,19 +211,16 @@ class VRChatSink(Sink):
             if send_axes:
                 self._axes_sent(self.axes, now)
 
-    def _head_yaw_due(self, now: float, real_head: bool) -> bool:
-        """Snap: once at start, after a retarget, a resume or a recentre; repeated every 5 s
-        only when the head is a real headset pose. A synthetic head faces forward (yaw 0), and
-        re-snapping to it would turn the trackers towards wherever the user looks."""
-        if self.head_yaw == HEAD_YAW_STREAM:
-            return True
-        if self.head_yaw == HEAD_YAW_OFF:
-            return False
-        if real_head != self._head_was_real:     # a headset appeared or went stale: re-align
+    def _alignment_due(self, real_head: bool) -> bool:
+        """An alignment goes out at start, after a retarget, a resume or a recentre, and when a
+        headset appears or goes stale, on ALIGN_REPEATS ticks; never periodically, as
+        SlimeVR sends its yaw only on a reset: VRChat eases its yaw towards what it gets, and a
+        re-send while the head turns would lock in the pose's latency."""
+        if real_head != self._head_was_real:
             self._head_was_real = real_head
-            self._next_head_snap = None
-        if self._next_head_snap is None or (real_head and now >= self._next_head_snap):
-            self._next_head_snap = now + HEAD_SNAP_PERIOD_S
+            self._align_left = ALIGN_REPEATS
+        if self._align_left > 0:
+            self._align_left -= 1
             return True
         return False
 
@@ -272,7 +275,7 @@ class VRChatSink(Sink):
             self._send_axes(ZERO, ZERO_REPEATS)
 
     def _resume(self) -> None:
-        self._next_head_snap = None
+        self._align_left = ALIGN_REPEATS
 
     def state(self) -> str:
         note = f" ({self.target_note})" if self.target_note else ""
