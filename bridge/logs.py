@@ -25,7 +25,11 @@ FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 
 class ThrottleFilter(logging.Filter):
-    """Lets a given message through at most once per ``period_s``, counting the rest."""
+    """Lets a given message through at most once per ``period_s``, counting the rest.
+
+    One instance serves the console and the log file: each record is judged once (the first
+    handler that asks) and every other handler gets the same answer, so the file never takes
+    the console's copy of a record for a repeat."""
 
     def __init__(self, period_s: float = THROTTLE_S,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -33,8 +37,17 @@ class ThrottleFilter(logging.Filter):
         self.period_s = period_s
         self._clock = clock
         self._seen: dict[tuple[str, str, str], tuple[float, int]] = {}
+        self._mark = f"_throttle_{id(self)}"     # this filter's verdict, kept on the record
 
     def filter(self, record: logging.LogRecord) -> bool:
+        judged = record.__dict__.get(self._mark)
+        if judged is not None:
+            return judged
+        passed = self._judge(record)
+        record.__dict__[self._mark] = passed
+        return passed
+
+    def _judge(self, record: logging.LogRecord) -> bool:
         # the same message: same logger, same format string and the same first argument (the
         # sink or the port it is about), whatever the varying details after it
         first = str(record.args[0]) if isinstance(record.args, tuple) and record.args else ""

@@ -50,5 +50,37 @@ def test_a_run_writes_the_log_file(isolated_config):
     log = (isolated_config / "logs" / "slipper-bridge.log").read_text()
     assert "standing baseline taken" in log                  # INFO goes to the file
     assert "standing baseline taken" not in r.stderr         # the console stays quiet
-    # nothing listens on port 9: the send errors are throttled, not one line per tick
-    assert log.count("ConnectionRefusedError") <= 2
+    # nothing listens on port 9: said once, not one line per tick (and not as an error)
+    assert log.count("nothing listens on 127.0.0.1:9") == 1, log
+
+
+def test_warnings_and_errors_reach_the_file_with_a_console_attached(isolated_config):
+    """Issue 18: one throttle serves the console and the file; it must judge each record once,
+    or the file takes the console's copy for a repeat and drops it."""
+    from bridge.logs import setup_logging
+
+    root = logging.getLogger()
+    saved = list(root.handlers)
+    try:
+        path = setup_logging(0)
+        logging.getLogger("bridge.test").warning("a warning for %s", "both")
+        logging.getLogger("bridge.test").error("an error", extra={"file_only": True})
+        for h in root.handlers:
+            h.flush()
+        text = path.read_text()
+        assert text.count("a warning for both") == 1
+        assert text.count("an error") == 1
+    finally:
+        for h in list(root.handlers):
+            root.removeHandler(h)
+            h.close()
+        for h in saved:
+            root.addHandler(h)
+
+
+def test_a_start_up_error_is_in_the_log_file(isolated_config):
+    r = subprocess.run([sys.executable, "-m", "bridge", "run", "--source", "nosuch://x"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and "error:" in r.stderr
+    log = (isolated_config / "logs" / "slipper-bridge.log").read_text()
+    assert "nosuch" in log

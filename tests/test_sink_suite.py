@@ -118,7 +118,8 @@ class SinkSuite:
         svc = Service(SimSource("walk_forward", seconds=2.0, paced=False), [sink])
         svc.run()                                   # closing (shutdown messages) included
         assert svc.stats.frames == 450              # every frame went through the tick
-        assert sink.errors > 0 and sink.last_error_refused
+        # nobody listening is where a user starts, not an error: counted apart, said once
+        assert sink.refused > 0 and sink.errors == 0 and sink.last_error_refused
         assert sink.health() == HEALTH_NO_RECEIVER
 
 

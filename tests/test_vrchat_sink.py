@@ -172,6 +172,21 @@ def test_a_nan_pose_is_never_sent_the_last_valid_one_is():
         assert sink.held == 3 and sink.errors == 0
 
 
+def test_with_no_vrchat_the_status_says_nothing_listens_there_not_an_error():
+    from tests.helpers import closed_udp_port
+
+    port = closed_udp_port()
+    sink = VRChatSink("127.0.0.1", port)
+    svc = Service(SimSource("walk_forward", seconds=30.0, paced=True, speed=2.0), [sink])
+    end = time.monotonic() + 10
+    while "nothing listens" not in sink.state() and time.monotonic() < end:
+        svc.tick()
+    assert (f"nothing listens on 127.0.0.1:{port} (is VRChat running with OSC on?)"
+            in sink.state())
+    assert "error" not in sink.state() and sink.errors == 0
+    svc.close()
+
+
 def test_a_receiver_that_is_down_never_stops_the_service():
     # a port nobody listens on: Linux answers each datagram with ICMP port unreachable, which
     # makes the next send on the connected socket raise ConnectionRefusedError
@@ -182,7 +197,8 @@ def test_a_receiver_that_is_down_never_stops_the_service():
     svc = Service(SimSource("walk_forward", seconds=2.0, paced=False), [sink])
     svc.run()
     assert svc.stats.frames == 450               # every frame went through the tick
-    assert sink.errors > 10 and "ConnectionRefused" in sink.last_error
+    # issue 18: no receiver is not an error; the status says where nothing listens, and why
+    assert sink.refused > 10 and sink.errors == 0
     assert sink.written > 0                      # the sends in between still went out
 
 

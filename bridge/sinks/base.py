@@ -21,6 +21,7 @@ log = logging.getLogger(__name__)
 ERROR_LOG_INTERVAL_S = 5.0
 RATE_WINDOW_S = 1.0
 HEALTH_WINDOW_S = 3.0   # an error this recent still colours the sink's health
+REFUSED_RECENT_S = 1.0  # a refused send this recent: nobody listens at the target now
 
 HEALTH_OK = "ok"
 HEALTH_NO_RECEIVER = "no receiver"
@@ -45,6 +46,7 @@ class Sink:
     ``_idle`` (no frame arrived this tick), ``_pause``/``_resume`` and ``close``."""
 
     name = "sink"
+    receiver_hint = ""     # what to check when nobody listens, e.g. "is VRChat running?"
 
     def __init__(self, rate_hz: float | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -55,7 +57,9 @@ class Sink:
         self.errors = 0
         self.last_error: str | None = None
         self.last_error_t: float | None = None
-        self.last_error_refused = False   # a connection error: nobody listens at the target
+        self.last_error_refused = False   # the last failed send was refused: no receiver
+        self.refused = 0                  # sends refused: nobody listens (not an error)
+        self.refused_t: float | None = None
         self._last_log_t: float | None = None
         self._suppressed = 0
         self.paused = False
@@ -108,12 +112,23 @@ class Sink:
         try:
             fn(*args)
             return True
+        except ConnectionError:
+            # refused / reset (Windows reports a closed UDP port as a reset): nobody listens,
+            # which is where a user starts (VRChat not running yet), not a fault of ours
+            now = self._clock()
+            if self.refused_t is None or now - self.refused_t > HEALTH_WINDOW_S:
+                log.info("%s: nothing listens on %s%s", self.name,
+                         getattr(self, "target", "its target"),
+                         f" ({self.receiver_hint})" if self.receiver_hint else "")
+            self.refused += 1
+            self.refused_t = now
+            self.last_error_refused = True
+            return False
         except Exception as e:  # a sink must never take the tick down
             self.errors += 1
             self.last_error = f"{type(e).__name__}: {e}"
             self.last_error_t = self._clock()
-            # refused / reset (Windows reports a closed UDP port as a reset): no receiver
-            self.last_error_refused = isinstance(e, ConnectionError)
+            self.last_error_refused = False
             self._log_error(self._clock())
             return False
 
@@ -144,16 +159,28 @@ class Sink:
     def health(self) -> str:
         """HEALTH_OK, HEALTH_NO_RECEIVER (sends refused lately) or HEALTH_ERROR (other errors
         lately), for the tray's icon."""
+        now = self._clock()
         t = self.last_error_t
-        if t is None or self._clock() - t > HEALTH_WINDOW_S:
-            return HEALTH_OK
-        return HEALTH_NO_RECEIVER if self.last_error_refused else HEALTH_ERROR
+        if t is not None and now - t <= HEALTH_WINDOW_S:
+            return HEALTH_ERROR
+        if self.refused_t is not None and now - self.refused_t <= HEALTH_WINDOW_S:
+            return HEALTH_NO_RECEIVER
+        return HEALTH_OK
+
+    def no_receiver(self) -> str:
+        """"nothing listens on HOST:PORT (hint)" while sends are refused, else ""."""
+        t = self.refused_t
+        if t is None or self._clock() - t > REFUSED_RECENT_S:
+            return ""
+        hint = f" ({self.receiver_hint})" if self.receiver_hint else ""
+        return f"nothing listens on {getattr(self, 'target', 'its target')}{hint}"
 
     def counts_note(self) -> str:
         """", N errors, M held" for the status line (empty when all is well)."""
         held = getattr(self, "held", 0)
+        missing = self.no_receiver()
         return (f", {self.errors} errors" if self.errors else "") + (
-            f", {held} held" if held else "")
+            f", {held} held" if held else "") + (f"; {missing}" if missing else "")
 
     def state(self) -> str:
         """A few words for the status line."""

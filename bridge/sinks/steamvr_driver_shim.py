@@ -114,11 +114,13 @@ class VMTSink(Sink):
         if self.unavailable and alive:
             self.driver_state += f", {self.unavailable}"
 
+    def no_receiver(self) -> str:
+        return ""       # the driver's state says it, in VMT's terms
+
     def _driver_from_sends(self) -> None:
         """Without the status port: a driver that does not run refuses our datagrams."""
-        t = self.last_error_t
-        if self.last_error_refused and t is not None and (
-                self._clock() - t <= REFUSED_RECENT_S):
+        t = self.refused_t
+        if t is not None and self._clock() - t <= REFUSED_RECENT_S:
             self.driver_state = (f"no VMT driver listens on {self.target} (is SteamVR running "
                                  "with VMT?)")
         elif self.written:

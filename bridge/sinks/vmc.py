@@ -43,6 +43,7 @@ CONTROLLER_SERIALS = {"left_hand": "slipper-left-controller",
 
 class VMCSink(Sink):
     name = "vmc"
+    receiver_hint = "is the VMC app running and receiving?"
 
     def __init__(self, host: str = "127.0.0.1", port: int | None = None,
                  target: str = TARGET_PERFORMER, rate_hz: float | None = DEFAULT_RATE_HZ,

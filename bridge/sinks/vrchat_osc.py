@@ -73,6 +73,7 @@ class TrackerIds:
 
 class VRChatSink(Sink):
     name = "vrchat"
+    receiver_hint = "is VRChat running with OSC on?"
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_SEND_PORT,
                  mode: str = MODE_INPUT, rate_hz: float | None = None,
