@@ -45,6 +45,30 @@ log = logging.getLogger("bridge")
 
 # -- arguments ----------------------------------------------------------------------------------
 
+def _number(kind: Callable[[str], float], lo: float, hi: float, what: str,
+            lo_open: bool = False) -> Callable[[str], float]:
+    """An argparse type: a number within [lo, hi] (``lo_open``: above lo), or one line saying
+    what it must be, under the option's own name."""
+
+    def parse(text: str) -> float:
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not (lo < v if lo_open else lo <= v) or not v <= hi or v != v:
+            raise argparse.ArgumentTypeError(f"{text}: {what}")
+        return v
+
+    return parse
+
+
+SECONDS = _number(float, 0.0, 1e7, "expected a duration above 0 seconds", lo_open=True)
+COUNTDOWN = _number(float, 0.0, 600.0, "expected 0 to 600 seconds")
+HEIGHT = _number(float, 0.8, 2.5, "not a plausible body height (0.8-2.5 m)")
+MASS = _number(float, 0.0, 500.0, "expected a mass above 0 kg", lo_open=True)
+PORT = _number(int, 1, 65535, "not a port (1-65535)")
+BAUD = _number(int, 1, 10_000_000, "expected a baud rate above 0")
+
 def _add_estimator_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", metavar="FILE",
                    help="calibration JSON (raw-count sources default to the one 'calibrate' "
@@ -52,12 +76,12 @@ def _add_estimator_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=MODES,
                    help="estimator mode: paper (the faithful baseline, default) or improved "
                         "(docs/algorithm.md)")
-    p.add_argument("--height", type=float, metavar="M", help="your height in metres (1.70)")
+    p.add_argument("--height", type=HEIGHT, metavar="M", help="your height in metres (1.70)")
 
 
 def _add_live_args(p: argparse.ArgumentParser, source_help: str) -> None:
     p.add_argument("--source", metavar="URL", help=source_help)
-    p.add_argument("--seconds", type=float, metavar="N", help="stop after N seconds")
+    p.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
     p.add_argument("--config", metavar="FILE", help="a slipper-bridge TOML configuration")
     p.add_argument("--vrchat", metavar="HOST:PORT",
                    help="send VRChat OSC here (default: found by OSCQuery, else 127.0.0.1:9000)")
@@ -91,13 +115,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="simulated slippers -> estimator -> VRChat OSC -> a "
                                        "built-in mock VRChat, shown live (~30 s)")
-    demo.add_argument("--seconds", type=float, metavar="N", help="stop after N seconds")
+    demo.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
     demo.add_argument("--source", default=DEMO_SOURCE, metavar="URL",
                       help="default: %(default)s")
     demo.add_argument("--vrchat-mode", choices=("input", "travel"), default="input")
     demo.add_argument("--dashboard", action="store_true",
                       help="also serve the live dashboard (open the URL it prints)")
-    demo.add_argument("--dashboard-port", type=int, default=8765, metavar="PORT")
+    demo.add_argument("--dashboard-port", type=PORT, default=8765, metavar="PORT")
 
     run = sub.add_parser("run", help="run the bridge live")
     _add_live_args(run, f"sim://SCENARIO, replay://FILE.csv (default: {DEFAULT_SOURCE})")
@@ -106,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     tray = sub.add_parser("tray", help="run the bridge in the background with a tray icon and "
                                        "menu (extra 'tray')")
     _add_live_args(tray, f"default: the config file's, else {DEFAULT_SOURCE}")
-    tray.add_argument("--countdown", type=float, default=3.0, metavar="S",
+    tray.add_argument("--countdown", type=COUNTDOWN, default=3.0, metavar="S",
                       help="calibration from the menu: seconds to get ready before each step "
                            "(default: %(default)s)")
 
@@ -127,32 +151,32 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--walk", action="store_true",
                      help="end with 12 s of stepping in place, so the improved estimator "
                           "knows your own roll-over from the first step")
-    cal.add_argument("--mass", type=float, metavar="KG",
+    cal.add_argument("--mass", type=MASS, metavar="KG",
                      help="your body mass; sets the scale of raw-count sources")
     cal.add_argument("--out", metavar="FILE",
                      help="where to write it (default: the config's source.calibration, else "
                           f"{default_calibration_path()})")
-    cal.add_argument("--cell-mass", type=float, metavar="KG",
+    cal.add_argument("--cell-mass", type=MASS, metavar="KG",
                      help="a reference mass to set each cell's own scale (raw-count sources): "
                           "you put it over each of the 8 cells in turn")
-    cal.add_argument("--countdown", type=float, default=3.0, metavar="S",
+    cal.add_argument("--countdown", type=COUNTDOWN, default=3.0, metavar="S",
                      help="seconds to get ready before each step (default: %(default)s)")
 
     mock = sub.add_parser("mock-vrchat", help="listen like VRChat, validate and show what "
                                               "arrives")
     mock.add_argument("--host", default="127.0.0.1")
-    mock.add_argument("--port", type=int, default=9000)
+    mock.add_argument("--port", type=PORT, default=9000)
     mock.add_argument("--oscquery", action="store_true",
                       help="advertise as VRChat-Client-... so the bridge finds it")
     mock.add_argument("--oscquery-interfaces", choices=("loopback", "all"), default="loopback")
-    mock.add_argument("--seconds", type=float, metavar="N", help="stop after N seconds")
+    mock.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
 
     ports = sub.add_parser("ports", help="list serial ports and find the slippers among them")
     ports.add_argument("port", nargs="*", help="ports or URLs to probe (default: every serial "
                                                 "port found)")
     ports.add_argument("--no-probe", action="store_true",
                        help="only list; send nothing to the ports")
-    ports.add_argument("--baud", type=int, default=250_000)
+    ports.add_argument("--baud", type=BAUD, default=250_000)
 
     conf = sub.add_parser("config", help="the configuration file: init, show, validate, "
                                          "upgrade, path")
@@ -188,7 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     dash = sub.add_parser("dashboard", help="open the running bridge's live dashboard in the "
                                             "browser")
     dash.add_argument("--config", metavar="FILE", help="the config (its [dashboard] port)")
-    dash.add_argument("--port", type=int, metavar="PORT", help="the dashboard's port")
+    dash.add_argument("--port", type=PORT, metavar="PORT", help="the dashboard's port")
     dash.add_argument("--no-browser", action="store_true",
                       help="only check that it answers and print its address")
     return ap
@@ -588,6 +612,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                               f"one in {default_calibration_path()}; pass --out FILE")
         out = default_calibration_path()
         out.parent.mkdir(parents=True, exist_ok=True)
+    _check_writable(out, "the calibration")     # before the capture, not after it
     tty = sys.stdout.isatty()
     if args.cell_mass is not None and not (math.isfinite(args.cell_mass)
                                            and 0.2 <= args.cell_mass <= 200):
@@ -645,8 +670,26 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_writable(path: Path, what: str) -> None:
+    """A ConfigError now if ``path`` could not be written later: no folder, not a folder, or
+    no permission (a scratch file is made and removed beside it)."""
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise ConfigError(f"{path}: a folder; give a file name for {what}")
+    if not folder.is_dir():
+        raise ConfigError(f"{path}: cannot write {what} there (the folder {folder} does not "
+                          "exist)")
+    import tempfile
+
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".slipper-check-"):
+            pass
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot write {what} there ({e.strerror or e})") from None
+
+
 def cmd_ports(args: argparse.Namespace) -> int:
-    from bridge.ports import list_ports, probe
+    from bridge.ports import list_ports, probe, probe_why
 
     targets = args.port or None
     rows = list_ports() if targets is None else []
@@ -660,10 +703,15 @@ def cmd_ports(args: argparse.Namespace) -> int:
             ident = probe(info.device, args.baud)
             line += f"  -> {ident.describe() if ident else 'no answer (not slippers)'}"
         print(line)
+    rc = 0
     for t in targets or []:
-        ident = probe(t, args.baud)
+        ident, why = probe_why(t, args.baud)
+        if why:
+            print(f"{t:16s} -> cannot open it: {why}")
+            rc = EXIT_USER_ERROR
+            continue
         print(f"{t:16s} -> {ident.describe() if ident else 'no answer (not slippers)'}")
-    return 0
+    return rc
 
 
 def cmd_config(args: argparse.Namespace) -> int:

@@ -364,7 +364,8 @@ def load_config(path: str | Path) -> Config:
                               f"delete it to run with the defaults{_backup_hint(p)}")
         data = tomllib.loads(text)
     except FileNotFoundError:
-        raise ConfigError(f"{p}: no such config file") from None
+        raise ConfigError(f"{p}: no such config file (`slipper-bridge config init` writes one "
+                          "with every default)") from None
     except OSError as e:
         raise ConfigError(f"{p}: cannot read ({e.strerror})") from None
     except tomllib.TOMLDecodeError as e:

@@ -72,6 +72,8 @@ def subject_mass_kg(path: Path) -> float | None:
 
 def load_record(path: str | Path) -> GaitRecord:
     p = Path(path)
+    if not p.is_file():
+        raise BridgeError(f"{p}: no such file" if not p.exists() else f"{p}: not a file")
     try:
         data = np.loadtxt(p)
     except (OSError, ValueError) as e:

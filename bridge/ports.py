@@ -35,12 +35,39 @@ def list_ports() -> list[PortInfo]:
 
 def probe(url: str, baud: int = 250_000, timeout_s: float = PROBE_TIMEOUT_S) -> Identity | None:
     """Ask ``url`` who it is; the Identity of slippers, or None (no answer, not slippers)."""
+    return probe_why(url, baud, timeout_s)[0]
+
+
+def probe_why(url: str, baud: int = 250_000, timeout_s: float = PROBE_TIMEOUT_S
+              ) -> tuple[Identity | None, str]:
+    """``probe``, and why there is no Identity: "" when the port opened but no slippers
+    answered, else why it could not be opened (one line)."""
     import serial
 
     try:
         ser = serial.serial_for_url(url, baudrate=baud, timeout=0.05, write_timeout=0.5)
-    except (serial.SerialException, OSError, ValueError):
-        return None
+    except (serial.SerialException, OSError, ValueError) as e:
+        return None, _open_failure(url, e)
+    return _ask(ser, timeout_s), ""
+
+
+def _open_failure(url: str, e: Exception) -> str:
+    import errno
+
+    err = getattr(e, "errno", None)
+    if err == errno.ENOENT or "No such file" in str(e) or "FileNotFoundError" in str(e):
+        return "no such port"
+    if err == errno.EACCES or "Permission denied" in str(e) or "PermissionError" in str(e):
+        return ("permission denied (on Linux, add your user to the 'dialout' group and log in "
+                "again)")
+    if err == errno.EBUSY or "busy" in str(e).lower():
+        return "in use by another program"
+    return " ".join(str(e).split())[:200] or type(e).__name__
+
+
+def _ask(ser, timeout_s: float) -> Identity | None:  # type: ignore[no-untyped-def]
+    import serial
+
     dec = FrameDecoder()
     try:
         end = time.monotonic() + timeout_s

@@ -288,3 +288,36 @@ def test_replay_and_config_take_the_improved_mode(tmp_path):
     cfg.write_text('version = 2\n[estimator]\nmode = "better"\n')
     r = run("config", "validate", "--config", str(cfg))
     assert r.returncode == 2 and "choose one of paper, improved" in r.stderr
+
+
+# -- issue 18: a newcomer's mistakes get one line that names what to change -----------------------
+@pytest.mark.parametrize(("args", "words"), [
+    (["run", "--seconds", "-1"], "argument --seconds: -1: expected a duration above 0 seconds"),
+    (["run", "--height", "17"], "argument --height: 17: not a plausible body height"),
+    (["demo", "--seconds", "nan"], "argument --seconds: nan"),
+    (["mock-vrchat", "--port", "99999"], "argument --port: 99999: not a port (1-65535)"),
+    (["mock-vrchat", "--host", "nosuch.invalid", "--seconds", "1"],
+     "'nosuch.invalid' is an unknown host name"),
+    (["ports", "/dev/ttyNOPE-slipper"], "/dev/ttyNOPE-slipper"),
+    (["config", "validate", "--config", "nope.toml"], "slipper-bridge config init"),
+    (["import-gaitpdb", "nope.txt", "out.csv"], "nope.txt: no such file"),
+    (["calibrate", "--source", "sim://stand?units=counts", "--out", "no/such/dir/cal.json",
+      "--countdown", "0"], "the folder no/such/dir does not exist"),
+])
+def test_a_mistake_is_one_line_naming_the_option(tmp_path, args, words):
+    r = run(*args, cwd=tmp_path, timeout=30)
+    out = r.stdout + r.stderr
+    assert r.returncode != 0, out
+    assert words in out, out
+    assert "Traceback" not in out
+    if args[0] == "ports":
+        assert "cannot open it: no such port" in out
+    if args[0] == "calibrate":
+        assert "hold" not in out          # refused before the capture, not after it
+
+
+def test_openvr_without_steamvr_is_not_noise_on_the_console(tmp_path):
+    pytest.importorskip("openvr")      # the test extra installs it; SteamVR is not here
+    r = run("run", "--source", "sim://stand?seconds=1&paced=0", *QUIET, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "VR Path Registry" not in r.stdout + r.stderr

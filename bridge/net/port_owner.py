@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import os
+import socket
 import sys
 from pathlib import Path
 
@@ -152,6 +153,10 @@ def bind_failure(host: str, port: int, proto: str, error: OSError, fix: str, pur
     the words before the address)."""
     reason = error.strerror or str(error)
     where = f"{host}:{port} ({proto.upper()}{', ' + purpose if purpose else ''})"
+    if isinstance(error, socket.gaierror):
+        # the name does not resolve: no port would help
+        return (f"{lead} {where}: {host!r} is an unknown host name; give an address of this "
+                "machine (127.0.0.1, or its network address)")
     if error.errno in (errno.EADDRNOTAVAIL, WSAEADDRNOTAVAIL):
         why = f"{host} is not an address of this machine"
     elif _in_use(error) and port:

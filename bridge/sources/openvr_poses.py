@@ -13,7 +13,12 @@ service keeps running on its other sources meanwhile.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from types import ModuleType
 
 from bridge.estimator.rig import TrackedPoses
@@ -24,6 +29,7 @@ from bridge.sources.poses import NO_POSES, PoseSource
 log = logging.getLogger(__name__)
 
 RETRY_S = 5.0
+NATIVE_NOISE = ("Unable to read VR Path Registry",)   # what OpenVR prints without SteamVR
 # SteamVR that was never started has no path registry yet, which reads as "not installed":
 # keep asking, but rarely (each failed init prints a line of the runtime's own).
 NOT_INSTALLED_RETRY_S = 30.0
@@ -37,6 +43,40 @@ _NOT_INSTALLED = ("InitError_Init_PathRegistryNotFound", "InitError_Init_Install
                   "InitError_Init_FileNotFound", "InitError_Init_FactoryNotFound")
 _NOT_RUNNING = ("InitError_Init_NoServerForBackgroundApp", "InitError_Init_NoServerForAppContainer")
 _NO_HEADSET = ("InitError_Init_HmdNotFound", "InitError_Init_HmdNotFoundPresenceFailed")
+
+
+@contextlib.contextmanager
+def native_stderr_to_log() -> Iterator[None]:
+    """OpenVR's C library prints "Unable to read VR Path Registry from ..." to the process's
+    stderr when SteamVR was never installed, every time it is asked: that goes to the log
+    (DEBUG) instead. Anything else written meanwhile is passed on to stderr afterwards."""
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    with tempfile.TemporaryFile() as tmp:
+        with contextlib.suppress(AttributeError, OSError, ValueError):
+            sys.stderr.flush()
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            with contextlib.suppress(AttributeError, OSError, ValueError):
+                sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+            other = []
+            for line in text.splitlines():
+                if line.startswith(NATIVE_NOISE):
+                    log.debug("openvr: %s", line)
+                elif line.strip():
+                    other.append(line)
+            if other and sys.stderr is not None:
+                with contextlib.suppress(OSError, ValueError):
+                    sys.stderr.write("\n".join(other) + "\n")
 
 
 def describe_init_error(e: BaseException) -> str:
@@ -79,7 +119,8 @@ class OpenVRPoses(PoseSource):
             return
         self._next_try = now_s + self.retry_s
         try:
-            self.system = vr.init(vr.VRApplication_Background)
+            with native_stderr_to_log():
+                self.system = vr.init(vr.VRApplication_Background)
         except Exception as e:   # openvr.error_code.InitError_* (or a broken runtime)
             self.system = None
             state = describe_init_error(e)
