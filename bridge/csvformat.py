@@ -10,6 +10,7 @@ Output (``replay --out``): one row per input row, columns ``OUTPUT_COLUMNS`` the
 from __future__ import annotations
 
 import csv
+import logging
 import math
 import os
 from collections.abc import Iterator
@@ -20,6 +21,8 @@ from bridge.errors import CsvFormatError
 from bridge.estimator.rig import RigFrame, TrackedPoses
 from bridge.geometry import Pose, quat_normalize
 from bridge.sensors import CELL_NAMES
+
+log = logging.getLogger(__name__)
 
 INPUT_COLUMNS: tuple[str, ...] = ("t", *CELL_NAMES)
 POSE_PARTS: tuple[tuple[str, str], ...] = (("head", "head"), ("lhand", "left_hand"),
@@ -55,7 +58,9 @@ def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
     """Stream the rows of a load recording, validating as it goes.
 
     Raises CsvFormatError naming the file and line for a missing column, a value that is not a
-    finite number, a short row, or a time that does not increase.
+    finite number, a short row, or a time that does not increase. A bad *last* row is what a
+    recording cut by a crash or a pulled cable ends with: the rows before it are given, with
+    one warning, instead of refusing the whole file.
     """
     p = Path(path)
     try:
@@ -98,40 +103,65 @@ def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
             except StopIteration:
                 return
             except (csv.Error, UnicodeDecodeError) as e:
+                if _at_end(reader):
+                    _cut_warning(p, line + 1, f"unreadable ({e})")
+                    return
                 raise CsvFormatError(f"{p}:{line + 1}: unreadable row ({e})") from None
             line = reader.line_num
             if not row or all(not c.strip() for c in row):
                 continue
-            if len(row) < need:
-                raise CsvFormatError(f"{p}:{line}: the row has {len(row)} fields, the header "
-                                     f"asks for at least {need}")
-            vals = []
-            for col, i in zip(INPUT_COLUMNS, idx, strict=True):
-                cell = row[i].strip()
-                try:
-                    v = float(cell)
-                except ValueError:
-                    raise CsvFormatError(f"{p}:{line}: {col} is {cell!r}, not a number") from None
-                if not math.isfinite(v):
-                    raise CsvFormatError(f"{p}:{line}: {col} is {cell!r}, not a finite number")
-                vals.append(v)
-            t = vals[0]
-            if prev_t is not None and t <= prev_t:
-                raise CsvFormatError(f"{p}:{line}: time {t:g} s does not increase (the row "
-                                     f"before is at {prev_t:g} s)")
-            prev_t = t
-            poses = _row_poses(p, line, row, pose_idx) if pose_idx else None
-            status = 0
-            if status_idx is not None and status_idx < len(row) and row[status_idx].strip():
-                cell = row[status_idx].strip()
-                try:
-                    status = int(cell)
-                except ValueError:
-                    raise CsvFormatError(f"{p}:{line}: status is {cell!r}, not a whole "
-                                         "number") from None
-                if not 0 <= status < 1 << 24:
-                    raise CsvFormatError(f"{p}:{line}: status {status} is outside 0..2^24-1")
-            yield LoadRow(line, t, tuple(vals[1:]), poses, status)
+            try:
+                parsed = _parse_row(p, line, row, idx, need, prev_t, pose_idx, status_idx)
+            except CsvFormatError as e:
+                if _at_end(reader):
+                    _cut_warning(p, line, str(e).split(": ", 2)[-1])
+                    return
+                raise
+            prev_t = parsed.t_s
+            yield parsed
+
+
+def _at_end(reader: Iterator[list[str]]) -> bool:
+    """Whether nothing but blank lines follows (it reads on: call it only before raising)."""
+    return all(not (row and any(c.strip() for c in row)) for row in reader)
+
+
+def _cut_warning(p: Path, line: int, what: str) -> None:
+    log.warning("%s:%d: the last row is cut short (%s): a recording stopped by a crash or "
+                "a pulled cable? Replaying the rows before it", p, line, what)
+
+
+def _parse_row(p: Path, line: int, row: list[str], idx: list[int], need: int,
+               prev_t: float | None, pose_idx: dict, status_idx: int | None) -> LoadRow:
+    if len(row) < need:
+        raise CsvFormatError(f"{p}:{line}: the row has {len(row)} fields, the header "
+                             f"asks for at least {need}")
+    vals = []
+    for col, i in zip(INPUT_COLUMNS, idx, strict=True):
+        cell = row[i].strip()
+        try:
+            v = float(cell)
+        except ValueError:
+            raise CsvFormatError(f"{p}:{line}: {col} is {cell!r}, not a number") from None
+        if not math.isfinite(v):
+            raise CsvFormatError(f"{p}:{line}: {col} is {cell!r}, not a finite number")
+        vals.append(v)
+    t = vals[0]
+    if prev_t is not None and t <= prev_t:
+        raise CsvFormatError(f"{p}:{line}: time {t:g} s does not increase (the row "
+                             f"before is at {prev_t:g} s)")
+    poses = _row_poses(p, line, row, pose_idx) if pose_idx else None
+    status = 0
+    if status_idx is not None and status_idx < len(row) and row[status_idx].strip():
+        cell = row[status_idx].strip()
+        try:
+            status = int(cell)
+        except ValueError:
+            raise CsvFormatError(f"{p}:{line}: status is {cell!r}, not a whole "
+                                 "number") from None
+        if not 0 <= status < 1 << 24:
+            raise CsvFormatError(f"{p}:{line}: status {status} is outside 0..2^24-1")
+    return LoadRow(line, t, tuple(vals[1:]), poses, status)
 
 
 def _row_poses(p: Path, line: int, row: list[str],
