@@ -10,6 +10,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from bridge import __version__
@@ -134,9 +135,27 @@ def build_parser() -> argparse.ArgumentParser:
                       help="calibration from the menu: seconds to get ready before each step "
                            "(default: %(default)s)")
 
-    rec = sub.add_parser("record", help="record loads from a source to CSV (replay's input)")
-    _add_live_args(rec, f"default: {DEFAULT_SOURCE}")
+    rec = sub.add_parser("record", help="record loads from a source to CSV (replay's input); "
+                                        "sends nothing unless asked",
+                         description="Record the slippers' loads (and the headset's pose when "
+                                     "SteamVR runs) to OUT.csv, for replay. Nothing is sent to "
+                                     "VRChat, advertised or served unless asked.")
     rec.add_argument("out", metavar="OUT.csv")
+    rec.add_argument("--source", metavar="URL",
+                     help=f"what to record (default: the config's source, else {DEFAULT_SOURCE})")
+    rec.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
+    rec.add_argument("--force", action="store_true", help="replace OUT.csv if it exists")
+    rec.add_argument("--calibration", metavar="FILE",
+                     help="calibration JSON for a raw-count source (default: the one "
+                          "'calibrate' wrote)")
+    rec.add_argument("--config", metavar="FILE", help="a slipper-bridge TOML configuration")
+    rec.add_argument("--vrchat", metavar="HOST:PORT",
+                     help="also send to VRChat while recording")
+    rec.add_argument("--dashboard", action="store_true",
+                     help="also serve the live dashboard")
+    rec.add_argument("--no-openvr", action="store_true", help="do not read SteamVR's poses")
+    for hidden in ("--no-vrchat", "--no-oscquery"):      # what record always does now
+        rec.add_argument(hidden, action="store_true", help=argparse.SUPPRESS)
 
     rep = sub.add_parser("replay", help="run the estimator offline over a recording")
     rep.add_argument("input", metavar="IN.csv")
@@ -333,13 +352,19 @@ def _start_dashboard(session: object, cfg: Config, args: argparse.Namespace,
                     countdown_s=getattr(args, "countdown", 3.0))
 
 
-def cmd_run(args: argparse.Namespace, record_to: str | None = None) -> int:
+def cmd_run(args: argparse.Namespace, record_to: str | None = None,
+            only_record: bool = False) -> int:
     from bridge.app import build_session
     from bridge.net.udp import parse_host_port
     from bridge.sinks.recorder import RecorderSink
     from bridge.sinks.status import format_status
 
     cfg = _config(args)
+    if only_record:
+        cfg = with_overrides(cfg, vmt={"enabled": False}, vmc={"enabled": False},
+                             dashboard={"enabled": bool(args.dashboard)})
+        if cfg.endpoints:
+            cfg = replace(cfg, endpoints=())
     if record_to and cfg.source.url.startswith("replay://") and _same_file(
             cfg.source.url[len("replay://"):].split("?")[0], record_to):
         raise ConfigError(f"{record_to}: recording over the file being replayed would destroy "
@@ -383,6 +408,20 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None) -> int:
         raise err
     # the bridge ran on, but the recording asked for is incomplete: a script must notice
     return EXIT_RECORDING_STOPPED if recording_failed else 0
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    """``run`` with only the recording: no VRChat, OSCQuery, SteamVR/VMC trackers or dashboard
+    unless asked, and no existing recording replaced without --force."""
+    out = Path(args.out)
+    if out.is_file() and not args.force:
+        raise ConfigError(f"{out}: a recording is already there; --force replaces it, or "
+                          "choose another name")
+    args.no_vrchat = not args.vrchat
+    args.no_oscquery = True
+    args.mode = args.height = None
+    args.vmt = args.vmc = args.vmc_target = args.vrchat_mode = args.vrchat_listen = None
+    return cmd_run(args, record_to=str(out), only_record=True)
 
 
 def cmd_tray(args: argparse.Namespace) -> int:
@@ -842,7 +881,7 @@ def cmd_scenarios() -> int:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "demo": cmd_demo,
     "run": lambda a: cmd_run(a, record_to=a.record),
-    "record": lambda a: cmd_run(a, record_to=a.out),
+    "record": lambda a: cmd_record(a),
     "tray": cmd_tray,
     "replay": cmd_replay,
     "calibrate": cmd_calibrate,

@@ -141,7 +141,8 @@ def test_replay_warns_when_the_baseline_window_is_not_still(tmp_path, gaitpdb_di
 
 def test_malformed_recording_names_the_line(tmp_path):
     bad = tmp_path / "bad.csv"
-    bad.write_text("t,L0,L1,L2,L3,L4,L5,L6,L7\n0,1,1,1,1,1,1,1,1\n0.01,1,1,one,1,1,1,1,1\n")
+    bad.write_text("t,L0,L1,L2,L3,L4,L5,L6,L7\n0,1,1,1,1,1,1,1,1\n0.01,1,1,one,1,1,1,1,1\n"
+                   "0.02,1,1,1,1,1,1,1,1\n")     # not the last row: not a cut end
     r = run("replay", str(bad), "--out", str(tmp_path / "o.csv"))
     assert r.returncode == 2 and f"{bad}:3: L2 is 'one'" in r.stderr
     assert not (tmp_path / "o.csv").exists()          # no half-written output
@@ -321,3 +322,40 @@ def test_openvr_without_steamvr_is_not_noise_on_the_console(tmp_path):
     r = run("run", "--source", "sim://stand?seconds=1&paced=0", *QUIET, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "VR Path Registry" not in r.stdout + r.stderr
+
+
+def test_record_only_records_and_keeps_an_existing_recording(tmp_path):
+    """Issue 18: record sends nothing to VRChat, advertises nothing, serves no dashboard, and
+    replaces an earlier recording only with --force."""
+    from tests.osc_capture import OscCapture
+
+    rec = tmp_path / "take.csv"
+    with OscCapture(9000) if _free_udp(9000) else OscCapture() as vrchat:
+        r = run("record", "--source", "sim://stand?seconds=3&paced=0", "--no-openvr",
+                str(rec), cwd=tmp_path)
+        vrchat.settle(0.5)
+        assert r.returncode == 0, r.stderr
+        assert vrchat.packets == 0 or vrchat.port != 9000
+    assert "OSCQuery" not in r.stdout + r.stderr and "Dashboard" not in r.stdout + r.stderr
+    assert "VRChat OSC ->" not in r.stdout + r.stderr
+    first = rec.read_text()
+    r = run("record", "--source", "sim://step?seconds=1&paced=0", "--no-openvr", str(rec))
+    assert r.returncode == 2 and "--force replaces it" in r.stderr
+    assert rec.read_text() == first
+    r = run("record", "--source", "sim://step?seconds=1&paced=0", "--no-openvr", "--force",
+            str(rec))
+    assert r.returncode == 0 and rec.read_text() != first
+    help_text = run("record", "--help").stdout
+    for unrelated in ("--vmt", "--vmc", "--vrchat-mode", "--vrchat-listen", "--mode"):
+        assert unrelated not in help_text
+
+
+def _free_udp(port):
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
