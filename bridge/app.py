@@ -130,7 +130,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                   vrchat_note: str = "--vrchat",
                   status_stream: TextIO | None = None,
                   extra_sinks: list[Sink] | None = None,
-                  allow_uncalibrated: bool = False) -> Session:
+                  allow_uncalibrated: bool = False,
+                  progress: Callable[[str], None] | None = None) -> Session:
     """Open everything ``cfg`` asks for. On any failure, what was opened is closed again.
 
     Order: the source, the network services (ports may be taken), the sinks, the service, and
@@ -183,6 +184,9 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
 
             host, port, note = _vrchat_target(cfg, vrchat_target, vrchat_note)
             if browser is not None:
+                if progress is not None and cfg.oscquery.discovery_wait_s > 0:
+                    progress(f"looking for VRChat with OSCQuery (up to "
+                             f"{cfg.oscquery.discovery_wait_s:g} s)...")
                 found = browser.wait(cfg.oscquery.discovery_wait_s)
                 if found is not None:
                     host, note = found[0], f"OSCQuery: {found[2]}"

@@ -372,7 +372,7 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
     target = parse_host_port(args.vrchat, 9000) if args.vrchat else None
     calibration = _calibration_for(args, cfg)
     session = build_session(cfg, calibration=calibration, record_to=record_to,
-                            vrchat_target=target)
+                            vrchat_target=target, progress=_note)
     service = session.service
     # from here on a signal stops the service (its first tick sees it), which closes the
     # session: the axes go to 0 and the trackers off whenever it comes

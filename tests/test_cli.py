@@ -359,3 +359,28 @@ def _free_udp(port):
         except OSError:
             return False
     return True
+
+
+def test_the_oscquery_start_says_it_is_looking_for_vrchat():
+    """Issue 18: the start with OSCQuery waits for VRChat; on a terminal it says so first."""
+    master, slave = pty.openpty()
+    p = subprocess.Popen([*BRIDGE, "run", "--source", "sim://stand?seconds=1&paced=0",
+                          "--no-openvr", "--vrchat", "127.0.0.1:9"],
+                         stdout=slave, stderr=slave, stdin=subprocess.DEVNULL)
+    os.close(slave)
+    text = _read_pty(master, 30)
+    p.wait(timeout=30)
+    os.close(master)
+    assert p.returncode == 0, text
+    # --vrchat names the target: nothing to look for
+    assert "looking for VRChat" not in text
+    master, slave = pty.openpty()
+    p = subprocess.Popen([*BRIDGE, "run", "--source", "sim://stand?seconds=1&paced=0",
+                          "--no-openvr"], stdout=slave, stderr=slave, stdin=subprocess.DEVNULL)
+    os.close(slave)
+    text = _read_pty(master, 30)
+    p.wait(timeout=30)
+    os.close(master)
+    assert p.returncode == 0, text
+    first = next(line for line in text.replace("\r", "\n").splitlines() if line.strip())
+    assert first.startswith("looking for VRChat with OSCQuery (up to 1 s)..."), text

@@ -29,6 +29,7 @@ import logging
 import secrets
 import socket
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -244,20 +245,42 @@ class OscQueryAdvertiser:
         return sum(srv.refused for srv in self._servers)
 
     def start(self) -> OscQueryAdvertiser:
+        """Serve the tree now; the records are registered in the background (python-zeroconf
+        probes for a name conflict and announces, 1.5-2 s a record, which the start-up would
+        otherwise wait for: 3.3 s of silence measured with two records)."""
         for thread in self._threads:
             thread.start()
-        for info in self._infos:
-            self.mdns.zc.register_service(info, allow_name_change=True)
-        # Another service may already have had the name: keep what was registered.
-        self.name = self._infos[0].name.split(".")[0]
-        self._http.host_info["NAME"] = self.name
+        self._registering = [threading.Thread(target=self._register, args=(info,),
+                                              name="oscquery-register", daemon=True)
+                             for info in self._infos]
+        for thread in self._registering:
+            thread.start()
         return self
+
+    def _register(self, info: Any) -> None:
+        try:
+            self.mdns.zc.register_service(info, allow_name_change=True)
+        except Exception as e:      # closed meanwhile, or the network went away
+            log.info("OSCQuery: %s not announced (%s)", info.type, e)
+            return
+        if info is self._infos[0]:
+            # another service may already have had the name: keep what was registered
+            self.name = info.name.split(".")[0]
+            self._http.host_info["NAME"] = self.name
+
+    def wait_announced(self, timeout_s: float = 10.0) -> bool:
+        """Block until every record is registered (tests, and tools that need it)."""
+        end = time.monotonic() + timeout_s
+        for thread in getattr(self, "_registering", ()):
+            thread.join(max(0.0, end - time.monotonic()))
+        return not any(t.is_alive() for t in getattr(self, "_registering", ()))
 
     @property
     def tree(self) -> dict[str, Any]:
         return self._http.tree
 
     def close(self) -> None:
+        self.wait_announced(5.0)      # unregistering a record still probing would race it
         for info in self._infos:
             with contextlib.suppress(Exception):
                 self.mdns.zc.unregister_service(info)
