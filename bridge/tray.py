@@ -11,6 +11,7 @@ the menu's default entry, Pause/Resume, on a click.
 from __future__ import annotations
 
 import logging
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -495,6 +496,66 @@ def _release_setup_thread(icon: Any) -> None:
         setup.join(2.0)
 
 
+NO_TRAY = ("no system tray on this desktop (GNOME needs the AppIndicator extension): the "
+           "bridge runs without an icon")
+
+
+def system_tray_present(pystray: Any) -> bool:
+    """False when pystray's X11 backend would find nobody to dock with: no owner of the
+    ``_NET_SYSTEM_TRAY_S<screen>`` selection (a bare X server, GNOME without the AppIndicator
+    extension). pystray would then log "Failed to dock icon" with a traceback and run on with
+    no icon. Other backends (Windows, macOS, AppIndicator) always have somewhere to show it."""
+    if getattr(pystray.Icon, "__module__", "") != "pystray._xorg":
+        return True
+    try:
+        import Xlib.display
+
+        d = Xlib.display.Display()
+    except Exception:
+        return True            # pystray's own start gives the clearer message then
+    try:
+        atom = d.intern_atom(f"_NET_SYSTEM_TRAY_S{d.get_default_screen()}")
+        return bool(d.get_selection_owner(atom))
+    finally:
+        d.close()
+
+
+def _run_headless(app: TrayApp, seconds: float | None) -> int:
+    """The tray's service with no icon: one line says so and where the dashboard is; it runs
+    until SIGINT/SIGTERM, the dashboard's Quit or ``seconds``."""
+    import contextlib
+    import signal
+
+    dash = getattr(app.session, "dashboard", None)
+    where = (f"; the dashboard is at {dash.url}" if dash is not None else
+             "; turn the dashboard on ([dashboard] enabled = true) to control it")
+    line = NO_TRAY + where + " (Ctrl-C quits)"
+    log.warning("%s", line, extra={"file_only": True})
+    if sys.stderr is not None:
+        print(f"slipper-bridge: {line}", file=sys.stderr)
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError, OSError):
+            previous[sig] = signal.signal(sig, lambda *_: app.quit())
+    try:
+        app.start_service()
+        deadline = None if seconds is None else time.monotonic() + seconds
+        while not app.stopping.is_set() and app.join(0.0) is False:
+            if deadline is not None and time.monotonic() >= deadline:
+                app.quit()
+                break
+            app.stopping.wait(0.2)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        app.quit()
+        if app.started and not app.join():
+            app.service_error = app.service_error or "the service did not stop"
+        if not app.started:
+            app.session.close()
+    return 1 if app.service_error else 0
+
+
 def run_tray(app: TrayApp, seconds: float | None = None) -> int:
     """Run until Quit, SIGINT/SIGTERM or ``seconds``. Must be called from the main thread
     (macOS). The session is closed whatever happens."""
@@ -504,6 +565,8 @@ def run_tray(app: TrayApp, seconds: float | None = None) -> int:
     previous = {}
     try:
         pystray = import_pystray()
+        if not system_tray_present(pystray):
+            return _run_headless(app, seconds)
         icon = app.icon = create_icon(pystray, app)
         for sig in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(ValueError, OSError):

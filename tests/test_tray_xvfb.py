@@ -20,7 +20,7 @@ import pytest
 
 from bridge.mock_vrchat import MockVRChat
 from bridge.tray_icons import COLOURS, dominant_colour
-from tests.helpers import free_udp_port
+from tests.helpers import free_tcp_port, free_udp_port
 from tests.helpers import wait_for as _wait
 
 # (not imported here: pystray's xorg backend connects to $DISPLAY as it is imported)
@@ -213,3 +213,27 @@ def test_tray_seconds_stops_by_itself(x_tray_display: str, tmp_path: Path) -> No
         pytest.fail(f"the tray did not stop by itself:\n{err[-6000:]}")
     assert proc.returncode == 0, err
     assert "stopped after" in out
+
+
+def test_a_desktop_without_a_system_tray_runs_headless_and_says_where_to_look(
+        x_display: str, tmp_path: Path) -> None:
+    """Issue 18: a bare X server (like GNOME without the AppIndicator extension) has no system
+    tray; pystray would leak 'Failed to dock icon' and a traceback and run with no icon."""
+    import Xlib.display
+
+    d = Xlib.display.Display(x_display)
+    atom = d.intern_atom(f"_NET_SYSTEM_TRAY_S{d.get_default_screen()}")
+    assert d.get_selection_owner(atom) == 0          # no trayer here
+    d.close()
+    env = {**os.environ, "DISPLAY": x_display, "PYSTRAY_BACKEND": "xorg",
+           "SLIPPER_BRIDGE_DASHBOARD_ENABLED": "true",
+           "SLIPPER_BRIDGE_DASHBOARD_PORT": str(free_tcp_port())}
+    r = subprocess.run([sys.executable, "-m", "bridge", "tray", "--source",
+                        "sim://stand?seconds=30", "--seconds", "3", "--no-vrchat",
+                        "--no-oscquery", "--no-openvr"],
+                       env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "no system tray on this desktop" in lines[0], r.stderr
+    assert "the dashboard is at http://127.0.0.1:" in lines[0]
+    assert "Traceback" not in r.stderr and "Failed to dock" not in r.stderr
