@@ -30,10 +30,9 @@ from bridge.sources import open_source
 log = logging.getLogger(__name__)
 
 APP_NAME_PREFIX = "slipper-bridge-"
-MDNS_ALL_NOTE = ("OSCQuery announces this bridge over mDNS (UDP 5353) on this PC's networks "
-                 "too (VRChat does not hear loopback): other machines there see its name and "
-                 "ports, which answer only this machine (docs/security.md); "
-                 "oscquery.interfaces = \"loopback\" keeps it here")
+MDNS_ALL_NOTE = ("OSCQuery: announced over mDNS (UDP 5353) on this PC's networks, as VRChat "
+                 "needs; its ports there answer only this machine (docs/security.md, "
+                 "oscquery.interfaces)")
 NO_LAN_NOTE = ("warning: no local network found: OSCQuery announces on loopback only, where "
                "VRChat's mDNS may not hear it; VRChat then gets the bridge's default port only")
 

@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import NoReturn
 
 from bridge import __version__
 from bridge.calibration.model import (
@@ -106,8 +107,16 @@ def _add_live_args(p: argparse.ArgumentParser, source_help: str) -> None:
     _add_estimator_args(p)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a mistake on one line (the option, what is wrong, where to look) instead
+    of the usage block above it."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = _Parser(
         prog="slipper-bridge",
         description="Full-body tracking and walking in VR from a pair of load-sensing slippers.")
     ap.add_argument("--version", action="version", version=f"slipper-bridge {__version__}")
@@ -357,7 +366,7 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
     from bridge.app import build_session
     from bridge.net.udp import parse_host_port
     from bridge.sinks.recorder import RecorderSink
-    from bridge.sinks.status import format_status
+    from bridge.sinks.status import format_status, status_lines
 
     cfg = _config(args)
     if only_record:
@@ -369,6 +378,9 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
             cfg.source.url[len("replay://"):].split("?")[0], record_to):
         raise ConfigError(f"{record_to}: recording over the file being replayed would destroy "
                           "it; choose another output")
+    if only_record and record_to and Path(record_to).is_file() and not args.force:
+        raise ConfigError(f"{record_to}: a recording is already there; --force replaces it, "
+                          "or choose another name")
     target = parse_host_port(args.vrchat, 9000) if args.vrchat else None
     calibration = _calibration_for(args, cfg)
     session = build_session(cfg, calibration=calibration, record_to=record_to,
@@ -390,8 +402,21 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
         started = time.monotonic()
         session.run(seconds=args.seconds)
     elapsed = time.monotonic() - started
-    print(f"stopped after {elapsed:.1f} s, {service.stats.frames} frames | "
-          + format_status(service).split(" | ", 1)[1])
+    head = f"stopped after {elapsed:.1f} s, {service.stats.frames} frames"
+    if sys.stdout.isatty():
+        # the panel's lines, folded to the terminal's width at word boundaries (a one-line
+        # summary of 250 characters is a block the terminal wraps anywhere at 80-120 columns)
+        import shutil
+        import textwrap
+
+        width = max(40, shutil.get_terminal_size().columns - 1)
+        lines = status_lines(service)
+        print(head)
+        for line in ["  " + lines[0].split(" | ", 1)[1], *lines[1:]]:
+            print(textwrap.fill(line, width, subsequent_indent="      ",
+                                break_on_hyphens=False))
+    else:
+        print(f"{head} | " + format_status(service).split(" | ", 1)[1])
     recording_failed = False
     for sink in service.sinks:
         if isinstance(sink, RecorderSink) and sink.stopped:     # a write failed (a full disk)
@@ -414,9 +439,6 @@ def cmd_record(args: argparse.Namespace) -> int:
     """``run`` with only the recording: no VRChat, OSCQuery, SteamVR/VMC trackers or dashboard
     unless asked, and no existing recording replaced without --force."""
     out = Path(args.out)
-    if out.is_file() and not args.force:
-        raise ConfigError(f"{out}: a recording is already there; --force replaces it, or "
-                          "choose another name")
     args.no_vrchat = not args.vrchat
     args.no_oscquery = True
     args.mode = args.height = None
@@ -489,7 +511,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from bridge.liveview import LiveBlock
     from bridge.mock_vrchat import MockVRChat
     from bridge.sinks.base import Sink, Tick
-    from bridge.sinks.status import format_status
+    from bridge.sinks.status import status_lines
 
     cfg = with_overrides(defaults(), source={"url": args.source},
                          vrchat={"mode": args.vrchat_mode}, oscquery={"enabled": False},
@@ -510,7 +532,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 if now >= self._next:
                     self._next = now + self.period_s
                     view.draw("What VRChat would receive (a mock VRChat on 127.0.0.1:"
-                              f"{mock.port}):\n{mock.table()}\n\n{format_status(service)}")
+                              f"{mock.port}):\n{mock.table()}\n\n"
+                              + "\n".join(status_lines(service)))
 
             def state(self) -> str:
                 return ""
@@ -541,8 +564,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
         time.sleep(0.2)   # let the last datagrams (the zeroed axes) arrive
         view.draw(f"What VRChat received (mock VRChat on 127.0.0.1:{mock.port}):\n"
                   f"{mock.table()}")
+        view.close()
+    import shutil
+    import textwrap
+
+    width = max(40, shutil.get_terminal_size().columns - 1)
     print(f"demo: {time.monotonic() - started:.1f} s of {args.source}, "
-          f"{service.stats.frames} frames; {mock.summary()}")
+          f"{service.stats.frames} frames")
+    print(textwrap.fill(mock.summary(), width, initial_indent="  ", subsequent_indent="    "))
     for axis in ("/input/Vertical", "/input/Horizontal", "/input/LookHorizontal"):
         vals = [v[0] for v in mock.values(axis)]
         if vals:
@@ -586,6 +615,7 @@ def cmd_mock_vrchat(args: argparse.Namespace) -> int:
                 view.draw(mock.table())
                 time.sleep(0.25)
         finally:
+            view.close()
             if adv is not None:
                 adv.close()
             if mdns is not None:

@@ -223,7 +223,8 @@ def test_status_line_shows_what_goes_out_to_vrchat():
     assert p.returncode == 0
     last = [u for u in text.split("\r") if "vrchat:" in u][-1]
     assert "-> 127.0.0.1:9 (--vrchat)" in last and "/s V+" in last
-    assert "errors" in last           # nothing listens on port 9: counted, not fatal
+    # nothing listens on port 9: said so, not an error (issue 18)
+    assert "nothing listens" in last and "errors" not in last
 
 
 def test_ctrl_c_or_sigterm_leaves_vrchat_standing_still():

@@ -1,4 +1,7 @@
-"""The live one-line status on a terminal (quiet when the output is not a TTY)."""
+"""The live status on a terminal (quiet when the output is not a TTY): a short first line
+(source, rate, feet, heading, waist, travel) and one line per pose source and output, each
+cut to the terminal's width (bridge/liveview.py); ``format_status`` is the same as one line,
+for the summary a run prints at its end."""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, TextIO
 
+from bridge.liveview import LiveBlock
 from bridge.sinks.base import Sink, Tick
 
 if TYPE_CHECKING:
@@ -18,6 +22,15 @@ STATUS_PERIOD_S = 0.2
 
 def format_status(service: Service) -> str:
     """One line: source, rate in, contacts, heading, waist, travel, bad frames, sinks."""
+    return " | ".join(_parts(service, flat=True))
+
+
+def status_lines(service: Service) -> list[str]:
+    """The live panel: the estimate's line, then one line per pose source and output."""
+    return _parts(service, flat=False)
+
+
+def _parts(service: Service, flat: bool) -> list[str]:
     src = service.source
     parts = [src.describe()]
     activity = getattr(src, "current_activity", None)
@@ -46,18 +59,21 @@ def format_status(service: Service) -> str:
         parts.append(f"waist x{w[0]:+6.2f} z{w[2]:+6.2f} m")
         parts.append(f"travel {travel:5.2f} m")
     parts.append(f"bad {src.bad_frames}")
+    more = []
+    if service.recenter_at is not None:
+        left = max(0.0, service.recenter_at - service._clock())
+        more.append(f"recentre in {left:.0f} s: look straight ahead")
     for ps in service.pose_sources:
         st = ps.status()
         if st:
-            parts.append(f"{ps.name}: {st}")
-    if service.recenter_at is not None:
-        left = max(0.0, service.recenter_at - service._clock())
-        parts.append(f"recentre in {left:.0f} s: look straight ahead")
+            more.append(f"{ps.name}: {st}")
     for s in service.sinks:
         state = s.state() if not isinstance(s, StatusLine) else ""
         if state:
-            parts.append(f"{s.name}: {state}")
-    return " | ".join(parts)
+            more.append(f"{s.name}: {state}")
+    if flat:
+        return parts + more
+    return [" | ".join(parts)] + ["  " + m for m in more]
 
 
 class StatusLine(Sink):
@@ -73,7 +89,7 @@ class StatusLine(Sink):
         self._clock = clock
         self._next = 0.0
         self._service: Service | None = None
-        self._width = 0
+        self._view = LiveBlock(self.stream, force=force) if self.enabled else None
 
     def bind(self, service: Service) -> None:
         self._service = service
@@ -91,14 +107,12 @@ class StatusLine(Sink):
         if now < self._next:
             return
         self._next = now + STATUS_PERIOD_S
-        line = format_status(self._service)
-        pad = max(0, self._width - len(line))
-        self._width = len(line)
-        self.stream.write("\r" + line + " " * pad)
-        self.stream.flush()
+        if self._view is None:
+            self._view = LiveBlock(self.stream, force=True)
+        self._view.draw("\n".join(status_lines(self._service)))
 
     def close(self) -> None:
-        if self.enabled and self._width:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._width = 0
+        if self._view is not None:
+            # the run prints its own summary line: the panel goes, nothing is left half-drawn
+            self._view.clear()
+            self._view = None
