@@ -859,7 +859,7 @@ def cmd_import_gaitpdb(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from bridge.evaluation import SUITE, evaluate, heldout, table
+    from bridge.evaluation import SUITE, evaluate, heldout, legend, table
     from bridge.evaluation import folds as folds_mod
 
     if args.gaitpdb:
@@ -880,23 +880,50 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     n = len(SUITE) + (len(list(gaitpdb.glob("*_??.txt"))) if gaitpdb else 0)
     print(f"{n} cases x {len(modes)} mode(s); real records: {gaitpdb or 'none found'}",
           file=sys.stderr)
-    print(table(evaluate(modes, gaitpdb)))
+    progress = _Progress()
+    try:
+        results = evaluate(modes, gaitpdb, progress=progress)
+    finally:
+        progress.close()
+    print(table(results))
+    print(legend())
     if users == 0:
         return 0
     fold_records = folds_mod.records(data)
     found = sum(len(v) for v in fold_records.values())
     print(f"held out: {users} simulated users (bridge/loadgen.py), {found} real records in "
           f"folds under {data}", file=sys.stderr)
-
-    def progress(line: str) -> None:
-        print(f"  {line}", file=sys.stderr, flush=True)
-
-    pop = heldout.population(modes, users, progress=progress)
-    real = heldout.real(modes, {k: v for k, v in fold_records.items() if v}, progress)
+    progress = _Progress()
+    try:
+        pop = heldout.population(modes, users, progress=progress)
+        real = heldout.real(modes, {k: v for k, v in fold_records.items() if v}, progress)
+    finally:
+        progress.close()
     text, _met = heldout.held_out_table(pop, real, modes, users)
     print()
     print(text)
+    print(heldout.LEGEND)
     return 0
+
+
+class _Progress:
+    """Where a long command is: one line redrawn in place on a terminal, else a line each."""
+
+    def __init__(self) -> None:
+        from bridge.liveview import LiveBlock
+
+        self._view = LiveBlock(sys.stderr)
+        self._n = 0
+
+    def __call__(self, line: str) -> None:
+        self._n += 1
+        if self._view.enabled:
+            self._view.draw(line)
+        else:
+            print(f"  {line}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        self._view.clear()
 
 
 def cmd_scenarios() -> int:

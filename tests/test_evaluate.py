@@ -14,7 +14,14 @@ def test_evaluate_prints_one_row_per_case_and_mode(gaitpdb_dir, tmp_path):
                         str(gaitpdb_dir), "--users", "0"], capture_output=True, text=True,
                        timeout=300, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    rows = [line for line in r.stdout.splitlines()[2:] if line.strip()]
+    text, legend = r.stdout.split("columns (target):")
+    rows = [line for line in text.splitlines()[2:] if line.strip()]
+    # issue 18: what each column means, and its target, under the table
+    for column, target in (("start s", "<= 0.15 s"), ("false deg/min", "<= 5 deg/min"),
+                           ("10 deg s", "<= 0.3 s"), ("contact", "at least paper's")):
+        line = next(ln for ln in legend.splitlines() if ln.strip().startswith(column))
+        assert target in line
+    assert "suite 1/" in r.stderr                          # where it is, while it runs
     records = len(list(gaitpdb_dir.glob("*_??.txt")))
     assert len(rows) == 2 * (len(SUITE) + records)       # both modes, side by side
     assert sum(line.startswith("gaitpdb ") for line in rows) == 2 * records

@@ -13,6 +13,7 @@ from bridge.evaluation.suite import (
     creep_m,
     evaluate,
     heading_change,
+    legend,
     onsets,
     run_case,
     run_record,
@@ -25,5 +26,6 @@ from bridge.evaluation.suite import (
 
 __all__ = ["REALISTIC", "REFERENCE_FRACTION", "SUITE",
            "Case", "Result", "calibrate_sim", "contacts", "creep_m",
-           "evaluate", "heading_change", "onsets", "run_case", "run_record", "start_lag_s",
+           "evaluate", "heading_change", "legend", "onsets", "run_case", "run_record",
+           "start_lag_s",
            "still_t", "stop_overrun_m", "table", "turn_first_s"]

@@ -74,6 +74,14 @@ ROWS: tuple[Row, ...] = (
 )
 
 
+LEGEND = """\
+data: "population of N": the worst over N simulated users of the second load generator, each
+with its own cadence, roll-over, asymmetry, cell gains, drift, noise and disturbances, none
+calibrated; "real, tune/report fold": the worst over the real gaitpdb walks of that fold (the
+prior is fitted on tune only). "never": it did not happen within the case. A row whose last
+mode misses its target says so."""
+
+
 def _frames(rows: Sequence[tuple[float, Sequence[float]]], mode: str) -> list[RigFrame]:
     return list(estimate_rows(rows, mode=mode))
 

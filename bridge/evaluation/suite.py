@@ -232,13 +232,46 @@ def run_record(path: Path, mode: str) -> Result:
                   false_turn_deg=change, contact_agreement=agree, step_error=err)
 
 
-def evaluate(modes: Iterable[str], gaitpdb: Path | None = None) -> list[Result]:
+def evaluate(modes: Iterable[str], gaitpdb: Path | None = None,
+             progress: Callable[[str], None] | None = None) -> list[Result]:
+    """Every case of the suite (and each gaitpdb record) per mode; ``progress`` hears which
+    one runs."""
     out = []
+    modes = tuple(modes)
     records = sorted(gaitpdb.glob("*_??.txt")) if gaitpdb is not None else []
+    total, k = len(modes) * (len(SUITE) + len(records)), 0
     for mode in modes:
-        out += [run_case(c, mode) for c in SUITE]
-        out += [run_record(p, mode) for p in records]
+        for item in (*SUITE, *records):
+            k += 1
+            name = item.name if isinstance(item, Case) else f"gaitpdb {item.stem}"
+            if progress is not None:
+                progress(f"suite {k}/{total}: {name} ({mode})")
+            out.append(run_case(item, mode) if isinstance(item, Case)
+                       else run_record(item, mode))
     return out
+
+
+LEGEND = (
+    ("start s", "from the intent to the first 10 cm of travel the way the user leans",
+     "<= 0.15 s"),
+    ("stop m", "travel after the intent ended", "<= 0.03 m"),
+    ("creep m", "the waist moving once the user stands still; stepping in place: the "
+                "travel in 20 s", "no visible creep"),
+    ("false deg/min", "heading change where the user does not turn",
+     "<= 5 deg/min on real walks, <= 3 deg in 12 s backward on a wobbling heel"),
+    ("turn deg", "heading change over a 6 s twist and 2 s after it", "at least paper's"),
+    ("10 deg s", "to the first 10 degrees of that turn", "<= 0.3 s"),
+    ("contact", "agreement with the reference contact (a foot's total above 5 % of body "
+                "weight)", "at least paper's"),
+    ("steps", "steps counted minus the reference's, both feet", "0"),
+)
+
+
+def legend() -> str:
+    """What each column of ``table`` means, and its target."""
+    width = max(len(c) for c, _, _ in LEGEND)
+    return "\n".join(["columns (target):"]
+                     + [f"  {c:{width}s}  {what} ({target})" for c, what, target in LEGEND])
 
 
 def table(results: Sequence[Result]) -> str:
