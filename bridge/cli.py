@@ -250,16 +250,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 @contextlib.contextmanager
 def _stop_on_signals(stop: Callable[[], None]) -> Iterator[None]:
-    """Ctrl-C and SIGTERM ask for a clean stop instead of killing the process mid-write."""
-    previous = {}
+    """Ctrl-C and SIGTERM ask for a clean stop instead of killing the process mid-write.
+
+    Once the stop has been asked for, a signal can only be a second, impatient one: from here
+    to the process's end it is counted and nothing else (``LATE_SIGNALS``). Putting the
+    previous handler back instead let a Ctrl-C that came while the summary printed, or just
+    after ``main`` returned, raise KeyboardInterrupt at the top level, and Python then ends by
+    SIGINT (exit -2) instead of 130 (seen once in a CI run on a loaded machine)."""
+    installed = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(ValueError, OSError):
-            previous[sig] = signal.signal(sig, lambda *_: stop())
+            signal.signal(sig, lambda *_: stop())
+            installed.append(sig)
     try:
         yield
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        for sig in installed:
+            signal.signal(sig, _late_signal)
+
+
+LATE_SIGNALS = [0]      # signals that came after the stop was under way
+
+
+def _late_signal(signum: int, frame: object) -> None:
+    LATE_SIGNALS[0] += 1
 
 
 @contextlib.contextmanager

@@ -83,8 +83,9 @@ def _walking(mock: MockVRChat, vmt: OscCapture) -> bool:
 
 
 @pytest.mark.parametrize("signals", [[signal.SIGTERM], [signal.SIGINT],
-                                     [signal.SIGINT, signal.SIGINT]],
-                         ids=["SIGTERM", "Ctrl-C", "Ctrl-C twice"])
+                                     [signal.SIGINT, signal.SIGINT],
+                                     [signal.SIGINT] * 12],
+                         ids=["SIGTERM", "Ctrl-C", "Ctrl-C twice", "Ctrl-C all through the stop"])
 def test_a_signal_while_walking_leaves_the_avatar_still_and_the_trackers_off(signals):
     """Simulated slippers walking forward: VRChat's Vertical axis is well above 0 and the three
     VMT trackers are driven when the signal comes. A second Ctrl-C (an impatient user) lands
@@ -98,8 +99,9 @@ def test_a_signal_while_walking_leaves_the_avatar_still_and_the_trackers_off(sig
             rc, err = _stop(p, signals, mock, vmt)
         if len(signals) == 1:
             assert rc == 0, err
-        else:   # the second one may come after the service closed: 'interrupted', still clean
-            assert rc in (0, EXIT_INTERRUPTED), err
+        else:   # the second one may come after the service closed: 'interrupted', still clean,
+            # and never an end by the signal itself (-2), wherever in the stop it lands
+            assert rc in (0, EXIT_INTERRUPTED), (rc, err)
         assert "Traceback" not in err, err
         assert max(v[0] for v in mock.values("/input/Vertical")) > 0.2
         _assert_left_standing_still(mock, vmt)
