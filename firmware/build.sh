@@ -2,6 +2,8 @@
 # Build the slipper firmware with Debian's Arduino toolchain (no downloads):
 #   apt-get install gcc-avr avr-libc arduino-core-avr arduino-builder
 # Usage: firmware/build.sh [BUILD_DIR] [BOARD]   (BOARD: nano (default), nano-old, uno)
+#   SLIPPER_BAUD=115200 firmware/build.sh ...   another serial speed (a Bluetooth module's:
+#   docs/hardware.md), passed to the sketch as -DSLIPPER_BAUD
 # Prints the flash and RAM use; the ELF and HEX land in BUILD_DIR (default: firmware/build).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -21,10 +23,17 @@ for tool in arduino-builder avr-gcc avr-size; do
 done
 mkdir -p "$out"
 # gcc-avr 5.4's C++ <float.h> lacks DECIMAL_DIG, which the Arduino core's headers use.
+flags="-DDECIMAL_DIG=__DECIMAL_DIG__"
+if [ -n "${SLIPPER_BAUD:-}" ]; then
+  case "$SLIPPER_BAUD" in
+    *[!0-9]*) echo "SLIPPER_BAUD=$SLIPPER_BAUD: expected a whole number of baud" >&2; exit 2 ;;
+  esac
+  flags="$flags -DSLIPPER_BAUD=${SLIPPER_BAUD}UL"
+fi
 arduino-builder -compile -quiet \
   -hardware /usr/share/arduino/hardware -hardware /usr/share/arduino-builder \
   -tools /usr/bin -fqbn "$fqbn" \
-  -prefs 'compiler.cpp.extra_flags=-DDECIMAL_DIG=__DECIMAL_DIG__' \
+  -prefs "compiler.cpp.extra_flags=$flags" \
   -build-path "$out" "$here/slipper/slipper.ino" >"$out/build.log" 2>&1 || {
   cat "$out/build.log" >&2
   exit 1

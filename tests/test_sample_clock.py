@@ -14,34 +14,68 @@ from bridge.sources.sample_clock import SampleClock
 TRUE_HZ = 80.6          # an HX711's own oscillator, not quite the nominal 80
 
 
-def test_arrival_jitter_is_removed():
+@pytest.mark.parametrize(("base_s", "jitter_s"), [(0.002, 0.004), (0.010, 0.012)],
+                         ids=["USB", "Bluetooth"])
+def test_arrival_jitter_is_removed(base_s, jitter_s):
+    # USB: 2 ms + ~4 ms of jitter; an HC-05 Bluetooth serial link: 10 ms + ~12 ms
     rng = random.Random(1)
     clock = SampleClock(80.0)
     errors, raw = [], []
     for i in range(4000):
         t = 10.0 + i / TRUE_HZ
-        arrival = t + 0.002 + rng.expovariate(1 / 0.004)        # 2 ms + ~4 ms of jitter
+        arrival = t + base_s + rng.expovariate(1 / jitter_s)
         est = clock.update(i & 0xFFFF, arrival)
         if i > 500:
-            errors.append(est - (t + 0.002))
-            raw.append(arrival - (t + 0.002))
-    assert statistics.pstdev(raw) > 0.003
-    assert statistics.pstdev(errors) < 0.0005                  # 10x steadier than arrivals
+            errors.append(est - (t + base_s))
+            raw.append(arrival - (t + base_s))
+    assert statistics.pstdev(raw) > 0.75 * jitter_s
+    assert statistics.pstdev(errors) < statistics.pstdev(raw) / 10   # 10x steadier
+    assert clock.period_s == pytest.approx(1 / TRUE_HZ, rel=1e-3)
     assert clock.period_s == pytest.approx(1 / TRUE_HZ, rel=1e-3)
 
 
-def test_usb_bursts_become_even_spacing():
+def _usb(rng: random.Random, t: float) -> float:
+    return (int(t / 0.016) + 1) * 0.016                 # a 16 ms latency timer
+
+
+class _Bluetooth:
+    """An HC-05/HC-06 serial-over-Bluetooth link (docs/hardware.md): data leaves at the
+    next connection event (every 15 ms) after a radio latency of 10 ms plus an exponential
+    ~12 ms, and about every 3 s a retransmission holds everything for 150 ms."""
+
+    def __init__(self) -> None:
+        self.stall_until = -1.0
+        self.last = -1.0
+
+    def __call__(self, rng: random.Random, t: float) -> float:
+        a = (int((t + 0.010 + rng.expovariate(1 / 0.012)) / 0.015) + 1) * 0.015
+        if rng.random() < 1 / 240:
+            self.stall_until = a + 0.150
+        a = max(a, self.stall_until, self.last)          # a serial link keeps the order
+        self.last = a
+        return a
+
+
+@pytest.mark.parametrize(("link", "hz"), [(_usb, 80.0), (_Bluetooth(), TRUE_HZ)],
+                         ids=["USB", "Bluetooth"])
+def test_link_bursts_become_even_spacing(link, hz):
+    rng = random.Random(3)
     clock = SampleClock(80.0)
-    times = []
-    for i in range(800):
-        t = i / 80.0
-        arrival = (int(t / 0.016) + 1) * 0.016                  # a 16 ms latency timer
-        times.append(clock.update(i, arrival))
-    gaps = [b - a for a, b in itertools.pairwise(times[200:])]
-    # arrivals come 0 or 16 ms apart; the estimates 12.5 ms, rarely off by more than 0.1 ms
-    assert max(abs(g - 0.0125) for g in gaps) < 0.001
-    steady = sorted(abs(g - 0.0125) for g in gaps)
+    times, arrivals = [], []
+    for i in range(4000):
+        t = i / hz
+        arrivals.append(link(rng, t))
+        times.append(clock.update(i & 0xFFFF, arrivals[-1]))
+    gaps = [b - a for a, b in itertools.pairwise(times[500:])]
+    came = [b - a for a, b in itertools.pairwise(arrivals[500:])]
+    assert max(came) - min(came) >= 0.015              # the link delivers in bursts ...
+    # ... the estimates are one sample period apart, rarely off by more than 0.1 ms
+    steady = sorted(abs(g - 1 / hz) for g in gaps)
     assert steady[int(0.99 * len(steady))] < 0.0001
+    assert max(steady) < (0.001 if link is _usb else 0.010)   # a 150 ms stall: < 10 ms
+    assert clock.period_s == pytest.approx(1 / hz, rel=5e-3)
+    assert clock.dropped == 0 and clock.restarts == 0
+    assert all(b > a for a, b in itertools.pairwise(times))
 
 
 def test_wrap_gaps_restarts_and_repeats():
