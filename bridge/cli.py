@@ -107,6 +107,18 @@ def _add_live_args(p: argparse.ArgumentParser, source_help: str) -> None:
     _add_estimator_args(p)
 
 
+def _default_source() -> str:
+    """What --source defaults to, as the help should say it: the config file's source (with
+    the file), else the built-in one. A config that cannot be read says nothing here; the
+    command itself reports it."""
+    try:
+        cfg = resolve(None)
+    except Exception:
+        return f"the config file's source.url, else {DEFAULT_SOURCE}"
+    where = f" from {cfg.path}" if getattr(cfg, "path", None) else " (built in)"
+    return f"{cfg.source.url}{where}"
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with a mistake on one line (the option, what is wrong, where to look) instead
     of the usage block above it."""
@@ -134,12 +146,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--dashboard-port", type=PORT, default=8765, metavar="PORT")
 
     run = sub.add_parser("run", help="run the bridge live")
-    _add_live_args(run, f"sim://SCENARIO, replay://FILE.csv (default: {DEFAULT_SOURCE})")
+    _add_live_args(run, "a serial port, sim://SCENARIO, replay://FILE.csv (default: "
+                        f"{_default_source()})")
     run.add_argument("--record", metavar="FILE.csv", help="also record the loads to FILE.csv")
 
     tray = sub.add_parser("tray", help="run the bridge in the background with a tray icon and "
                                        "menu (extra 'tray')")
-    _add_live_args(tray, f"default: the config file's, else {DEFAULT_SOURCE}")
+    _add_live_args(tray, f"default: {_default_source()}")
     tray.add_argument("--countdown", type=COUNTDOWN, default=3.0, metavar="S",
                       help="calibration from the menu: seconds to get ready before each step "
                            "(default: %(default)s)")
@@ -151,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "VRChat, advertised or served unless asked.")
     rec.add_argument("out", metavar="OUT.csv")
     rec.add_argument("--source", metavar="URL",
-                     help=f"what to record (default: the config's source, else {DEFAULT_SOURCE})")
+                     help=f"what to record (default: {_default_source()})")
     rec.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
     rec.add_argument("--force", action="store_true", help="replace OUT.csv if it exists")
     rec.add_argument("--calibration", metavar="FILE",

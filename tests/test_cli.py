@@ -385,3 +385,10 @@ def test_the_oscquery_start_says_it_is_looking_for_vrchat():
     assert p.returncode == 0, text
     first = next(line for line in text.replace("\r", "\n").splitlines() if line.strip())
     assert first.startswith("looking for VRChat with OSCQuery (up to 1 s)..."), text
+
+
+def test_run_help_states_the_real_default_source(isolated_config):
+    assert "(default: sim://tour (built in))" in " ".join(run("run", "--help").stdout.split())
+    (isolated_config / "config.toml").write_text('version = 2\n[source]\nurl = "COM7"\n')
+    text = " ".join(run("run", "--help").stdout.split())
+    assert "default: COM7 from" in text and "config.toml" in text
