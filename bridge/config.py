@@ -575,10 +575,9 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | 
     base = load_config(p) if exists else defaults()
     new = set_values(base, changes)
     text = p.read_text(encoding="utf-8") if exists else to_toml(base)
-    for name, values in changes.items():
-        for key in values:      # as checked (an int given for a float key is written 30.0)
-            text = _set_key(text, section_key(name), key,
-                            _toml_value(getattr(getattr(new, name), key)))
+    text = _edited(p, text, {section_key(name): {key: getattr(getattr(new, name), key)
+                                                for key in values}
+                             for name, values in changes.items()})
     try:
         check = _from_tables(migrate(tomllib.loads(text), str(p)), str(p))
     except (tomllib.TOMLDecodeError, ConfigError) as e:
@@ -598,24 +597,25 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | 
     return backup if exists else None
 
 
-def _set_key(text: str, table: str, key: str, value: str) -> str:
-    """``text`` with ``key = value`` in ``[table]``: the key's line replaced (its comment kept),
-    or added under the table's header, or the table added at the end."""
-    import re
+def _edited(p: Path, text: str, changes: dict[str, dict[str, Any]]) -> str:
+    """``text`` with each ``changes[table][key]`` set, edited in place with tomlkit (the
+    library for editing TOML without losing it): comments, order, dotted keys
+    (``vrchat.port = 9001`` under ``[sinks]``) and multi-line arrays stay as the user wrote
+    them; a missing table is added. Values are as checked (an int given for a float key is
+    written 30.0)."""
+    import tomlkit
+    from tomlkit.exceptions import TOMLKitError
 
-    lines = text.splitlines()
-    header = re.compile(r"^\s*\[\s*" + re.escape(table) + r"\s*\]\s*(#.*)?$")
-    any_header = re.compile(r"^\s*\[")
-    key_line = re.compile(r"^(\s*" + re.escape(key) + r"\s*=\s*)([^#]*?)(\s*#.*)?$")
-    start = next((i for i, line in enumerate(lines) if header.match(line)), None)
-    if start is None:
-        return text.rstrip("\n") + f"\n\n[{table}]\n{key} = {value}\n"
-    end = next((i for i in range(start + 1, len(lines)) if any_header.match(lines[i])),
-               len(lines))
-    for i in range(start + 1, end):
-        m = key_line.match(lines[i])
-        if m:
-            lines[i] = f"{m.group(1)}{value}{m.group(3) or ''}"
-            return "\n".join(lines) + "\n"
-    lines.insert(start + 1, f"{key} = {value}")
-    return "\n".join(lines) + "\n"
+    try:
+        doc = tomlkit.parse(text)
+    except TOMLKitError as e:
+        raise ConfigError(f"{p}: cannot edit in place ({e}); it was not changed") from None
+    for table, values in changes.items():
+        node: Any = doc
+        for part in table.split("."):
+            if part not in node:
+                node[part] = tomlkit.table()
+            node = node[part]
+        for key, value in values.items():
+            node[key] = list(value) if isinstance(value, tuple) else value
+    return tomlkit.dumps(doc)

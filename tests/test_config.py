@@ -388,3 +388,34 @@ def test_config_upgrade_keeps_every_backup(isolated_config):
         assert r.returncode == 0, r.stderr
     assert "9000" in (isolated_config / "config.toml.v1.bak").read_text()
     assert "9010" in (isolated_config / "config.toml.v1.bak.1").read_text()
+
+
+def test_save_edits_an_ordinary_file_in_place(tmp_path):
+    """Issues 18/19: the dashboard's Save once refused a file with a dotted key or a multi-line
+    array; with tomlkit it edits them in place and keeps every comment and the order."""
+    from bridge.config import load_config, save_values
+
+    p = tmp_path / "config.toml"
+    p.write_text('version = 2   # the format\n'
+                 '# my own settings, in my own order\n'
+                 '[sinks]\n'
+                 'vrchat.port = 9005   # VRChat runs with --osc=9005:127.0.0.1:9001\n'
+                 'vrchat.tracker_ids = [\n'
+                 '  4,   # hip\n'
+                 '  5,\n'
+                 '  6,\n'
+                 ']\n'
+                 '\n'
+                 '[estimator]\n'
+                 'height_m = 1.70   # me\n')
+    save_values(p, {"vrchat": {"port": 9010, "tracker_ids": [7, 5, 6]},
+                    "estimator": {"height_m": 1.82}, "oscquery": {"address": "192.168.1.20"}})
+    text = p.read_text()
+    cfg = load_config(p)
+    assert cfg.vrchat.port == 9010 and cfg.vrchat.tracker_ids == [7, 5, 6]
+    assert cfg.estimator.height_m == 1.82 and cfg.oscquery.address == "192.168.1.20"
+    for kept in ("# the format", "# my own settings, in my own order",
+                 "vrchat.port = 9010   # VRChat runs with --osc", "height_m = 1.82   # me"):
+        assert kept in text, text
+    assert text.index("[sinks]") < text.index("[estimator]")     # the order stays
+    assert "vrchat.port = 9005   #" in (tmp_path / "config.toml.bak").read_text()   # as it was
