@@ -10,7 +10,6 @@ Every argument is typed explicitly: a Python ``float`` is sent as an OSC float (
 
 from __future__ import annotations
 
-import math
 import struct
 from collections.abc import Iterable, Sequence
 
@@ -92,6 +91,3 @@ def encode_bundle(messages: Iterable[bytes], timetag: bytes = IMMEDIATELY) -> by
         parts.append(m)
     return b"".join(parts)
 
-
-def all_finite(values: Iterable[float]) -> bool:
-    return all(math.isfinite(v) for v in values)

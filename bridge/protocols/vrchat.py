@@ -26,7 +26,6 @@ MAX_TRACKERS = 8
 AXIS_VERTICAL = "/input/Vertical"             # +1 forward
 AXIS_HORIZONTAL = "/input/Horizontal"         # +1 right
 AXIS_LOOK_HORIZONTAL = "/input/LookHorizontal"  # +1 turn right
-LOCOMOTION_AXES = (AXIS_VERTICAL, AXIS_HORIZONTAL, AXIS_LOOK_HORIZONTAL)
 
 # Every /input axis VRChat documents (floats in [-1, 1]) and button (int 0/1).
 INPUT_AXES = frozenset({

@@ -15,12 +15,14 @@ from bridge.sources.base import UNIT_COUNTS, UNIT_KG, LoadFrame, Source
 from bridge.urls import parse_source_url
 
 _SERIAL = ("bridge.sources.slipper_serial", "open_serial")
+# pyserial's own URL schemes, opened by the serial source too
+PYSERIAL_SCHEMES = ("loop", "socket", "rfc2217", "hwgrep", "spy", "alt", "cp2110")
 # scheme -> (module, opener function)
 BACKENDS: dict[str, tuple[str, str]] = {
     "sim": ("bridge.sources.sim", "open_sim"),
     "replay": ("bridge.sources.replay", "open_replay"),
     "serial": _SERIAL,
-    **{s: _SERIAL for s in ("loop", "socket", "rfc2217", "hwgrep", "spy", "alt", "cp2110")},
+    **{s: _SERIAL for s in PYSERIAL_SCHEMES},
 }
 
 

@@ -28,6 +28,8 @@ from bridge.errors import ConfigError
 from bridge.protocols.slipper import (
     FLAG_BOOT,
     IDENTIFY_REQUEST,
+    INT24_MAX,
+    INT24_MIN,
     FrameDecoder,
     Identity,
     SampleFrame,
@@ -48,10 +50,8 @@ READ_CHUNK = 4096
 READ_TIMEOUT_S = 0.02
 IDENTIFY_TIMEOUT_S = 1.0
 BACKOFF_S = (0.25, 0.5, 1.0, 2.0, 4.0)
-PYSERIAL_SCHEMES = ("loop", "socket", "rfc2217", "hwgrep", "spy", "alt", "cp2110")
 
-INT24_MAX = 0x7FFFFF     # an HX711 code on a rail: saturated (or a floating input)
-INT24_MIN = -0x800000
+# an HX711 code on a rail (INT24_MIN, INT24_MAX of the protocol): saturated, or a floating input
 SILENCE_S = 1.0          # an open port that gives no valid frame for this long is reopened
 STARTUP_GRACE_S = 3.0    # ... counted from the first frame; before it, this long
 
