@@ -38,7 +38,7 @@ def main() -> int:
           f"{'lag ms':>7s} {'drift deg/min':>14s}")
     for path in records:
         rec = load_record(path)
-        frames = list(estimate_rows(zip(rec.t_s.tolist(), rec.loads_kg.tolist(), strict=True),
+        frames = list(estimate_rows(rec.rows(),
                                     mode=args.mode))
         cells = []
         lags = []

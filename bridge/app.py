@@ -151,10 +151,10 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         discovered = _Discovered(keep_port)
         want_discovery = (cfg.vrchat.enabled and cfg.oscquery.enabled
                           and _vrchat_target(cfg, vrchat_target, vrchat_note)[0] is None)
+        lan = _lan_plan(cfg) if cfg.oscquery.enabled else _LanPlan(None, False)
         if cfg.oscquery.enabled:
             from bridge.net.oscquery import Mdns
 
-            lan = _lan_plan(cfg)
             mdns = Mdns(cfg.oscquery.interfaces if lan.host is not None else "loopback")
             closers.append(mdns.close)
             if cfg.oscquery.interfaces != "loopback":
@@ -165,8 +165,6 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             browser = VRChatBrowser(mdns, on_found=discovered.found)  # type: ignore[arg-type]
             closers.append(browser.close)
         receiver = adv = None
-        if not cfg.oscquery.enabled:
-            lan = _LanPlan(None, False)
         if cfg.oscquery.enabled or cfg.poses.vrchat:
             receiver = _receiver(cfg, lan, closers, notes)
         if cfg.oscquery.enabled:
@@ -296,6 +294,7 @@ class _LanPlan:
 
     host: str | None
     open: bool
+    own: Callable[[str], bool] | None = None     # is a peer this machine (one reader)
 
 
 def _lan_plan(cfg: Config) -> _LanPlan:
@@ -310,7 +309,9 @@ def _lan_plan(cfg: Config) -> _LanPlan:
         return _LanPlan(host, True)
     if q.interfaces == "loopback":
         return _LanPlan(None, False)
-    return _LanPlan(q.address or primary_lan_address(), False)
+    from bridge.net.lan import OwnAddresses
+
+    return _LanPlan(q.address or primary_lan_address(), False, OwnAddresses().__contains__)
 
 
 def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
@@ -319,7 +320,6 @@ def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
     VRChat's classic output port 9001 without it. On this PC, with OSCQuery announced on the
     network, it also receives on the announced address, from this machine only."""
     from bridge.net.exposure import exposure_warning
-    from bridge.net.lan import OwnAddresses
     from bridge.net.osc_receiver import OscReceiver
 
     port = cfg.oscquery.receive_port or (0 if cfg.oscquery.enabled else DEFAULT_RECEIVE_PORT)
@@ -327,9 +327,8 @@ def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
     fix = ("choose another port with oscquery.receive_port (--vrchat-listen)"
            + ("" if cfg.oscquery.enabled else ", or turn OSCQuery on to use any free one"))
     also = [lan.host] if lan.host is not None and not lan.open else []
-    own = OwnAddresses()
     receiver = OscReceiver(host, port, purpose="VRChat's pose output", fix=fix,
-                           also_on=also, allow_also=own.__contains__)
+                           also_on=also, allow_also=lan.own)
     closers.append(receiver.close)
     receiver.start()
     notes.append(f"OSC in on {host}:{receiver.port}"
@@ -343,12 +342,11 @@ def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
 
 def _advertise(receiver: object, mdns: object, lan: _LanPlan,
                closers: list[Callable[[], None]], notes: list[str]) -> object:
-    from bridge.net.lan import OwnAddresses
     from bridge.net.oscquery import OscQueryAdvertiser, unique_name
 
     adv = OscQueryAdvertiser(mdns, unique_name(APP_NAME_PREFIX), receiver.port,  # type: ignore[arg-type, attr-defined]
                              _tracker_nodes(), lan_host=lan.host,
-                             allow=None if lan.open else OwnAddresses().__contains__)
+                             allow=lan.own)
     closers.append(adv.close)
     adv.start()
     where = "127.0.0.1" if lan.host is None else f"127.0.0.1 and {lan.host}"

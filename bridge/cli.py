@@ -940,10 +940,8 @@ class _Progress:
         from bridge.liveview import LiveBlock
 
         self._view = LiveBlock(sys.stderr)
-        self._n = 0
 
     def __call__(self, line: str) -> None:
-        self._n += 1
         if self._view.enabled:
             self._view.draw(line)
         else:

@@ -46,6 +46,10 @@ class GaitRecord:
     total_right_kg: np.ndarray
     mass_kg: float
 
+    def rows(self) -> list[tuple[float, list[float]]]:
+        """(t_s, loads_kg) per sample: what ``estimate_rows`` takes."""
+        return list(zip(self.t_s.tolist(), self.loads_kg.tolist(), strict=True))
+
 
 def subject_mass_kg(path: Path) -> float | None:
     """The subject's weight from demographics.txt beside the record, if it gives one."""

@@ -26,7 +26,7 @@ def onset_indices(a: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="module", params=GAITPDB_RECORDS)
 def replayed(request, gaitpdb_dir):
     rec = load_record(gaitpdb_dir / f"{request.param}.txt")
-    frames = list(estimate_rows(zip(rec.t_s.tolist(), rec.loads_kg.tolist(), strict=True)))
+    frames = list(estimate_rows(rec.rows()))
     return rec, frames
 
 

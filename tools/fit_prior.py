@@ -53,12 +53,8 @@ CHANGE_LEVELS = tuple(round(0.003 + 0.001 * k, 3) for k in range(8))   # 0.003 .
 DRIFT_BUDGET = 2.5      # deg/min: half the held-out target, the other half the reading's
 
 
-def readings(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def readings(rows: list) -> tuple[np.ndarray, np.ndarray]:
     """|cross-foot twist| and |sideways lean| of every stepping frame of one record."""
-    from bridge.gaitpdb import load_record
-
-    rec = load_record(path)
-    rows = list(zip(rec.t_s.tolist(), rec.loads_kg.tolist(), strict=True))
     twist, side = [], []
 
     class Quiet(ImprovedEstimator):
@@ -95,9 +91,12 @@ def main() -> int:
     paths = records(args.data)[TUNE]
     if not paths:
         raise SystemExit(f"no tune-fold records under {args.data}")
+    from bridge.gaitpdb import load_record
+
+    tune_rows = {p.stem: load_record(p).rows() for p in paths}
     per = {}
     for p in paths:
-        tw, sd = readings(p)
+        tw, sd = readings(tune_rows[p.stem])
         per[p.stem] = {"twist_p95": float(np.percentile(tw, 95)),
                        "twist_p99_5": float(np.percentile(tw, 99.5)),
                        "twist_max": float(tw.max()), "side_p90": float(np.percentile(sd, 90))}
@@ -105,12 +104,6 @@ def main() -> int:
               f"{per[p.stem]['twist_p99_5']:.4f} max {per[p.stem]['twist_max']:.4f}, "
               f"sideways p90 {per[p.stem]['side_p90']:.3f}")
     on = up(max(r["twist_p99_5"] for r in per.values()), 0.001)
-    from bridge.gaitpdb import load_record
-
-    tune_rows = {}
-    for p in paths:
-        rec = load_record(p)
-        tune_rows[p.stem] = list(zip(rec.t_s.tolist(), rec.loads_kg.tolist(), strict=True))
     change = CHANGE_LEVELS[-1]
     for level in CHANGE_LEVELS:
         drifts = {k: change_drift(rows, level) for k, rows in tune_rows.items()}

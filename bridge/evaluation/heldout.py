@@ -186,7 +186,7 @@ def real_record(path: Path, mode: str) -> dict[str, float]:
     from bridge.gaitpdb import load_record
 
     rec = load_record(path)
-    frames = _frames(list(zip(rec.t_s.tolist(), rec.loads_kg.tolist(), strict=True)), mode)
+    frames = _frames(rec.rows(), mode)
     minutes = (frames[-1].t_s - frames[0].t_s) / 60.0
     drift = max_turn_deg(frames, frames[0].t_s) / minutes
     side = travel_ratio(frames, frames[0].t_s, (0.0, 1.0), signed=False)

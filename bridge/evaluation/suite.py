@@ -222,7 +222,7 @@ def run_record(path: Path, mode: str) -> Result:
     from bridge.gaitpdb import load_record
 
     rec = load_record(path)
-    frames = list(estimate_rows(zip(rec.t_s.tolist(), rec.loads_kg.tolist(), strict=True),
+    frames = list(estimate_rows(rec.rows(),
                                 mode=mode))
     totals = np.stack([rec.total_right_kg, rec.total_left_kg], axis=1)
     agree, err = contacts(frames, totals, rec.mass_kg)

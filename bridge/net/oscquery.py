@@ -228,6 +228,7 @@ class OscQueryAdvertiser:
         self._http = self._servers[0]
         self.http_port = http_port
         self.lan_host = lan_host
+        self._registering: list[threading.Thread] = []   # start() fills it
         self._threads = [threading.Thread(target=srv.serve_forever, name="oscquery-http",
                                           daemon=True) for srv in self._servers]
         host = f"{name.lower()}.local."
@@ -271,9 +272,9 @@ class OscQueryAdvertiser:
     def wait_announced(self, timeout_s: float = 10.0) -> bool:
         """Block until every record is registered (tests, and tools that need it)."""
         end = time.monotonic() + timeout_s
-        for thread in getattr(self, "_registering", ()):
+        for thread in self._registering:
             thread.join(max(0.0, end - time.monotonic()))
-        return not any(t.is_alive() for t in getattr(self, "_registering", ()))
+        return not any(t.is_alive() for t in self._registering)
 
     @property
     def tree(self) -> dict[str, Any]:

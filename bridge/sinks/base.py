@@ -167,10 +167,14 @@ class Sink:
             return HEALTH_NO_RECEIVER
         return HEALTH_OK
 
+    def refused_lately(self) -> bool:
+        """A send was refused (nobody listens at the target) within REFUSED_RECENT_S."""
+        t = self.refused_t
+        return t is not None and self._clock() - t <= REFUSED_RECENT_S
+
     def no_receiver(self) -> str:
         """"nothing listens on HOST:PORT (hint)" while sends are refused, else ""."""
-        t = self.refused_t
-        if t is None or self._clock() - t > REFUSED_RECENT_S:
+        if not self.refused_lately():
             return ""
         hint = f" ({self.receiver_hint})" if self.receiver_hint else ""
         return f"nothing listens on {getattr(self, 'target', 'its target')}{hint}"

@@ -32,7 +32,6 @@ from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, body_poses
 log = logging.getLogger(__name__)
 
 STALE_S = 0.3          # no frame for this long: the trackers are disabled until frames return
-REFUSED_RECENT_S = 1.0  # a refusal this recent: the driver's port is closed
 ALIVE_TIMEOUT_S = 3.0  # the driver says Alive about once a second while SteamVR runs
 DISABLE_REPEATS = 3
 ROLES = ("hip", "left_foot", "right_foot")
@@ -119,8 +118,7 @@ class VMTSink(Sink):
 
     def _driver_from_sends(self) -> None:
         """Without the status port: a driver that does not run refuses our datagrams."""
-        t = self.refused_t
-        if t is not None and self._clock() - t <= REFUSED_RECENT_S:
+        if self.refused_lately():
             self.driver_state = (f"no VMT driver listens on {self.target} (is SteamVR running "
                                  "with VMT?)")
         elif self.written:
