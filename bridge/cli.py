@@ -70,14 +70,15 @@ HEIGHT = _number(float, 0.8, 2.5, "not a plausible body height (0.8-2.5 m)")
 MASS = _number(float, 0.0, 500.0, "expected a mass above 0 kg", lo_open=True)
 PORT = _number(int, 1, 65535, "not a port (1-65535)")
 BAUD = _number(int, 1, 10_000_000, "expected a baud rate above 0")
+FIRST_USER = _number(int, 1, 1_000_000, "expected a user number of 1 or more")
 
 def _add_estimator_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", metavar="FILE",
                    help="calibration JSON (raw-count sources default to the one 'calibrate' "
                         "wrote; sim/replay sources take a standing baseline from the first 2 s)")
     p.add_argument("--mode", choices=MODES,
-                   help="estimator mode: paper (the faithful baseline, default) or improved "
-                        "(docs/algorithm.md)")
+                   help=f"estimator mode: paper (the paper's method as written) or improved "
+                        f"(docs/algorithm.md); default {DEFAULT_MODE}")
     p.add_argument("--height", type=HEIGHT, metavar="M", help="your height in metres (1.70)")
 
 
@@ -245,6 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--users", type=int, default=None, metavar="N",
                     help="simulated users of the randomised held-out population (default "
                          "12; 0 leaves the held-out rows out)")
+    ev.add_argument("--first-user", type=FIRST_USER, default=1, metavar="K",
+                    help="the first simulated user (seed) of the population (default 1: the "
+                         "table of docs/performance.md; 13 with --users 28: its 28 more)")
     ev.add_argument("--data", metavar="DIR",
                     help="the folder holding gaitpdb/ and gaitpdb-more/ for the real folds "
                          "(default: ../shared/data beside the project)")
@@ -922,11 +926,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
           f"folds under {data}", file=sys.stderr)
     progress = _Progress()
     try:
-        pop = heldout.population(modes, users, progress=progress)
+        pop = heldout.population(modes, users, first_seed=args.first_user, progress=progress)
         real = heldout.real(modes, {k: v for k, v in fold_records.items() if v}, progress)
     finally:
         progress.close()
-    text, _met = heldout.held_out_table(pop, real, modes, users)
+    text, _met = heldout.held_out_table(pop, real, modes, users, args.first_user)
     print()
     print(text)
     print(heldout.LEGEND)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bridge.errors import ConfigError
+from bridge.estimator import DEFAULT_MODE, MODES
 
 if TYPE_CHECKING:
     from bridge.locomotion import LocomotionParams
@@ -111,7 +112,8 @@ class SourceConfig:
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    mode: str = opt("paper", _one_of("paper", "improved"))
+    mode: str = opt(DEFAULT_MODE, _one_of(*MODES), "paper (the paper's method as written) or "
+                    "improved (docs/algorithm.md)")
     height_m: float = opt(1.70, _height, "your standing height")
     # the COG gains (eqs 1-6) as metres per one cell's standing load, so they suit any weight
     cog_xz_m_per_cell: float = opt(0.05, _within(0.001, 1.0, " m"),

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 RATE_HZ = 100.0
 POINTS = tuple(-0.9 + 1.8 * i / 7 for i in range(8))   # along the foot, heel (-1) to toe (+1)
+COP_REACH = 0.8     # the farthest forward or back a lean moves the centre of pressure
 
 
 @dataclass(frozen=True)
@@ -217,7 +218,7 @@ class LoadGenerator:
             width, roll = u.width, u.roll[i]
         lu, lv = self._lean[0] + sway + u.offset[i], self._lean[1] + 0.5 * sway
         tr = hr = hl = tl = 0.0
-        ws = [math.exp(-0.5 * ((z - centre - lv) / width) ** 2) for z in POINTS]
+        ws = _bump_leaning(centre, width, lv)
         total_w = sum(ws)
         for z, wz in zip(POINTS, ws, strict=True):
             x = max(-0.95, min(0.95, -out * roll * z + lu))   # outer heel .. inner toe
@@ -262,6 +263,38 @@ class LoadGenerator:
                 n += 1
                 t = n / rate_hz
         return rows
+
+
+def _bump(centre: float, width: float) -> tuple[list[float], float, float]:
+    """The pressure bump's weights over ``POINTS``, their mean and variance."""
+    ws = [math.exp(-0.5 * ((z - centre) / width) ** 2) for z in POINTS]
+    total = sum(ws)
+    mean = sum(w * z for w, z in zip(ws, POINTS, strict=True)) / total
+    var = sum(w * (z - mean) ** 2 for w, z in zip(ws, POINTS, strict=True)) / total
+    return ws, mean, var
+
+
+def _bump_leaning(centre: float, width: float, lean: float) -> list[float]:
+    """The bump moved so that its centre of pressure is ``lean`` further forward than it is
+    without the lean (up to the cells' reach, +-``COP_REACH``).
+
+    A lean held still puts the centre of pressure under the centre of mass, so a lean is a
+    shift of the centre of pressure. Shifting the bump's centre by ``lean`` does not do that
+    when the bump is wide (standing, 1.2 half-foot): it is cut off by the sole's ends, and its
+    pressure centre moved 9-22 % of the lean. The bump's centre is found by Newton's method on
+    the mean (d mean / d centre = variance / width^2)."""
+    ws, mean, var = _bump(centre, width)
+    if lean == 0.0:
+        return ws
+    goal = max(-COP_REACH, min(COP_REACH, mean + lean))
+    c = centre + lean
+    for _ in range(8):
+        ws, mean, var = _bump(c, width)
+        err = goal - mean
+        if abs(err) < 1e-4:
+            break
+        c += max(-1.0, min(1.0, err * width * width / max(var, 1e-3)))
+    return ws
 
 
 def _smooth(x: float) -> float:

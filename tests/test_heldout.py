@@ -64,6 +64,28 @@ def test_a_heel_wobble_moves_the_heel_pair_only_and_a_twist_moves_both():
         assert np.mean(d[late, hl][loaded] - d[late, hr][loaded]) > 0
 
 
+
+def _cop_v(loads):
+    """Each frame's forward centre of pressure of each foot, half-foot units."""
+    out = []
+    for cells in (loads[:, 0:4], loads[:, 4:8]):
+        tr, hr, hl, tl = cells.T
+        out.append((tr + tl - hr - hl) / cells.sum(axis=1))
+    return out
+
+
+@pytest.mark.parametrize("lean", [0.3, -0.3])
+def test_a_held_lean_moves_the_centre_of_pressure_by_the_lean(lean):
+    # A lean held still puts the centre of pressure under the centre of mass: standing, each
+    # foot's centre of pressure moves by the lean (the cells' gains, +-7 %, blur it a little).
+    for seed in (2, 6, 9):
+        user = draw_user(seed)
+        t, plain = _loads(user, [Act(3.0)])
+        _, leaning = _loads(user, [Act(1.0), Act(2.0, lean=(0.0, lean))])
+        held = t > 2.0
+        for p, q in zip(_cop_v(plain), _cop_v(leaning), strict=True):
+            moved = np.mean(q[held] - p[held])
+            assert abs(moved - lean) < 0.15 * abs(lean), (seed, moved)
 def test_the_folds_are_subject_disjoint(gaitpdb_dir):
     f = folds.records(gaitpdb_dir.parent)
     tune = {p.stem.split("_")[0] for p in f[folds.TUNE]}

@@ -98,6 +98,40 @@ def test_a_stop_leaves_no_travel_and_the_start_goes_the_way_of_the_lean(suite):
         assert r.start_lag_s is not None and r.start_lag_s <= 0.8
 
 
+def _travel_z(case_name: str, mode: str) -> list[float]:
+    case = next(c for c in SUITE if c.name == case_name)
+    src = SimSource(case.name, script=list(case.script), paced=False, realism=case.realism)
+    rows = []
+    while (f := src.read()) is not None:
+        rows.append((f.t_s, f.values))
+    frames = estimate_rows(rows, calibration=calibrate_sim(case.realism), mode=mode)
+    return [fr.travel.position[2] for fr in frames if fr.t_s >= case.intent[0]]
+
+
+def test_a_first_step_that_lands_on_its_heel_does_not_start_backward():
+    # The first simulator's support foot rolls onto its heel as it takes the weight, the other
+    # foot onto its toe: the feet disagree, so the first step waits instead of going back.
+    assert min(_travel_z("start-stop forward", "improved")) > -0.03
+
+
+@pytest.mark.parametrize("seed", [2, 4, 6, 12])
+def test_the_first_step_follows_the_lean_the_user_stood_with(seed):
+    # The second generator's users whose lean is still building at the first lift-off (2, 12)
+    # or leans diagonally, past neither axis' level alone (4, 6): the first 10 cm of travel
+    # the way they lean come within a frame or two of the first lift-off, as in the paper.
+    from bridge.evaluation.heldout import STAND_S, first_liftoff_s
+    from bridge.evaluation.suite import start_lag_s
+
+    user = draw_user(seed)
+    lean = {2: (-0.18, 0.33), 4: (0.27, -0.22), 6: (-0.26, -0.17), 12: (0.15, 0.29)}[seed]
+    n = float(np.hypot(*lean))
+    rows = LoadGenerator(user).run([Act(STAND_S), Act(3.0, True, lean), Act(2.0)])
+    lift = first_liftoff_s(rows, STAND_S, user.mass_kg)
+    frames = list(estimate_rows(rows, mode="improved"))
+    lag = start_lag_s(frames, STAND_S, (lean[0] / n, lean[1] / n))
+    assert lag is not None and lag - lift <= 0.06, (seed, lag, lift)
+
+
 # -- real walks and the second load generator ------------------------------------------------
 def test_real_walking_does_not_turn(gaitpdb_dir):
     for path in sorted(gaitpdb_dir.glob("*_??.txt")):
@@ -142,7 +176,8 @@ def test_a_gentle_twist_is_found_as_a_change_from_the_recent_stances():
             found = list(estimate_rows(rows, mode="improved"))
             missed = list(estimate_rows(rows, factory=lambda cal, params: ImprovedEstimator(
                 cal, params, level_only)))
-            assert sign * found[-1].heading_deg > 15.0, (seed, sign)
+            # found: its first 10 deg, as evaluate's twist row counts a twist found
+            assert sign * found[-1].heading_deg > 10.0, (seed, sign)
             assert abs(missed[-1].heading_deg) < 8.0, (seed, sign)
 
 

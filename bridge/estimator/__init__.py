@@ -10,7 +10,7 @@ from bridge.estimator.params import EstimatorParams
 from bridge.estimator.rig import RigFrame, TrackedPoses
 
 MODES = ("paper", "improved")
-DEFAULT_MODE = "paper"
+DEFAULT_MODE = "paper"   # issue 16: "improved" once it holds on every held-out case
 
 
 def check_mode(mode: str) -> None:

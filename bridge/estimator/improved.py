@@ -28,6 +28,10 @@ docs/algorithm.md ("improved mode") gives the measurement behind every constant.
 - **Contact** is the foot's total against shares of the body weight, with the narrow
   hysteresis real walks need and no dwell: a touch-down is reported in the frame the load
   crosses.
+- **The first step from standing** reads the lean the user stood with: each foot's cells
+  low-passed for as long as it is down, fore-aft frozen at the first lift-off, what both feet
+  agree on, through one elliptical dead zone for both axes (no stance has shown how this user
+  walks yet, and a standing reading has no roll-over in it).
 - **Stepping** drives the swing foot with the lean through a dead zone per axis; the swing
   foot's displacement only grows during a swing and freezes at touch-down. **Waist** adds the
   lean through a short critically damped low-pass; **heading** is the mean of the feet's yaws.
@@ -106,6 +110,7 @@ class ImprovedParams:
     # readings
     min_load_fraction: float = 0.25   # a foot's signals count above this share of its standing
     hold_tau_s: float = 0.05      # low-pass of the reading while standing
+    first_tau_s: float = 0.02     # ... of the lean's, standing and on the first step from it
     settle: float = 0.3           # a stance's pairs speak for it once it carried this share
     first_stance_s: float = 0.4   # of the last one's load (before any: this long at standing)
     standing_s: float = 0.6       # both feet down this long after a lift-off: standing
@@ -142,7 +147,7 @@ class ImprovedParams:
             raise ValueError("improved: need 0 <= side_off < side_on")
         if not 0 <= self.contact_off < self.contact_on:
             raise ValueError("improved: need 0 <= contact_off < contact_on")
-        if min(self.hold_tau_s, self.waist_tau_s) < 0:
+        if min(self.hold_tau_s, self.first_tau_s, self.waist_tau_s) < 0:
             raise ValueError("improved: time constants must be >= 0")
         if not 0 <= self.differ_rate <= 1:
             raise ValueError("improved: need 0 <= differ_rate <= 1")
@@ -170,6 +175,10 @@ class _Foot:
         self.held = False
         self.load = 0.0
         self.t: float | None = None
+        # the lean's reading on the first step from standing: the cells low-passed as they
+        # come, standing and on into the first stance (``hold`` stops at the first lift-off)
+        self.first = [LowPass2(p.first_tau_s) for _ in range(4)]
+        self.first_v: float | None = None   # its fore-aft at the first lift-off
 
     def rel(self, m: Sequence[float], walking: bool = True) -> Triple:
         """``m`` (x_toe, x_heel, v) relative to how the foot stood, and to its walking neutral
@@ -184,6 +193,19 @@ class _Foot:
         if sig is None or not sig[3]:
             return (0.0, 0.0, 0.0 if sig is None else sig[2] - self.stand[2])
         return self.rel(sig[:3], walking=False)
+
+    def first_lean(self) -> Triple:
+        """The lean on the first step from standing: the pairs as they come (they agree on a
+        lean, not on a roll-over), fore-aft as the foot stood at the first lift-off (a stance
+        reads its heel first and its toe last)."""
+        sig = pair_signals([lp.value for lp in self.first]) if self.held else None
+        if sig is None:
+            m = (0.0, 0.0, 0.0)
+        else:
+            m = self.rel(sig[:3], walking=False)
+            if not sig[3]:
+                m = (0.0, 0.0, m[2])
+        return m if self.first_v is None else (m[0], m[1], self.first_v)
 
     def reading(self, standing: bool, settle_kg_s: float) -> Triple:
         """What this foot stands for now, relative to its neutral: standing, the low-passed
@@ -262,6 +284,9 @@ class ImprovedEstimator(PaperEstimator):
         self._turning = False
         self._level = False          # turning on the reading against the neutral
         self._standing = True
+        # the user was seen standing still (both feet down for standing_s) before this walk:
+        # a replay of a walk under way has no standing to read the first step's lean from
+        self._stood = False
         self._both_down_t: float | None = None   # since when both feet are down
         self._leaning = [False, False]   # sideways, fore-aft
         self._lean = (0.0, 0.0)
@@ -317,6 +342,10 @@ class ImprovedEstimator(PaperEstimator):
             return
         if f.in_stance:
             f.stance.add(cells, dt)
+        if self._standing or (self._stood and f.in_stance and f.stance.last is None):
+            # the lean's reading follows a foot for as long as it is down
+            for lp, c in zip(f.first, cells, strict=True):
+                lp.update(c, t_s)
         if total < p.min_load_fraction * f.standing_kg:
             return
         if self._standing:
@@ -331,6 +360,9 @@ class ImprovedEstimator(PaperEstimator):
         f = self._feet[key]
         other = self._feet["l" if key == "r" else "r"]
         p = self.improved
+        if self._standing:
+            for g in self._feet.values():
+                g.first_v = g.first_lean()[2]
         self._standing = False
         self._swing[key] = (0.0, 0.0)
         dur = t_s - f.landed_t if f.landed_t is not None else 0.0
@@ -376,17 +408,20 @@ class ImprovedEstimator(PaperEstimator):
             return
         if self._both_down_t is None:
             self._both_down_t = t_s
+        still = t_s - self._both_down_t > self.improved.standing_s
+        self._stood = self._stood or still
         if self._standing:
             return
-        if t_s - self._both_down_t > self.improved.standing_s:
+        if still:
             self._standing = True
             for f in self._feet.values():
                 # a new start reads how the user stands then, not the walk before it
                 f.stance.forget()
                 f.recent = f.pending = None
                 f.in_stance = False
-                for lp in f.hold:
+                for lp in f.hold + f.first:
                     lp.reset()
+                f.first_v = None
                 f.held = False
 
     def _readings(self) -> tuple[Triple, Triple]:
@@ -463,19 +498,41 @@ class ImprovedEstimator(PaperEstimator):
         p = self.improved
         # sideways, what both pairs of both feet agree on: the outward loading of ordinary
         # walking is a mirror image; fore-aft, the mean of the feet
-        u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
-        # ... and so does each foot's stance before that one: a real walk's sideways balance
-        # wanders from stance to stance, a lean lasts
-        prev = []
-        for f in self._feet.values():
-            b = f.stance.last if f.in_stance else f.stance.before
-            prev.append(pair_lean(*f.rel(b)[:2]) if b is not None else None)
-        if prev[0] is not None and prev[1] is not None:
-            u = minmod(u, minmod(prev[0], prev[1]))
-        v = (rr[COP_V] + rl[COP_V]) / 2.0
+        fr, fl = self._feet["r"], self._feet["l"]
+        fresh = self._stood and fr.stance.last is None and fl.stance.last is None
+        if fresh:
+            # standing, or the first step from it: no stance has shown how this user walks;
+            # the lean is what both feet show, each read for as long as it was down (a foot
+            # that takes the weight first may roll onto its heel, the other onto its toe)
+            ar, al = fr.first_lean(), fl.first_lean()
+            ur, ul = pair_lean(ar[X_TOE], ar[X_HEEL]), pair_lean(al[X_TOE], al[X_HEEL])
+            u = minmod(ur, ul)
+            v = minmod(ar[COP_V], al[COP_V])
+        else:
+            u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
+            # ... and so does each foot's stance before that one: a real walk's sideways
+            # balance wanders from stance to stance, a lean lasts
+            prev = []
+            for f in (fr, fl):
+                b = f.stance.last if f.in_stance else f.stance.before
+                prev.append(pair_lean(*f.rel(b)[:2]) if b is not None else None)
+            if prev[0] is not None and prev[1] is not None:
+                u = minmod(u, minmod(prev[0], prev[1]))
+            v = (rr[COP_V] + rl[COP_V]) / 2.0
         self.lean_reading = (u, v)
+        (s_on, s_off) = self._side
+        if fresh:
+            # Standing, the reading is the body's centre of pressure, a vector with no walk's
+            # wander in it: a lean in any direction starts when it leaves the ellipse of the
+            # two levels, and then moves both ways.
+            was = self._leaning[0] or self._leaning[1]
+            a, b = (s_off, p.lean_off) if was else (s_on, p.lean_on)
+            lean = math.hypot(u / a, v / b) > 1.0 if a > 0 and b > 0 else False
+            self._leaning = [lean, lean]
+            self._lean = (u, v) if lean else (0.0, 0.0)
+            return
         out = []
-        for axis, (x, on, off) in enumerate(((u, *self._side),
+        for axis, (x, on, off) in enumerate(((u, s_on, s_off),
                                              (v, p.lean_on, p.lean_off))):
             self._leaning[axis] = abs(x) > (off if self._leaning[axis] else on)
             # past the dead zone the step follows the whole lean: a first step as long as the

@@ -63,6 +63,9 @@ ROWS: tuple[Row, ...] = (
         "above", "deg"),
     Row("twist_first", "a twist while stepping, no walk calibration: first 10 deg", 1.0,
         "above", "s"),
+    # issue 16: "turning works from the first step without a walk calibration"
+    Row("twist_from_start", "a twist from the first step on, no walk calibration: first "
+        "10 deg", 1.0, "above", "s"),
     Row("start_after_liftoff", "start of walking: first 10 cm of travel after the first "
         "lift-off", 0.06, "above", "s"),
     Row("in_place_travel", "stepping in place 20 s: travel", 0.10, "above", "m"),
@@ -153,6 +156,8 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
             "toe": ([Act(STAND_S), Act(12.0, True, (0.0, lean)), Act(3.0)], (toe,)),
             "twist": ([Act(STAND_S), Act(2.0, True), Act(6.0, True, twist=twist),
                        Act(2.0, True)], ()),
+            "twist from start": ([Act(STAND_S), Act(6.0, True, twist=twist),
+                                  Act(2.0, True)], ()),
             "start": ([Act(STAND_S), Act(3.0, True, (lean * direction[0],
                                                      lean * direction[1])), Act(2.0)], ()),
             "in place": ([Act(STAND_S), Act(20.0, True)], ()),
@@ -170,6 +175,8 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
                     put(mode, "toe_turn", max_turn_deg(fr, STAND_S))
                 elif name == "twist":
                     put(mode, "twist_first", _or_never(turn_first_s(fr, STAND_S + 2.0, sign)))
+                elif name == "twist from start":
+                    put(mode, "twist_from_start", _or_never(turn_first_s(fr, STAND_S, sign)))
                 elif name == "start":
                     lift = first_liftoff_s(rows, STAND_S, user.mass_kg)
                     put(mode, "start_after_liftoff",
@@ -224,10 +231,12 @@ def worst(row: Row, values: Sequence[float]) -> float:
 
 
 def held_out_table(pop: dict[str, dict[str, list]], real_folds: dict[str, dict[str, dict]],
-                   modes: Sequence[str], users: int) -> tuple[str, bool]:
+                   modes: Sequence[str], users: int, first_seed: int = 1
+                   ) -> tuple[str, bool]:
     """The rows, worst case per mode and data, with the targets; and whether the last mode
     meets every target."""
-    pop_name = f"population of {users}"
+    pop_name = (f"population of {users}" if first_seed == 1
+                else f"users {first_seed}-{first_seed + users - 1}")
     lines = []
     all_met = True
     width = 62
