@@ -33,6 +33,7 @@ from bridge.config import (
 )
 from bridge.errors import BridgeError, CalibrationError, ConfigError
 from bridge.estimator import DEFAULT_MODE, MODES
+from bridge.i18n import N_, _, set_language, wrap_cells
 from bridge.paths import default_calibration_path
 from bridge.sources.sim import SCENARIOS
 
@@ -56,55 +57,57 @@ def _number(kind: Callable[[str], float], lo: float, hi: float, what: str,
         try:
             v = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+            raise argparse.ArgumentTypeError(
+                _("{text!r} is not a number").format(text=text)) from None
         if not (lo < v if lo_open else lo <= v) or not v <= hi or v != v:
-            raise argparse.ArgumentTypeError(f"{text}: {what}")
+            raise argparse.ArgumentTypeError(f"{text}: {_(what)}")
         return v
 
     return parse
 
 
-SECONDS = _number(float, 0.0, 1e7, "expected a duration above 0 seconds", lo_open=True)
-COUNTDOWN = _number(float, 0.0, 600.0, "expected 0 to 600 seconds")
-HEIGHT = _number(float, 0.8, 2.5, "not a plausible body height (0.8-2.5 m)")
-MASS = _number(float, 0.0, 500.0, "expected a mass above 0 kg", lo_open=True)
-PORT = _number(int, 1, 65535, "not a port (1-65535)")
-BAUD = _number(int, 1, 10_000_000, "expected a baud rate above 0")
-FIRST_USER = _number(int, 1, 1_000_000, "expected a user number of 1 or more")
+SECONDS = _number(float, 0.0, 1e7, N_("expected a duration above 0 seconds"), lo_open=True)
+COUNTDOWN = _number(float, 0.0, 600.0, N_("expected 0 to 600 seconds"))
+HEIGHT = _number(float, 0.8, 2.5, N_("not a plausible body height (0.8-2.5 m)"))
+MASS = _number(float, 0.0, 500.0, N_("expected a mass above 0 kg"), lo_open=True)
+PORT = _number(int, 1, 65535, N_("not a port (1-65535)"))
+BAUD = _number(int, 1, 10_000_000, N_("expected a baud rate above 0"))
+FIRST_USER = _number(int, 1, 1_000_000, N_("expected a user number of 1 or more"))
 
 def _add_estimator_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", metavar="FILE",
-                   help="calibration JSON (raw-count sources default to the one 'calibrate' "
-                        "wrote; sim/replay sources take a standing baseline from the first 2 s)")
+                   help=_("calibration JSON (raw-count sources default to the one 'calibrate' "
+                        "wrote; sim/replay sources take a standing baseline from the first 2 s)"))
     p.add_argument("--mode", choices=MODES,
-                   help=f"estimator mode: paper (the paper's method as written) or improved "
-                        f"(docs/algorithm.md); default {DEFAULT_MODE}")
-    p.add_argument("--height", type=HEIGHT, metavar="M", help="your height in metres (1.70)")
+                   help=_("estimator mode: paper (the paper's method as written) or "
+                          "improved (docs/algorithm.md); default {mode}").format(
+                              mode=DEFAULT_MODE))
+    p.add_argument("--height", type=HEIGHT, metavar="M", help=_("your height in metres (1.70)"))
 
 
 def _add_live_args(p: argparse.ArgumentParser, source_help: str) -> None:
     p.add_argument("--source", metavar="URL", help=source_help)
-    p.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
-    p.add_argument("--config", metavar="FILE", help="a slipper-bridge TOML configuration")
+    p.add_argument("--seconds", type=SECONDS, metavar="N", help=_("stop after N seconds"))
+    p.add_argument("--config", metavar="FILE", help=_("a slipper-bridge TOML configuration"))
     p.add_argument("--vrchat", metavar="HOST:PORT",
-                   help="send VRChat OSC here (default: found by OSCQuery, else 127.0.0.1:9000)")
-    p.add_argument("--no-vrchat", action="store_true", help="do not send to VRChat")
+                   help=_("send VRChat OSC here (default: found by OSCQuery, else 127.0.0.1:9000)"))
+    p.add_argument("--no-vrchat", action="store_true", help=_("do not send to VRChat"))
     p.add_argument("--vmt", metavar="HOST:PORT",
-                   help="also send SteamVR trackers through Virtual Motion Tracker "
-                        "(127.0.0.1:39570)")
+                   help=_("also send SteamVR trackers through Virtual Motion Tracker "
+                        "(127.0.0.1:39570)"))
     p.add_argument("--vmc", metavar="HOST:PORT",
-                   help="also send VMC protocol (a performer listens on 39540, a marionette "
-                        "on 39539)")
+                   help=_("also send VMC protocol (a performer listens on 39540, a marionette "
+                        "on 39539)"))
     p.add_argument("--vmc-target", choices=("performer", "marionette"))
     p.add_argument("--vrchat-mode", choices=("input", "travel"),
-                   help="input: walk with /input axes (default); travel: travelled trackers")
+                   help=_("input: walk with /input axes (default); travel: travelled trackers"))
     p.add_argument("--no-oscquery", action="store_true",
-                   help="no OSCQuery advertisement or discovery")
+                   help=_("no OSCQuery advertisement or discovery"))
     p.add_argument("--vrchat-listen", metavar="[HOST:]PORT",
-                   help="UDP port for VRChat's pose output (default: the one OSCQuery "
+                   help=_("UDP port for VRChat's pose output (default: the one OSCQuery "
                         "advertises; 9001 with --no-oscquery); a HOST other than 127.0.0.1 "
-                        "(e.g. this PC's LAN address for a Quest) listens there")
-    p.add_argument("--no-openvr", action="store_true", help="do not read SteamVR's poses")
+                        "(e.g. this PC's LAN address for a Quest) listens there"))
+    p.add_argument("--no-openvr", action="store_true", help=_("do not read SteamVR's poses"))
     _add_estimator_args(p)
 
 
@@ -115,151 +118,176 @@ def _default_source() -> str:
     try:
         cfg = resolve(None)
     except Exception:
-        return f"the config file's source.url, else {DEFAULT_SOURCE}"
-    where = f" from {cfg.path}" if getattr(cfg, "path", None) else " (built in)"
-    return f"{cfg.source.url}{where}"
+        return _("the config file's source.url, else {source}").format(source=DEFAULT_SOURCE)
+    if getattr(cfg, "path", None):
+        return _("{source} from {file}").format(source=cfg.source.url, file=cfg.path)
+    return _("{source} (built in)").format(source=cfg.source.url)
+
+
+class _Formatter(argparse.HelpFormatter):
+    """argparse's help, wrapped to the terminal by display width: a Japanese character takes
+    two cells and a line may break between two of them (argparse counts characters and breaks
+    at spaces only)."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        if text.isascii():          # English as argparse has always laid it out
+            return super()._split_lines(text, width)
+        return wrap_cells(text, width)
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text.isascii():
+            return super()._fill_text(text, width, indent)
+        return "\n".join(indent + line for line in wrap_cells(text, width))
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse, with a mistake on one line (the option, what is wrong, where to look) instead
     of the usage block above it."""
 
+    def __init__(self, *args: object, **kw: object) -> None:
+        kw.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kw)  # type: ignore[arg-type]
+
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(EXIT_USER_ERROR, _("{prog}: error: {message} (see {prog} --help)").format(
+            prog=self.prog, message=message) + "\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(
         prog="slipper-bridge",
-        description="Full-body tracking and walking in VR from a pair of load-sensing slippers.")
-    ap.add_argument("--version", action="version", version=f"slipper-bridge {__version__}")
-    ap.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+        description=_("Full-body tracking and walking in VR from a pair of load-sensing slippers."))
+    ap.add_argument("--version", action="version", version=f"slipper-bridge {__version__}",
+                    help=_("show program's version number and exit"))
+    ap.add_argument("-v", "--verbose", action="count", default=0, help=_("more log output"))
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
 
-    demo = sub.add_parser("demo", help="simulated slippers -> estimator -> VRChat OSC -> a "
-                                       "built-in mock VRChat, shown live (~30 s)")
-    demo.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
+    demo = sub.add_parser("demo", help=_("simulated slippers -> estimator -> VRChat OSC -> a "
+                                       "built-in mock VRChat, shown live (~30 s)"))
+    demo.add_argument("--seconds", type=SECONDS, metavar="N", help=_("stop after N seconds"))
     demo.add_argument("--source", default=DEMO_SOURCE, metavar="URL",
-                      help="default: %(default)s")
+                      help=_("default: %(default)s"))
     demo.add_argument("--vrchat-mode", choices=("input", "travel"), default="input")
     demo.add_argument("--dashboard", action="store_true",
-                      help="also serve the live dashboard (open the URL it prints)")
+                      help=_("also serve the live dashboard (open the URL it prints)"))
     demo.add_argument("--dashboard-port", type=PORT, default=8765, metavar="PORT")
 
-    run = sub.add_parser("run", help="run the bridge live")
-    _add_live_args(run, "a serial port, sim://SCENARIO, replay://FILE.csv (default: "
-                        f"{_default_source()})")
-    run.add_argument("--record", metavar="FILE.csv", help="also record the loads to FILE.csv")
+    run = sub.add_parser("run", help=_("run the bridge live"))
+    _add_live_args(run, _("a serial port, sim://SCENARIO, replay://FILE.csv (default: "
+                          "{source})").format(source=_default_source()))
+    run.add_argument("--record", metavar="FILE.csv", help=_("also record the loads to FILE.csv"))
 
-    tray = sub.add_parser("tray", help="run the bridge in the background with a tray icon and "
-                                       "menu (extra 'tray')")
-    _add_live_args(tray, f"default: {_default_source()}")
+    tray = sub.add_parser("tray", help=_("run the bridge in the background with a tray icon and "
+                                       "menu (extra 'tray')"))
+    _add_live_args(tray, _("default: {source}").format(source=_default_source()))
     tray.add_argument("--countdown", type=COUNTDOWN, default=3.0, metavar="S",
-                      help="calibration from the menu: seconds to get ready before each step "
-                           "(default: %(default)s)")
+                      help=_("calibration from the menu: seconds to get ready before each step "
+                           "(default: %(default)s)"))
 
-    rec = sub.add_parser("record", help="record loads from a source to CSV (replay's input); "
-                                        "sends nothing unless asked",
-                         description="Record the slippers' loads (and the headset's pose when "
+    rec = sub.add_parser("record", help=_("record loads from a source to CSV (replay's input); "
+                                        "sends nothing unless asked"),
+                         description=_("Record the slippers' loads (and the headset's pose when "
                                      "SteamVR runs) to OUT.csv, for replay. Nothing is sent to "
-                                     "VRChat, advertised or served unless asked.")
+                                     "VRChat, advertised or served unless asked."))
     rec.add_argument("out", metavar="OUT.csv")
     rec.add_argument("--source", metavar="URL",
-                     help=f"what to record (default: {_default_source()})")
-    rec.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
-    rec.add_argument("--force", action="store_true", help="replace OUT.csv if it exists")
+                     help=_("what to record (default: {source})").format(
+                         source=_default_source()))
+    rec.add_argument("--seconds", type=SECONDS, metavar="N", help=_("stop after N seconds"))
+    rec.add_argument("--force", action="store_true", help=_("replace OUT.csv if it exists"))
     rec.add_argument("--calibration", metavar="FILE",
-                     help="calibration JSON for a raw-count source (default: the one "
-                          "'calibrate' wrote)")
-    rec.add_argument("--config", metavar="FILE", help="a slipper-bridge TOML configuration")
+                     help=_("calibration JSON for a raw-count source (default: the one "
+                          "'calibrate' wrote)"))
+    rec.add_argument("--config", metavar="FILE", help=_("a slipper-bridge TOML configuration"))
     rec.add_argument("--vrchat", metavar="HOST:PORT",
-                     help="also send to VRChat while recording")
+                     help=_("also send to VRChat while recording"))
     rec.add_argument("--dashboard", action="store_true",
-                     help="also serve the live dashboard")
-    rec.add_argument("--no-openvr", action="store_true", help="do not read SteamVR's poses")
+                     help=_("also serve the live dashboard"))
+    rec.add_argument("--no-openvr", action="store_true", help=_("do not read SteamVR's poses"))
     for hidden in ("--no-vrchat", "--no-oscquery"):      # what record always does now
         rec.add_argument(hidden, action="store_true", help=argparse.SUPPRESS)
 
-    rep = sub.add_parser("replay", help="run the estimator offline over a recording")
+    rep = sub.add_parser("replay", help=_("run the estimator offline over a recording"))
     rep.add_argument("input", metavar="IN.csv")
     rep.add_argument("--out", required=True, metavar="OUT.csv")
     _add_estimator_args(rep)
 
-    cal = sub.add_parser("calibrate", help="capture a calibration (tare, stand, twists)")
+    cal = sub.add_parser("calibrate", help=_("capture a calibration (tare, stand, twists)"))
     cal.add_argument("--source", metavar="URL",
-                     help="the slippers: a serial port, or e.g. sim://stand?units=counts "
+                     help=_("the slippers: a serial port, or e.g. sim://stand?units=counts "
                           "(default: the config's serial port, else the first serial port "
-                          "that answers as slippers)")
+                          "that answers as slippers)"))
     cal.add_argument("--walk", action="store_true",
-                     help="end with 12 s of stepping in place, so the improved estimator "
-                          "knows your own roll-over from the first step")
+                     help=_("end with 12 s of stepping in place, so the improved estimator "
+                          "knows your own roll-over from the first step"))
     cal.add_argument("--mass", type=MASS, metavar="KG",
-                     help="your body mass; sets the scale of raw-count sources")
+                     help=_("your body mass; sets the scale of raw-count sources"))
     cal.add_argument("--out", metavar="FILE",
-                     help="where to write it (default: the config's source.calibration, else "
-                          f"{default_calibration_path()})")
+                     help=_("where to write it (default: the config's source.calibration, "
+                            "else {path})").format(path=default_calibration_path()))
     cal.add_argument("--cell-mass", type=MASS, metavar="KG",
-                     help="a reference mass to set each cell's own scale (raw-count sources): "
-                          "you put it over each of the 8 cells in turn")
+                     help=_("a reference mass to set each cell's own scale (raw-count sources): "
+                          "you put it over each of the 8 cells in turn"))
     cal.add_argument("--countdown", type=COUNTDOWN, default=3.0, metavar="S",
-                     help="seconds to get ready before each step (default: %(default)s)")
+                     help=_("seconds to get ready before each step (default: %(default)s)"))
 
-    mock = sub.add_parser("mock-vrchat", help="listen like VRChat, validate and show what "
-                                              "arrives")
+    mock = sub.add_parser("mock-vrchat", help=_("listen like VRChat, validate and show what "
+                                              "arrives"))
     mock.add_argument("--host", default="127.0.0.1")
     mock.add_argument("--port", type=PORT, default=9000)
     mock.add_argument("--oscquery", action="store_true",
-                      help="advertise as VRChat-Client-... so the bridge finds it")
+                      help=_("advertise as VRChat-Client-... so the bridge finds it"))
     mock.add_argument("--oscquery-interfaces", choices=("loopback", "all"), default="loopback")
-    mock.add_argument("--seconds", type=SECONDS, metavar="N", help="stop after N seconds")
+    mock.add_argument("--seconds", type=SECONDS, metavar="N", help=_("stop after N seconds"))
 
-    ports = sub.add_parser("ports", help="list serial ports and find the slippers among them")
-    ports.add_argument("port", nargs="*", help="ports or URLs to probe (default: every serial "
-                                                "port found)")
+    ports = sub.add_parser("ports", help=_("list serial ports and find the slippers among them"))
+    ports.add_argument("port", nargs="*", help=_("ports or URLs to probe (default: every serial "
+                                                "port found)"))
     ports.add_argument("--no-probe", action="store_true",
-                       help="only list; send nothing to the ports")
+                       help=_("only list; send nothing to the ports"))
     ports.add_argument("--baud", type=BAUD, default=250_000)
 
-    conf = sub.add_parser("config", help="the configuration file: init, show, validate, "
-                                         "upgrade, path")
+    conf = sub.add_parser("config", help=_("the configuration file: init, show, validate, "
+                                         "upgrade, path"))
     conf.add_argument("action", choices=("init", "show", "validate", "upgrade", "path"))
-    conf.add_argument("--config", metavar="FILE", help=f"default: {CONFIG_FILE} in the user's "
-                                                       "config folder")
-    conf.add_argument("--force", action="store_true", help="init: replace an existing file")
+    conf.add_argument("--config", metavar="FILE",
+                      help=_("default: {file} in the user's config folder").format(
+                          file=CONFIG_FILE))
+    conf.add_argument("--force", action="store_true", help=_("init: replace an existing file"))
 
-    svr = sub.add_parser("steamvr", help="start with SteamVR: install or uninstall the "
-                                         "application manifest")
+    svr = sub.add_parser("steamvr", help=_("start with SteamVR: install or uninstall the "
+                                         "application manifest"))
     svr.add_argument("action", choices=("install", "uninstall"))
 
     imp = sub.add_parser("import-gaitpdb",
-                         help="convert a PhysioNet gaitpdb walking record to a load recording")
+                         help=_("convert a PhysioNet gaitpdb walking record to a load recording"))
     imp.add_argument("input", metavar="RECORD.txt")
     imp.add_argument("out", metavar="OUT.csv")
 
-    ev = sub.add_parser("evaluate", help="measure the estimator modes on the scenario suite "
-                                         "and the real gaitpdb recordings")
+    ev = sub.add_parser("evaluate", help=_("measure the estimator modes on the scenario suite "
+                                         "and the real gaitpdb recordings"))
     ev.add_argument("--mode", choices=(*MODES, "both"), default="both",
-                    help="a mode, or both side by side on the same inputs (default)")
+                    help=_("a mode, or both side by side on the same inputs (default)"))
     ev.add_argument("--gaitpdb", metavar="DIR",
-                    help="PhysioNet gaitpdb records (default: ../shared/data/gaitpdb beside "
-                         "the project, when present)")
+                    help=_("PhysioNet gaitpdb records (default: ../shared/data/gaitpdb beside "
+                         "the project, when present)"))
     ev.add_argument("--users", type=int, default=None, metavar="N",
-                    help="simulated users of the randomised held-out population (default "
-                         "12; 0 leaves the held-out rows out)")
+                    help=_("simulated users of the randomised held-out population (default "
+                         "12; 0 leaves the held-out rows out)"))
     ev.add_argument("--first-user", type=FIRST_USER, default=1, metavar="K",
-                    help="the first simulated user (seed) of the population (default 1: the "
-                         "table of docs/performance.md; 13 with --users 28: its 28 more)")
+                    help=_("the first simulated user (seed) of the population (default 1: the "
+                         "table of docs/performance.md; 13 with --users 28: its 28 more)"))
     ev.add_argument("--data", metavar="DIR",
-                    help="the folder holding gaitpdb/ and gaitpdb-more/ for the real folds "
-                         "(default: ../shared/data beside the project)")
+                    help=_("the folder holding gaitpdb/ and gaitpdb-more/ for the real folds "
+                         "(default: ../shared/data beside the project)"))
 
-    sub.add_parser("scenarios", help="list the simulated scenarios (sim://NAME)")
-    dash = sub.add_parser("dashboard", help="open the running bridge's live dashboard in the "
-                                            "browser")
-    dash.add_argument("--config", metavar="FILE", help="the config (its [dashboard] port)")
-    dash.add_argument("--port", type=PORT, metavar="PORT", help="the dashboard's port")
+    sub.add_parser("scenarios", help=_("list the simulated scenarios (sim://NAME)"))
+    dash = sub.add_parser("dashboard", help=_("open the running bridge's live dashboard in the "
+                                            "browser"))
+    dash.add_argument("--config", metavar="FILE", help=_("the config (its [dashboard] port)"))
+    dash.add_argument("--port", type=PORT, metavar="PORT", help=_("the dashboard's port"))
     dash.add_argument("--no-browser", action="store_true",
-                      help="only check that it answers and print its address")
+                      help=_("only check that it answers and print its address"))
     return ap
 
 
@@ -314,6 +342,7 @@ def _config(args: argparse.Namespace) -> Config:
 
     # flags > environment > file (--config, else the user's config.toml) > defaults
     cfg = resolve(getattr(args, "config", None))
+    set_language(cfg.ui.language)      # the file named with --config has its say too
     src = getattr(args, "source", None)
     vmt = parse_host_port(args.vmt, 39570) if getattr(args, "vmt", None) else None
     if getattr(args, "vmc_target", None) and not getattr(args, "vmc", None) and not (
@@ -687,8 +716,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
     if args.mass is not None and not (math.isfinite(args.mass)
                                       and MIN_BODY_KG <= args.mass <= MAX_BODY_KG):
-        raise ConfigError(f"--mass {args.mass:g}: give your body mass in kg "
-                          f"({MIN_BODY_KG:g}-{MAX_BODY_KG:g})")
+        raise ConfigError(_("--mass {mass:g}: give your body mass in kg ({lo:g}-{hi:g})")
+                          .format(mass=args.mass, lo=MIN_BODY_KG, hi=MAX_BODY_KG))
     cfg = resolve(None)       # the user's config: its serial port and calibration file
     if args.source is None and not cfg.source.url.startswith(("sim://", "replay://")):
         args.source = cfg.source.url
@@ -697,10 +726,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
         found = find_slippers()
         if found is None:
-            raise ConfigError("no slippers found on any serial port; plug them in, or pass "
-                              "--source PORT ('slipper-bridge ports' lists the ports)")
+            raise ConfigError(_("no slippers found on any serial port; plug them in, or pass "
+                                "--source PORT ('slipper-bridge ports' lists the ports)"))
         args.source = found.device
-        print(f"using the slippers on {found.device} ({found.identity.describe()})")
+        print(_("using the slippers on {port} ({identity})").format(
+            port=found.device, identity=found.identity.describe()))
     if args.out:
         out = Path(args.out)
     elif cfg.source.calibration and not args.source.startswith("sim://"):
@@ -708,20 +738,21 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
     else:
         if args.source.startswith("sim://"):
-            raise ConfigError("a calibration of simulated slippers would replace your real "
-                              f"one in {default_calibration_path()}; pass --out FILE")
+            raise ConfigError(_("a calibration of simulated slippers would replace your real "
+                                "one in {path}; pass --out FILE").format(
+                                    path=default_calibration_path()))
         out = default_calibration_path()
         out.parent.mkdir(parents=True, exist_ok=True)
-    _check_writable(out, "the calibration")     # before the capture, not after it
+    _check_writable(out, _("the calibration"))     # before the capture, not after it
     tty = sys.stdout.isatty()
     if args.cell_mass is not None and not (math.isfinite(args.cell_mass)
                                            and 0.2 <= args.cell_mass <= 200):
-        raise ConfigError(f"--cell-mass {args.cell_mass:g}: give the reference mass in kg "
-                          "(0.2-200)")
+        raise ConfigError(_("--cell-mass {mass:g}: give the reference mass in kg (0.2-200)")
+                          .format(mass=args.cell_mass))
     with open_source(args.source) as source:
         if args.cell_mass is not None and source.unit != "counts":
-            raise ConfigError(f"--cell-mass needs a source of raw HX711 codes; {args.source} "
-                              "gives kg already")
+            raise ConfigError(_("--cell-mass needs a source of raw HX711 codes; {source} "
+                                "gives kg already").format(source=args.source))
         capture = CalibrationCapture(units=source.unit, user_mass_kg=args.mass,
                                      countdown_s=args.countdown, cell_mass_kg=args.cell_mass,
                                      walk=args.walk)
@@ -749,24 +780,25 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             if capture.failed:
                 if simulated or not sys.stdin.isatty():
                     return EXIT_USER_ERROR
-                input("Press Enter to retry this step (Ctrl-C to give up) ")
+                input(_("Press Enter to retry this step (Ctrl-C to give up) "))
                 capture.retry()
         if tty:
             sys.stdout.write("\n")
     if capture.result is None:
-        print("calibration not finished; nothing was written", file=sys.stderr)
+        print(_("calibration not finished; nothing was written"), file=sys.stderr)
         return EXIT_USER_ERROR
     try:
         save_calibration(capture.result, out)
     except OSError as e:
-        raise CalibrationError(f"{out}: cannot write the calibration ({e.strerror or e}); "
-                               "the previous calibration, if any, is unchanged") from None
-    print(f"calibration written to {out}")
+        raise CalibrationError(_("{file}: cannot write the calibration ({error}); the previous "
+                                 "calibration, if any, is unchanged").format(
+                                     file=out, error=e.strerror or e)) from None
+    print(_("calibration written to {file}").format(file=out))
     if source.unit == "counts" and args.cell_mass is None:
-        print("note: every cell got the nominal scale (times one common factor with --mass); "
-              "cells that differ by a few percent read as a twist and turn the avatar. Run "
-              "again with --cell-mass KG and a reference mass to give each cell its own scale.",
-              file=sys.stderr)
+        print(_("note: every cell got the nominal scale (times one common factor with --mass); "
+                "cells that differ by a few percent read as a twist and turn the avatar. Run "
+                "again with --cell-mass KG and a reference mass to give each cell its own "
+                "scale."), file=sys.stderr)
     return 0
 
 
@@ -775,17 +807,19 @@ def _check_writable(path: Path, what: str) -> None:
     no permission (a scratch file is made and removed beside it)."""
     folder = path.parent if str(path.parent) else Path(".")
     if path.is_dir():
-        raise ConfigError(f"{path}: a folder; give a file name for {what}")
+        raise ConfigError(_("{file}: a folder; give a file name for {what}").format(
+            file=path, what=what))
     if not folder.is_dir():
-        raise ConfigError(f"{path}: cannot write {what} there (the folder {folder} does not "
-                          "exist)")
+        raise ConfigError(_("{file}: cannot write {what} there (the folder {folder} does not "
+                            "exist)").format(file=path, what=what, folder=folder))
     import tempfile
 
     try:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".slipper-check-"):
             pass
     except OSError as e:
-        raise ConfigError(f"{path}: cannot write {what} there ({e.strerror or e})") from None
+        raise ConfigError(_("{file}: cannot write {what} there ({error})").format(
+            file=path, what=what, error=e.strerror or e)) from None
 
 
 def cmd_ports(args: argparse.Namespace) -> int:
@@ -982,7 +1016,25 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
+def _language_setting(argv: Sequence[str]) -> str:
+    """[ui] language of the config the command will read (``--config FILE``, else the user's
+    own file; ``SLIPPER_BRIDGE_UI_LANGUAGE`` over either), read before the arguments are
+    parsed so that the help and their errors speak it too; "auto" when there is none or it
+    cannot be read (the command itself reports that)."""
+    file = None
+    for i, a in enumerate(argv):
+        if a == "--config" and i + 1 < len(argv):
+            file = argv[i + 1]
+        elif a.startswith("--config="):
+            file = a.split("=", 1)[1]
+    try:
+        return resolve(file).ui.language
+    except Exception:
+        return "auto"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    set_language(_language_setting(sys.argv[1:] if argv is None else list(argv)))
     ap = build_parser()
     args = ap.parse_args(argv)
     from bridge.logs import setup_logging
@@ -1002,7 +1054,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             where = f"{e.filename}: " if e.filename else ""
             return _fail(f"{where}{e.strerror or e}")
         except KeyboardInterrupt:
-            print("\ninterrupted; nothing more was written", file=sys.stderr)
+            print("\n" + _("interrupted; nothing more was written"), file=sys.stderr)
             return EXIT_INTERRUPTED
 
 
@@ -1022,7 +1074,7 @@ def _fail(message: str) -> int:
     by SteamVR through pythonw.exe) a message box, so the error is not lost."""
     log.error("%s", message, extra={"file_only": True})    # the log file keeps it too
     if sys.stderr is not None:
-        print(f"slipper-bridge: error: {message}", file=sys.stderr)
+        print(_("slipper-bridge: error: {message}").format(message=message), file=sys.stderr)
     elif sys.platform == "win32":
         import ctypes
 

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from bridge.errors import ConfigError
 from bridge.estimator import DEFAULT_MODE, MODES
+from bridge.i18n import AUTO, LANGUAGES
 
 if TYPE_CHECKING:
     from bridge.locomotion import LocomotionParams
@@ -232,6 +233,13 @@ class DashboardConfig:
 
 
 @dataclass(frozen=True)
+class UiConfig:
+    language: str = opt(AUTO, _one_of(AUTO, *LANGUAGES),
+                        "auto: the system's (Windows' display language, LANG elsewhere); "
+                        "en or ja")
+
+
+@dataclass(frozen=True)
 class Config:
     source: SourceConfig = field(default_factory=SourceConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
@@ -242,6 +250,7 @@ class Config:
     poses: PosesConfig = field(default_factory=PosesConfig)
     oscquery: OscQueryConfig = field(default_factory=OscQueryConfig)
     dashboard: DashboardConfig = field(default_factory=DashboardConfig)
+    ui: UiConfig = field(default_factory=UiConfig)
     endpoints: tuple = ()
     path: str = ""
 
@@ -249,7 +258,7 @@ class Config:
 _SECTION_TYPES = {"source": SourceConfig, "estimator": EstimatorConfig,
                   "vrchat": VRChatConfig, "vmt": VMTConfig, "vmc": VMCConfig,
                   "locomotion": LocomotionConfig, "poses": PosesConfig,
-                  "oscquery": OscQueryConfig, "dashboard": DashboardConfig}
+                  "oscquery": OscQueryConfig, "dashboard": DashboardConfig, "ui": UiConfig}
 SINKS = ("vrchat", "vmt", "vmc")      # [sinks.NAME] in the file, cfg.NAME in code
 SINKS_TABLE = "sinks"
 ENDPOINT = "endpoint"                 # [[sinks.endpoint]]

@@ -7,11 +7,13 @@ Left slipper:  L4 toe-right, L5 heel-right, L6 heel-left, L7 toe-left.
 
 from __future__ import annotations
 
+from bridge.i18n import N_, _
+
 N_CELLS = 8
 CELL_NAMES: tuple[str, ...] = tuple(f"L{k}" for k in range(N_CELLS))
 CELL_LABELS: tuple[str, ...] = (
-    "right toe-right", "right heel-right", "right heel-left", "right toe-left",
-    "left toe-right", "left heel-right", "left heel-left", "left toe-left",
+    N_("right toe-right"), N_("right heel-right"), N_("right heel-left"), N_("right toe-left"),
+    N_("left toe-right"), N_("left heel-right"), N_("left heel-left"), N_("left toe-left"),
 )
 RIGHT_FOOT = (0, 1, 2, 3)
 LEFT_FOOT = (4, 5, 6, 7)
@@ -24,3 +26,8 @@ MIRROR: tuple[int, ...] = (7, 6, 5, 4, 3, 2, 1, 0)
 def mirror_loads(loads: list[float] | tuple[float, ...]) -> list[float]:
     """Loads as they would read if the user's body were mirrored left<->right."""
     return [loads[MIRROR[k]] for k in range(N_CELLS)]
+
+
+def cell_label(k: int) -> str:
+    """Cell ``k``'s place, in the user's language ("right toe-right")."""
+    return _(CELL_LABELS[k])

@@ -27,7 +27,8 @@ from bridge.calibration.model import (
 )
 from bridge.errors import CalibrationError
 from bridge.estimator.cog import twist
-from bridge.sensors import CELL_LABELS, N_CELLS
+from bridge.i18n import N_, _, ngettext
+from bridge.sensors import N_CELLS, cell_label
 
 STEP_TARE = "tare"
 STEP_STAND = "stand"
@@ -36,14 +37,19 @@ STEP_TWIST_LEFT = "twist_left"
 STEP_WALK = "step_in_place"
 
 INSTRUCTIONS = {
-    STEP_TARE: "Step off both slippers and leave them empty on the floor.",
-    STEP_STAND: "Stand still on both slippers, weight even on both feet.",
-    STEP_TWIST_RIGHT: "Keep both feet down and twist your body to the right as far as is "
-                      "comfortable; hold it.",
-    STEP_TWIST_LEFT: "Keep both feet down and twist your body to the left as far as is "
-                     "comfortable; hold it.",
-    STEP_WALK: "Step in place at your usual pace, facing straight ahead: do not turn or lean.",
+    STEP_TARE: N_("Step off both slippers and leave them empty on the floor."),
+    STEP_STAND: N_("Stand still on both slippers, weight even on both feet."),
+    STEP_TWIST_RIGHT: N_("Keep both feet down and twist your body to the right as far as is "
+                         "comfortable; hold it."),
+    STEP_TWIST_LEFT: N_("Keep both feet down and twist your body to the left as far as is "
+                        "comfortable; hold it."),
+    STEP_WALK: N_("Step in place at your usual pace, facing straight ahead: do not turn or "
+                  "lean."),
 }
+# each step's name as the user reads it
+STEP_NAMES = {STEP_TARE: N_("tare"), STEP_STAND: N_("stand"),
+              STEP_TWIST_RIGHT: N_("twist right"), STEP_TWIST_LEFT: N_("twist left"),
+              STEP_WALK: N_("step in place")}
 # What the simulated user does when asked for each step (sim:// sources).
 SIM_ACTIVITY = {STEP_TARE: "empty", STEP_STAND: "stand", STEP_TWIST_RIGHT: "twist_right",
                 STEP_TWIST_LEFT: "twist_left", STEP_WALK: "step"}
@@ -67,6 +73,30 @@ def sim_activity(step: str, cell_mass_kg: float | None = None) -> object:
     from bridge.sources.sim_model import Activity
 
     return Activity(on_slippers=False, point_cell=k, point_mass_kg=cell_mass_kg or 0.0)
+
+# (right foot?, twisting right?, the wrong sign?) -> the whole sentence
+_TWIST_MESSAGES = {
+    (True, True, False): lambda: _("the right slipper barely registered the right twist "
+                                   "({kg:+.2f} kg); twist further and hold it"),
+    (True, True, True): lambda: _("the right slipper barely registered the right twist "
+                                  "({kg:+.2f} kg); the reading has the wrong sign: are the "
+                                  "slippers swapped?"),
+    (True, False, False): lambda: _("the right slipper barely registered the left twist "
+                                    "({kg:+.2f} kg); twist further and hold it"),
+    (True, False, True): lambda: _("the right slipper barely registered the left twist "
+                                   "({kg:+.2f} kg); the reading has the wrong sign: are the "
+                                   "slippers swapped?"),
+    (False, True, False): lambda: _("the left slipper barely registered the right twist "
+                                    "({kg:+.2f} kg); twist further and hold it"),
+    (False, True, True): lambda: _("the left slipper barely registered the right twist "
+                                   "({kg:+.2f} kg); the reading has the wrong sign: are the "
+                                   "slippers swapped?"),
+    (False, False, False): lambda: _("the left slipper barely registered the left twist "
+                                     "({kg:+.2f} kg); twist further and hold it"),
+    (False, False, True): lambda: _("the left slipper barely registered the left twist "
+                                    "({kg:+.2f} kg); the reading has the wrong sign: are the "
+                                    "slippers swapped?"),
+}
 
 PHASE_COUNTDOWN = "countdown"
 PHASE_CAPTURING = "capturing"
@@ -102,14 +132,19 @@ class CaptureStatus:
     message: str = ""
 
     def line(self) -> str:
-        head = f"[{self.step_index + 1}/{self.step_count}] {self.step}"
+        k = scale_cell(self.step)
+        name = (_("scale {cell}").format(cell=f"L{k}") if k is not None
+                else _(STEP_NAMES.get(self.step, self.step)))
+        head = f"[{self.step_index + 1}/{self.step_count}] {name}"
         if self.phase == PHASE_COUNTDOWN:
-            return f"{head}: {self.instruction} Starting in {math.ceil(self.seconds_left)} s"
+            return _("{step}: {instruction} Starting in {seconds} s").format(
+                step=head, instruction=self.instruction, seconds=math.ceil(self.seconds_left))
         if self.phase == PHASE_CAPTURING:
-            return f"{head}: hold... {self.seconds_left:.1f} s"
+            return _("{step}: hold... {seconds:.1f} s").format(step=head,
+                                                                seconds=self.seconds_left)
         if self.phase == PHASE_FAILED:
-            return f"{head} failed: {self.message}"
-        return "Calibration complete."
+            return _("{step} failed: {message}").format(step=head, message=self.message)
+        return _("Calibration complete.")
 
 
 class CalibrationCapture:
@@ -179,9 +214,10 @@ class CalibrationCapture:
     def instruction(self, step: str) -> str:
         k = scale_cell(step)
         if k is None:
-            return INSTRUCTIONS[step]
-        return (f"Step off. Put the {self.cell_mass_kg:g} kg reference mass right over the "
-                f"{CELL_LABELS[k]} cell and nothing else on the slippers.")
+            return _(INSTRUCTIONS[step])
+        return _("Step off. Put the {mass:g} kg reference mass right over the {cell} cell and "
+                 "nothing else on the slippers.").format(mass=self.cell_mass_kg,
+                                                         cell=cell_label(k))
 
     def retry(self) -> None:
         """Repeat the step that failed (from its countdown)."""
@@ -196,9 +232,9 @@ class CalibrationCapture:
         if self._phase in (PHASE_DONE, PHASE_FAILED):
             return self.status
         if faults and self._phase == PHASE_CAPTURING:
-            cells = [f"L{k} ({CELL_LABELS[k]})" for k in range(N_CELLS) if faults & (1 << k)]
-            self._fail(f"{', '.join(cells)} gave no reading during this step; check the "
-                       "wiring of that cell and its amplifier")
+            cells = [f"L{k} ({cell_label(k)})" for k in range(N_CELLS) if faults & (1 << k)]
+            self._fail(_("{cells} gave no reading during this step; check the wiring of that "
+                         "cell and its amplifier").format(cells=", ".join(cells)))
             return self.status
         if self._phase_t0 is None:
             self._phase_t0 = t_s
@@ -262,12 +298,14 @@ class CalibrationCapture:
             m = statistics.fmean(col)
             if (m >= HX711_MAX_CODE - SATURATION_MARGIN_CODES
                     or m <= HX711_MIN_CODE + SATURATION_MARGIN_CODES):
-                raise CalibrationError(f"{CELL_LABELS[k]} sits at the HX711 limit ({m:.0f}): the "
-                                       "amplifier is saturated; check that cell's wiring")
+                raise CalibrationError(_("{cell} sits at the HX711 limit ({code:.0f}): the "
+                                         "amplifier is saturated; check that cell's wiring")
+                                       .format(cell=cell_label(k), code=m))
             std_kg = statistics.pstdev(col) * self.scale[k]
             if std_kg > TARE_MAX_STD_KG:
-                raise CalibrationError(f"{CELL_LABELS[k]} moved by {std_kg:.2f} kg while the "
-                                       "slippers should be empty; leave them untouched and retry")
+                raise CalibrationError(_("{cell} moved by {kg:.2f} kg while the slippers should "
+                                         "be empty; leave them untouched and retry")
+                                       .format(cell=cell_label(k), kg=std_kg))
         self.offset = [statistics.fmean(c) for c in cols]
 
     def _check_scale(self, k: int) -> None:
@@ -279,17 +317,20 @@ class CalibrationCapture:
         others = range(4, 8) if k < 4 else range(0, 4)
         moved = sum(abs(counts[j]) for j in foot) * self.nominal_scale
         if moved < SCALE_MIN_SHARE * self.cell_mass_kg:
-            raise CalibrationError(f"the {'right' if k < 4 else 'left'} slipper barely moved "
-                                   f"({moved:.2f} kg); is the mass on it?")
+            raise CalibrationError((_("the right slipper barely moved ({kg:.2f} kg); is the "
+                                      "mass on it?") if k < 4 else
+                                    _("the left slipper barely moved ({kg:.2f} kg); is the "
+                                      "mass on it?")).format(kg=moved))
         if sum(abs(counts[j]) for j in others) * self.nominal_scale > 0.5 * moved:
-            raise CalibrationError("the other slipper is loaded too; only the reference mass "
-                                   "may be on the slippers")
+            raise CalibrationError(_("the other slipper is loaded too; only the reference "
+                                     "mass may be on the slippers"))
         loaded = max(foot, key=lambda j: abs(counts[j]))
         if loaded != k and abs(counts[loaded]) > 1.5 * abs(counts[k]):
-            raise CalibrationError(
-                f"the mass over {CELL_LABELS[k]} (L{k}) loaded L{loaded} ({CELL_LABELS[loaded]}) "
-                f"most: are L{k} and L{loaded} swapped in the wiring, or is the mass off the "
-                "cell?")
+            raise CalibrationError(_(
+                "the mass over {cell} ({name}) loaded {other_name} ({other}) most: are {name} "
+                "and {other_name} swapped in the wiring, or is the mass off the cell?").format(
+                    cell=cell_label(k), name=f"L{k}", other=cell_label(loaded),
+                    other_name=f"L{loaded}"))
         self._scale_rows[k] = [counts[j] for j in foot]
         if k != N_CELLS - 1:
             return
@@ -299,19 +340,22 @@ class CalibrationCapture:
         for first in (0, 4):
             a = np.array([self._scale_rows[first + i] for i in range(4)])
             cond = float(np.linalg.cond(a))
-            side = "right" if first == 0 else "left"
             if not math.isfinite(cond) or cond > MAX_CONDITION:
                 raise CalibrationError(
-                    f"the {side} slipper's cells could not be told apart (the mass spread "
-                    "evenly); put it right over each cell, or calibrate each cell before "
-                    "mounting it")
+                    _("the right slipper's cells could not be told apart (the mass spread "
+                      "evenly); put it right over each cell, or calibrate each cell before "
+                      "mounting it") if first == 0 else
+                    _("the left slipper's cells could not be told apart (the mass spread "
+                      "evenly); put it right over each cell, or calibrate each cell before "
+                      "mounting it"))
             g = np.linalg.solve(a, np.full(4, self.cell_mass_kg))
             for i, gi in enumerate(g):
                 ratio = abs(gi) / self.nominal_scale
                 if not 1 / SCALE_NOMINAL_FACTOR <= ratio <= SCALE_NOMINAL_FACTOR:
-                    raise CalibrationError(
-                        f"{CELL_LABELS[first + i]}: a scale of {gi:.3g} kg per code is "
-                        f"{ratio:.1f}x the nominal one; check that cell and its amplifier")
+                    raise CalibrationError(_(
+                        "{cell}: a scale of {scale:.3g} kg per code is {ratio:.1f}x the nominal "
+                        "one; check that cell and its amplifier").format(
+                            cell=cell_label(first + i), scale=gi, ratio=ratio))
                 scale[first + i] = float(gi)
         self.scale = scale
 
@@ -320,24 +364,26 @@ class CalibrationCapture:
         totals = [sum(s) for s in kg]
         total = statistics.fmean(totals)
         if not MIN_BODY_KG <= total <= MAX_BODY_KG:
-            raise CalibrationError(f"the slippers read {total:.1f} kg in all; stand on both of "
-                                   "them (if you are, the tare or the scale is wrong)")
+            raise CalibrationError(_("the slippers read {kg:.1f} kg in all; stand on both of "
+                                     "them (if you are, the tare or the scale is wrong)")
+                                   .format(kg=total))
         if statistics.pstdev(totals) > STAND_MAX_STD_KG:
-            raise CalibrationError("the load moved too much; stand still and retry")
+            raise CalibrationError(_("the load moved too much; stand still and retry"))
         if self.user_mass_kg is not None:
             factor = self.user_mass_kg / total
             if self.units == "counts" and not self.cell_mass_kg:
                 self.scale = [s * factor for s in self.scale]
                 kg = [self._kg(s) for s in self._samples]
             elif abs(factor - 1.0) > MASS_TOLERANCE:
-                raise CalibrationError(f"the slippers read {total:.1f} kg but you gave "
-                                       f"{self.user_mass_kg:.1f} kg; check the scale")
+                raise CalibrationError(_("the slippers read {kg:.1f} kg but you gave "
+                                         "{mass:.1f} kg; check the scale").format(
+                                             kg=total, mass=self.user_mass_kg))
         nl = [statistics.fmean(c) for c in zip(*kg, strict=True)]
         right = sum(nl[0:4]) / sum(nl)
         lo, hi = STAND_FOOT_SHARE
         if not lo <= right <= hi:
-            raise CalibrationError(f"{right:.0%} of your weight is on the right foot; stand with "
-                                   "it even on both feet and retry")
+            raise CalibrationError(_("{share:.0%} of your weight is on the right foot; stand "
+                                     "with it even on both feet and retry").format(share=right))
         # Dead or saturated cells are caught by the file's own validation.
         Calibration.from_standing(nl)
         self._standing = nl
@@ -351,8 +397,8 @@ class CalibrationCapture:
         for s in kg:
             if (sum(s[0:4]) < TWIST_MIN_FOOT_FRACTION * foot_r
                     or sum(s[4:8]) < TWIST_MIN_FOOT_FRACTION * foot_l):
-                raise CalibrationError("a foot left the ground; keep both feet down while "
-                                       "twisting and retry")
+                raise CalibrationError(_("a foot left the ground; keep both feet down while "
+                                         "twisting and retry"))
         d = [(twist(s[0:4]), twist(s[4:8])) for s in kg]
         n = max(1, min(TWIST_SMOOTH, len(d)))
         best: tuple[float, float] | None = None
@@ -364,14 +410,11 @@ class CalibrationCapture:
             if score > best_score:
                 best_score, best = score, (dr, dl)
         assert best is not None
-        side = "right" if sign > 0 else "left"
-        for value, foot, stand in ((best[0], "right", foot_r), (best[1], "left", foot_l)):
+        for value, right_foot, stand in ((best[0], True, foot_r), (best[1], False, foot_l)):
             if sign * value < MIN_TWIST_FRACTION * stand:
-                hint = ("; the reading has the wrong sign: are the slippers swapped?"
-                        if sign * value < -MIN_TWIST_FRACTION * stand else
-                        "; twist further and hold it")
-                raise CalibrationError(f"the {foot} slipper barely registered the {side} twist "
-                                       f"({value:+.2f} kg){hint}")
+                wrong = sign * value < -MIN_TWIST_FRACTION * stand
+                raise CalibrationError(_TWIST_MESSAGES[(right_foot, sign > 0, wrong)]().format(
+                    kg=value))
         if step == STEP_TWIST_RIGHT:
             self._twist_right = best
             return
@@ -405,7 +448,10 @@ class CalibrationCapture:
         profile = est.gait_profile()
         steps = min(profile.steps) if profile is not None else 0
         if profile is None or steps < WALK_MIN_STEPS:
-            raise CalibrationError(f"only {steps} steps per foot were seen (at least "
-                                   f"{WALK_MIN_STEPS} are needed); lift each foot clear of the "
-                                   "slipper's load, at your usual pace, and retry")
+            raise CalibrationError(ngettext(
+                "only {steps} step per foot was seen (at least {needed} are needed); lift "
+                "each foot clear of the slipper's load, at your usual pace, and retry",
+                "only {steps} steps per foot were seen (at least {needed} are needed); lift "
+                "each foot clear of the slipper's load, at your usual pace, and retry",
+                steps).format(steps=steps, needed=WALK_MIN_STEPS))
         self.result = replace(self._partial, gait=profile)

@@ -1,0 +1,200 @@
+"""The user's language: gettext catalogues, chosen from the system or the config (issue 20).
+
+Every message a user reads goes through ``_`` (or ``ngettext`` when it counts something), with
+named placeholders filled in after translation, so a translation can put them in its own
+order: ``_("Starting in {seconds} s").format(seconds=3)``. Logs stay English: they are for bug
+reports.
+
+The catalogues are standard gettext ones: ``bridge/locale/<lang>/LC_MESSAGES/slipper_bridge.po``
+(edited, reviewed) and the ``.mo`` compiled from it, installed with the package. Babel extracts,
+updates and compiles them (``python3 tools/i18n.py``); at run time the standard library's
+``gettext`` reads the ``.mo``, so running the bridge needs nothing more. English is the source
+language and the fallback for anything a catalogue lacks.
+
+The language is, in order: the config's ``[ui] language`` when it names one; on Windows the
+user's display language (``GetUserDefaultUILanguage``, as Windows' own programs follow it);
+elsewhere ``LANGUAGE``, ``LC_ALL``, ``LC_MESSAGES`` and ``LANG``, as gettext reads them.
+"""
+
+from __future__ import annotations
+
+import gettext as _gettext
+import locale
+import os
+import sys
+from importlib import resources
+
+DOMAIN = "slipper_bridge"
+SOURCE_LANGUAGE = "en"
+LANGUAGES = ("en", "ja")       # what the bridge speaks; the config's "auto" picks among them
+AUTO = "auto"
+
+_translations: _gettext.NullTranslations = _gettext.NullTranslations()
+_language = SOURCE_LANGUAGE
+
+
+def locale_dir() -> str:
+    """Where the compiled catalogues are (inside the installed package)."""
+    return str(resources.files("bridge") / "locale")
+
+
+def _base(tag: str) -> str | None:
+    """'ja_JP.UTF-8' -> 'ja'; None for an empty, C or POSIX locale."""
+    tag = tag.strip().split(".")[0].split("@")[0].replace("-", "_")
+    if not tag or tag.upper() in ("C", "POSIX"):
+        return None
+    return tag.split("_")[0].lower()
+
+
+def _windows_ui_language() -> str | None:
+    try:
+        import ctypes
+
+        lcid = ctypes.windll.kernel32.GetUserDefaultUILanguage()  # type: ignore[attr-defined]
+    except (AttributeError, OSError):
+        return None
+    return locale.windows_locale.get(lcid)
+
+
+def system_languages(environ: dict[str, str] | None = None,
+                     platform: str = sys.platform) -> list[str]:
+    """The user's languages, most wanted first, as base codes ('ja', 'en', ...)."""
+    env = os.environ if environ is None else environ
+    found: list[str] = []
+    tags: list[str] = []
+    if platform == "win32":
+        ui = _windows_ui_language()
+        if ui:
+            tags.append(ui)
+    # gettext's own order: LANGUAGE is a list, the others one locale each; the first set wins
+    for var in ("LANGUAGE", "LC_ALL", "LC_MESSAGES", "LANG"):
+        value = env.get(var, "")
+        if value:
+            tags.extend(value.split(":") if var == "LANGUAGE" else [value])
+            if var != "LANGUAGE":
+                break
+    for tag in tags:
+        base = _base(tag)
+        if base and base not in found:
+            found.append(base)
+    return found
+
+
+def choose(setting: str = AUTO, wanted: list[str] | None = None) -> str:
+    """The language to speak: ``setting`` if it names one we have, else the first of
+    ``wanted`` (the system's, by default) that we have, else English."""
+    if setting != AUTO:
+        if setting not in LANGUAGES:
+            raise ValueError(f"unknown language {setting!r}; choose one of "
+                             f"{', '.join((AUTO, *LANGUAGES))}")
+        return setting
+    for lang in system_languages() if wanted is None else wanted:
+        if lang in LANGUAGES:
+            return lang
+    return SOURCE_LANGUAGE
+
+
+def translations(lang: str) -> _gettext.NullTranslations:
+    """The catalogue of ``lang`` (English: none), with English behind anything it lacks."""
+    if lang == SOURCE_LANGUAGE:
+        return _gettext.NullTranslations()
+    return _gettext.translation(DOMAIN, locale_dir(), languages=[lang], fallback=True)
+
+
+def set_language(setting: str = AUTO) -> str:
+    """Speak ``setting`` ("auto": the system's) from now on; returns the language chosen."""
+    global _translations, _language
+    _language = choose(setting)
+    _translations = translations(_language)
+    _translate_argparse()
+    return _language
+
+
+def language() -> str:
+    return _language
+
+
+def _(message: str) -> str:
+    """``message`` in the user's language."""
+    return _translations.gettext(message)
+
+
+def ngettext(singular: str, plural: str, n: int) -> str:
+    """The form of a counted message that suits ``n``, in the user's language."""
+    return _translations.ngettext(singular, plural, n)
+
+
+def N_(message: str) -> str:
+    """Mark ``message`` for translation where it is defined; ``_`` translates it where it is
+    shown (a table of instructions, say)."""
+    return message
+
+
+def Nn_(singular: str, plural: str) -> tuple[str, str]:
+    """Mark a counted message for translation where it is defined (``ngettext`` shows it)."""
+    return singular, plural
+
+
+# argparse's own words (usage:, options, ...) come from its module's gettext calls. Python has
+# no Japanese catalogue for them, so ours carries them (see ARGPARSE_MESSAGES) and argparse is
+# pointed at it: the standard way to translate argparse, short of replacing its formatter.
+ARGPARSE_MESSAGES = (
+    N_("usage: "),
+    N_("positional arguments"),
+    N_("options"),
+    N_("show this help message and exit"),
+    N_("%(prog)s: error: %(message)s\n"),
+    N_("the following arguments are required: %s"),
+    N_("unrecognized arguments: %s"),
+    N_("expected one argument"),
+    N_("invalid choice: %(value)r (choose from %(choices)s)"),
+    N_("argument %(argument_name)s: %(message)s"),
+    N_("not allowed with argument %s"),
+    N_("ambiguous option: %(option)s could match %(matches)s"),
+    N_("invalid %(type)s value: %(value)r"),
+    N_("one of the arguments %s is required"),
+    N_("ignored explicit argument %r"),
+    N_("unexpected option string: %s"),
+    N_("show program's version number and exit"),
+    N_("subcommands"),
+    N_("expected at most one argument"),
+    N_("expected at least one argument"),
+    Nn_("expected %s argument", "expected %s arguments"),
+)
+
+
+def _translate_argparse() -> None:
+    import argparse
+
+    argparse._ = _  # type: ignore[attr-defined]
+    argparse.ngettext = ngettext  # type: ignore[attr-defined]
+
+
+# -- laying translated text out -----------------------------------------------------------------
+# Japanese takes two terminal cells a character and has no spaces to break at: a line may break
+# between any two such characters, but not before closing punctuation.
+_NO_LINE_START = set("、。，．）」』】〕！？：；ー・")
+
+
+def wrap_cells(text: str, width: int) -> list[str]:
+    """``text`` in lines of at most ``width`` terminal cells (East Asian wide characters count
+    two), breaking at spaces and between wide characters; one word longer than a line stays
+    whole."""
+    import re
+
+    from rich.cells import cell_len
+
+    text = re.sub(r"\s+", " ", text).strip()
+    tokens = re.findall(r"[^\s\u2e80-\u9fff\u3000-\u30ff\uff00-\uffef]+\s?|.\s?", text)
+    lines: list[str] = []
+    line = ""
+    for tok in tokens:
+        candidate = line + tok
+        if line and cell_len(candidate.rstrip()) > width and tok[0] not in _NO_LINE_START:
+            lines.append(line.rstrip())
+            line = tok.lstrip()
+        else:
+            line = candidate
+    if line.strip():
+        lines.append(line.rstrip())
+    return lines

@@ -1,0 +1,175 @@
+"""Issue 20: the bridge speaks Japanese as well as English. The catalogues are complete and
+compiled, the language follows the system or the config, the command line's help, errors and a
+calibration on sim:// come out in Japanese under a Japanese locale, long Japanese lines are
+wrapped by display width, and an English user sees English."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from rich.cells import cell_len
+
+from bridge import i18n
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+import i18n as catalogues  # noqa: E402  (tools/i18n.py: Babel's side)
+
+sys.path.pop(0)
+
+
+def _cli(args: list[str], lang: str, tmp_path: Path, **env: str) -> subprocess.CompletedProcess:
+    e = {k: v for k, v in os.environ.items()
+         if k not in ("LANGUAGE", "LC_ALL", "LC_MESSAGES", "LANG")
+         and not k.startswith("SLIPPER_BRIDGE_")}
+    e.update(LANG=lang, COLUMNS="80", SLIPPER_BRIDGE_CONFIG_DIR=str(tmp_path / "cfg"),
+             SLIPPER_BRIDGE_LOG_DIR=str(tmp_path / "log"), PYTHONPATH=str(ROOT), **env)
+    return subprocess.run([sys.executable, "-m", "bridge", *args], capture_output=True,
+                          text=True, env=e, timeout=120, cwd=tmp_path)
+
+
+# -- the catalogues ---------------------------------------------------------------------------
+def test_every_catalogue_is_complete_and_compiled():
+    # every message the code marks is translated, none fuzzy, none stale, placeholders as in
+    # English, and the .mo is the compiled .po (python3 tools/i18n.py check)
+    assert catalogues.problems() == []
+
+
+def test_the_check_catches_a_missing_translation_and_a_changed_placeholder(tmp_path,
+                                                                           monkeypatch):
+    po = catalogues.po_path("ja")
+    cat = catalogues.read(po, "ja")
+    first = next(m for m in cat if m.id and isinstance(m.id, str) and "{" in m.id)
+    first.string = first.string.replace("{", "{x").replace("}", "x}", 1)
+    second = next(m for m in cat if m.id and m is not first and isinstance(m.id, str))
+    second.string = ""
+    copy = tmp_path / "ja" / "LC_MESSAGES" / po.name
+    catalogues._write_po(cat, copy)
+    monkeypatch.setattr(catalogues, "LOCALE", tmp_path)
+    found = "\n".join(catalogues.problems())
+    assert "placeholders" in found and "has no translation" in found and "not the compiled" in found
+
+
+def test_plural_forms_follow_the_catalogue():
+    i18n.set_language("ja")
+    try:
+        one = i18n.ngettext("expected %s argument", "expected %s arguments", 1)
+        many = i18n.ngettext("expected %s argument", "expected %s arguments", 3)
+        assert one == many == "引数が %s 個必要です"     # Japanese has one form
+    finally:
+        i18n.set_language("en")
+    assert i18n.ngettext("expected %s argument", "expected %s arguments", 3).endswith("arguments")
+
+
+# -- choosing the language ----------------------------------------------------------------------
+@pytest.mark.parametrize(("env", "want"), [
+    ({"LANG": "ja_JP.UTF-8"}, ["ja"]),
+    ({"LANG": "en_GB.UTF-8", "LC_ALL": "ja_JP.eucJP"}, ["ja"]),   # LC_ALL before LANG
+    ({"LANGUAGE": "fr:ja", "LANG": "de_DE"}, ["fr", "ja", "de"]),
+    ({"LANG": "C.UTF-8"}, []),
+    ({}, []),
+])
+def test_the_system_language_is_read_as_gettext_reads_it(env, want):
+    assert i18n.system_languages(env, platform="linux") == want
+
+
+def test_the_choice_falls_back_to_english_and_the_config_overrides_it():
+    assert i18n.choose("auto", ["fr", "ja"]) == "ja"
+    assert i18n.choose("auto", ["fr", "de"]) == "en"
+    assert i18n.choose("en", ["ja"]) == "en"
+    with pytest.raises(ValueError, match="choose one of auto, en, ja"):
+        i18n.choose("klingon")
+
+
+def test_a_bad_language_in_the_config_is_one_line(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('version = 2\n[ui]\nlanguage = "fr"\n')
+    r = _cli(["config", "validate", "--config", str(cfg)], "C.UTF-8", tmp_path)
+    assert r.returncode == 2
+    assert "ui.language: 'fr'; choose one of auto, en, ja" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+# -- the command line in Japanese ------------------------------------------------------------
+def test_the_help_is_japanese_under_a_japanese_locale_and_english_otherwise(tmp_path):
+    ja = _cli(["--help"], "ja_JP.UTF-8", tmp_path)
+    assert ja.returncode == 0
+    assert ja.stdout.startswith("使い方: slipper-bridge")
+    assert "フルトラ" in ja.stdout and "オプション:" in ja.stdout
+    assert "キャリブレーションを取る" in ja.stdout
+    en = _cli(["--help"], "C.UTF-8", tmp_path)
+    assert en.stdout.startswith("usage: slipper-bridge")
+    assert "Full-body tracking and walking in VR" in en.stdout
+    assert not any(ord(c) > 0x2e80 for c in en.stdout)
+
+
+def test_the_config_and_the_environment_override_the_locale(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('version = 2\n[ui]\nlanguage = "en"\n')
+    r = _cli(["run", "--config", str(cfg), "--help"], "ja_JP.UTF-8", tmp_path)
+    assert r.stdout.startswith("usage: slipper-bridge run")
+    r = _cli(["--help"], "ja_JP.UTF-8", tmp_path, SLIPPER_BRIDGE_UI_LANGUAGE="en")
+    assert r.stdout.startswith("usage: ")
+    r = _cli(["--help"], "C.UTF-8", tmp_path, SLIPPER_BRIDGE_UI_LANGUAGE="ja")
+    assert r.stdout.startswith("使い方: ")
+
+
+def test_japanese_help_lines_fit_the_terminal(tmp_path):
+    r = _cli(["calibrate", "--help"], "ja_JP.UTF-8", tmp_path)
+    lines = r.stdout.splitlines()
+    assert any("足踏み" in line for line in lines)
+    for line in lines[2:]:        # the usage line is argparse's, all ASCII but its prefix
+        if "/" in line and not line.strip().startswith(("--", "-")):
+            continue                # a file path is one word, kept whole
+        assert cell_len(line) <= 80, line
+
+
+def test_a_mistake_on_the_command_line_is_one_japanese_line(tmp_path):
+    r = _cli(["run", "--seconds", "0"], "ja_JP.UTF-8", tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.strip() == ("slipper-bridge run: エラー: 引数 --seconds: 0: 0 秒より長い時間を"
+                                "指定してください（slipper-bridge run --help を参照）")
+
+
+def test_a_calibration_on_sim_speaks_japanese(tmp_path):
+    out = tmp_path / "cal.json"
+    r = _cli(["calibrate", "--source", "sim://stand", "--countdown", "0.2", "--out", str(out)],
+             "ja_JP.UTF-8", tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "[1/3] 立位: 両方のスリッパに乗り" in r.stdout
+    assert "[2/3] 右ひねり:" in r.stdout and "[3/3] 左ひねり:" in r.stdout
+    assert "キャリブレーション完了。" in r.stdout
+    assert f"キャリブレーションを {out} に書き込みました" in r.stdout
+    assert out.exists()
+
+
+# -- laying text out --------------------------------------------------------------------------
+def test_wrapping_counts_wide_characters_twice_and_keeps_punctuation_off_a_line_start():
+    text = ("両足を床につけたまま、無理のない範囲で体を右にひねり、そのまま保ってください。"
+            "sim://stand?units=counts を使います。")
+    for width in (10, 17, 24, 40):
+        lines = i18n.wrap_cells(text, width)
+        assert "".join(lines).replace(" ", "") == text.replace(" ", "")
+        for line in lines:
+            assert cell_len(line) <= width + 2 or "sim://" in line     # one word kept whole
+            assert line[0] not in "、。）"
+    assert i18n.wrap_cells("a plain English line", 8) == ["a plain", "English", "line"]
+
+
+# -- installed with the package ---------------------------------------------------------------
+def test_the_compiled_catalogue_is_in_the_wheel(tmp_path):
+    # pip install . needs no extra step: the .mo goes into the package
+    # (built as pip builds it: in isolation, with the build system pyproject.toml names)
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
+                        str(tmp_path / "wheel"), str(ROOT)], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    wheel = next((tmp_path / "wheel").glob("slipper_bridge-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "bridge/locale/ja/LC_MESSAGES/slipper_bridge.mo" in names
+    assert "bridge/locale/ja/LC_MESSAGES/slipper_bridge.po" in names
