@@ -462,7 +462,8 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
         started = time.monotonic()
         session.run(seconds=args.seconds)
     elapsed = time.monotonic() - started
-    head = f"stopped after {elapsed:.1f} s, {service.stats.frames} frames"
+    head = _("stopped after {seconds:.1f} s, {frames} frames").format(
+        seconds=elapsed, frames=service.stats.frames)
     if sys.stdout.isatty():
         # the panel's lines, folded to the terminal's width at word boundaries (a one-line
         # summary of 250 characters is a block the terminal wraps anywhere at 80-120 columns)
@@ -473,8 +474,12 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
         lines = status_lines(service)
         print(head)
         for line in ["  " + lines[0].split(" | ", 1)[1], *lines[1:]]:
-            print(textwrap.fill(line, width, subsequent_indent="      ",
-                                break_on_hyphens=False))
+            if line.isascii():
+                print(textwrap.fill(line, width, subsequent_indent="      ",
+                                    break_on_hyphens=False))
+            else:           # Japanese: by display width, breaking between characters
+                folded = wrap_cells(line, width - 6)
+                print("\n".join(["  " + folded[0], *("      " + f for f in folded[1:])]))
     else:
         print(f"{head} | " + format_status(service).split(" | ", 1)[1])
     recording_failed = False
@@ -539,10 +544,11 @@ def cmd_tray(args: argparse.Namespace) -> int:
         raise
     started = time.monotonic()
     rc = run_tray(app, seconds=args.seconds)
-    print(f"stopped after {time.monotonic() - started:.1f} s, {session.service.stats.frames} "
-          "frames")
+    print(_("stopped after {seconds:.1f} s, {frames} frames").format(
+        seconds=time.monotonic() - started, frames=session.service.stats.frames))
     if app.service_error:
-        print(f"slipper-bridge: error: {app.service_error}", file=sys.stderr)
+        print(_("slipper-bridge: error: {message}").format(message=app.service_error),
+              file=sys.stderr)
     return rc
 
 

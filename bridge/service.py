@@ -24,6 +24,7 @@ from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.estimator.rig import RigFrame, TrackedPoses
 from bridge.geometry import Pose, checked_pose
+from bridge.i18n import _
 from bridge.sinks.base import Sink, Tick
 from bridge.sources.base import UNIT_COUNTS, LoadFrame, Source
 from bridge.sources.poses import NO_POSES, PoseSource, merge
@@ -173,15 +174,17 @@ class Service:
     def cancel_calibration(self) -> None:
         def cancel() -> None:
             if self.calibrating is not None:
-                self._end_calibration("calibration cancelled; the old one is still in use")
+                self._end_calibration(_("calibration cancelled; the old one is still in use"),
+                                      "calibration cancelled; the old one is still in use")
         self.call_soon(cancel)
 
-    def _end_calibration(self, message: str) -> None:
+    def _end_calibration(self, message: str, log_message: str) -> None:
+        """``message`` for the user (the status), ``log_message`` in English for the log."""
         assert self.calibrating is not None
         self.calibrating.end()
         self.calibrating = None
         self.last_calibration = message
-        log.info("%s", message)
+        log.info("%s", log_message)
         if not self.paused:
             for s in self.sinks:
                 s.resume()
@@ -191,7 +194,8 @@ class Service:
         try:
             cal = self.calibrating.feed(frame)
         except Exception as e:     # e.g. the file cannot be written: say so, keep running
-            self._end_calibration(f"calibration failed: {e}")
+            self._end_calibration(_("calibration failed: {error}").format(error=e),
+                                  f"calibration failed: {e}")
             return
         if cal is None:
             return
@@ -202,9 +206,18 @@ class Service:
         self.estimator = self._build_estimator(cal)
         for s in self.sinks:
             s.on_calibration(cal.to_json_dict())
-        where = (f"saved to {live.saved_to}" if live.saved_to is not None
-                 else "in use until the bridge stops (simulated slippers: not saved)")
-        self._end_calibration(f"calibration complete: {sum(cal.standing_kg):.1f} kg, {where}")
+        kg = sum(cal.standing_kg)
+        if live.saved_to is not None:
+            self._end_calibration(
+                _("calibration complete: {kg:.1f} kg, saved to {file}").format(
+                    kg=kg, file=live.saved_to),
+                f"calibration complete: {kg:.1f} kg, saved to {live.saved_to}")
+        else:
+            self._end_calibration(
+                _("calibration complete: {kg:.1f} kg, in use until the bridge stops "
+                  "(simulated slippers: not saved)").format(kg=kg),
+                f"calibration complete: {kg:.1f} kg, in use until the bridge stops "
+                "(simulated slippers: not saved)")
 
     def _drain_commands(self) -> None:
         while True:

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from bridge.errors import BridgeError, ConfigError
 from bridge.health import STATE_ERROR, STATE_NO_DEVICE, Health, assess
+from bridge.i18n import N_, _
 from bridge.service import CMD_PAUSE, CMD_RESUME, RECENTER_COUNTDOWN_S
 
 if TYPE_CHECKING:
@@ -74,7 +75,7 @@ class TrayApp:
         dash = getattr(session, "dashboard", None)
         self.dashboard_url: str | None = getattr(dash, "url", None)
         self._clock = clock
-        self.health = Health("running", "starting", ("Starting...",))
+        self.health = Health("running", _("starting"), (_("Starting..."),))
         self.notice = ""                       # the last action's problem, shown in the menu
         self.changed = threading.Event()       # set when the snapshot or the notice changes
         self.stopping = threading.Event()
@@ -99,9 +100,12 @@ class TrayApp:
     def current_health(self) -> Health:
         if self._thread is not None and not self._thread.is_alive() and not self.stopping.is_set():
             if self.service_error:
-                return Health(STATE_ERROR, f"stopped: {self.service_error}",
-                              (f"Stopped: {self.service_error}", "Quit, fix it, start again"))
-            return Health(STATE_NO_DEVICE, "the source ended", ("The source ended", "Quit"))
+                return Health(STATE_ERROR,
+                              _("stopped: {error}").format(error=self.service_error),
+                              (_("Stopped: {error}").format(error=self.service_error),
+                               _("Quit, fix it, start again")))
+            return Health(STATE_NO_DEVICE, _("the source ended"),
+                          (_("The source ended"), _("Quit")))
         return self.health
 
     # -- the menu -----------------------------------------------------------------------------
@@ -115,20 +119,20 @@ class TrayApp:
         if live is None:
             # the click action only where there is no menu (xorg): on Windows a left click on
             # the icon, to look at it, must not stop the avatar
-            out.append(MenuEntry("Resume" if self.service.paused else "Pause",
+            out.append(MenuEntry(_("Resume") if self.service.paused else _("Pause"),
                                  self.toggle_pause, default=not self.has_menu))
-        out.append(MenuEntry("Recentre (look straight ahead)", self.recenter))
+        out.append(MenuEntry(_("Recentre (look straight ahead)"), self.recenter))
         if live is None:
-            out.append(MenuEntry("Calibrate...", self.calibrate))
+            out.append(MenuEntry(_("Calibrate..."), self.calibrate))
         else:
             if live.failed:
-                out.append(MenuEntry("Retry this calibration step", self.retry_calibration))
-            out.append(MenuEntry("Cancel calibration", self.cancel_calibration))
+                out.append(MenuEntry(_("Retry this calibration step"), self.retry_calibration))
+            out.append(MenuEntry(_("Cancel calibration"), self.cancel_calibration))
         if self.dashboard_url:
-            out.append(MenuEntry("Open dashboard", self.open_dashboard))
-        out += [MenuEntry("Open config file", self.open_config),
-                MenuEntry("Open log folder", self.open_logs), SEPARATOR,
-                MenuEntry("Quit", self.quit)]
+            out.append(MenuEntry(_("Open dashboard"), self.open_dashboard))
+        out += [MenuEntry(_("Open config file"), self.open_config),
+                MenuEntry(_("Open log folder"), self.open_logs), SEPARATOR,
+                MenuEntry(_("Quit"), self.quit)]
         return out
 
     # -- actions (any thread) -----------------------------------------------------------------
@@ -166,7 +170,8 @@ class TrayApp:
     def open_dashboard(self) -> None:
         def go() -> None:
             if self.dashboard_url and self._browser(self.dashboard_url) is False:
-                raise BridgeError(f"no browser could be started; open {self.dashboard_url}")
+                raise BridgeError(_("no browser could be started; open {url}").format(
+                    url=self.dashboard_url))
         self._act(go)
 
     def open_logs(self) -> None:
@@ -238,11 +243,12 @@ def import_pystray() -> Any:
         import PIL  # noqa: F401
         import pystray
     except ImportError as e:
-        raise ConfigError(f"the tray needs the 'tray' extra ({e.name} is missing): "
-                          "pip install 'slipper-bridge[tray]'") from None
+        raise ConfigError(_("the tray needs the 'tray' extra ({module} is missing): pip install "
+                            "'slipper-bridge[tray]'").format(module=e.name)) from None
     except Exception as e:   # Xlib.error.DisplayNameError and the like: no desktop session
-        raise ConfigError(f"the tray needs a desktop session ({type(e).__name__}: {e}); "
-                          "without one use 'slipper-bridge run'") from None
+        raise ConfigError(_("the tray needs a desktop session ({error}); without one use "
+                            "'slipper-bridge run'").format(
+                                error=f"{type(e).__name__}: {e}")) from None
     return pystray
 
 
@@ -272,8 +278,12 @@ def create_icon(pystray: Any, app: TrayApp) -> Any:
 
     h = app.current_health()
     app.has_menu = bool(getattr(pystray.Icon, "HAS_MENU", True))
-    icon = pystray.Icon(APP_NAME, icon=draw_icon(h.state), title=h.title()[:TITLE_MAX],
+    title = h.title()[:TITLE_MAX]
+    xorg = getattr(pystray.Icon, "__module__", "") == "pystray._xorg"
+    icon = pystray.Icon(APP_NAME, icon=draw_icon(h.state),
+                        title=_latin1(title) if xorg else title,
                         menu=pystray_menu(pystray, app))
+    _xorg_titles(icon, title)
     _xorg_clicks(icon)
     _win32_fresh_menu(icon)
     return icon
@@ -298,6 +308,29 @@ def _win32_fresh_menu(icon: Any) -> None:
             icon._update_menu()
         return original(wparam, lparam)
     handlers[WM_NOTIFY] = on_notify
+
+
+def _latin1(text: str) -> str:
+    return text.encode("latin-1", "replace").decode("latin-1")
+
+
+def _xorg_titles(icon: Any, title: str) -> None:
+    """pystray's xorg backend names its window with WM_NAME, which python-xlib encodes as
+    Latin-1: a Japanese tooltip raised UnicodeEncodeError and took the icon down. Name it as
+    X11 programs do for any language: _NET_WM_NAME in UTF-8 (what desktops and tray hosts
+    show), WM_NAME as its Latin-1 approximation for old ones."""
+    if _backend(icon) != "xorg":
+        return
+
+    def update_title() -> None:
+        d, w = icon._display, icon._window
+        w.change_property(d.intern_atom("_NET_WM_NAME"), d.intern_atom("UTF8_STRING"), 8,
+                          icon.title.encode("utf-8"))
+        w.set_wm_name(_latin1(icon.title))
+        d.flush()
+
+    icon._update_title = update_title       # what pystray calls when the title changes
+    icon.title = title
 
 
 def _xorg_clicks(icon: Any) -> None:
@@ -491,13 +524,13 @@ def _release_setup_thread(icon: Any) -> None:
     setup.join(2.0)
     if setup.is_alive():
         log.warning("the tray's event loop ended under an icon update; releasing it")
-        for _ in range(4):
+        for _i in range(4):
             icon._queue.put(True)
         setup.join(2.0)
 
 
-NO_TRAY = ("no system tray on this desktop (GNOME needs the AppIndicator extension): the "
-           "bridge runs without an icon")
+NO_TRAY = N_("no system tray on this desktop (GNOME needs the AppIndicator extension): the "
+             "bridge runs without an icon")
 
 
 def system_tray_present(pystray: Any) -> bool:
@@ -529,8 +562,13 @@ def _run_headless(app: TrayApp, seconds: float | None) -> int:
     dash = getattr(app.session, "dashboard", None)
     where = (f"; the dashboard is at {dash.url}" if dash is not None else
              "; turn the dashboard on ([dashboard] enabled = true) to control it")
-    line = NO_TRAY + where + " (Ctrl-C quits)"
-    log.warning("%s", line, extra={"file_only": True})
+    log.warning("%s", NO_TRAY + where + " (Ctrl-C quits)", extra={"file_only": True})
+    if dash is not None:
+        line = _("{no_tray}; the dashboard is at {url} (Ctrl-C quits)").format(
+            no_tray=_(NO_TRAY), url=dash.url)
+    else:
+        line = _("{no_tray}; turn the dashboard on ([dashboard] enabled = true) to control it "
+                 "(Ctrl-C quits)").format(no_tray=_(NO_TRAY))
     if sys.stderr is not None:
         print(f"slipper-bridge: {line}", file=sys.stderr)
     previous = {}

@@ -113,3 +113,27 @@ def test_the_run_status_fits_a_terminal_that_is_made_narrower(tmux):
     assert not any(ln.startswith("sim://walk_forward") for ln in done)   # the panel went
     assert sum(ln.startswith("stopped after") for ln in done) == 1
     _fits(done, 80)
+
+
+def _cells(line: str) -> int:
+    from rich.cells import cell_len
+
+    return cell_len(line)
+
+
+@pytest.mark.parametrize("width", [80, 120])
+def test_the_run_status_in_japanese_fits_by_display_width(tmux, width):
+    # issue 20: a Japanese character takes two cells; the panel and the summary at the end
+    # are folded by cells, not characters, so the terminal wraps none of their lines
+    env = f"LANG=ja_JP.UTF-8 SLIPPER_BRIDGE_UI_LANGUAGE=ja COLUMNS={width}"
+    tmux.start(["env", *env.split(), *BRIDGE, "run", "--source", "sim://walk_forward",
+                "--seconds", "6", "--no-vrchat", "--no-oscquery", "--no-openvr"], width)
+    live = tmux.wait_for(lambda ls: any("向き" in ln for ln in ls)
+                         and not any(DONE in ln for ln in ls), "the live status in Japanese")
+    assert any("| 受信 " in ln and "| 足 右:" in ln for ln in live), "\n".join(live)
+    wrapped = [ln for ln in live if _cells(ln) > width]
+    assert not wrapped, f"wrapped at {width} columns: {wrapped}"
+    done = tmux.wait_done()
+    assert sum("秒後に停止しました" in ln for ln in done) == 1, "\n".join(done)
+    wrapped = [ln for ln in done if _cells(ln) > width]
+    assert not wrapped, f"wrapped at {width} columns: {wrapped}"

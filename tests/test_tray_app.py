@@ -331,3 +331,39 @@ def test_open_dashboard_is_in_the_menu_when_the_dashboard_runs(tmp_path: Path) -
             assert app2.notice == f"no browser could be started; open {url}"
         finally:
             session.close()
+
+
+def test_the_menu_and_the_status_speak_japanese(tmp_path: Path) -> None:
+    # issue 20: the language set (as the config's [ui] language or the system's would), the
+    # menu, the tooltip and the status lines are Japanese, and English again after
+    from bridge import i18n
+
+    with MockVRChat("127.0.0.1", 0) as mock:
+        i18n.set_language("ja")
+        try:
+            app = _app(tmp_path, _session("sim://walk_forward", mock.port))
+            app.start_service()
+            try:
+                _wait(lambda: app.current_health().state == STATE_RUNNING
+                      and app.service.ready, what="running with an estimate")
+                texts = [e.text for e in app.entries()]
+                for want in ("一時停止", "正面を合わせる（まっすぐ前を見てください）",
+                             "キャリブレーション…", "設定ファイルを開く", "ログフォルダを開く",
+                             "終了"):
+                    assert want in texts, texts
+                _wait(lambda: app.current_health().title()
+                      == "slipper-bridge: 動作中 - トラッキングと歩行中", what="the tooltip")
+                h = app.current_health()
+                assert h.lines[0].startswith("デバイス: sim://walk_forward")
+                assert any(line.startswith("受信 ") and "欠落" in line for line in h.lines)
+                assert any("、向き " in line for line in h.lines)
+                _entry(app, "一時停止").action()
+                _wait(lambda: app.current_health().state == STATE_PAUSED, what="paused")
+                assert app.current_health().summary == "アバターは静止しています"
+                assert "再開" in [e.text for e in app.entries()]
+            finally:
+                app.quit()
+                app.join()
+        finally:
+            i18n.set_language("en")
+    assert [e.text for e in app.entries()][-1] == "Quit"

@@ -68,6 +68,15 @@ class XProbe:
         return None
 
     def title(self, w) -> str:
+        """The name a desktop shows: _NET_WM_NAME (UTF-8), else WM_NAME (Latin-1)."""
+        try:
+            prop = w.get_full_property(self.d.intern_atom("_NET_WM_NAME"),
+                                       self.d.intern_atom("UTF8_STRING"))
+        except Xlib.error.BadWindow:
+            return ""
+        if prop is not None and prop.value:
+            v = prop.value
+            return v.decode("utf-8") if isinstance(v, bytes) else str(v)
         return w.get_wm_name() or ""
 
     def colour(self, w) -> tuple[int, int, int]:
@@ -237,3 +246,30 @@ def test_a_desktop_without_a_system_tray_runs_headless_and_says_where_to_look(
     assert len(lines) == 1 and "no system tray on this desktop" in lines[0], r.stderr
     assert "the dashboard is at http://127.0.0.1:" in lines[0]
     assert "Traceback" not in r.stderr and "Failed to dock" not in r.stderr
+
+
+def test_the_tray_speaks_japanese_under_a_japanese_locale(x_tray_display: str,
+                                                          tmp_path: Path) -> None:
+    """Issue 20, on a real X server: the tooltip (the icon window's name, what a desktop shows)
+    is Japanese, and the menu's entries too."""
+    probe = XProbe(x_tray_display)
+    env = {k: v for k, v in os.environ.items() if k not in ("LANGUAGE", "LC_ALL", "LANG")}
+    env.update(DISPLAY=x_tray_display, PYSTRAY_BACKEND="xorg", LANG="ja_JP.UTF-8",
+               SLIPPER_BRIDGE_CONFIG_DIR=str(tmp_path / "cfg"))
+    with MockVRChat("127.0.0.1", 0) as mock:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "bridge", "tray", "--source", "sim://walk_forward",
+             "--vrchat", f"127.0.0.1:{mock.port}", "--no-oscquery", "--vrchat-listen",
+             str(free_udp_port()), "--no-openvr", "--seconds", "20"],
+            env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            icon_win = _wait(probe.find_icon, 30, "the icon docked in the tray")
+            _wait(lambda: "動作中" in probe.title(icon_win), what="running, in Japanese")
+            _click(x_tray_display, icon_win.id)         # the default entry: 一時停止 (pause)
+            _wait(lambda: "一時停止中" in probe.title(icon_win), what="paused, in Japanese")
+            assert "アバターは静止しています" in probe.title(icon_win)
+        finally:
+            proc.send_signal(signal.SIGTERM)
+            _out, err = proc.communicate(timeout=20)
+            probe.close()
+    assert proc.returncode == 0, err

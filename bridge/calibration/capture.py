@@ -46,10 +46,10 @@ INSTRUCTIONS = {
     STEP_WALK: N_("Step in place at your usual pace, facing straight ahead: do not turn or "
                   "lean."),
 }
-# each step's name as the user reads it
+# each step's name as the user reads it (in English, the step's own name, as always)
 STEP_NAMES = {STEP_TARE: N_("tare"), STEP_STAND: N_("stand"),
-              STEP_TWIST_RIGHT: N_("twist right"), STEP_TWIST_LEFT: N_("twist left"),
-              STEP_WALK: N_("step in place")}
+              STEP_TWIST_RIGHT: N_("twist_right"), STEP_TWIST_LEFT: N_("twist_left"),
+              STEP_WALK: N_("step_in_place")}
 # What the simulated user does when asked for each step (sim:// sources).
 SIM_ACTIVITY = {STEP_TARE: "empty", STEP_STAND: "stand", STEP_TWIST_RIGHT: "twist_right",
                 STEP_TWIST_LEFT: "twist_left", STEP_WALK: "step"}
@@ -133,7 +133,7 @@ class CaptureStatus:
 
     def line(self) -> str:
         k = scale_cell(self.step)
-        name = (_("scale {cell}").format(cell=f"L{k}") if k is not None
+        name = (_("scale_{k}").format(k=k) if k is not None
                 else _(STEP_NAMES.get(self.step, self.step)))
         head = f"[{self.step_index + 1}/{self.step_count}] {name}"
         if self.phase == PHASE_COUNTDOWN:

@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, TextIO
 
+from bridge.i18n import _
 from bridge.liveview import LiveBlock
 from bridge.sinks.base import Sink, Tick
 
@@ -36,7 +37,7 @@ def _parts(service: Service, flat: bool) -> list[str]:
     activity = getattr(src, "current_activity", None)
     if activity:
         parts[0] += f" [{activity}]"
-    parts.append(f"in {service.stats.rate_in_hz:5.1f} Hz")
+    parts.append(_("in {rate:5.1f} Hz").format(rate=service.stats.rate_in_hz))
     link = getattr(src, "status", None)
     if callable(link):
         parts.append(link())
@@ -47,22 +48,24 @@ def _parts(service: Service, flat: bool) -> list[str]:
     if not service.ready:
         b = service.baseline
         if b is not None and b.problem and b.progress == 0.0:
-            parts.append("waiting: stand on both slippers")
+            parts.append(_("waiting: stand on both slippers"))
         elif b is not None:
-            parts.append(f"baseline: stand still {b.progress * b.seconds:.1f}/{b.seconds:.1f} s")
+            parts.append(_("baseline: stand still {done:.1f}/{seconds:.1f} s").format(
+                done=b.progress * b.seconds, seconds=b.seconds))
     elif rig is not None:
         w = rig.waist.position
         travel = math.hypot(rig.travel.position[0], rig.travel.position[2])
-        parts.append(f"feet R:{'down' if rig.contact_r else 'up  '} "
-                     f"L:{'down' if rig.contact_l else 'up  '}")
-        parts.append(f"heading {rig.heading_deg:+7.1f} deg")
-        parts.append(f"waist x{w[0]:+6.2f} z{w[2]:+6.2f} m")
-        parts.append(f"travel {travel:5.2f} m")
-    parts.append(f"bad {src.bad_frames}")
+        parts.append(_("feet R:{right} L:{left}").format(
+            right=_("down") if rig.contact_r else _("up  "),
+            left=_("down") if rig.contact_l else _("up  ")))
+        parts.append(_("heading {heading:+7.1f} deg").format(heading=rig.heading_deg))
+        parts.append(_("waist x{x:+6.2f} z{z:+6.2f} m").format(x=w[0], z=w[2]))
+        parts.append(_("travel {travel:5.2f} m").format(travel=travel))
+    parts.append(_("bad {count}").format(count=src.bad_frames))
     more = []
     if service.recenter_at is not None:
         left = max(0.0, service.recenter_at - service._clock())
-        more.append(f"recentre in {left:.0f} s: look straight ahead")
+        more.append(_("recentre in {seconds:.0f} s: look straight ahead").format(seconds=left))
     for ps in service.pose_sources:
         st = ps.status()
         if st:
