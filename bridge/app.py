@@ -15,6 +15,7 @@ from typing import TextIO
 
 from bridge.calibration.model import Calibration
 from bridge.config import Config
+from bridge.i18n import N_, _, ngettext, warning_line
 from bridge.protocols.vrchat import (
     DEFAULT_HOST,
     DEFAULT_RECEIVE_PORT,
@@ -30,11 +31,12 @@ from bridge.sources import open_source
 log = logging.getLogger(__name__)
 
 APP_NAME_PREFIX = "slipper-bridge-"
-MDNS_ALL_NOTE = ("OSCQuery: announced over mDNS (UDP 5353) on this PC's networks, as VRChat "
-                 "needs; its ports there answer only this machine (docs/security.md, "
-                 "oscquery.interfaces)")
-NO_LAN_NOTE = ("warning: no local network found: OSCQuery announces on loopback only, where "
-               "VRChat's mDNS may not hear it; VRChat then gets the bridge's default port only")
+MDNS_ALL_NOTE = N_("OSCQuery: announced over mDNS (UDP 5353) on this PC's networks, as VRChat "
+                   "needs; its ports there answer only this machine (docs/security.md, "
+                   "oscquery.interfaces)")
+NO_LAN_WARNING = N_("no local network found: OSCQuery announces on loopback only, where "
+                    "VRChat's mDNS may not hear it; VRChat then gets the bridge's default port "
+                    "only")
 
 
 @dataclass
@@ -79,11 +81,11 @@ def start_dashboard(session: Session, cfg: Config, *, config_path: Path,
         dash = Dashboard(session.service, cfg, config_path, calibration_path,
                          cfg.dashboard.port, countdown_s=countdown_s).start()
     except DashboardError as e:
-        session.notes.append(f"warning: {e}")
+        session.notes.append(warning_line(str(e)))
         return None
     session.dashboard = dash
     session._closers.append(dash.close)
-    session.notes.append(f"Dashboard: {dash.url}")
+    session.notes.append(_("Dashboard: {url}").format(url=dash.url))
     return dash.url
 
 
@@ -158,7 +160,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             mdns = Mdns(cfg.oscquery.interfaces if lan.host is not None else "loopback")
             closers.append(mdns.close)
             if cfg.oscquery.interfaces != "loopback":
-                notes.append(MDNS_ALL_NOTE if lan.host is not None else NO_LAN_NOTE)
+                notes.append(_(MDNS_ALL_NOTE) if lan.host is not None
+                             else warning_line(_(NO_LAN_WARNING)))
         if want_discovery:
             from bridge.net.oscquery import VRChatBrowser
 
@@ -203,8 +206,10 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                 send_trackers=cfg.vrchat.trackers, target_note=note)
             closers.append(vrchat.close)
             sinks.append(vrchat)
-            notes.append(f"VRChat OSC -> {host}:{port} ({note}), {cfg.vrchat.mode} mode"
-                         + ("" if cfg.vrchat.trackers else ", locomotion only"))
+            notes.append((_("VRChat OSC -> {target} ({note}), {mode} mode")
+                          if cfg.vrchat.trackers else
+                          _("VRChat OSC -> {target} ({note}), {mode} mode, locomotion only"))
+                         .format(target=f"{host}:{port}", note=note, mode=cfg.vrchat.mode))
         sinks += _more_sinks(cfg, closers, notes)
         service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
                           height_m=cfg.estimator.height_m, pose_sources=pose_sources,
@@ -243,9 +248,10 @@ def _vrchat_target(cfg: Config, explicit: tuple[str, int] | None, note: str
 def duplicate_tracker_warning(cfg: Config) -> str | None:
     """VRChat shows SteamVR trackers and OSC trackers side by side: say so when both are on."""
     if cfg.vmt.enabled and cfg.vrchat.enabled and cfg.vrchat.trackers:
-        return ("warning: both SteamVR trackers (VMT) and VRChat OSC trackers are on; VRChat "
-                "would show each tracker twice. Set vrchat.trackers = false (VRChat keeps the "
-                "locomotion input) or turn VMT off.")
+        return warning_line(_(
+            "both SteamVR trackers (VMT) and VRChat OSC trackers are on; VRChat would show each "
+            "tracker twice. Set vrchat.trackers = false (VRChat keeps the locomotion input) or "
+            "turn VMT off."))
     return None
 
 
@@ -261,8 +267,8 @@ def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]
                       foot_tracker_height_m=cfg.vrchat.foot_tracker_height_m)
         closers.append(vmt.close)
         sinks.append(vmt)
-        notes.append(f"SteamVR trackers through VMT -> {vmt.target}, indices "
-                     f"{cfg.vmt.indices}")
+        notes.append(_("SteamVR trackers through VMT -> {target}, indices {indices}").format(
+            target=vmt.target, indices=cfg.vmt.indices))
     if cfg.vmc.enabled:
         from bridge.sinks.vmc import VMCSink
 
@@ -272,7 +278,8 @@ def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]
                       feet_bones=cfg.vmc.feet_bones)
         closers.append(vmc.close)
         sinks.append(vmc)
-        notes.append(f"VMC -> {vmc.target} ({cfg.vmc.target})")
+        notes.append(_("VMC -> {target} ({kind})").format(target=vmc.target,
+                                                          kind=cfg.vmc.target))
     if cfg.endpoints:
         from bridge.sinks.osc_endpoints import OscEndpointSink
 
@@ -280,7 +287,10 @@ def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]
             ep = OscEndpointSink(spec, cfg.locomotion.params())
             closers.append(ep.close)
             sinks.append(ep)
-            notes.append(f"OSC endpoint {spec.name} -> {ep.target} ({len(spec.values)} values)")
+            notes.append(ngettext("OSC endpoint {name} -> {target} ({count} value)",
+                                  "OSC endpoint {name} -> {target} ({count} values)",
+                                  len(spec.values)).format(name=spec.name, target=ep.target,
+                                                           count=len(spec.values)))
     warning = duplicate_tracker_warning(cfg)
     if warning:
         notes.append(warning)
@@ -331,9 +341,12 @@ def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
                            also_on=also, allow_also=lan.own)
     closers.append(receiver.close)
     receiver.start()
-    notes.append(f"OSC in on {host}:{receiver.port}"
-                 + (f" and {also[0]}:{receiver.port} (this machine only)" if also else ""))
-    warning = exposure_warning("the OSC receive port", host, receiver.port,
+    if also:
+        notes.append(_("OSC in on {address} and {lan} (this machine only)").format(
+            address=f"{host}:{receiver.port}", lan=f"{also[0]}:{receiver.port}"))
+    else:
+        notes.append(_("OSC in on {address}").format(address=f"{host}:{receiver.port}"))
+    warning = exposure_warning(_("the OSC receive port"), host, receiver.port,
                                "oscquery.receive_host")
     if warning:
         notes.append(warning)
@@ -349,8 +362,12 @@ def _advertise(receiver: object, mdns: object, lan: _LanPlan,
                              allow=lan.own)
     closers.append(adv.close)
     adv.start()
-    where = "127.0.0.1" if lan.host is None else f"127.0.0.1 and {lan.host}"
-    notes.append(f"OSCQuery: advertising {adv.name} (HTTP on {where}:{adv.http_port})")
+    if lan.host is None:
+        notes.append(_("OSCQuery: advertising {name} (HTTP on {address})").format(
+            name=adv.name, address=f"127.0.0.1:{adv.http_port}"))
+    else:
+        notes.append(_("OSCQuery: advertising {name} (HTTP on 127.0.0.1 and {lan})").format(
+            name=adv.name, lan=f"{lan.host}:{adv.http_port}"))
     return adv
 
 
@@ -365,7 +382,7 @@ def _pose_sources(cfg: Config, receiver: object | None, closers: list[Callable[[
         if src.vr_module is not None or mode == "on":
             closers.append(src.close)
             sources.append(src)
-            notes.append(f"SteamVR poses: {src.status()}")
+            notes.append(_("SteamVR poses: {status}").format(status=src.status()))
     if cfg.poses.vrchat and receiver is not None:
         from bridge.sources.vrchat_poses import VRChatPoses
 

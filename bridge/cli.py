@@ -33,7 +33,7 @@ from bridge.config import (
 )
 from bridge.errors import BridgeError, CalibrationError, ConfigError
 from bridge.estimator import DEFAULT_MODE, MODES
-from bridge.i18n import N_, _, set_language, wrap_cells
+from bridge.i18n import N_, _, is_warning, set_language, warning_line, wrap_cells
 from bridge.paths import default_calibration_path
 from bridge.sources.sim import SCENARIOS
 
@@ -455,7 +455,7 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
             session.close()
             raise
         for line in session.notes:
-            if line.startswith("warning:"):
+            if is_warning(line):
                 print(line, file=sys.stderr)
             else:
                 _note(line)
@@ -486,13 +486,13 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
     for sink in service.sinks:
         if isinstance(sink, RecorderSink) and sink.stopped:     # a write failed (a full disk)
             recording_failed = True
-            print(f"warning: the recording {sink.path} {sink.stopped}; the rows before that "
-                  "are kept", file=sys.stderr)
+            print(warning_line(_("the recording {file} {why}; the rows before that are kept")
+                               .format(file=sink.path, why=sink.stopped)), file=sys.stderr)
     if not service.ready:
-        print("warning: no estimate was made: the standing baseline needs "
-              f"{service.baseline.seconds:g} s of standing still on both slippers"
-              + (f" ({service.baseline.problem})" if service.baseline.problem else ""),
-              file=sys.stderr)
+        b = service.baseline
+        text = _("no estimate was made: the standing baseline needs {seconds:g} s of standing "
+                 "still on both slippers").format(seconds=b.seconds)
+        print(warning_line(f"{text} ({b.problem})" if b.problem else text), file=sys.stderr)
     err = getattr(service.source, "error", None)
     if err is not None:
         raise err
@@ -531,7 +531,7 @@ def cmd_tray(args: argparse.Namespace) -> int:
     try:                            # till the tray runs (and closes it), a signal closes it here
         _start_dashboard(session, cfg, args, calibration_path=cal_path)
         for line in session.notes:  # no terminal to print them on: they go to the log file
-            if line.startswith("warning:"):
+            if is_warning(line):
                 log.warning("%s", line.removeprefix("warning: "))
             else:
                 log.info("%s", line)

@@ -198,3 +198,15 @@ def wrap_cells(text: str, width: int) -> list[str]:
     if line.strip():
         lines.append(line.rstrip())
     return lines
+
+
+# -- warnings among the lines a command prints ------------------------------------------------
+def warning_line(message: str) -> str:
+    """``message`` as a warning line ("warning: ..."; the command line prints those to
+    stderr)."""
+    return _("warning: {message}").format(message=message)
+
+
+def is_warning(line: str) -> bool:
+    """Whether ``line`` is a warning line, in English or in the user's language."""
+    return line.startswith(("warning:", warning_line("").strip()))

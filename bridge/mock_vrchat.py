@@ -20,6 +20,7 @@ from pythonosc.osc_bundle import OscBundle
 from pythonosc.osc_message import OscMessage
 from pythonosc.parsing import osc_types
 
+from bridge.i18n import _
 from bridge.net.exposure import exposure_warning
 from bridge.net.osc_receiver import PARSE_ERRORS, parse
 from bridge.net.port_owner import bind_failure
@@ -50,7 +51,7 @@ class AddressStats:
 def typetag_of(msg: OscMessage) -> str:
     """The message's OSC type tag without the comma ('' when it has none)."""
     dgram = msg.dgram
-    _, index = osc_types.get_string(dgram, 0)
+    _address, index = osc_types.get_string(dgram, 0)
     if index >= len(dgram):
         return ""
     tag, _ = osc_types.get_string(dgram, index)
@@ -108,7 +109,7 @@ class MockVRChat:
             raise OSError(e.errno, bind_failure(host, port, "udp", e, "choose another --port",
                                                 "the mock VRChat")) from None
         self.host, self.port = self._listener.host, self._listener.port
-        warning = exposure_warning("the mock VRChat", host, self.port, "--host")
+        warning = exposure_warning(_("the mock VRChat"), host, self.port, "--host")
         if warning:
             log.warning("%s", warning.removeprefix("warning: "))
 
@@ -180,7 +181,7 @@ class MockVRChat:
 
     def values(self, address: str) -> list[tuple]:
         with self._lock:
-            return [v for _, v in self.history.get(address, ())]
+            return [v for _t, v in self.history.get(address, ())]
 
     def table(self) -> str:
         """A live view: one row per address with its rate and latest values."""

@@ -173,3 +173,23 @@ def test_the_compiled_catalogue_is_in_the_wheel(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     assert "bridge/locale/ja/LC_MESSAGES/slipper_bridge.mo" in names
     assert "bridge/locale/ja/LC_MESSAGES/slipper_bridge.po" in names
+
+
+def test_a_run_warns_and_sums_up_in_japanese(tmp_path):
+    # a warning goes to stderr, the summary at the end to stdout, both in Japanese
+    from tests.helpers import free_udp_port
+
+    listen = free_udp_port()
+    r = _cli(["run", "--source", "sim://stand", "--seconds", "1", "--no-oscquery",
+              "--no-openvr", "--vrchat", f"127.0.0.1:{free_udp_port()}", "--vrchat-listen",
+              f"0.0.0.0:{listen}"], "ja_JP.UTF-8", tmp_path,
+             SLIPPER_BRIDGE_DASHBOARD_ENABLED="false")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("1.") and "秒後に停止しました" in r.stdout
+    assert "| 受信 " in r.stdout and "基準取得: 静かに立ってください" in r.stdout
+    warnings = [ln for ln in r.stderr.splitlines() if ln.startswith("警告: ")]
+    assert len(warnings) == 2, r.stderr     # the open port, and no estimate in 1 s
+    assert (f"OSC の受信ポートは すべてのネットワークインターフェース（0.0.0.0:{listen}）"
+            in warnings[0])
+    assert warnings[1].startswith("警告: 推定は行われませんでした")
+    assert not any(ln.startswith("warning:") for ln in r.stderr.splitlines())

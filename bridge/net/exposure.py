@@ -7,6 +7,8 @@ addresses too: a warning too many costs less than one missing.
 
 from __future__ import annotations
 
+from bridge.i18n import _, warning_line
+
 LOCAL_HOSTS = ("127.0.0.1", "localhost")
 ANY_HOSTS = ("", "0.0.0.0")
 
@@ -20,6 +22,8 @@ def exposure_warning(listener: str, host: str, port: int, key: str) -> str | Non
     None for a loopback address. ``key`` names the setting that chose the address."""
     if not exposed(host):
         return None
-    where = f"every network interface (0.0.0.0:{port})" if host in ANY_HOSTS else f"{host}:{port}"
-    return (f"warning: {listener} listens on {where}, not only on this machine ({key}); anyone "
-            "on that network can send to it")
+    where = (_("every network interface ({address})").format(address=f"0.0.0.0:{port}")
+             if host in ANY_HOSTS else f"{host}:{port}")
+    return warning_line(_("{listener} listens on {where}, not only on this machine ({key}); "
+                          "anyone on that network can send to it").format(
+                              listener=listener, where=where, key=key))
