@@ -305,7 +305,7 @@ def _stop_on_signals(stop: Callable[[], None]) -> Iterator[None]:
     installed = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(ValueError, OSError):
-            signal.signal(sig, lambda *_: stop())
+            signal.signal(sig, lambda *_args: stop())
             installed.append(sig)
     try:
         yield

@@ -54,7 +54,7 @@ def typetag_of(msg: OscMessage) -> str:
     _address, index = osc_types.get_string(dgram, 0)
     if index >= len(dgram):
         return ""
-    tag, _ = osc_types.get_string(dgram, index)
+    tag, _end = osc_types.get_string(dgram, index)
     return tag[1:] if tag.startswith(",") else ""
 
 

@@ -377,7 +377,7 @@ class Service:
             self.last_recenter = "no headset pose: only the VRChat alignment was reset"
         else:
             # under the head-bone root (the neck), not the eyes
-            x, _, z = head.compose(self._head_offset).position
+            x, _y, z = head.compose(self._head_offset).position
             self.anchor = Pose.from_yaw(x, 0.0, z, head.yaw_deg)
             self._anchor_inv = self.anchor.inverse()
             self.last_recenter = (f"recentred on the headset: {head.yaw_deg:+.0f} deg at "

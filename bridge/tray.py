@@ -574,7 +574,7 @@ def _run_headless(app: TrayApp, seconds: float | None) -> int:
     previous = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(ValueError, OSError):
-            previous[sig] = signal.signal(sig, lambda *_: app.quit())
+            previous[sig] = signal.signal(sig, lambda *_args: app.quit())
     try:
         app.start_service()
         deadline = None if seconds is None else time.monotonic() + seconds
@@ -608,7 +608,7 @@ def run_tray(app: TrayApp, seconds: float | None = None) -> int:
         icon = app.icon = create_icon(pystray, app)
         for sig in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(ValueError, OSError):
-                previous[sig] = signal.signal(sig, lambda *_: app.quit())
+                previous[sig] = signal.signal(sig, lambda *_args: app.quit())
         icon.run(setup=lambda i: drive_icon(app, i, seconds))
         _release_setup_thread(icon)
     finally:

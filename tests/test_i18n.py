@@ -186,6 +186,7 @@ def test_a_run_warns_and_sums_up_in_japanese(tmp_path):
              SLIPPER_BRIDGE_DASHBOARD_ENABLED="false")
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("1.") and "秒後に停止しました" in r.stdout
+    assert "VRChat は OSCQuery で見つけたアプリにだけ送ります" in r.stdout   # a pose source's
     assert "| 受信 " in r.stdout and "基準取得: 静かに立ってください" in r.stdout
     warnings = [ln for ln in r.stderr.splitlines() if ln.startswith("警告: ")]
     assert len(warnings) == 2, r.stderr     # the open port, and no estimate in 1 s
@@ -193,3 +194,36 @@ def test_a_run_warns_and_sums_up_in_japanese(tmp_path):
             in warnings[0])
     assert warnings[1].startswith("警告: 推定は行われませんでした")
     assert not any(ln.startswith("warning:") for ln in r.stderr.splitlines())
+
+
+def test_no_module_shadows_the_translation_function():
+    # ``_`` is also Python's throwaway name: a module that imports the translation function
+    # and assigns ``_`` anywhere would break its messages (UnboundLocalError in a function,
+    # a wrong callee at module level), and only on that code path
+    import ast
+
+    bad = []
+    for path in sorted((ROOT / "bridge").rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        imports = any(isinstance(n, ast.ImportFrom) and n.module == "bridge.i18n"
+                      and any(a.name == "_" for a in n.names) for n in ast.walk(tree))
+        if not imports:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Name) and node.id == "_" and isinstance(node.ctx, ast.Store):
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+            elif isinstance(node, ast.arg) and node.arg == "_":
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno} (an argument)")
+    assert not bad, "assigns _ where it is the translation function: " + ", ".join(bad)
+
+
+def test_an_output_with_nobody_listening_says_so_in_japanese(tmp_path):
+    from tests.helpers import closed_udp_port
+
+    port = closed_udp_port()
+    r = _cli(["run", "--source", "sim://stand", "--seconds", "3", "--no-oscquery",
+              "--no-openvr", "--vrchat", f"127.0.0.1:{port}"], "ja_JP.UTF-8", tmp_path,
+             SLIPPER_BRIDGE_DASHBOARD_ENABLED="false")
+    assert r.returncode == 0, r.stderr
+    assert (f"127.0.0.1:{port} で誰も待ち受けていません（VRChat は OSC をオンにして動いて"
+            "いますか？）") in r.stdout

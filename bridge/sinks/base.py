@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from bridge.estimator.rig import RigFrame, TrackedPoses
 from bridge.geometry import Pose
+from bridge.i18n import _
 from bridge.sources.base import LoadFrame
 
 log = logging.getLogger(__name__)
@@ -176,19 +177,24 @@ class Sink:
         """"nothing listens on HOST:PORT (hint)" while sends are refused, else ""."""
         if not self.refused_lately():
             return ""
-        hint = f" ({self.receiver_hint})" if self.receiver_hint else ""
-        return f"nothing listens on {getattr(self, 'target', 'its target')}{hint}"
+        target = getattr(self, "target", None) or _("its target")
+        if self.receiver_hint:
+            return _("nothing listens on {target} ({hint})").format(target=target,
+                                                                     hint=_(self.receiver_hint))
+        return _("nothing listens on {target}").format(target=target)
 
     def counts_note(self) -> str:
         """", N errors, M held" for the status line (empty when all is well)."""
         held = getattr(self, "held", 0)
         missing = self.no_receiver()
-        return (f", {self.errors} errors" if self.errors else "") + (
-            f", {held} held" if held else "") + (f"; {missing}" if missing else "")
+        return ((", " + _("{count} errors").format(count=self.errors) if self.errors else "")
+                + (", " + _("{count} held").format(count=held) if held else "")
+                + (f"; {missing}" if missing else ""))
 
     def state(self) -> str:
         """A few words for the status line."""
-        return f"{self.written} out" + (f", {self.errors} errors" if self.errors else "")
+        out = _("{count} out").format(count=self.written)
+        return out + (", " + _("{count} errors").format(count=self.errors) if self.errors else "")
 
     def close(self) -> None:
         """Flush and release. Safe to call twice."""

@@ -30,6 +30,7 @@ from typing import Any
 from bridge.errors import ConfigError
 from bridge.estimator.rig import RigFrame
 from bridge.geometry import Pose
+from bridge.i18n import _
 from bridge.locomotion import Axes, Locomotion, LocomotionParams
 from bridge.net.udp import UdpSender
 from bridge.protocols.osc import encode_bundle, encode_message
@@ -247,7 +248,8 @@ class OscEndpointSink(Sink):
         self._send_rest()
 
     def state(self) -> str:
-        skipped = f", {self.skipped} values skipped" if self.skipped else ""
+        skipped = (", " + _("{count} values skipped").format(count=self.skipped)
+                   if self.skipped else "")
         return f"-> {self.target} {self.rate_out_hz:.0f}/s" + skipped + self.counts_note()
 
     def set_locomotion(self, params: LocomotionParams) -> None:

@@ -23,6 +23,7 @@ from bridge import __version__
 from bridge.atomic import atomic_write_text
 from bridge.csvformat import INPUT_COLUMNS, POSE_COLUMNS, pose_cells
 from bridge.errors import BridgeError
+from bridge.i18n import _
 from bridge.sensors import N_CELLS
 from bridge.sinks.base import Sink, Tick
 
@@ -140,7 +141,8 @@ class RecorderSink(Sink):
     def state(self) -> str:
         if self.stopped:
             return f"{self.path.name}: {self.stopped}"
-        return f"recording {self.written} frames to {self.path.name}"
+        return _("recording {count} frames to {file}").format(count=self.written,
+                                                              file=self.path.name)
 
     def close(self) -> None:
         if self._f.closed:

@@ -22,6 +22,7 @@ import logging
 import time
 from collections.abc import Callable
 
+from bridge.i18n import _
 from bridge.net.osc_receiver import OscReceiver
 from bridge.net.udp import UdpSender
 from bridge.protocols import vmt
@@ -60,7 +61,7 @@ class VMTSink(Sink):
         self._driven: set[int] = set()
         self._last_write_wall: float | None = None
         self.driver_version = ""
-        self.driver_state = "no word from the VMT driver yet (is SteamVR running with VMT?)"
+        self.driver_state = _("no word from the VMT driver yet (is SteamVR running with VMT?)")
         self._alive_at: float | None = None
         self.unavailable = ""
         self.receiver: OscReceiver | None = None
@@ -99,17 +100,22 @@ class VMTSink(Sink):
                 if code == 0:
                     self.unavailable = ""
                 elif code == vmt.UNAVAILABLE_ROOM_MATRIX:
-                    self.unavailable = ("the room matrix is not set: open VMT Manager and press "
-                                        "'Set Room Matrix'")
+                    self.unavailable = _("the room matrix is not set: open VMT Manager and "
+                                         "press 'Set Room Matrix'")
                 else:
-                    self.unavailable = f"unavailable (code {code}: {reason})"
+                    self.unavailable = _("unavailable (code {code}: {reason})").format(
+                        code=code, reason=reason)
         alive = self._alive_at is not None and self._clock() - self._alive_at <= ALIVE_TIMEOUT_S
         if self._alive_at is None:
-            self.driver_state = "no word from the VMT driver yet (is SteamVR running with VMT?)"
+            self.driver_state = _("no word from the VMT driver yet (is SteamVR running with "
+                                  "VMT?)")
         elif not alive:
-            self.driver_state = "the VMT driver stopped answering (SteamVR closed?)"
+            self.driver_state = _("the VMT driver stopped answering (SteamVR closed?)")
+        elif self.driver_version:
+            self.driver_state = _("VMT driver {version} alive").format(
+                version=self.driver_version)
         else:
-            self.driver_state = f"VMT driver {self.driver_version} alive".replace("  ", " ")
+            self.driver_state = _("VMT driver alive")
         if self.unavailable and alive:
             self.driver_state += f", {self.unavailable}"
 
@@ -119,12 +125,12 @@ class VMTSink(Sink):
     def _driver_from_sends(self) -> None:
         """Without the status port: a driver that does not run refuses our datagrams."""
         if self.refused_lately():
-            self.driver_state = (f"no VMT driver listens on {self.target} (is SteamVR running "
-                                 "with VMT?)")
+            self.driver_state = _("no VMT driver listens on {target} (is SteamVR running "
+                                  "with VMT?)").format(target=self.target)
         elif self.written:
-            self.driver_state = (f"the VMT driver's port {self.target} is open (its status is "
-                                 "not read: sinks.vmt.listen_port = 0 leaves 39571 to VMT "
-                                 "Manager)")
+            self.driver_state = _("the VMT driver's port {target} is open (its status is not "
+                                  "read: sinks.vmt.listen_port = 0 leaves 39571 to VMT "
+                                  "Manager)").format(target=self.target)
 
     # -- Sink hooks -----------------------------------------------------------------------------
     def _write(self, tick: Tick) -> None:

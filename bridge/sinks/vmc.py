@@ -23,6 +23,7 @@ from collections.abc import Callable
 
 from bridge.estimator.rig import RigFrame
 from bridge.geometry import Pose
+from bridge.i18n import N_
 from bridge.net.udp import UdpSender
 from bridge.protocols import vmc
 from bridge.protocols.osc import encode_bundle
@@ -43,7 +44,7 @@ CONTROLLER_SERIALS = {"left_hand": "slipper-left-controller",
 
 class VMCSink(Sink):
     name = "vmc"
-    receiver_hint = "is the VMC app running and receiving?"
+    receiver_hint = N_("is the VMC app running and receiving?")
 
     def __init__(self, host: str = "127.0.0.1", port: int | None = None,
                  target: str = TARGET_PERFORMER, rate_hz: float | None = DEFAULT_RATE_HZ,

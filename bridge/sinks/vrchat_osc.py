@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from bridge.estimator.params import DEFAULT_HEIGHT_M, HEAD_ROOT_RATIO, WAIST_HEIGHT_RATIO
 from bridge.estimator.rig import RigFrame
 from bridge.geometry import Pose, yaw_quat
+from bridge.i18n import N_, _
 from bridge.locomotion import ZERO, Axes, Locomotion, LocomotionParams
 from bridge.net.udp import UdpSender
 from bridge.protocols.vrchat import (
@@ -73,7 +74,7 @@ class TrackerIds:
 
 class VRChatSink(Sink):
     name = "vrchat"
-    receiver_hint = "is VRChat running with OSC on?"
+    receiver_hint = N_("is VRChat running with OSC on?")
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_SEND_PORT,
                  mode: str = MODE_INPUT, rate_hz: float | None = None,
@@ -146,7 +147,7 @@ class VRChatSink(Sink):
             # The hip under the real head, at the height the user's size gives below it (so
             # the avatar neither crouches nor floats), keeping the estimate's sway and twist.
             hx, hy, hz = head.position
-            wx, _, wz = waist.position
+            wx, _wy, wz = waist.position
             hip_y = min(self.waist_height_m + 0.05, max(0.3 * self.waist_height_m,
                                                         hy - self.torso_m))
             waist = Pose((hx + wx, hip_y, hz + wz), waist.rotation)
@@ -285,7 +286,7 @@ class VRChatSink(Sink):
             a = self.axes
             s += f" V{a.vertical:+.2f} H{a.horizontal:+.2f} T{a.look_horizontal:+.2f}"
         else:
-            s += " travel mode"
+            s += " " + _("travel mode")
         return s + self.counts_note()
 
     def close(self) -> None:

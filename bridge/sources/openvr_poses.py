@@ -23,6 +23,7 @@ from types import ModuleType
 
 from bridge.estimator.rig import TrackedPoses
 from bridge.geometry import Pose, checked_pose
+from bridge.i18n import _
 from bridge.protocols.openvr_frame import openvr_to_unity
 from bridge.sources.poses import NO_POSES, PoseSource
 
@@ -82,12 +83,13 @@ def native_stderr_to_log() -> Iterator[None]:
 def describe_init_error(e: BaseException) -> str:
     name = type(e).__name__
     if name in _NOT_INSTALLED:
-        return "SteamVR is not installed (OpenVR found no installation); using no headset poses"
+        return _("SteamVR is not installed (OpenVR found no installation); using no headset "
+                 "poses")
     if name in _NOT_RUNNING:
-        return "SteamVR is not running; the headset poses come when it starts"
+        return _("SteamVR is not running; the headset poses come when it starts")
     if name in _NO_HEADSET:
-        return "SteamVR is running but sees no headset; switch it on"
-    return f"SteamVR could not be reached ({name}); retrying"
+        return _("SteamVR is running but sees no headset; switch it on")
+    return _("SteamVR could not be reached ({error}); retrying").format(error=name)
 
 
 class OpenVRPoses(PoseSource):
@@ -209,7 +211,8 @@ class OpenVRPoses(PoseSource):
 
     def status(self) -> str:
         if self.rejected:
-            return f"{self.state}, {self.rejected} invalid poses dropped"
+            return _("{state}, {count} invalid poses dropped").format(state=self.state,
+                                                                       count=self.rejected)
         return self.state
 
     def close(self) -> None:

@@ -25,6 +25,7 @@ from collections.abc import Callable
 
 from bridge.cell_health import SATURATED_SHIFT, cell_names
 from bridge.errors import ConfigError
+from bridge.i18n import N_, _
 from bridge.protocols.slipper import (
     FLAG_BOOT,
     IDENTIFY_REQUEST,
@@ -63,6 +64,9 @@ STATE_CONNECTING = "connecting"
 STATE_STREAMING = "streaming"
 STATE_SILENT = "silent"
 STATE_LOST = "lost"
+# each state as the user reads it
+STATE_NAMES = {STATE_CONNECTING: N_("connecting"), STATE_STREAMING: N_("streaming"),
+               STATE_SILENT: N_("silent"), STATE_LOST: N_("lost")}
 
 
 def _serial_for_url(url: str, baud: int):
@@ -295,21 +299,25 @@ class SlipperSerialSource(Source):
     def status(self) -> str:
         """A few words for the status line: link state, identity, errors, dead cells."""
         st = self.decoder.stats
-        parts = [self.state + (f" ({self.state_reason})" if self.state_reason else "")]
+        state = _(STATE_NAMES.get(self.state, self.state))
+        parts = [_("{state} ({reason})").format(state=state, reason=self.state_reason)
+                 if self.state_reason else state]
         if self.sample_clock.dropped:
-            parts.append(f"{self.sample_clock.dropped} dropped")
+            parts.append(_("{count} dropped").format(count=self.sample_clock.dropped))
         if self.queue_drops:
-            parts.append(f"{self.queue_drops} skipped (the tick fell behind)")
+            parts.append(_("{count} skipped (the tick fell behind)").format(
+                count=self.queue_drops))
         if st.crc_errors:
-            parts.append(f"{st.crc_errors} CRC errors")
+            parts.append(_("{count} CRC errors").format(count=st.crc_errors))
         if st.garbage_bytes:
-            parts.append(f"{st.garbage_bytes} garbage bytes")
+            parts.append(_("{count} garbage bytes").format(count=st.garbage_bytes))
         if self.reconnects:
-            parts.append(f"{self.reconnects} reconnects")
+            parts.append(_("{count} reconnects").format(count=self.reconnects))
         if self.faulty_now:
-            parts.append("no reading from " + cell_names(self.faulty_now))
+            parts.append(_("no reading from {cells}").format(cells=cell_names(self.faulty_now)))
         if self.saturated_now:
-            parts.append(cell_names(self.saturated_now) + " saturated (a broken wire?)")
+            parts.append(_("{cells} saturated (a broken wire?)").format(
+                cells=cell_names(self.saturated_now)))
         return ", ".join(parts)
 
     def close(self) -> None:
@@ -419,7 +427,7 @@ def _reader(ser: object) -> Callable[[float], bytes]:
         fd = ser.fd
 
         def read_fd(timeout_s: float) -> bytes:
-            ready, _, _ = select.select((fd,), (), (), timeout_s)
+            ready, _w, _x = select.select((fd,), (), (), timeout_s)
             if not ready:
                 return b""
             try:

@@ -15,6 +15,7 @@ import math
 
 from bridge.estimator.rig import TrackedPoses
 from bridge.geometry import Pose, checked_pose, unity_euler_to_quat
+from bridge.i18n import _
 from bridge.net.osc_receiver import OscReceiver
 from bridge.protocols.vrchat import vrsystem_address
 from bridge.sources.poses import PoseSource
@@ -64,21 +65,30 @@ class VRChatPoses(PoseSource):
         return TrackedPoses(fresh.get("head"), fresh.get("left_hand"), fresh.get("right_hand"))
 
     def stale(self, now_s: float) -> bool:
-        return not any(now_s - t <= self.stale_s for t, _ in self._latest.values())
+        return not any(now_s - t <= self.stale_s for t, _pose in self._latest.values())
 
     def status(self) -> str:
         port = self.receiver.port
         if not self._latest:
             if not self.advertised:
-                return (f"no VRChat poses on port {port}: VRChat sends them only to apps it "
-                        "finds with OSCQuery (turn oscquery.enabled on)")
-            heard = ("; VRChat's OSC arrives, its poses do not"
-                     if self.ignored else "")
-            return (f"waiting for VRChat's poses on port {port}{heard}: in VRChat turn on "
-                    f"OSC > \"{POSE_SETTING}\" and accept its notice")
+                return _("no VRChat poses on port {port}: VRChat sends them only to apps it "
+                         "finds with OSCQuery (turn oscquery.enabled on)").format(port=port)
+            if self.ignored:
+                return _("waiting for VRChat's poses on port {port}; VRChat's OSC arrives, its "
+                         "poses do not: in VRChat turn on OSC > \"{setting}\" and accept its "
+                         "notice").format(port=port, setting=POSE_SETTING)
+            return _("waiting for VRChat's poses on port {port}: in VRChat turn on OSC > "
+                     "\"{setting}\" and accept its notice").format(port=port,
+                                                                    setting=POSE_SETTING)
         if self.stale(self.receiver._clock()):
-            return f"VRChat's poses stale (nothing for {self.stale_s:g} s) on port {port}"
-        rejected = f", {self.rejected} invalid dropped" if self.rejected else ""
+            return _("VRChat's poses stale (nothing for {seconds:g} s) on port {port}").format(
+                seconds=self.stale_s, port=port)
         problems = self.receiver.problems()
-        return (f"VRChat poses on port {port}: {self.received} received{rejected}"
-                + (f"; {problems}" if problems else ""))
+        if self.rejected:
+            text = _("VRChat poses on port {port}: {received} received, {rejected} invalid "
+                     "dropped").format(port=port, received=self.received,
+                                       rejected=self.rejected)
+        else:
+            text = _("VRChat poses on port {port}: {received} received").format(
+                port=port, received=self.received)
+        return text + (f"; {problems}" if problems else "")
