@@ -16,18 +16,19 @@ from typing import TYPE_CHECKING, Any
 
 from bridge.errors import ConfigError
 from bridge.estimator import DEFAULT_MODE, MODES
-from bridge.i18n import AUTO, LANGUAGES
+from bridge.i18n import AUTO, LANGUAGES, N_, _
 
 if TYPE_CHECKING:
     from bridge.locomotion import LocomotionParams
 
 
 def _port(v: int) -> str | None:
-    return None if 1 <= v <= 65535 else f"{v} is not a port (1-65535)"
+    return None if 1 <= v <= 65535 else _("{value} is not a port (1-65535)").format(value=v)
 
 
 def _port_or_zero(v: int) -> str | None:
-    return None if 0 <= v <= 65535 else f"{v} is not a port (0-65535, 0 = any free port)"
+    return None if 0 <= v <= 65535 else _(
+        "{value} is not a port (0-65535, 0 = any free port)").format(value=v)
 
 
 def _ipv4_or_empty(v: str) -> str | None:
@@ -38,48 +39,53 @@ def _ipv4_or_empty(v: str) -> str | None:
     try:
         ipaddress.IPv4Address(v)
     except ValueError:
-        return f"{v!r} is not an IPv4 address (like 192.168.1.20), nor empty"
+        return _("{value!r} is not an IPv4 address (like 192.168.1.20), nor empty").format(
+            value=v)
     return None
 
 
 def _port_or_default(v: int) -> str | None:
-    return None if 0 <= v <= 65535 else f"{v} is not a port (1-65535, or 0 for the default)"
+    return None if 0 <= v <= 65535 else _(
+        "{value} is not a port (1-65535, or 0 for the default)").format(value=v)
 
 
 def _positive(v: float) -> str | None:
-    return None if v > 0 else f"{v} must be greater than 0"
+    return None if v > 0 else _("{value} must be greater than 0").format(value=v)
 
 
 def _non_negative(v: float) -> str | None:
-    return None if v >= 0 else f"{v} must not be negative"
+    return None if v >= 0 else _("{value} must not be negative").format(value=v)
 
 
 def _fraction(v: float) -> str | None:
-    return None if 0 <= v < 1 else f"{v} must be within [0, 1)"
+    return None if 0 <= v < 1 else _("{value} must be within [0, 1)").format(value=v)
 
 
 def _height(v: float) -> str | None:
-    return None if 0.8 <= v <= 2.5 else f"{v} m is not a plausible body height (0.8-2.5 m)"
+    return None if 0.8 <= v <= 2.5 else _(
+        "{value} m is not a plausible body height (0.8-2.5 m)").format(value=v)
 
 
 def _one_of(*choices: str):
     def check(v: str) -> str | None:
-        return None if v in choices else f"{v!r}; choose one of {', '.join(choices)}"
+        return None if v in choices else _("{value!r}; choose one of {choices}").format(
+            value=v, choices=", ".join(choices))
     return check
 
 
 def _tracker_ids(v: list) -> str | None:
     if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
-        return "expected three whole numbers [hip, left foot, right foot]"
+        return _("expected three whole numbers [hip, left foot, right foot]")
     if any(not 1 <= i <= 8 for i in v) or len(set(v)) != 3:
-        return f"{v}: three different tracker numbers from 1 to 8"
+        return _("{value}: three different tracker numbers from 1 to 8").format(value=v)
     return None
 
 
 def _vector3(v: list) -> str | None:
     if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                               and math.isfinite(x) and abs(x) < 1.0 for x in v):
-        return "expected three numbers in metres (x right, y up, z forward), each within 1 m"
+        return _("expected three numbers in metres (x right, y up, z forward), each within "
+                 "1 m")
     return None
 
 
@@ -94,7 +100,7 @@ def opt(default: Any, check: Any = None, doc: str = "") -> Any:
 def _gains3(v: list) -> str | None:
     if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                               and math.isfinite(x) and 0 <= x <= 100 for x in v):
-        return "expected three gains [x, y, z], each from 0 to 100"
+        return _("expected three gains [x, y, z], each from 0 to 100")
     return None
 
 
@@ -156,9 +162,9 @@ class VRChatConfig:
 
 def _vmt_indices(v: list) -> str | None:
     if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
-        return "expected three whole numbers [hip, left foot, right foot]"
+        return _("expected three whole numbers [hip, left foot, right foot]")
     if any(not 0 <= i <= 57 for i in v) or len(set(v)) != 3:
-        return f"{v}: three different VMT indices from 0 to 57"
+        return _("{value}: three different VMT indices from 0 to 57").format(value=v)
     return None
 
 
@@ -279,11 +285,12 @@ def _check_value(where: str, f: Field, value: Any) -> Any:
     if want is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if want is float and isinstance(value, float) and not math.isfinite(value):
-        raise ConfigError(f"{where}: {value} is not a finite number")
+        raise ConfigError(f"{where}: " + _("{value} is not a finite number").format(value=value))
     if not isinstance(value, want) or (want is int and isinstance(value, bool)):
-        names = {bool: "true or false", int: "a whole number", float: "a number",
-                 str: "a string", list: "a list"}
-        raise ConfigError(f"{where}: {value!r} is not {names.get(want, want.__name__)}")
+        wrong = {bool: N_("{value!r} is not true or false"),
+                 int: N_("{value!r} is not a whole number"), float: N_("{value!r} is not a number"),
+                 str: N_("{value!r} is not a string"), list: N_("{value!r} is not a list")}
+        raise ConfigError(f"{where}: " + _(wrong.get(want, "{value!r}")).format(value=value))
     check = f.metadata.get("check")
     if check is not None:
         problem = check(value)
@@ -295,13 +302,14 @@ def _check_value(where: str, f: Field, value: Any) -> Any:
 def _build(name: str, cls: type, table: Any, src: str) -> Any:
     section = section_key(name)
     if not isinstance(table, dict):
-        raise ConfigError(f"{src}: [{section}] must be a table")
+        raise ConfigError(_("{file}: [{section}] must be a table").format(file=src,
+                                                                          section=section))
     known = {f.name: f for f in fields(cls)}
     values = {}
     for key, value in table.items():
         if key not in known:
-            raise ConfigError(f"{src}: {section}.{key}: unknown key (known: "
-                              f"{', '.join(sorted(known))})")
+            raise ConfigError(_("{file}: {key}: unknown key (known: {known})").format(
+                file=src, key=f"{section}.{key}", known=", ".join(sorted(known))))
         values[key] = _check_value(f"{src}: {section}.{key}", known[key], value)
     defaults = {name: _default(f) for name, f in known.items()}
     return cls(**{**defaults, **values})
@@ -325,9 +333,10 @@ def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
             sinks[name] = out.pop(name)
     if sinks:
         if SINKS_TABLE in out:
-            raise ConfigError("[sinks] is a version 2 table, but the file is read as version 1 "
-                              f"(it has [{'], ['.join(sinks)}]): write version = 2 at the top "
-                              "and move those under [sinks]")
+            raise ConfigError(_("[sinks] is a version 2 table, but the file is read as version "
+                                "1 (it has {tables}): write version = 2 at the top and move "
+                                "those under [sinks]").format(
+                                    tables=", ".join(f"[{n}]" for n in sinks)))
         out[SINKS_TABLE] = sinks
     return out
 
@@ -343,10 +352,12 @@ def migrate(data: dict[str, Any], src: str) -> dict[str, Any]:
     """Bring a parsed file up to CONFIG_VERSION (a file without ``version`` is version 1)."""
     version = data.pop("version", 1)
     if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        raise ConfigError(f"{src}: version: {version!r} is not a configuration version")
+        raise ConfigError(_("{file}: version: {version!r} is not a configuration version")
+                          .format(file=src, version=version))
     if version > CONFIG_VERSION:
-        raise ConfigError(f"{src}: version {version} is newer than this slipper-bridge reads "
-                          f"({CONFIG_VERSION}); update slipper-bridge or rewrite the file")
+        raise ConfigError(_("{file}: version {version} is newer than this slipper-bridge reads "
+                            "({current}); update slipper-bridge or rewrite the file").format(
+                                file=src, version=version, current=CONFIG_VERSION))
     while version < CONFIG_VERSION:
         data = MIGRATIONS[version](data)
         version += 1
@@ -361,7 +372,8 @@ def backup_path(path: str | Path) -> Path:
 
 def _backup_hint(p: Path) -> str:
     bak = backup_path(p)
-    return f"; the file as it was before the last save is {bak}" if bak.is_file() else ""
+    return ("; " + _("the file as it was before the last save is {file}").format(file=bak)
+            if bak.is_file() else "")
 
 
 def load_config(path: str | Path) -> Config:
@@ -371,22 +383,26 @@ def load_config(path: str | Path) -> Config:
         if not text.strip():
             # a file cut to nothing (a crash while an editor rewrote it): running on the
             # defaults instead of the user's port and sinks would hide that
-            raise ConfigError(f"{p}: the file is empty (cut short by a crash or a full disk?); "
-                              f"delete it to run with the defaults{_backup_hint(p)}")
+            raise ConfigError(_("{file}: the file is empty (cut short by a crash or a full "
+                                "disk?); delete it to run with the defaults").format(file=p)
+                              + _backup_hint(p))
         data = tomllib.loads(text)
     except FileNotFoundError:
-        raise ConfigError(f"{p}: no such config file (`slipper-bridge config init` writes one "
-                          "with every default)") from None
+        raise ConfigError(_("{file}: no such config file (`slipper-bridge config init` writes "
+                            "one with every default)").format(file=p)) from None
     except OSError as e:
-        raise ConfigError(f"{p}: cannot read ({e.strerror})") from None
+        raise ConfigError(_("{file}: cannot read ({error})").format(file=p, error=e.strerror)
+                          ) from None
     except tomllib.TOMLDecodeError as e:
         hint = ""
         if "escape" in str(e).lower() or "hex value" in str(e).lower():
-            hint = ("; a Windows path in \"double quotes\" needs \\\\ or forward slashes, or "
-                    "use 'single quotes': url = 'C:\\Users\\you\\rec.csv'")
-        raise ConfigError(f"{p}: not valid TOML ({e}){hint}{_backup_hint(p)}") from None
+            hint = "; " + _("a Windows path in \"double quotes\" needs \\\\ or forward slashes, "
+                            "or use 'single quotes': url = 'C:\\Users\\you\\rec.csv'")
+        raise ConfigError(_("{file}: not valid TOML ({error})").format(file=p, error=e)
+                          + hint + _backup_hint(p)) from None
     except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not UTF-8 text{_backup_hint(p)}") from None
+        raise ConfigError(_("{file}: not UTF-8 text").format(file=p) + _backup_hint(p)
+                          ) from None
     try:
         data = migrate(data, str(p))
     except ConfigError as e:
@@ -399,16 +415,18 @@ def _from_tables(data: dict[str, Any], src: str) -> Config:
     top = [n for n in _SECTION_TYPES if n not in SINKS]
     for name in data:
         if name not in top and name != SINKS_TABLE:
-            raise ConfigError(f"{src}: [{name}]: unknown section (known: {', '.join(top)}, "
-                              f"{', '.join(f'{SINKS_TABLE}.{s}' for s in SINKS)}, "
-                              f"[[{SINKS_TABLE}.{ENDPOINT}]])")
+            raise ConfigError(_("{file}: [{section}]: unknown section (known: {known})").format(
+                file=src, section=name,
+                known=", ".join([*top, *(f"{SINKS_TABLE}.{s}" for s in SINKS),
+                                 f"[[{SINKS_TABLE}.{ENDPOINT}]]"])))
     sinks = data.get(SINKS_TABLE, {})
     if not isinstance(sinks, dict):
-        raise ConfigError(f"{src}: [{SINKS_TABLE}] must be a table")
+        raise ConfigError(_("{file}: [{section}] must be a table").format(file=src,
+                                                                          section=SINKS_TABLE))
     for name in sinks:
         if name not in (*SINKS, ENDPOINT):
-            raise ConfigError(f"{src}: {SINKS_TABLE}.{name}: unknown sink (known: "
-                              f"{', '.join(SINKS)}, {ENDPOINT})")
+            raise ConfigError(_("{file}: {key}: unknown sink (known: {known})").format(
+                file=src, key=f"{SINKS_TABLE}.{name}", known=", ".join([*SINKS, ENDPOINT])))
     parts = {name: _build(name, cls, (sinks if name in SINKS else data).get(name, {}), src)
              for name, cls in _SECTION_TYPES.items()}
     endpoints: tuple = ()

@@ -227,3 +227,12 @@ def test_an_output_with_nobody_listening_says_so_in_japanese(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (f"127.0.0.1:{port} で誰も待ち受けていません（VRChat は OSC をオンにして動いて"
             "いますか？）") in r.stdout
+
+
+def test_a_mistake_in_the_config_file_is_one_japanese_line(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('version = 2\n[sinks.vrchat]\nport = 70000\n')
+    r = _cli(["config", "validate", "--config", str(cfg)], "ja_JP.UTF-8", tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.strip() == (f"slipper-bridge: エラー: {cfg}: sinks.vrchat.port: 70000 は"
+                                "ポート番号ではありません（1～65535、または既定の 0）")
