@@ -597,9 +597,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 now = time.monotonic()
                 if now >= self._next:
                     self._next = now + self.period_s
-                    view.draw("What VRChat would receive (a mock VRChat on 127.0.0.1:"
-                              f"{mock.port}):\n{mock.table()}\n\n"
-                              + "\n".join(status_lines(service)))
+                    view.draw(_("What VRChat would receive (a mock VRChat on {address}):")
+                              .format(address=f"127.0.0.1:{mock.port}")
+                              + f"\n{mock.table()}\n\n" + "\n".join(status_lines(service)))
 
             def state(self) -> str:
                 return ""
@@ -628,20 +628,26 @@ def cmd_demo(args: argparse.Namespace) -> int:
             started = time.monotonic()
             session.run(seconds=args.seconds)
         time.sleep(0.2)   # let the last datagrams (the zeroed axes) arrive
-        view.draw(f"What VRChat received (mock VRChat on 127.0.0.1:{mock.port}):\n"
-                  f"{mock.table()}")
+        view.draw(_("What VRChat received (mock VRChat on {address}):").format(
+            address=f"127.0.0.1:{mock.port}") + f"\n{mock.table()}")
         view.close()
     import shutil
     import textwrap
 
     width = max(40, shutil.get_terminal_size().columns - 1)
-    print(f"demo: {time.monotonic() - started:.1f} s of {args.source}, "
-          f"{service.stats.frames} frames")
-    print(textwrap.fill(mock.summary(), width, initial_indent="  ", subsequent_indent="    "))
+    print(_("demo: {seconds:.1f} s of {source}, {frames} frames").format(
+        seconds=time.monotonic() - started, source=args.source, frames=service.stats.frames))
+    summary = mock.summary()
+    if summary.isascii():
+        print(textwrap.fill(summary, width, initial_indent="  ", subsequent_indent="    "))
+    else:
+        folded = wrap_cells(summary, width - 4)
+        print("\n".join(["  " + folded[0], *("    " + f for f in folded[1:])]))
     for axis in ("/input/Vertical", "/input/Horizontal", "/input/LookHorizontal"):
         vals = [v[0] for v in mock.values(axis)]
         if vals:
-            print(f"  {axis:24s} min {min(vals):+.2f}  max {max(vals):+.2f}  last {vals[-1]:+.2f}")
+            print(f"  {axis:24s} " + _("min {low:+.2f}  max {high:+.2f}  last {last:+.2f}")
+                  .format(low=min(vals), high=max(vals), last=vals[-1]))
     return 1 if mock.invalid else 0
 
 

@@ -55,7 +55,7 @@ def assess(service: Service, now: float) -> Health:
         lines.append(est)
     sinks = [s for s in service.sinks if not isinstance(s, StatusLine)]
     for s in sinks:
-        lines.append(f"{s.name}: {_('paused') if s.paused else s.state()}")
+        lines.append(s.name + ": " + (_("paused") if s.paused else s.state()))
     if service.last_calibration:
         lines.append(service.last_calibration)
 

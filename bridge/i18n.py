@@ -210,3 +210,17 @@ def warning_line(message: str) -> str:
 def is_warning(line: str) -> bool:
     """Whether ``line`` is a warning line, in English or in the user's language."""
     return line.startswith(("warning:", warning_line("").strip()))
+
+
+def ljust_cells(text: str, width: int) -> str:
+    """``text`` padded on the right to ``width`` terminal cells (a wide character is two)."""
+    from rich.cells import cell_len
+
+    return text + " " * max(0, width - cell_len(text))
+
+
+def rjust_cells(text: str, width: int) -> str:
+    """``text`` padded on the left to ``width`` terminal cells."""
+    from rich.cells import cell_len
+
+    return " " * max(0, width - cell_len(text)) + text

@@ -20,7 +20,7 @@ from pythonosc.osc_bundle import OscBundle
 from pythonosc.osc_message import OscMessage
 from pythonosc.parsing import osc_types
 
-from bridge.i18n import _
+from bridge.i18n import _, ljust_cells, rjust_cells
 from bridge.net.exposure import exposure_warning
 from bridge.net.osc_receiver import PARSE_ERRORS, parse
 from bridge.net.port_owner import bind_failure
@@ -187,20 +187,29 @@ class MockVRChat:
         """A live view: one row per address with its rate and latest values."""
         now = self._clock()
         with self._lock:
-            rows = [f"{'address':38s} {'rate':>7s}  latest"]
+            rows = [ljust_cells(_("address"), 38) + " " + rjust_cells(_("rate"), 7) + "  "
+                    + _("latest")]
             for addr in sorted(self.stats):
                 st = self.stats[addr]
                 vals = " ".join(f"{v:+8.3f}" if isinstance(v, float) else str(v)
                                 for v in st.last)
                 rows.append(f"{addr:38s} {st.rate_hz(now):5.0f}/s  {vals}")
-            rows.append(f"{self.packets} packets, {self.bundles} bundles, {self.messages} "
-                        f"messages, {self.invalid} invalid"
-                        + (f" (last: {self.last_invalid})" if self.invalid else ""))
+            counts = _("{packets} packets, {bundles} bundles, {messages} messages, {invalid} "
+                       "invalid").format(packets=self.packets, bundles=self.bundles,
+                                         messages=self.messages, invalid=self.invalid)
+            if self.invalid:
+                counts += " " + _("(last: {message})").format(message=self.last_invalid)
+            rows.append(counts)
             return "\n".join(rows)
 
     def summary(self) -> str:
         with self._lock:
             kinds = ", ".join(f"{k} x{n}" for k, n in self.invalid_reasons.most_common(3))
-            return (f"mock VRChat received {self.packets} packets ({self.messages} messages) on "
-                    f"{len(self.stats)} addresses; {self.invalid} invalid"
-                    + (f" ({kinds}; last: {self.last_invalid})" if kinds else ""))
+            text = _("mock VRChat received {packets} packets ({messages} messages) on "
+                     "{addresses} addresses; {invalid} invalid").format(
+                         packets=self.packets, messages=self.messages,
+                         addresses=len(self.stats), invalid=self.invalid)
+            if kinds:
+                text += " " + _("({kinds}; last: {message})").format(kinds=kinds,
+                                                                     message=self.last_invalid)
+            return text

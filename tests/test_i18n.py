@@ -217,6 +217,22 @@ def test_no_module_shadows_the_translation_function():
     assert not bad, "assigns _ where it is the translation function: " + ", ".join(bad)
 
 
+def test_every_message_is_where_babel_finds_it():
+    # Babel does not look inside f-strings: a _("...") there would never be translated
+    import ast
+
+    hidden = []
+    for path in sorted((ROOT / "bridge").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.JoinedStr):
+                for part in ast.walk(node):
+                    if (isinstance(part, ast.Call) and isinstance(part.func, ast.Name)
+                            and part.func.id in ("_", "ngettext")
+                            and any(isinstance(a, ast.Constant) for a in part.args)):
+                        hidden.append(f"{path.relative_to(ROOT)}:{part.lineno}")
+    assert not hidden, "a message inside an f-string: " + ", ".join(hidden)
+
+
 def test_an_output_with_nobody_listening_says_so_in_japanese(tmp_path):
     from tests.helpers import closed_udp_port
 

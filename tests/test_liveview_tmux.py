@@ -137,3 +137,21 @@ def test_the_run_status_in_japanese_fits_by_display_width(tmux, width):
     assert sum("秒後に停止しました" in ln for ln in done) == 1, "\n".join(done)
     wrapped = [ln for ln in done if _cells(ln) > width]
     assert not wrapped, f"wrapped at {width} columns: {wrapped}"
+
+
+def test_the_demo_view_in_japanese_fits_by_display_width(tmux):
+    tmux.start(["env", "LANG=ja_JP.UTF-8", "SLIPPER_BRIDGE_UI_LANGUAGE=ja", *BRIDGE, "demo",
+                "--seconds", "6"], 80)
+    live = tmux.wait_for(lambda ls: any("/tracking/trackers/3/rotation" in ln for ln in ls)
+                         and not any(DONE in ln for ln in ls), "the live table")
+    assert sum("VRChat が受け取るもの" in ln for ln in live) == 1, "\n".join(live)
+    header = next(ln for ln in live if ln.startswith("アドレス"))
+    row = next(ln for ln in live if ln.startswith("/tracking/trackers/3/rotation"))
+    # the columns line up by cells: "頻度" ends where the rates do
+    assert _cells(header[:header.index("頻度") + 2]) == row.index("/s") + 2
+    done = tmux.wait_done()
+    assert sum("VRChat が受け取ったもの" in ln for ln in done) == 1
+    assert any(ln.startswith("デモ: sim://tour を ") for ln in done)
+    wrapped = [ln for ln in live + done if _cells(ln) > 80]
+    assert not wrapped, f"wrapped at 80 columns: {wrapped}"
+
