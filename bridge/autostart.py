@@ -17,6 +17,7 @@ from typing import Any
 
 from bridge.atomic import atomic_write_text
 from bridge.errors import BridgeError
+from bridge.i18n import N_, _
 from bridge.paths import config_dir
 
 APP_KEY = "slipperbridge.service"
@@ -24,10 +25,10 @@ MANIFEST_FILE = "slipper-bridge.vrmanifest"
 LAUNCH_TRAY = "-m bridge tray"
 LAUNCH_RUN = "-m bridge run"
 
-MANUAL_STEPS = ("SteamVR is needed to register it: start SteamVR and run "
-                "'slipper-bridge steamvr install' again. (Or start 'slipper-bridge tray' yourself; "
-                "on Windows a shortcut in shell:startup starts it with the PC: "
-                "docs/configuration.md.)")
+MANUAL_STEPS = N_("SteamVR is needed to register it: start SteamVR and run "
+                  "'slipper-bridge steamvr install' again. (Or start 'slipper-bridge tray' "
+                  "yourself; on Windows a shortcut in shell:startup starts it with the PC: "
+                  "docs/configuration.md.)")
 
 
 def tray_available() -> bool:
@@ -87,22 +88,27 @@ def install(openvr: ModuleType | None = None, executable: str | None = None) -> 
     atomic_write_text(path, json.dumps(manifest(executable, tray), indent=2) + "\n")
     vr = _openvr(openvr)
     if vr is None:
-        raise BridgeError(f"wrote {path}, but the openvr package is not installed (pip install "
-                          f"'slipper-bridge[openvr]'); {MANUAL_STEPS}")
+        raise BridgeError(_("wrote {file}, but the openvr package is not installed (pip "
+                            "install 'slipper-bridge[openvr]'); {steps}").format(
+                                file=path, steps=_(MANUAL_STEPS)))
     try:
         vr.init(vr.VRApplication_Utility)
     except Exception as e:
-        raise BridgeError(f"wrote {path}, but SteamVR could not be reached "
-                          f"({type(e).__name__}); {MANUAL_STEPS}") from None
+        raise BridgeError(_("wrote {file}, but SteamVR could not be reached ({error}); "
+                            "{steps}").format(file=path, error=type(e).__name__,
+                                              steps=_(MANUAL_STEPS))) from None
     try:
         apps = vr.VRApplications()
         apps.addApplicationManifest(str(path), False)
         apps.setApplicationAutoLaunch(APP_KEY, True)
     finally:
         vr.shutdown()
-    what = "the tray service" if tray else ("the service without a tray icon (pip install "
-                                            "'slipper-bridge[tray]' and install again for it)")
-    return f"registered {path} with SteamVR; {what} now starts with SteamVR"
+    if tray:
+        return _("registered {file} with SteamVR; the tray service now starts with SteamVR"
+                 ).format(file=path)
+    return _("registered {file} with SteamVR; the service without a tray icon (pip install "
+             "'slipper-bridge[tray]' and install again for it) now starts with SteamVR").format(
+                 file=path)
 
 
 def uninstall(openvr: ModuleType | None = None) -> str:
@@ -119,9 +125,10 @@ def uninstall(openvr: ModuleType | None = None) -> str:
             finally:
                 vr.shutdown()
         except Exception as e:
-            note = (f" (SteamVR could not be reached: {type(e).__name__}; it forgets the app "
-                    "when the manifest is gone)")
+            note = " " + _("(SteamVR could not be reached: {error}; it forgets the app when "
+                           "the manifest is gone)").format(error=type(e).__name__)
     existed = path.exists()
     if existed:
         path.unlink()
-    return (f"removed {path}" if existed else f"no manifest at {path}") + note
+    return (_("removed {file}").format(file=path) if existed
+            else _("no manifest at {file}").format(file=path)) + note

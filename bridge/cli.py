@@ -347,7 +347,8 @@ def _config(args: argparse.Namespace) -> Config:
     vmt = parse_host_port(args.vmt, 39570) if getattr(args, "vmt", None) else None
     if getattr(args, "vmc_target", None) and not getattr(args, "vmc", None) and not (
             cfg.vmc.enabled):
-        raise ConfigError("--vmc-target needs --vmc HOST[:PORT] (or [sinks.vmc] enabled = true)")
+        raise ConfigError(_("--vmc-target needs --vmc HOST[:PORT] (or [sinks.vmc] enabled = "
+                            "true)"))
     listen = None
     if getattr(args, "vrchat_listen", None):
         text = args.vrchat_listen
@@ -436,11 +437,11 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
             cfg = replace(cfg, endpoints=())
     if record_to and cfg.source.url.startswith("replay://") and _same_file(
             cfg.source.url[len("replay://"):].split("?")[0], record_to):
-        raise ConfigError(f"{record_to}: recording over the file being replayed would destroy "
-                          "it; choose another output")
+        raise ConfigError(_("{file}: recording over the file being replayed would destroy it; "
+                            "choose another output").format(file=record_to))
     if only_record and record_to and Path(record_to).is_file() and not args.force:
-        raise ConfigError(f"{record_to}: a recording is already there; --force replaces it, "
-                          "or choose another name")
+        raise ConfigError(_("{file}: a recording is already there; --force replaces it, or "
+                            "choose another name").format(file=record_to))
     target = parse_host_port(args.vrchat, 9000) if args.vrchat else None
     calibration = _calibration_for(args, cfg)
     session = build_session(cfg, calibration=calibration, record_to=record_to,
@@ -564,11 +565,13 @@ def cmd_dashboard(args: argparse.Namespace) -> int:
         with urllib.request.urlopen(url + "api/state", timeout=2.0) as r:
             state = json.loads(r.read())
     except (urllib.error.URLError, OSError, ValueError):
-        raise BridgeError(f"no slipper-bridge dashboard answers on {url}; start the bridge "
-                          "('slipper-bridge tray' or 'run'), or give its --port") from None
+        raise BridgeError(_("no slipper-bridge dashboard answers on {url}; start the bridge "
+                            "('slipper-bridge tray' or 'run'), or give its --port").format(
+                                url=url)) from None
     print(f"{url} ({state.get('state', '?')}: {state.get('summary', '')})")
     if not args.no_browser and not webbrowser.open(url):
-        print(f"could not start a browser; open {url} yourself", file=sys.stderr)
+        print(_("could not start a browser; open {url} yourself").format(url=url),
+              file=sys.stderr)
     return 0
 
 
@@ -676,9 +679,9 @@ def cmd_mock_vrchat(args: argparse.Namespace) -> int:
             mdns = Mdns(args.oscquery_interfaces)
             nodes = [OscNode(a, "fff") for a in sorted(known_tracker_addresses())]
             adv = OscQueryAdvertiser(mdns, unique_name(VRCHAT_PREFIX), mock.port, nodes).start()
-            print(f"advertising {adv.name} over OSCQuery", file=sys.stderr)
-        print(f"mock VRChat listening on {mock.host}:{mock.port} (Ctrl-C to stop)",
-              file=sys.stderr)
+            print(_("advertising {name} over OSCQuery").format(name=adv.name), file=sys.stderr)
+        print(_("mock VRChat listening on {address} (Ctrl-C to stop)").format(
+            address=f"{mock.host}:{mock.port}"), file=sys.stderr)
         started = time.monotonic()
         try:
             while not stop["now"]:
@@ -712,7 +715,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if tty:
         sys.stderr.write("\r\x1b[K")
     for w in summary.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        print(warning_line(w), file=sys.stderr)
     print(f"{args.out}: {summary.line()}")
     return 0
 
@@ -840,23 +843,23 @@ def cmd_ports(args: argparse.Namespace) -> int:
     targets = args.port or None
     rows = list_ports() if targets is None else []
     if targets is None and not rows:
-        print("no serial ports found (are the slippers plugged in? on Linux, is your user in "
-              "the 'dialout' group?)")
+        print(_("no serial ports found (are the slippers plugged in? on Linux, is your user in "
+                "the 'dialout' group?)"))
         return 0
     for info in rows:
         line = f"{info.device:16s} {info.vid_pid:9s} {info.description}"
         if not args.no_probe:
             ident = probe(info.device, args.baud)
-            line += f"  -> {ident.describe() if ident else 'no answer (not slippers)'}"
+            line += "  -> " + (ident.describe() if ident else _("no answer (not slippers)"))
         print(line)
     rc = 0
     for t in targets or []:
         ident, why = probe_why(t, args.baud)
         if why:
-            print(f"{t:16s} -> cannot open it: {why}")
+            print(f"{t:16s} -> " + _("cannot open it: {why}").format(why=why))
             rc = EXIT_USER_ERROR
             continue
-        print(f"{t:16s} -> {ident.describe() if ident else 'no answer (not slippers)'}")
+        print(f"{t:16s} -> " + (ident.describe() if ident else _("no answer (not slippers)")))
     return rc
 
 
@@ -870,15 +873,15 @@ def cmd_config(args: argparse.Namespace) -> int:
         return 0
     if args.action == "init":
         if path.exists() and not args.force:
-            raise ConfigError(f"{path} exists already; 'slipper-bridge config show' prints it, "
-                              "--force replaces it with the defaults")
+            raise ConfigError(_("{file} exists already; 'slipper-bridge config show' prints it, "
+                                "--force replaces it with the defaults").format(file=path))
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(path, to_toml(defaults()))
-        print(f"wrote the defaults to {path}")
+        print(_("wrote the defaults to {file}").format(file=path))
         return 0
     if args.action == "validate":
         load_config(path)
-        print(f"{path}: valid")
+        print(_("{file}: valid").format(file=path))
         return 0
     if args.action == "upgrade":
         return _upgrade_config(path)
@@ -897,7 +900,7 @@ def _upgrade_config(path: Path) -> int:
     cfg = load_config(path)          # validates, migrating in memory
     version = tomllib.loads(path.read_text(encoding="utf-8")).get("version", 1)
     if version == CONFIG_VERSION:
-        print(f"{path}: already version {CONFIG_VERSION}")
+        print(_("{file}: already version {version}").format(file=path, version=CONFIG_VERSION))
         return 0
     backup = path.with_name(f"{path.name}.v{version}.bak")
     n = 1
@@ -906,8 +909,9 @@ def _upgrade_config(path: Path) -> int:
         n += 1
     atomic_copy(path, backup)        # whole or not at all (a full disk), then the rewrite
     atomic_write_text(path, to_toml(cfg))
-    print(f"{path}: upgraded from version {version} to {CONFIG_VERSION} (every key written "
-          f"out, comments not kept); the old file is {backup}")
+    print(_("{file}: upgraded from version {old} to {new} (every key written out, comments "
+            "not kept); the old file is {backup}").format(file=path, old=version,
+                                                          new=CONFIG_VERSION, backup=backup))
     return 0
 
 
@@ -917,10 +921,11 @@ def cmd_steamvr(args: argparse.Namespace) -> int:
 
     url = resolve(None).source.url
     if args.action == "install" and url.startswith(("sim://", "replay://")):
-        print(f"warning: the configured source is {url}, not your slippers: SteamVR would start "
-              f"a simulated walk. Set [source] url to their port in {config_dir() / CONFIG_FILE} "
-              "('slipper-bridge ports' finds it; 'slipper-bridge config init' writes the file).",
-              file=sys.stderr)
+        print(warning_line(_(
+            "the configured source is {url}, not your slippers: SteamVR would start a "
+            "simulated walk. Set [source] url to their port in {file} ('slipper-bridge ports' "
+            "finds it; 'slipper-bridge config init' writes the file).").format(
+                url=url, file=config_dir() / CONFIG_FILE)), file=sys.stderr)
     print(autostart.install() if args.action == "install" else autostart.uninstall())
     return 0
 
