@@ -24,7 +24,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from bridge.sensors import CELL_LABELS, LEFT_FOOT, N_CELLS, RIGHT_FOOT
+from bridge.i18n import _
+from bridge.sensors import LEFT_FOOT, N_CELLS, RIGHT_FOOT, cell_label
 
 SATURATED_SHIFT = 16
 DEAD_AFTER = 5                      # frames in a row without a reading: ~60 ms at 80 Hz
@@ -36,7 +37,7 @@ _DIAGONAL = (1, -1, 1, -1)
 def cell_names(mask: int) -> str:
     """``L5, L6 (left heel-right, left heel-left)`` for the set bits of ``mask``."""
     ks = [k for k in range(N_CELLS) if mask & (1 << k)]
-    return ", ".join(f"L{k}" for k in ks) + f" ({', '.join(CELL_LABELS[k] for k in ks)})"
+    return ", ".join(f"L{k}" for k in ks) + f" ({', '.join(cell_label(k) for k in ks)})"
 
 
 class CellHealth:
@@ -83,7 +84,7 @@ class CellHealth:
         bad = self.bad
         if not bad:
             return ""
-        return f"estimating {cell_names(bad)} from the foot's other cells"
+        return _("estimating {cells} from the foot's other cells").format(cells=cell_names(bad))
 
     def fill(self, loads: Sequence[float], standing_kg: Sequence[float], bad: int
              ) -> tuple[float, ...]:
