@@ -224,3 +224,32 @@ def rjust_cells(text: str, width: int) -> str:
     from rich.cells import cell_len
 
     return " " * max(0, width - cell_len(text)) + text
+
+
+def accept_languages(header: str) -> list[str]:
+    """The languages of an HTTP ``Accept-Language`` header, most wanted first, as base codes
+    ("ja-JP,ja;q=0.9,en;q=0.8" -> ["ja", "en"]); a malformed part is skipped. A few lines of
+    RFC 9110 ranges, not a library: Babel's negotiation takes the list, not the header."""
+    ranked: list[tuple[float, int, str]] = []
+    for i, part in enumerate(header.split(",")[:32]):
+        tag, _sep, params = part.strip().partition(";")
+        q = 1.0
+        if params.strip().startswith("q="):
+            try:
+                q = float(params.strip()[2:])
+            except ValueError:
+                continue
+        base = _base(tag) if tag.strip() != "*" else None
+        if base and q > 0:
+            ranked.append((-q, i, base))
+    out: list[str] = []
+    for _q, _i, base in sorted(ranked):
+        if base not in out:
+            out.append(base)
+    return out
+
+
+def catalogue(lang: str, messages: tuple[str, ...]) -> dict[str, str]:
+    """``messages`` in ``lang`` (each its own English where the catalogue lacks it)."""
+    t = translations(lang)
+    return {m: t.gettext(m) for m in messages}

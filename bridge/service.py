@@ -101,6 +101,7 @@ class Service:
         self.paused = False
         self.calibrating: LiveCalibration | None = None
         self.last_calibration = ""      # how the last live calibration ended, for the status
+        self.last_calibration_ok = False    # ... and whether it ended with a calibration
         # called at the end of every tick, in the tick thread (the tray's status snapshot)
         self.observers: list[Callable[[Service], None]] = []
         self.stats = ServiceStats()
@@ -162,7 +163,7 @@ class Service:
             if self.calibrating is not None:
                 self.calibrating.end()
             self.calibrating = live
-            self.last_calibration = ""
+            self.last_calibration, self.last_calibration_ok = "", False
             for s in self.sinks:
                 s.pause()
             log.info("calibration started")
@@ -178,12 +179,14 @@ class Service:
                                       "calibration cancelled; the old one is still in use")
         self.call_soon(cancel)
 
-    def _end_calibration(self, message: str, log_message: str) -> None:
-        """``message`` for the user (the status), ``log_message`` in English for the log."""
+    def _end_calibration(self, message: str, log_message: str, ok: bool = False) -> None:
+        """``message`` for the user (the status), ``log_message`` in English for the log;
+        ``ok``: it ended with a calibration in use."""
         assert self.calibrating is not None
         self.calibrating.end()
         self.calibrating = None
         self.last_calibration = message
+        self.last_calibration_ok = ok
         log.info("%s", log_message)
         if not self.paused:
             for s in self.sinks:
@@ -211,13 +214,13 @@ class Service:
             self._end_calibration(
                 _("calibration complete: {kg:.1f} kg, saved to {file}").format(
                     kg=kg, file=live.saved_to),
-                f"calibration complete: {kg:.1f} kg, saved to {live.saved_to}")
+                f"calibration complete: {kg:.1f} kg, saved to {live.saved_to}", ok=True)
         else:
             self._end_calibration(
                 _("calibration complete: {kg:.1f} kg, in use until the bridge stops "
                   "(simulated slippers: not saved)").format(kg=kg),
                 f"calibration complete: {kg:.1f} kg, in use until the bridge stops "
-                "(simulated slippers: not saved)")
+                "(simulated slippers: not saved)", ok=True)
 
     def _drain_commands(self) -> None:
         while True:

@@ -324,3 +324,56 @@ def test_no_snapshot_is_built_while_no_page_looks(tmp_path):
         assert b.dash.feed.latest()[0] > 0
     finally:
         b.close()
+
+
+# -- issue 20: the page's language -----------------------------------------------------------
+def test_the_page_speaks_the_browsers_language_unless_told_otherwise(tmp_path):
+    bridge = Running(tmp_path, "sim://stand")
+    try:
+        def ask(path, accept=""):
+            status, _h, body = bridge.request("GET", path, headers={"Accept-Language": accept})
+            assert status == 200
+            return json.loads(body)
+
+        ja = ask("/api/i18n", "ja-JP,ja;q=0.9,en;q=0.8")
+        assert ja["language"] == "ja" and ja["languages"] == ["en", "ja"]
+        assert ja["messages"]["Start calibration"] == "キャリブレーションを始める"
+        assert ja["messages"]["running"] == "動作中"
+        assert ask("/api/i18n", "fr-FR,de;q=0.5")["language"] == "en"        # neither: English
+        assert ask("/api/i18n", "en;q=0.3,ja;q=0.7")["language"] == "ja"     # by q
+        en = ask("/api/i18n?lang=en", "ja-JP")                                 # the switch
+        assert en["language"] == "en" and en["messages"]["Start calibration"] == "Start calibration"
+        assert ask("/api/i18n?lang=xx", "ja")["language"] == "ja"              # unknown: ignored
+    finally:
+        bridge.close()
+    # the config's [ui] language is the user's choice too, over the browser's
+    from bridge.config import with_overrides as over
+
+    b2 = Running(tmp_path, "sim://stand")
+    dash = Dashboard(b2.session.service, over(b2.cfg, ui={"language": "en"}),
+                     tmp_path / "other.toml", None, 0).start()
+    try:
+        conn = http.client.HTTPConnection("127.0.0.1", dash.port, timeout=10)
+        conn.request("GET", "/api/i18n", headers={"Accept-Language": "ja"})
+        assert json.loads(conn.getresponse().read())["language"] == "en"
+        conn.close()
+    finally:
+        dash.close()
+        b2.close()
+
+
+def test_every_word_the_page_shows_is_in_the_catalogue():
+    # the page marks its words with data-i18n="..." and t("..."); each must be listed for the
+    # catalogue (bridge/dashboard/page_text.py), or it would stay English
+    import re
+
+    from bridge.dashboard.page_text import PAGE_MESSAGES
+
+    static = Path(__file__).resolve().parents[1] / "bridge" / "dashboard" / "static"
+    html = (static / "index.html").read_text(encoding="utf-8")
+    js = (static / "dashboard.js").read_text(encoding="utf-8")
+    used = set(re.findall(r'data-i18n="([^"]+)"', html)) | set(re.findall(r'\bt\("([^"]+)"', js))
+    labels = set(re.findall(r'^\s*"[a-z]+\.[a-z_]+": "([^"]+)",$', js, re.M))
+    assert len(used) > 30 and len(labels) == 11
+    missing = sorted((used | labels) - set(PAGE_MESSAGES))
+    assert not missing, f"not in PAGE_MESSAGES: {missing}"

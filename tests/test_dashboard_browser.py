@@ -115,3 +115,32 @@ def test_a_gain_typed_in_the_page_reaches_the_estimator(page):
     # the one error is the refused dead zone, which the browser logs as a failed request
     assert errors == ["Failed to load resource: the server responded with a status of 400 "
                       "(Bad Request)"]
+
+
+def test_the_page_speaks_japanese_to_a_japanese_browser_and_switches(browser, tmp_path):
+    # issue 20: a browser whose language is Japanese gets the page in Japanese; the page's
+    # switch turns it to English, and the choice stays on a reload
+    bridge = Running(tmp_path)
+    ctx = browser.new_context(locale="ja-JP", viewport={"width": 1400, "height": 1000})
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        pg.goto(f"http://127.0.0.1:{bridge.port}/")
+        expect(pg.locator("#cal-start")).to_have_text("キャリブレーションを始める", timeout=15000)
+        expect(pg.locator("#state")).to_have_text("動作中", timeout=15000)
+        expect(pg.locator("#link")).to_have_text("ライブ", timeout=15000)
+        assert pg.title() == "slipper-bridge ダッシュボード"
+        assert pg.evaluate("document.documentElement.lang") == "ja"
+        assert "重心 x/z のゲイン" in _text(pg, "#tuning")
+        pg.select_option("#lang", "en")
+        expect(pg.locator("#cal-start")).to_have_text("Start calibration")
+        expect(pg.locator("#state")).to_have_text("running")
+        assert "COG x/z gain" in _text(pg, "#tuning")
+        pg.reload()
+        expect(pg.locator("#cal-start")).to_have_text("Start calibration", timeout=15000)
+        assert pg.locator("#lang").input_value() == "en"
+        assert errors == []
+    finally:
+        ctx.close()
+        bridge.close()

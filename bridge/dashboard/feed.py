@@ -156,7 +156,7 @@ def _calibration(service: Service) -> dict[str, Any]:
     live = service.calibrating
     if live is None:
         return {"active": False, "last": service.last_calibration,
-                "needed": service.needs_calibration}
+                "complete": service.last_calibration_ok, "needed": service.needs_calibration}
     st = live.status
     return {"active": True, "steps": list(live.capture.steps), "step": st.step,
             "index": st.step_index, "count": st.step_count,

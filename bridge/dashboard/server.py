@@ -29,6 +29,7 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from bridge import i18n
 from bridge.dashboard.feed import DashboardFeed
 from bridge.dashboard.settings import Settings
 from bridge.errors import ConfigError
@@ -61,6 +62,24 @@ class DashboardError(Exception):
 class Dashboard:
     """Serve the dashboard of ``service`` on 127.0.0.1:``port`` in a thread of its own."""
 
+    def page_language(self, request_path: str, accept_language: str) -> dict[str, Any]:
+        """``GET /api/i18n[?lang=xx]``: the page's words in the language the page should speak:
+        the page's own switch (``lang``), else the config's [ui] language, else the browser's
+        ``Accept-Language``, else English."""
+        from urllib.parse import parse_qs, urlsplit
+
+        from bridge.dashboard.page_text import PAGE_MESSAGES
+
+        asked = parse_qs(urlsplit(request_path).query).get("lang", [""])[0]
+        if asked in i18n.LANGUAGES:
+            lang = asked
+        elif self.language_setting != i18n.AUTO:
+            lang = i18n.choose(self.language_setting)
+        else:
+            lang = i18n.choose(i18n.AUTO, i18n.accept_languages(accept_language))
+        return {"language": lang, "languages": list(i18n.LANGUAGES),
+                "messages": i18n.catalogue(lang, PAGE_MESSAGES)}
+
     def __init__(self, service: Service, cfg: Config, config_path: Path,
                  calibration_path: Path | None, port: int, countdown_s: float = 3.0) -> None:
         self.service = service
@@ -68,6 +87,7 @@ class Dashboard:
         self.settings = Settings(service, cfg, config_path)
         self.calibration_path = calibration_path
         self.countdown_s = countdown_s
+        self.language_setting = cfg.ui.language
         self.stopping = threading.Event()
         self._lock = threading.Lock()
         self._conns: set = set()           # every open connection, shut down on close
@@ -241,6 +261,8 @@ class _Handler(LimitedRequestHandler):
                 d._stream_slot(False)
         elif path == "/api/settings":
             self._json(d.settings.current())
+        elif path == "/api/i18n":
+            self._json(d.page_language(self.path, self.headers.get("Accept-Language", "")))
         elif path == "/favicon.ico":
             self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
         else:

@@ -11,6 +11,28 @@ const LOAD_COLOURS = ["#4fa3ff", "#3cc47c", "#f0b429", "#ef5350",
 const CELL_NAMES = ["R toe-right", "R heel-right", "R heel-left", "R toe-left",
                     "L toe-right", "L heel-right", "L heel-left", "L toe-left"];
 
+// ---- the page's language (GET /api/i18n: the switch, else the config, else the browser) ----
+let MESSAGES = {};
+function t(message, args) {
+  let text = MESSAGES[message] || message;
+  for (const [k, v] of Object.entries(args || {})) text = text.split("{" + k + "}").join(v);
+  return text;
+}
+function applyLanguage(data) {
+  MESSAGES = data.messages || {};
+  document.documentElement.lang = data.language;
+  $("lang").value = data.language;
+  for (const el of document.querySelectorAll("[data-i18n]")) el.textContent = t(el.dataset.i18n);
+  if (snap) { updateText(snap); updateCalibration(snap.calibration); }
+  for (const label of document.querySelectorAll("#tuning label[data-label]")) {
+    label.textContent = t(label.dataset.label);
+  }
+}
+function loadLanguage(lang) {
+  const q = lang ? "?lang=" + encodeURIComponent(lang) : "";
+  return fetch("/api/i18n" + q).then((r) => r.json()).then(applyLanguage);
+}
+
 let snap = null;          // the latest snapshot
 let history = [];         // {t, loads, cog, heading} for the charts
 let trail = [];           // [x, z] of the travel
@@ -19,8 +41,8 @@ let dirty = false;
 // ---- the live channel ----------------------------------------------------------------------
 function connect() {
   const es = new EventSource("/api/stream");
-  es.onopen = () => { $("link").textContent = "live"; $("link").className = ""; };
-  es.onerror = () => { $("link").textContent = "reconnecting..."; $("link").className = "muted"; };
+  es.onopen = () => { $("link").textContent = t("live"); $("link").className = ""; };
+  es.onerror = () => { $("link").textContent = t("reconnecting..."); $("link").className = "muted"; };
   es.onmessage = (ev) => {
     const s = JSON.parse(ev.data);
     if (!s || s.t === undefined) return;
@@ -51,7 +73,7 @@ function fmt(v, nd) { return v === null || v === undefined ? "-" : Number(v).toF
 
 function updateText(s) {
   const st = $("state");
-  st.textContent = s.state; st.dataset.state = s.state;
+  st.textContent = t(s.state); st.dataset.state = s.state;
   $("summary").textContent = s.summary;
   $("device").textContent = s.device.name + (s.device.status ? " (" + s.device.status + ")" : "");
   $("rate").textContent = fmt(s.device.rate_hz, 0);
@@ -62,13 +84,13 @@ function updateText(s) {
   const total = s.loads ? s.loads.reduce((a, b) => a + b, 0) : null;
   $("loads-sum").textContent = fmt(total, 1);
   const rig = s.rig;
-  $("contact-r").textContent = rig ? (rig.contact.r ? "down" : "up") : "-";
-  $("contact-l").textContent = rig ? (rig.contact.l ? "down" : "up") : "-";
+  $("contact-r").textContent = rig ? (rig.contact.r ? t("down") : t("up")) : "-";
+  $("contact-l").textContent = rig ? (rig.contact.l ? t("down") : t("up")) : "-";
   $("heading").textContent = rig ? fmt(rig.heading, 1) : "-";
   $("travel").textContent = rig ? fmt(Math.hypot(rig.travel[0], rig.travel[1]), 2) : "-";
   $("phase").textContent = rig ? rig.phase : "-";
   const ax = s.axes || { vertical: 0, horizontal: 0, look_horizontal: 0, sink: "" };
-  $("axes-sink").textContent = ax.sink ? "to " + ax.sink : "(no locomotion output)";
+  $("axes-sink").textContent = ax.sink ? t("to {sink}", { sink: ax.sink }) : t("(no locomotion output)");
   setAxis("ax-vertical", ax.vertical); setAxis("ax-horizontal", ax.horizontal);
   setAxis("ax-look", ax.look_horizontal);
   const rows = s.sinks.map((k) => {
@@ -220,10 +242,10 @@ function updateCalibration(cal) {
   $("cal-cancel").hidden = !active;
   $("cal-retry").hidden = !(active && cal.failed);
   if (!active) {
-    $("cal-instruction").textContent = IDLE_INSTRUCTION;
+    $("cal-instruction").textContent = t(IDLE_INSTRUCTION);
     $("cal-steps").innerHTML = "";
-    $("cal-status").textContent = cal.last || (cal.needed ? "No calibration: start one." : "Not running.");
-    $("cal-progress").style.width = cal.last && cal.last.startsWith("calibration complete") ? "100%" : "0";
+    $("cal-status").textContent = cal.last || (cal.needed ? t("No calibration: start one.") : t("Not running."));
+    $("cal-progress").style.width = cal.complete ? "100%" : "0";
     return;
   }
   $("cal-instruction").textContent = cal.instruction;
@@ -273,7 +295,8 @@ async function loadSettings() {
     for (const [key, value] of Object.entries(keys)) {
       const name = section + "." + key;
       const label = document.createElement("label");
-      label.textContent = LABELS[name] || name;
+      label.dataset.label = LABELS[name] || name;
+      label.textContent = t(label.dataset.label);
       label.htmlFor = "set-" + name;
       let input;
       if (name === "estimator.mode") {
@@ -295,7 +318,7 @@ async function loadSettings() {
       form.appendChild(label); form.appendChild(input);
     }
   }
-  $("settings-msg").textContent = "config: " + data.config_path;
+  $("settings-msg").textContent = t("config: {file}", { file: data.config_path });
 }
 
 function parseValue(input) {
@@ -326,7 +349,7 @@ async function applySetting(input, section, key) {
     const r = await post("/api/settings", { [section]: { [key]: parseValue(input) } });
     input.classList.remove("invalid");
     fillSettings(r.values, input);          // what another tab changed meanwhile
-    $("settings-msg").textContent = "applied: " + section + "." + key + " (not saved yet)";
+    $("settings-msg").textContent = t("applied: {key} (not saved yet)", { key: section + "." + key });
   } catch (e) {
     input.classList.add("invalid");
     $("settings-msg").textContent = e.message;
@@ -337,9 +360,9 @@ $("save").onclick = async () => {
   try {
     const r = await post("/api/settings/save");
     fillSettings(r.values, null);
-    $("settings-msg").textContent = r.saved.length
-      ? "saved " + r.saved.join(", ") + " to " + r.config_path + (r.backup ? " (old file: " + r.backup + ")" : "")
-      : "nothing to save";
+    $("settings-msg").textContent = !r.saved.length ? t("nothing to save")
+      : r.backup ? t("saved {keys} to {file} (old file: {backup})", { keys: r.saved.join(", "), file: r.config_path, backup: r.backup })
+      : t("saved {keys} to {file}", { keys: r.saved.join(", "), file: r.config_path });
   } catch (e) { $("settings-msg").textContent = e.message; }
 };
 
@@ -360,6 +383,11 @@ CELL_NAMES.forEach((n, i) => {      // DOM styles, not style attributes: the pag
   k.textContent = "L" + i + " "; k.title = n; k.style.color = LOAD_COLOURS[i];
   $("loads-key").appendChild(k);
 });
+$("lang").addEventListener("change", () => {
+  localStorage.setItem("slipper-bridge-language", $("lang").value);
+  loadLanguage($("lang").value);
+});
+loadLanguage(localStorage.getItem("slipper-bridge-language") || "");
 connect();
 loadSettings();
 requestAnimationFrame(frame);
