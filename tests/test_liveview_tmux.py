@@ -5,6 +5,7 @@ pane is a wrapped one."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import shutil
 import subprocess
@@ -16,6 +17,7 @@ import pytest
 from tests.conftest import in_ci
 
 DONE = "__slipper_done__"
+_SOCKETS = itertools.count()
 
 
 @pytest.fixture
@@ -24,7 +26,9 @@ def tmux(tmp_path):
         if in_ci():
             pytest.fail("CI needs tmux (apt-get install tmux)")
         pytest.skip("missing tmux (apt-get install tmux)")
-    sock = f"sbt{os.getpid()}"
+    # a socket of its own per test: a server the last test killed may still be exiting on
+    # a reused name ("server exited unexpectedly" on the next new-session)
+    sock = f"sbt{os.getpid()}-{next(_SOCKETS)}"
 
     def cmd(*args: str) -> str:
         r = subprocess.run(["tmux", "-L", sock, *args], capture_output=True, text=True,

@@ -23,6 +23,7 @@ function applyLanguage(data) {
   document.documentElement.lang = data.language;
   $("lang").value = data.language;
   for (const el of document.querySelectorAll("[data-i18n]")) el.textContent = t(el.dataset.i18n);
+  showLink();
   if (snap) { updateText(snap); updateCalibration(snap.calibration); }
   for (const label of document.querySelectorAll("#tuning label[data-label]")) {
     label.textContent = t(label.dataset.label);
@@ -33,6 +34,12 @@ function loadLanguage(lang) {
   return fetch("/api/i18n" + q).then((r) => r.json()).then(applyLanguage);
 }
 
+let link = "connecting...";   // the live channel's state, shown in the page's language
+function showLink() {
+  $("link").textContent = t(link);
+  $("link").className = link === "live" ? "" : "muted";
+}
+
 let snap = null;          // the latest snapshot
 let history = [];         // {t, loads, cog, heading} for the charts
 let trail = [];           // [x, z] of the travel
@@ -41,8 +48,8 @@ let dirty = false;
 // ---- the live channel ----------------------------------------------------------------------
 function connect() {
   const es = new EventSource("/api/stream");
-  es.onopen = () => { $("link").textContent = t("live"); $("link").className = ""; };
-  es.onerror = () => { $("link").textContent = t("reconnecting..."); $("link").className = "muted"; };
+  es.onopen = () => { link = "live"; showLink(); };
+  es.onerror = () => { link = "reconnecting..."; showLink(); };
   es.onmessage = (ev) => {
     const s = JSON.parse(ev.data);
     if (!s || s.t === undefined) return;
