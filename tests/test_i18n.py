@@ -252,3 +252,25 @@ def test_a_mistake_in_the_config_file_is_one_japanese_line(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip() == (f"slipper-bridge: エラー: {cfg}: sinks.vrchat.port: 70000 は"
                                 "ポート番号ではありません（1～65535、または既定の 0）")
+
+
+def test_a_dead_cell_in_a_calibration_is_named_in_japanese():
+    from bridge.calibration.model import Calibration
+    from bridge.errors import CalibrationError
+
+    def problem() -> str:
+        with pytest.raises(CalibrationError) as e:
+            Calibration(standing_kg=(8.9, 8.6, 0.1, 8.9, 8.7, 8.8, 8.6, 8.9),
+                        twist_right_kg=(7.0, 7.0), twist_left_kg=(-7.0, -7.0))
+        return str(e.value)
+
+    english = problem()
+    i18n.set_language("ja")
+    try:
+        japanese = problem()
+    finally:
+        i18n.set_language("en")
+    assert english == ("standing_kg[2]: right heel-left reads 0.10 kg while the mean cell reads "
+                       "7.7 kg; the cell looks dead or unplugged")
+    assert japanese == ("standing_kg[2]: セルの平均が 7.7 kg なのに 右足 かかとの左 は 0.10 kg "
+                        "です。セルが壊れているか、抜けているようです")

@@ -18,7 +18,8 @@ from typing import Any
 
 from bridge.atomic import atomic_write_text
 from bridge.errors import CalibrationError
-from bridge.sensors import CELL_LABELS, LEFT_FOOT, N_CELLS, RIGHT_FOOT
+from bridge.i18n import _
+from bridge.sensors import LEFT_FOOT, N_CELLS, RIGHT_FOOT, cell_label
 
 FORMAT_NAME = "slipper-bridge-calibration"
 FORMAT_VERSION = 1
@@ -254,6 +255,23 @@ def _numbers(d: dict[str, Any], key: str, n: int) -> tuple[float, ...]:
     return tuple(out)
 
 
+# (right foot?, a right twist?) -> the whole sentence for a twist read with the wrong sign
+_WRONG_SIGN = {
+    (True, True): lambda: _("{kg:.3f} kg has the wrong sign for the right foot (a right twist "
+                            "must read positive); were the slippers swapped or the twists "
+                            "reversed?"),
+    (False, True): lambda: _("{kg:.3f} kg has the wrong sign for the left foot (a right twist "
+                             "must read positive); were the slippers swapped or the twists "
+                             "reversed?"),
+    (True, False): lambda: _("{kg:.3f} kg has the wrong sign for the right foot (a left twist "
+                             "must read negative); were the slippers swapped or the twists "
+                             "reversed?"),
+    (False, False): lambda: _("{kg:.3f} kg has the wrong sign for the left foot (a left twist "
+                              "must read negative); were the slippers swapped or the twists "
+                              "reversed?"),
+}
+
+
 def validate_fields(c: Calibration) -> list[str]:
     """Every problem with a calibration, each as 'field: problem' (empty list = valid)."""
     errs: list[str] = []
@@ -278,19 +296,23 @@ def validate_fields(c: Calibration) -> list[str]:
         mean = total / N_CELLS
         typical = statistics.median(nl)
         if not MIN_BODY_KG <= total <= MAX_BODY_KG:
-            errs.append(f"standing_kg: the cells add up to {total:.1f} kg, outside the plausible "
-                        f"{MIN_BODY_KG:.0f}-{MAX_BODY_KG:.0f} kg; was the user standing on both "
-                        "slippers, and is the scale right?")
+            errs.append("standing_kg: " + _(
+                "the cells add up to {kg:.1f} kg, outside the plausible {lo:.0f}-{hi:.0f} kg; "
+                "was the user standing on both slippers, and is the scale right?").format(
+                    kg=total, lo=MIN_BODY_KG, hi=MAX_BODY_KG))
         else:
             for k, x in enumerate(nl):
                 if x < DEAD_CELL_FRACTION * mean:
-                    errs.append(f"standing_kg[{k}]: {CELL_LABELS[k]} reads {x:.2f} kg while the "
-                                f"mean cell reads {mean:.1f} kg; the cell looks dead or "
-                                "unplugged")
+                    errs.append(f"standing_kg[{k}]: " + _(
+                        "{cell} reads {kg:.2f} kg while the mean cell reads {mean:.1f} kg; the "
+                        "cell looks dead or unplugged").format(cell=cell_label(k), kg=x,
+                                                               mean=mean))
                 elif x > SATURATED_CELL_FACTOR * typical:
-                    errs.append(f"standing_kg[{k}]: {CELL_LABELS[k]} reads {x:.1f} kg, over "
-                                f"{SATURATED_CELL_FACTOR:.0f}x a typical cell ({typical:.1f} kg); "
-                                "the cell looks saturated or miswired")
+                    errs.append(f"standing_kg[{k}]: " + _(
+                        "{cell} reads {kg:.1f} kg, over {factor:.0f}x a typical cell "
+                        "({typical:.1f} kg); the cell looks saturated or miswired").format(
+                            cell=cell_label(k), kg=x, factor=SATURATED_CELL_FACTOR,
+                            typical=typical))
     feet = None
     if not errs:
         feet = (sum(c.standing_kg[k] for k in RIGHT_FOOT), sum(c.standing_kg[k] for k in LEFT_FOOT))
@@ -298,23 +320,25 @@ def validate_fields(c: Calibration) -> list[str]:
                           ("twist_left_kg", c.twist_left_kg, -1.0)):
         if vec(name, v, 2):
             for i, x in enumerate(v):
-                foot = "right" if i == 0 else "left"
                 if not x * sign > 0:
-                    want = "positive" if sign > 0 else "negative"
-                    errs.append(f"{name}[{i}]: {x:.3f} kg has the wrong sign for the {foot} "
-                                f"foot (a {'right' if sign > 0 else 'left'} twist must read "
-                                f"{want}); were the slippers swapped or the twists reversed?")
+                    errs.append(f"{name}[{i}]: " + _WRONG_SIGN[(i == 0, sign > 0)]().format(
+                        kg=x))
                 elif feet is not None and abs(x) < MIN_TWIST_FRACTION * feet[i]:
-                    errs.append(f"{name}[{i}]: {abs(x):.3f} kg is under "
-                                f"{MIN_TWIST_FRACTION:.0%} of the {foot} foot's standing load "
-                                f"({feet[i]:.1f} kg); every bit of noise would turn the avatar: "
-                                "calibrate the twists again")
+                    errs.append(f"{name}[{i}]: " + (
+                        _("{kg:.3f} kg is under {share:.0%} of the right foot's standing load "
+                          "({standing:.1f} kg); every bit of noise would turn the avatar: "
+                          "calibrate the twists again") if i == 0 else
+                        _("{kg:.3f} kg is under {share:.0%} of the left foot's standing load "
+                          "({standing:.1f} kg); every bit of noise would turn the avatar: "
+                          "calibrate the twists again")).format(
+                            kg=abs(x), share=MIN_TWIST_FRACTION, standing=feet[i]))
     if vec("offset_counts", c.offset_counts, N_CELLS):
         for k, x in enumerate(c.offset_counts or ()):
             if (x >= HX711_MAX_CODE - SATURATION_MARGIN_CODES
                     or x <= HX711_MIN_CODE + SATURATION_MARGIN_CODES):
-                errs.append(f"offset_counts[{k}]: {CELL_LABELS[k]} sits at the HX711 limit "
-                            f"({x:.0f}); the amplifier is saturated (check the cell's wiring)")
+                errs.append(f"offset_counts[{k}]: " + _(
+                    "{cell} sits at the HX711 limit ({code:.0f}); the amplifier is saturated "
+                    "(check the cell's wiring)").format(cell=cell_label(k), code=x))
     if vec("scale_kg_per_count", c.scale_kg_per_count, N_CELLS):
         lo, hi = SCALE_RANGE
         for k, x in enumerate(c.scale_kg_per_count or ()):
