@@ -33,7 +33,7 @@ from bridge.config import (
 )
 from bridge.errors import BridgeError, CalibrationError, ConfigError
 from bridge.estimator import DEFAULT_MODE, MODES
-from bridge.i18n import N_, _, is_warning, set_language, warning_line, wrap_cells
+from bridge.i18n import N_, _, fill_cells, is_warning, set_language, warning_line, wrap_cells
 from bridge.paths import default_calibration_path
 from bridge.sources.sim import SCENARIOS
 
@@ -469,18 +469,12 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
         # the panel's lines, folded to the terminal's width at word boundaries (a one-line
         # summary of 250 characters is a block the terminal wraps anywhere at 80-120 columns)
         import shutil
-        import textwrap
 
         width = max(40, shutil.get_terminal_size().columns - 1)
         lines = status_lines(service)
         print(head)
         for line in ["  " + lines[0].split(" | ", 1)[1], *lines[1:]]:
-            if line.isascii():
-                print(textwrap.fill(line, width, subsequent_indent="      ",
-                                    break_on_hyphens=False))
-            else:           # Japanese: by display width, breaking between characters
-                folded = wrap_cells(line, width - 6)
-                print("\n".join(["  " + folded[0], *("      " + f for f in folded[1:])]))
+            print(fill_cells(line, width, subsequent_indent="      ", break_on_hyphens=False))
     else:
         print(f"{head} | " + format_status(service).split(" | ", 1)[1])
     recording_failed = False
@@ -635,17 +629,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
             address=f"127.0.0.1:{mock.port}") + f"\n{mock.table()}")
         view.close()
     import shutil
-    import textwrap
 
     width = max(40, shutil.get_terminal_size().columns - 1)
     print(_("demo: {seconds:.1f} s of {source}, {frames} frames").format(
         seconds=time.monotonic() - started, source=args.source, frames=service.stats.frames))
-    summary = mock.summary()
-    if summary.isascii():
-        print(textwrap.fill(summary, width, initial_indent="  ", subsequent_indent="    "))
-    else:
-        folded = wrap_cells(summary, width - 4)
-        print("\n".join(["  " + folded[0], *("    " + f for f in folded[1:])]))
+    print(fill_cells(mock.summary(), width, initial_indent="  ", subsequent_indent="    "))
     for axis in ("/input/Vertical", "/input/Horizontal", "/input/LookHorizontal"):
         vals = [v[0] for v in mock.values(axis)]
         if vals:

@@ -212,6 +212,23 @@ def is_warning(line: str) -> bool:
     return line.startswith(("warning:", warning_line("").strip()))
 
 
+def fill_cells(text: str, width: int, initial_indent: str = "", subsequent_indent: str = "",
+               break_on_hyphens: bool = True) -> str:
+    """``textwrap.fill`` for English, as ever; text with wide characters folded by display
+    width (``wrap_cells``), its first line after ``initial_indent`` and its leading spaces."""
+    if text.isascii():
+        import textwrap
+
+        return textwrap.fill(text, width, initial_indent=initial_indent,
+                             subsequent_indent=subsequent_indent,
+                             break_on_hyphens=break_on_hyphens)
+    from rich.cells import cell_len
+
+    lead = initial_indent + text[:len(text) - len(text.lstrip())]
+    folded = wrap_cells(text, width - cell_len(subsequent_indent)) or [""]
+    return "\n".join([lead + folded[0], *(subsequent_indent + f for f in folded[1:])])
+
+
 def ljust_cells(text: str, width: int) -> str:
     """``text`` padded on the right to ``width`` terminal cells (a wide character is two)."""
     from rich.cells import cell_len

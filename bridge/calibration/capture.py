@@ -76,26 +76,26 @@ def sim_activity(step: str, cell_mass_kg: float | None = None) -> object:
 
 # (right foot?, twisting right?, the wrong sign?) -> the whole sentence
 _TWIST_MESSAGES = {
-    (True, True, False): lambda: _("the right slipper barely registered the right twist "
-                                   "({kg:+.2f} kg); twist further and hold it"),
-    (True, True, True): lambda: _("the right slipper barely registered the right twist "
-                                  "({kg:+.2f} kg); the reading has the wrong sign: are the "
-                                  "slippers swapped?"),
-    (True, False, False): lambda: _("the right slipper barely registered the left twist "
-                                    "({kg:+.2f} kg); twist further and hold it"),
-    (True, False, True): lambda: _("the right slipper barely registered the left twist "
-                                   "({kg:+.2f} kg); the reading has the wrong sign: are the "
-                                   "slippers swapped?"),
-    (False, True, False): lambda: _("the left slipper barely registered the right twist "
-                                    "({kg:+.2f} kg); twist further and hold it"),
-    (False, True, True): lambda: _("the left slipper barely registered the right twist "
-                                   "({kg:+.2f} kg); the reading has the wrong sign: are the "
-                                   "slippers swapped?"),
-    (False, False, False): lambda: _("the left slipper barely registered the left twist "
-                                     "({kg:+.2f} kg); twist further and hold it"),
-    (False, False, True): lambda: _("the left slipper barely registered the left twist "
-                                    "({kg:+.2f} kg); the reading has the wrong sign: are the "
-                                    "slippers swapped?"),
+    (True, True, False): N_("the right slipper barely registered the right twist "
+                           "({kg:+.2f} kg); twist further and hold it"),
+    (True, True, True): N_("the right slipper barely registered the right twist "
+                          "({kg:+.2f} kg); the reading has the wrong sign: are the "
+                          "slippers swapped?"),
+    (True, False, False): N_("the right slipper barely registered the left twist "
+                            "({kg:+.2f} kg); twist further and hold it"),
+    (True, False, True): N_("the right slipper barely registered the left twist "
+                           "({kg:+.2f} kg); the reading has the wrong sign: are the "
+                           "slippers swapped?"),
+    (False, True, False): N_("the left slipper barely registered the right twist "
+                            "({kg:+.2f} kg); twist further and hold it"),
+    (False, True, True): N_("the left slipper barely registered the right twist "
+                           "({kg:+.2f} kg); the reading has the wrong sign: are the "
+                           "slippers swapped?"),
+    (False, False, False): N_("the left slipper barely registered the left twist "
+                             "({kg:+.2f} kg); twist further and hold it"),
+    (False, False, True): N_("the left slipper barely registered the left twist "
+                            "({kg:+.2f} kg); the reading has the wrong sign: are the "
+                            "slippers swapped?"),
 }
 
 PHASE_COUNTDOWN = "countdown"
@@ -413,7 +413,7 @@ class CalibrationCapture:
         for value, right_foot, stand in ((best[0], True, foot_r), (best[1], False, foot_l)):
             if sign * value < MIN_TWIST_FRACTION * stand:
                 wrong = sign * value < -MIN_TWIST_FRACTION * stand
-                raise CalibrationError(_TWIST_MESSAGES[(right_foot, sign > 0, wrong)]().format(
+                raise CalibrationError(_(_TWIST_MESSAGES[(right_foot, sign > 0, wrong)]).format(
                     kg=value))
         if step == STEP_TWIST_RIGHT:
             self._twist_right = best

@@ -18,7 +18,7 @@ from typing import Any
 
 from bridge.atomic import atomic_write_text
 from bridge.errors import CalibrationError
-from bridge.i18n import _
+from bridge.i18n import N_, _
 from bridge.sensors import LEFT_FOOT, N_CELLS, RIGHT_FOOT, cell_label
 
 FORMAT_NAME = "slipper-bridge-calibration"
@@ -257,18 +257,18 @@ def _numbers(d: dict[str, Any], key: str, n: int) -> tuple[float, ...]:
 
 # (right foot?, a right twist?) -> the whole sentence for a twist read with the wrong sign
 _WRONG_SIGN = {
-    (True, True): lambda: _("{kg:.3f} kg has the wrong sign for the right foot (a right twist "
-                            "must read positive); were the slippers swapped or the twists "
-                            "reversed?"),
-    (False, True): lambda: _("{kg:.3f} kg has the wrong sign for the left foot (a right twist "
-                             "must read positive); were the slippers swapped or the twists "
-                             "reversed?"),
-    (True, False): lambda: _("{kg:.3f} kg has the wrong sign for the right foot (a left twist "
-                             "must read negative); were the slippers swapped or the twists "
-                             "reversed?"),
-    (False, False): lambda: _("{kg:.3f} kg has the wrong sign for the left foot (a left twist "
-                              "must read negative); were the slippers swapped or the twists "
-                              "reversed?"),
+    (True, True): N_("{kg:.3f} kg has the wrong sign for the right foot (a right twist "
+                    "must read positive); were the slippers swapped or the twists "
+                    "reversed?"),
+    (False, True): N_("{kg:.3f} kg has the wrong sign for the left foot (a right twist "
+                     "must read positive); were the slippers swapped or the twists "
+                     "reversed?"),
+    (True, False): N_("{kg:.3f} kg has the wrong sign for the right foot (a left twist "
+                     "must read negative); were the slippers swapped or the twists "
+                     "reversed?"),
+    (False, False): N_("{kg:.3f} kg has the wrong sign for the left foot (a left twist "
+                      "must read negative); were the slippers swapped or the twists "
+                      "reversed?"),
 }
 
 
@@ -321,7 +321,7 @@ def validate_fields(c: Calibration) -> list[str]:
         if vec(name, v, 2):
             for i, x in enumerate(v):
                 if not x * sign > 0:
-                    errs.append(f"{name}[{i}]: " + _WRONG_SIGN[(i == 0, sign > 0)]().format(
+                    errs.append(f"{name}[{i}]: " + _(_WRONG_SIGN[(i == 0, sign > 0)]).format(
                         kg=x))
                 elif feet is not None and abs(x) < MIN_TWIST_FRACTION * feet[i]:
                     errs.append(f"{name}[{i}]: " + (

@@ -499,40 +499,36 @@ class ImprovedEstimator(PaperEstimator):
         # sideways, what both pairs of both feet agree on: the outward loading of ordinary
         # walking is a mirror image; fore-aft, the mean of the feet
         fr, fl = self._feet["r"], self._feet["l"]
-        fresh = self._stood and fr.stance.last is None and fl.stance.last is None
-        if fresh:
+        if self._stood and fr.stance.last is None and fl.stance.last is None:
             # standing, or the first step from it: no stance has shown how this user walks;
             # the lean is what both feet show, each read for as long as it was down (a foot
             # that takes the weight first may roll onto its heel, the other onto its toe)
             ar, al = fr.first_lean(), fl.first_lean()
             ur, ul = pair_lean(ar[X_TOE], ar[X_HEEL]), pair_lean(al[X_TOE], al[X_HEEL])
-            u = minmod(ur, ul)
-            v = minmod(ar[COP_V], al[COP_V])
-        else:
-            u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
-            # ... and so does each foot's stance before that one: a real walk's sideways
-            # balance wanders from stance to stance, a lean lasts
-            prev = []
-            for f in (fr, fl):
-                b = f.stance.last if f.in_stance else f.stance.before
-                prev.append(pair_lean(*f.rel(b)[:2]) if b is not None else None)
-            if prev[0] is not None and prev[1] is not None:
-                u = minmod(u, minmod(prev[0], prev[1]))
-            v = (rr[COP_V] + rl[COP_V]) / 2.0
-        self.lean_reading = (u, v)
-        (s_on, s_off) = self._side
-        if fresh:
+            u, v = minmod(ur, ul), minmod(ar[COP_V], al[COP_V])
+            self.lean_reading = (u, v)
             # Standing, the reading is the body's centre of pressure, a vector with no walk's
             # wander in it: a lean in any direction starts when it leaves the ellipse of the
             # two levels, and then moves both ways.
             was = self._leaning[0] or self._leaning[1]
-            a, b = (s_off, p.lean_off) if was else (s_on, p.lean_on)
+            a, b = (self._side[1], p.lean_off) if was else (self._side[0], p.lean_on)
             lean = math.hypot(u / a, v / b) > 1.0 if a > 0 and b > 0 else False
             self._leaning = [lean, lean]
             self._lean = (u, v) if lean else (0.0, 0.0)
             return
+        u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
+        # ... and so does each foot's stance before that one: a real walk's sideways balance
+        # wanders from stance to stance, a lean lasts
+        prev = []
+        for f in (fr, fl):
+            b = f.stance.last if f.in_stance else f.stance.before
+            prev.append(pair_lean(*f.rel(b)[:2]) if b is not None else None)
+        if prev[0] is not None and prev[1] is not None:
+            u = minmod(u, minmod(prev[0], prev[1]))
+        v = (rr[COP_V] + rl[COP_V]) / 2.0
+        self.lean_reading = (u, v)
         out = []
-        for axis, (x, on, off) in enumerate(((u, s_on, s_off),
+        for axis, (x, on, off) in enumerate(((u, *self._side),
                                              (v, p.lean_on, p.lean_off))):
             self._leaning[axis] = abs(x) > (off if self._leaning[axis] else on)
             # past the dead zone the step follows the whole lean: a first step as long as the
