@@ -181,6 +181,21 @@ def test_a_gentle_twist_is_found_as_a_change_from_the_recent_stances():
             assert abs(missed[-1].heading_deg) < 8.0, (seed, sign)
 
 
+@pytest.mark.parametrize("seed", [3, 12])
+def test_a_twist_let_go_stops_the_turn_and_does_not_turn_back(seed):
+    # A twist from the first step on, let go, then stepping on. The stances under the twist are
+    # not how the user walks straight: reading the let-go as a change from them turned these
+    # users back by 101 and 179 deg from 1 s after it (issue 16's twist_let_go row).
+    from bridge.evaluation.heldout import LET_GO_SETTLE_S, STAND_S
+
+    user = draw_user(seed)
+    twist = 0.07 if seed % 2 else -0.07
+    rows = LoadGenerator(user).run([Act(STAND_S), Act(6.0, True, twist=twist),
+                                    Act(2.5, True)])
+    frames = list(estimate_rows(rows, mode="improved"))
+    assert max_turn_deg(frames, STAND_S + 6.0 + LET_GO_SETTLE_S) <= 3.0
+
+
 # -- the prior and the walk calibration --------------------------------------------------------
 def test_the_prior_was_fitted_on_the_tune_fold_only():
     from bridge.evaluation.folds import records

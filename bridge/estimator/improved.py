@@ -466,11 +466,11 @@ class ImprovedEstimator(PaperEstimator):
             # to stance than it sits off a neutral learned from a few steps, so a change has
             # levels of its own (the prior's); the turn is then read against those stances
             # until it ends.
-            ec = _cross_twist(rr, rl, fr.rel(fr.recent), fl.rel(fl.recent))
+            ec = _change_twist(rr, rl, fr.rel(fr.recent), fl.rel(fl.recent))
             if abs(ec) > self._change_on:
                 self._ref = (fr.recent, fl.recent)
         if self._ref is not None:
-            et = _cross_twist(rr, rl, fr.rel(self._ref[0]), fl.rel(self._ref[1]))
+            et = _change_twist(rr, rl, fr.rel(self._ref[0]), fl.rel(self._ref[1]))
             if abs(et) > self._change_off:
                 ch = math.copysign(abs(et) - self._change_off, et)
                 if abs(ch) > abs(eff):
@@ -572,3 +572,21 @@ def _cross_twist(rr: Triple, rl: Triple, ref_r: Triple = _ZERO, ref_l: Triple = 
     """The pair twist both feet agree on, each foot read against its ``ref``."""
     return minmod(pair_twist(rr[X_TOE] - ref_r[X_TOE], rr[X_HEEL] - ref_r[X_HEEL]),
                   pair_twist(rl[X_TOE] - ref_l[X_TOE], rl[X_HEEL] - ref_l[X_HEEL]))
+
+
+def _change_twist(rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple) -> float:
+    """The change of the cross-foot pair twist from each foot's ``ref`` (its recent stances,
+    relative to its neutral), less the twist those stances carried themselves when the change
+    undoes it.
+
+    A twist is a torque the user holds: letting go brings both feet back to how they walk
+    straight, and that return is the end of a turn, not a turn the other way. Read as a plain
+    change from stances taken under the twist, it was one (a twist from the first step, let go
+    after 6 s: up to 119 deg back in the next 2 s of stepping). Only what both feet's stances
+    agree on counts as their twist: one foot sitting off its neutral is that foot's own (a
+    gentle twist the other way is still a change from it)."""
+    c = _cross_twist(rr, rl, ref_r, ref_l)
+    carried = _cross_twist(ref_r, ref_l)
+    if c * carried < 0.0:
+        return math.copysign(max(0.0, abs(c) - abs(carried)), c)
+    return c

@@ -35,6 +35,10 @@ from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
 from bridge.replay_offline import estimate_rows
 
 STAND_S = 2.5
+TWIST_S = 6.0
+# A twist let go still ends the step in flight (a step of the slowest cadence, 0.5 strides/s,
+# lasts 1 s); after that the stepping must go straight on.
+LET_GO_SETTLE_S = 1.0
 CONTACT_FRACTION = 0.10     # issue 16's reference: a foot's total above 10 % of body weight
 DEFAULT_USERS = 12
 
@@ -66,6 +70,9 @@ ROWS: tuple[Row, ...] = (
     # issue 16: "turning works from the first step without a walk calibration"
     Row("twist_from_start", "a twist from the first step on, no walk calibration: first "
         "10 deg", 1.0, "above", "s"),
+    # a twist that ends is the end of a turn: the stepping after it goes straight on
+    Row("twist_let_go", "a twist let go, stepping on: turn from 1 s after it to 2 s after",
+        3.0, "above", "deg"),
     Row("start_after_liftoff", "start of walking: first 10 cm of travel after the first "
         "lift-off", 0.06, "above", "s"),
     Row("in_place_travel", "stepping in place 20 s: travel", 0.10, "above", "m"),
@@ -154,9 +161,9 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
             "common": (back, (wobble,)),
             "own": (back, (Disturbance(wobble.pair, wobble.amp, wobble.hz, False),)),
             "toe": ([Act(STAND_S), Act(12.0, True, (0.0, lean)), Act(3.0)], (toe,)),
-            "twist": ([Act(STAND_S), Act(2.0, True), Act(6.0, True, twist=twist),
+            "twist": ([Act(STAND_S), Act(2.0, True), Act(TWIST_S, True, twist=twist),
                        Act(2.0, True)], ()),
-            "twist from start": ([Act(STAND_S), Act(6.0, True, twist=twist),
+            "twist from start": ([Act(STAND_S), Act(TWIST_S, True, twist=twist),
                                   Act(2.0, True)], ()),
             "start": ([Act(STAND_S), Act(3.0, True, (lean * direction[0],
                                                      lean * direction[1])), Act(2.0)], ()),
@@ -175,8 +182,12 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
                     put(mode, "toe_turn", max_turn_deg(fr, STAND_S))
                 elif name == "twist":
                     put(mode, "twist_first", _or_never(turn_first_s(fr, STAND_S + 2.0, sign)))
+                    put(mode, "twist_let_go",
+                        max_turn_deg(fr, STAND_S + 2.0 + TWIST_S + LET_GO_SETTLE_S))
                 elif name == "twist from start":
                     put(mode, "twist_from_start", _or_never(turn_first_s(fr, STAND_S, sign)))
+                    put(mode, "twist_let_go",
+                        max_turn_deg(fr, STAND_S + TWIST_S + LET_GO_SETTLE_S))
                 elif name == "start":
                     lift = first_liftoff_s(rows, STAND_S, user.mass_kg)
                     put(mode, "start_after_liftoff",
