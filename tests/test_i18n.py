@@ -5,6 +5,7 @@ wrapped by display width, and an English user sees English."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -274,3 +275,25 @@ def test_a_dead_cell_in_a_calibration_is_named_in_japanese():
                        "7.7 kg; the cell looks dead or unplugged")
     assert japanese == ("standing_kg[2]: セルの平均が 7.7 kg なのに 右足 かかとの左 は 0.10 kg "
                         "です。セルが壊れているか、抜けているようです")
+
+
+def test_a_broken_calibration_file_is_one_japanese_line(tmp_path):
+    # The user's file, edited by hand or cut short: what run and replay report on it.
+    from bridge.calibration.model import Calibration, save_calibration
+
+    save_calibration(Calibration.from_standing([8.8] * 8), tmp_path / "c.json")
+    d = json.loads((tmp_path / "c.json").read_text())
+    d["standing_kg"] = d["standing_kg"][:7]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(d))
+    cut = tmp_path / "cut.json"
+    cut.write_text((tmp_path / "c.json").read_text()[:40])
+    for path, english, japanese in (
+            (bad, "standing_kg: has 7 values, expected 8",
+             "standing_kg: 値が 7 個あります。8 個のはずです"),
+            (cut, "not valid JSON (line", "正しい JSON ではありません（")):
+        for lang, want in (("C.UTF-8", english), ("ja_JP.UTF-8", japanese)):
+            r = _cli(["run", "--source", "sim://stand", "--seconds", "1", "--calibration",
+                      str(path), "--no-oscquery", "--no-openvr"], lang, tmp_path)
+            assert r.returncode == 2, r.stderr
+            assert len(r.stderr.strip().splitlines()) == 1 and want in r.stderr, r.stderr

@@ -18,7 +18,7 @@ from typing import Any
 
 from bridge.atomic import atomic_write_text
 from bridge.errors import CalibrationError
-from bridge.i18n import N_, _
+from bridge.i18n import N_, _, ngettext
 from bridge.sensors import LEFT_FOOT, N_CELLS, RIGHT_FOOT, cell_label
 
 FORMAT_NAME = "slipper-bridge-calibration"
@@ -78,26 +78,32 @@ class GaitProfile:
     def errors(self) -> list[str]:
         errs = []
         if not (math.isfinite(self.twist_noise) and 0 <= self.twist_noise <= 0.2):
-            errs.append(f"gait.twist_noise: {self.twist_noise} is not a plausible twist noise "
-                        "(0-0.2)")
+            errs.append("gait.twist_noise: " + _(
+                "{value} is not a plausible twist noise (0-0.2)").format(value=self.twist_noise))
         for i, foot in enumerate(("right", "left")):
             if not (math.isfinite(self.stance_s[i]) and 0.25 <= self.stance_s[i] <= 1.5):
-                errs.append(f"gait.stance_s[{i}]: {self.stance_s[i]} s is not a plausible "
-                            f"stance of the {foot} foot (0.25-1.5 s)")
+                errs.append(f"gait.stance_s[{i}]: " + (
+                    _("{value} s is not a plausible stance of the right foot (0.25-1.5 s)")
+                    if i == 0 else
+                    _("{value} s is not a plausible stance of the left foot (0.25-1.5 s)")
+                ).format(value=self.stance_s[i]))
             if not self.steps[i] >= 1:
-                errs.append(f"gait.steps[{i}]: needs at least one step")
+                errs.append(f"gait.steps[{i}]: " + _("needs at least one step"))
             rows = self.pattern[i]
             n = gait_rows(self.signals)
             if len(rows) != n or any(len(r) != GAIT_CHANNELS for r in rows):
-                errs.append(f"gait.pattern_{foot}: expected {n} row{'s' if n > 1 else ''} of "
-                            f"{GAIT_CHANNELS} numbers")
+                errs.append(f"gait.pattern_{foot}: " + ngettext(
+                    "expected {n} row of {channels} numbers",
+                    "expected {n} rows of {channels} numbers", n).format(
+                        n=n, channels=GAIT_CHANNELS))
                 continue
             for b, r in enumerate(rows):
                 first = 0.5 if self.signals == 1 else 1.5   # d/F, or a pair's x_toe
                 if not all(math.isfinite(x) for x in r) or abs(r[0]) > first or max(
                         abs(r[1]), abs(r[2])) > 1.5:
-                    errs.append(f"gait.pattern_{foot}[{b}]: {list(r)} is not a plausible "
-                                "twist fraction and centre of pressure")
+                    errs.append(f"gait.pattern_{foot}[{b}]: " + _(
+                        "{value} is not a plausible twist fraction and centre of "
+                        "pressure").format(value=list(r)))
         return errs
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -109,27 +115,29 @@ class GaitProfile:
     @staticmethod
     def from_json_dict(d: Any) -> GaitProfile:
         if not isinstance(d, dict):
-            raise CalibrationError("gait: expected an object")
+            raise CalibrationError("gait: " + _("expected an object"))
         unknown = sorted(set(d) - {"stance_s", "steps", "pattern_right", "pattern_left",
                                    "twist_noise", "signals"})
         if unknown:
-            raise CalibrationError(f"gait.{unknown[0]}: unknown field")
+            raise CalibrationError(f"gait.{unknown[0]}: " + _("unknown field"))
         for key in ("stance_s", "steps", "pattern_right", "pattern_left"):
             if key not in d:
-                raise CalibrationError(f"gait.{key}: missing")
+                raise CalibrationError(f"gait.{key}: " + _("missing"))
         signals = _number(d, "signals") if "signals" in d else 1
         if signals not in (1, 2):
-            raise CalibrationError(f"gait.signals: {signals} is not 1 or 2")
+            raise CalibrationError("gait.signals: " + _("{value} is not 1 or 2").format(
+                value=signals))
         n = gait_rows(int(signals))
         pattern = []
         for key in ("pattern_right", "pattern_left"):
             rows = d[key]
             if not isinstance(rows, list) or len(rows) != n:
-                raise CalibrationError(f"gait.{key}: expected {n} row{'s' if n > 1 else ''}")
+                raise CalibrationError(f"gait.{key}: " + ngettext(
+                    "expected {n} row", "expected {n} rows", n).format(n=n))
             pattern.append(tuple(_numbers({key: r}, key, GAIT_CHANNELS) for r in rows))
         steps = _numbers(d, "steps", 2)
         if any(x != int(x) for x in steps):
-            raise CalibrationError("gait.steps: expected whole numbers")
+            raise CalibrationError("gait.steps: " + _("expected whole numbers"))
         noise = _number(d, "twist_noise") if "twist_noise" in d else 0.005
         return GaitProfile(stance_s=_numbers(d, "stance_s", 2),  # type: ignore[arg-type]
                            pattern=(pattern[0], pattern[1]),
@@ -166,7 +174,8 @@ class Calibration:
     def counts_to_kg(self, counts: Sequence[float]) -> list[float]:
         """Apply tare and scale to 8 raw HX711 codes."""
         if self.offset_counts is None or self.scale_kg_per_count is None:
-            raise CalibrationError("this calibration has no tare: run 'slipper-bridge calibrate'")
+            raise CalibrationError(_(
+                "this calibration has no tare: run 'slipper-bridge calibrate'"))
         return [(c - o) * s for c, o, s in
                 zip(counts, self.offset_counts, self.scale_kg_per_count, strict=True)]
 
@@ -204,22 +213,24 @@ class Calibration:
     @staticmethod
     def from_json_dict(d: Any) -> Calibration:
         if not isinstance(d, dict):
-            raise CalibrationError("the file does not hold a JSON object")
+            raise CalibrationError(_("the file does not hold a JSON object"))
         if d.get("format") != FORMAT_NAME:
-            raise CalibrationError(f"format: expected {FORMAT_NAME!r}, found {d.get('format')!r}")
+            raise CalibrationError("format: " + _("expected {expected}, found {found}").format(
+                expected=repr(FORMAT_NAME), found=repr(d.get("format"))))
         version = d.get("version")
         if version != FORMAT_VERSION:
-            raise CalibrationError(
-                f"version: this slipper-bridge reads version {FORMAT_VERSION}, found {version!r}")
+            raise CalibrationError("version: " + _(
+                "this slipper-bridge reads version {expected}, found {found}").format(
+                    expected=FORMAT_VERSION, found=repr(version)))
         known = {"format", "version", "created", "standing_kg", "twist_right_kg",
                  "twist_left_kg", "offset_counts", "scale_kg_per_count", "user_mass_kg", "note",
                  "gait"}
         unknown = sorted(set(d) - known)
         if unknown:
-            raise CalibrationError(f"{unknown[0]}: unknown field")
+            raise CalibrationError(f"{unknown[0]}: " + _("unknown field"))
         for key in ("standing_kg", "twist_right_kg", "twist_left_kg"):
             if key not in d:
-                raise CalibrationError(f"{key}: missing")
+                raise CalibrationError(f"{key}: " + _("missing"))
         return Calibration(
             standing_kg=_numbers(d, "standing_kg", N_CELLS),
             twist_right_kg=_numbers(d, "twist_right_kg", 2),  # type: ignore[arg-type]
@@ -237,22 +248,30 @@ class Calibration:
 def _number(d: dict[str, Any], key: str) -> float:
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, int | float):
-        raise CalibrationError(f"{key}: {v!r} is not a number")
+        raise CalibrationError(f"{key}: " + _("{value} is not a number").format(value=repr(v)))
     return float(v)
 
 
 def _numbers(d: dict[str, Any], key: str, n: int) -> tuple[float, ...]:
     v = d[key]
     if not isinstance(v, list):
-        raise CalibrationError(f"{key}: expected a list of {n} numbers")
+        raise CalibrationError(f"{key}: " + ngettext(
+            "expected a list of {n} number", "expected a list of {n} numbers", n).format(n=n))
     if len(v) != n:
-        raise CalibrationError(f"{key}: has {len(v)} values, expected {n}")
+        raise CalibrationError(f"{key}: " + _values_message(len(v), n))
     out = []
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, int | float):
-            raise CalibrationError(f"{key}[{i}]: {x!r} is not a number")
+            raise CalibrationError(f"{key}[{i}]: " + _("{value} is not a number").format(
+                value=repr(x)))
         out.append(float(x))
     return tuple(out)
+
+
+def _values_message(have: int, want: int) -> str:
+    """'has N values, expected M', with the plural of N."""
+    return ngettext("has {have} value, expected {want}", "has {have} values, expected {want}",
+                    have).format(have=have, want=want)
 
 
 # (right foot?, a right twist?) -> the whole sentence for a twist read with the wrong sign
@@ -280,11 +299,12 @@ def validate_fields(c: Calibration) -> list[str]:
         if v is None:
             return False
         if len(v) != n:
-            errs.append(f"{name}: has {len(v)} values, expected {n}")
+            errs.append(f"{name}: " + _values_message(len(v), n))
             return False
         for i, x in enumerate(v):
             if not math.isfinite(x):
-                errs.append(f"{name}[{i}]: {x} is not a finite number")
+                errs.append(f"{name}[{i}]: " + _("{value} is not a finite number").format(
+                    value=x))
                 return False
         return True
 
@@ -343,14 +363,17 @@ def validate_fields(c: Calibration) -> list[str]:
         lo, hi = SCALE_RANGE
         for k, x in enumerate(c.scale_kg_per_count or ()):
             if not lo <= abs(x) <= hi:
-                errs.append(f"scale_kg_per_count[{k}]: {x:g} kg per code is outside the "
-                            f"plausible {lo:g}..{hi:g} (its sign may be negative for a cell "
-                            "wired the other way round)")
+                errs.append(f"scale_kg_per_count[{k}]: " + _(
+                    "{value:g} kg per code is outside the plausible {lo:g}..{hi:g} (its sign "
+                    "may be negative for a cell wired the other way round)").format(
+                        value=x, lo=lo, hi=hi))
     if (c.offset_counts is None) != (c.scale_kg_per_count is None):
-        errs.append("offset_counts: tare needs both offset_counts and scale_kg_per_count")
+        errs.append("offset_counts: " + _(
+            "tare needs both offset_counts and scale_kg_per_count"))
     if c.user_mass_kg is not None and not (
             math.isfinite(c.user_mass_kg) and MIN_BODY_KG <= c.user_mass_kg <= MAX_BODY_KG):
-        errs.append(f"user_mass_kg: {c.user_mass_kg} is not a plausible body mass")
+        errs.append("user_mass_kg: " + _("{value} is not a plausible body mass").format(
+            value=c.user_mass_kg))
     if c.gait is not None:
         errs += c.gait.errors()
     return errs
@@ -369,18 +392,20 @@ def load_calibration(path: str | os.PathLike[str]) -> Calibration:
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise CalibrationError(
-            f"{p}: no calibration file; run 'slipper-bridge calibrate' or pass --calibration"
+        raise CalibrationError(f"{p}: " + _(
+            "no calibration file; run 'slipper-bridge calibrate' or pass --calibration")
         ) from None
     except OSError as e:
-        raise CalibrationError(f"{p}: cannot read ({e.strerror})") from None
+        raise CalibrationError(f"{p}: " + _("cannot read ({reason})").format(
+            reason=e.strerror)) from None
     except UnicodeDecodeError:
-        raise CalibrationError(f"{p}: not a text file; calibrate again") from None
+        raise CalibrationError(f"{p}: " + _("not a text file; calibrate again")) from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:
-        raise CalibrationError(f"{p}: not valid JSON (line {e.lineno}: {e.msg}); the file may "
-                               "be truncated: calibrate again") from None
+        raise CalibrationError(f"{p}: " + _(
+            "not valid JSON (line {line}: {reason}); the file may be truncated: calibrate "
+            "again").format(line=e.lineno, reason=e.msg)) from None
     try:
         return Calibration.from_json_dict(data)
     except CalibrationError as e:
