@@ -181,11 +181,13 @@ def test_a_gentle_twist_is_found_as_a_change_from_the_recent_stances():
             assert abs(missed[-1].heading_deg) < 8.0, (seed, sign)
 
 
-@pytest.mark.parametrize("seed", [3, 12])
+@pytest.mark.parametrize("seed", [3, 12, 17])
 def test_a_twist_let_go_stops_the_turn_and_does_not_turn_back(seed):
     # A twist from the first step on, let go, then stepping on. The stances under the twist are
-    # not how the user walks straight: reading the let-go as a change from them turned these
-    # users back by 101 and 179 deg from 1 s after it (issue 16's twist_let_go row).
+    # not how the user walks straight: reading the let-go as a change from them turned users 3
+    # and 12 back by 101 and 179 deg from 1 s after it (issue 16's twist_let_go row). User 17's
+    # twist was never found (part of it hidden on one foot): its let-go turned it 18 deg back
+    # while only what both feet's stances agreed on counted as their twist.
     from bridge.evaluation.heldout import LET_GO_SETTLE_S, STAND_S
 
     user = draw_user(seed)

@@ -582,11 +582,15 @@ def _change_twist(rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple) -> float
     A twist is a torque the user holds: letting go brings both feet back to how they walk
     straight, and that return is the end of a turn, not a turn the other way. Read as a plain
     change from stances taken under the twist, it was one (a twist from the first step, let go
-    after 6 s: up to 119 deg back in the next 2 s of stepping). Only what both feet's stances
-    agree on counts as their twist: one foot sitting off its neutral is that foot's own (a
-    gentle twist the other way is still a change from it)."""
+    after 6 s: up to 90 deg back within 2 s). The stances carried a twist when both feet's sat
+    twisted the same way; then the larger of the two counts, since a neutral learned from a
+    few steps may hide part of it on one foot (a turn starts on what both agree on; a let-go
+    is judged the other way round, on the safe side). One foot sitting off its neutral is that
+    foot's own: a gentle twist the other way is still a change from it."""
     c = _cross_twist(rr, rl, ref_r, ref_l)
-    carried = _cross_twist(ref_r, ref_l)
+    tr = pair_twist(ref_r[X_TOE], ref_r[X_HEEL])
+    tl = pair_twist(ref_l[X_TOE], ref_l[X_HEEL])
+    carried = max(tr, tl, key=abs) if tr * tl > 0.0 else 0.0
     if c * carried < 0.0:
         return math.copysign(max(0.0, abs(c) - abs(carried)), c)
     return c

@@ -68,11 +68,10 @@ ROWS: tuple[Row, ...] = (
     Row("twist_first", "a twist while stepping, no walk calibration: first 10 deg", 1.0,
         "above", "s"),
     # issue 16: "turning works from the first step without a walk calibration"
-    Row("twist_from_start", "a twist from the first step on, no walk calibration: first "
-        "10 deg", 1.0, "above", "s"),
+    Row("twist_from_start", "a twist from the first step, no walk calibration: first 10 deg",
+        1.0, "above", "s"),
     # a twist that ends is the end of a turn: the stepping after it goes straight on
-    Row("twist_let_go", "a twist let go, stepping on: turn from 1 s after it to 2 s after",
-        3.0, "above", "deg"),
+    Row("twist_let_go", "a twist let go, stepping on: turn 1-2 s after", 3.0, "above", "deg"),
     Row("start_after_liftoff", "start of walking: first 10 cm of travel after the first "
         "lift-off", 0.06, "above", "s"),
     Row("in_place_travel", "stepping in place 20 s: travel", 0.10, "above", "m"),

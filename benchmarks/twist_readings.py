@@ -1,0 +1,161 @@
+"""Benchmark (not a test): two readings of a twist that issue 16 measured and did not adopt.
+
+    python benchmarks/twist_readings.py [--data ../shared/data] [--users 40]
+
+1. **The support foot alone.** In single support, the change of the support foot's pair twist
+   (both its pairs agreeing) from its recent whole stances, as the improved mode reads it
+   (``ImprovedEstimator._readings`` against ``_Foot.recent``), outside any turn:
+   - on the real walks of both folds (no twist there): the 99.5th percentile and the largest;
+   - on the second load generator's users twisting while stepping: the largest in the first
+     second of the twist, signed the way of the twist.
+2. **The standing reading at the first lift-off.** The pair twist both feet agree on, from the
+   loads of the last ``--window`` s before the first foot lifts, against the 0.4-0.6 s before
+   (load-weighted, like a stance's reading), for the population's cases without a twist and
+   for the same users with a twist from the first step on.
+
+A reading can start a turn only where the cases without a twist stay below what the twists
+show. docs/algorithm.md ("Turning", what it costs) quotes the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import random
+import sys
+from collections.abc import Sequence
+from multiprocessing import Pool
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bridge.estimator.improved import ImprovedEstimator
+from bridge.estimator.stance import minmod, pair_twist
+from bridge.evaluation.folds import records, shared_data
+from bridge.evaluation.heldout import CONTACT_FRACTION, STAND_S
+from bridge.gaitpdb import load_record
+from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
+from bridge.replay_offline import estimate_rows
+
+Rows = list[tuple[float, list[float]]]
+
+
+def support_changes(rows: Rows, t_from: float = -math.inf, t_to: float = math.inf
+                    ) -> list[float]:
+    """The support foot's change from its recent stances, every single-support frame."""
+    made: list[ImprovedEstimator] = []
+
+    def factory(cal, params):  # type: ignore[no-untyped-def]
+        made.append(ImprovedEstimator(cal, params))
+        return made[-1]
+
+    out = []
+    for (t, _), fr in zip(rows, estimate_rows(rows, factory=factory), strict=True):
+        e = made[0]
+        if fr.phase not in ("right", "left") or not t_from <= t <= t_to or e._turning:
+            continue
+        key = "r" if fr.phase == "right" else "l"
+        f = e._feet[key]
+        if f.recent is None:
+            continue
+        m = e._readings()[0 if key == "r" else 1]
+        ref = f.rel(f.recent)
+        out.append(pair_twist(m[0] - ref[0], m[1] - ref[1]))
+    return out
+
+
+def _user_case(seed: int) -> tuple[float, dict[str, tuple[list[Act], tuple[Disturbance, ...]]]]:
+    """The held-out population's draws for ``seed`` (bridge/evaluation/heldout.py)."""
+    rng = random.Random(seed * 613 + 1)
+    lean = rng.uniform(0.25, 0.45)
+    wobble = Disturbance("heel", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), True)
+    toe = Disturbance("toe", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), False)
+    twist = (1.0 if seed % 2 else -1.0) * rng.uniform(0.04, 0.10)
+    angle = rng.uniform(0, 2 * math.pi)
+    d = (math.sin(angle), math.cos(angle))
+    back = [Act(STAND_S), Act(12.0, True, (0.0, -lean))]
+    return twist, {
+        "common wobble": (back, (wobble,)),
+        "own wobble": (back, (Disturbance(wobble.pair, wobble.amp, wobble.hz, False),)),
+        "toe": ([Act(STAND_S), Act(12.0, True, (0.0, lean))], (toe,)),
+        "start": ([Act(STAND_S), Act(3.0, True, (lean * d[0], lean * d[1]))], ()),
+        "in place": ([Act(STAND_S), Act(10.0, True)], ()),
+        "twist from start": ([Act(STAND_S), Act(6.0, True, twist=twist)], ()),
+        "twist while stepping": ([Act(STAND_S), Act(2.0, True), Act(6.0, True, twist=twist)],
+                                 ()),
+    }
+
+
+def _ratios(cells: Sequence[Sequence[float]]) -> tuple[float, float]:
+    a = np.asarray(cells)
+    tr, hr, hl, tl = a.T
+    return float((tr - tl).sum() / (tr + tl).sum()), float((hr - hl).sum() / (hr + hl).sum())
+
+
+def liftoff_twist(rows: Rows, mass_kg: float, window_s: float) -> float:
+    """The standing pair twist both feet agree on at the first lift-off (see the docstring)."""
+    lift = next(i for i, (t, v) in enumerate(rows)
+                if t >= STAND_S and min(sum(v[0:4]), sum(v[4:8])) < CONTACT_FRACTION * mass_kg)
+    w, r0, r1 = round(window_s * 100), 40, 60
+    feet = []
+    for k in (0, 4):
+        now = _ratios([v[k:k + 4] for _, v in rows[lift - w:lift]])
+        ref = _ratios([v[k:k + 4] for _, v in rows[lift - r1:lift - r0]])
+        feet.append(pair_twist(now[0] - ref[0], now[1] - ref[1]))
+    return minmod(feet[0], feet[1])
+
+
+def _population_user(args: tuple[int, float]) -> tuple[int, float, float, float]:
+    seed, window_s = args
+    user = draw_user(seed)
+    twist, cases = _user_case(seed)
+    sign = math.copysign(1.0, twist)
+    quiet = 0.0
+    for name, (script, dist) in cases.items():
+        rows = LoadGenerator(user, dist).run(script)
+        if name == "twist while stepping":
+            first = support_changes(rows, STAND_S + 2.0, STAND_S + 3.0)
+            one_foot = max((sign * c for c in first), default=0.0)
+        elif name == "twist from start":
+            at_lift = sign * liftoff_twist(rows, user.mass_kg, window_s)
+        else:
+            quiet = max(quiet, abs(liftoff_twist(rows, user.mass_kg, window_s)))
+    return seed, one_foot, at_lift, quiet
+
+
+def _real(path: Path) -> tuple[str, float, float]:
+    v = np.abs(support_changes(load_record(path).rows()))
+    return path.stem, float(np.percentile(v, 99.5)), float(v.max())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", type=Path, default=None, help="../shared/data by default")
+    ap.add_argument("--users", type=int, default=40)
+    ap.add_argument("--window", type=float, default=0.1, help="seconds before the lift-off")
+    a = ap.parse_args()
+    folds = records(a.data or shared_data())
+    with Pool(2) as pool:
+        print("1. the support foot alone: its change from its recent stances, no twist")
+        for fold, paths in folds.items():
+            got = pool.map(_real, paths)
+            for name, p995, top in got:
+                print(f"  {fold:6s} {name}: 99.5th percentile {p995:.4f}, largest {top:.4f}")
+            if got:
+                worst = max(got, key=lambda g: g[1])
+                print(f"  {fold}: worst 99.5th percentile {worst[1]:.4f} ({worst[0]})")
+        pop = pool.map(_population_user, [(s, a.window) for s in range(1, a.users + 1)])
+    print("   the population twisting while stepping, first second, the way of the twist:")
+    print("   " + " ".join(f"{s}:{v:.4f}" for s, v, _, _ in pop))
+    print(f"2. the standing reading at the first lift-off ({a.window:g} s window)")
+    quiet = max(q for *_, q in pop)
+    weakest = sorted((t, s) for s, _, t, _ in pop)[:8]
+    print(f"   cases without a twist: largest {quiet:.4f}")
+    print("   twists from the first step, weakest 8: "
+          + " ".join(f"{t:+.4f} (seed {s})" for t, s in weakest))
+
+
+if __name__ == "__main__":
+    main()
