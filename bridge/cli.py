@@ -33,7 +33,16 @@ from bridge.config import (
 )
 from bridge.errors import BridgeError, CalibrationError, ConfigError
 from bridge.estimator import DEFAULT_MODE, MODES
-from bridge.i18n import N_, _, fill_cells, is_warning, set_language, warning_line, wrap_cells
+from bridge.i18n import (
+    N_,
+    _,
+    fill_cells,
+    is_warning,
+    ngettext,
+    set_language,
+    warning_line,
+    wrap_cells,
+)
 from bridge.paths import default_calibration_path
 from bridge.sources.sim import SCENARIOS
 
@@ -562,7 +571,8 @@ def cmd_dashboard(args: argparse.Namespace) -> int:
         raise BridgeError(_("no slipper-bridge dashboard answers on {url}; start the bridge "
                             "('slipper-bridge tray' or 'run'), or give its --port").format(
                                 url=url)) from None
-    print(f"{url} ({state.get('state', '?')}: {state.get('summary', '')})")
+    print(_("{url} ({state}: {summary})").format(url=url, state=state.get("state", "?"),
+                                                 summary=state.get("summary", "")))
     if not args.no_browser and not webbrowser.open(url):
         print(_("could not start a browser; open {url} yourself").format(url=url),
               file=sys.stderr)
@@ -621,7 +631,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 except BaseException:
                     session.close()
                     raise
-                print(f"dashboard: {url}" if url else session.notes[-1], flush=True)
+                print(_("dashboard: {url}").format(url=url) if url else session.notes[-1],
+                      flush=True)
             started = time.monotonic()
             session.run(seconds=args.seconds)
         time.sleep(0.2)   # let the last datagrams (the zeroed axes) arrive
@@ -694,7 +705,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     def progress(rows: int, t_s: float) -> None:
         if tty:
-            sys.stderr.write(f"\rreplayed {rows} rows ({t_s:.0f} s of recording)")
+            sys.stderr.write("\r" + _("replayed {rows} rows ({seconds:.0f} s of "
+                                       "recording)").format(rows=rows, seconds=t_s))
             sys.stderr.flush()
 
     cal = load_calibration(args.calibration) if args.calibration else None
@@ -923,8 +935,8 @@ def cmd_import_gaitpdb(args: argparse.Namespace) -> int:
 
     rec = load_record(args.input)
     write_load_csv(rec, args.out)
-    print(f"{args.out}: {len(rec.t_s)} rows ({rec.t_s[-1] - rec.t_s[0]:.1f} s), loads scaled "
-          f"to {rec.mass_kg:g} kg")
+    print(f"{args.out}: " + _("{rows} rows ({seconds:.1f} s), loads scaled to {kg:g} kg").format(
+        rows=len(rec.t_s), seconds=rec.t_s[-1] - rec.t_s[0], kg=rec.mass_kg))
     return 0
 
 
@@ -935,21 +947,22 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.gaitpdb:
         gaitpdb: Path | None = Path(args.gaitpdb)
         if not gaitpdb.is_dir() or not any(gaitpdb.glob("*_??.txt")):
-            raise ConfigError(f"{gaitpdb}: no gaitpdb records (*_NN.txt) there")
+            raise ConfigError(f"{gaitpdb}: " + _("no gaitpdb records (*_NN.txt) there"))
     else:
         default = Path(__file__).resolve().parents[2] / "shared" / "data" / "gaitpdb"
         gaitpdb = default if any(default.glob("*_??.txt")) else None
     users = heldout.DEFAULT_USERS if args.users is None else args.users
     if users < 0:
-        raise ConfigError("--users: expected 0 or more simulated users")
+        raise ConfigError("--users: " + _("expected 0 or more simulated users"))
     data = Path(args.data) if args.data else folds_mod.shared_data()
     if args.data and not data.is_dir():
-        raise ConfigError(f"{data}: no such folder (expected one holding gaitpdb/ and "
-                          "gaitpdb-more/)")
+        raise ConfigError(f"{data}: " + _("no such folder (expected one holding gaitpdb/ and "
+                                          "gaitpdb-more/)"))
     modes = MODES if args.mode == "both" else (args.mode,)
     n = len(SUITE) + (len(list(gaitpdb.glob("*_??.txt"))) if gaitpdb else 0)
-    print(f"{n} cases x {len(modes)} mode(s); real records: {gaitpdb or 'none found'}",
-          file=sys.stderr)
+    print(ngettext("{cases} cases x {modes} mode; real records: {records}",
+                   "{cases} cases x {modes} modes; real records: {records}", len(modes)).format(
+        cases=n, modes=len(modes), records=gaitpdb or _("none found")), file=sys.stderr)
     progress = _Progress()
     try:
         results = evaluate(modes, gaitpdb, progress=progress)
@@ -961,8 +974,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         return 0
     fold_records = folds_mod.records(data)
     found = sum(len(v) for v in fold_records.values())
-    print(f"held out: {users} simulated users (bridge/loadgen.py), {found} real records in "
-          f"folds under {data}", file=sys.stderr)
+    print(_("held out: {users} simulated users (bridge/loadgen.py), {records} real records in "
+            "folds under {data}").format(users=users, records=found, data=data),
+          file=sys.stderr)
     progress = _Progress()
     try:
         pop = heldout.population(modes, users, first_seed=args.first_user, progress=progress)
@@ -999,7 +1013,7 @@ def cmd_scenarios() -> int:
 
     for name in SCENARIOS:
         print(name)
-    print("tour plays: " + ", ".join(f"{n} {d:g}s" for n, d in TOUR))
+    print(_("tour plays: {parts}").format(parts=", ".join(f"{n} {d:g}s" for n, d in TOUR)))
     return 0
 
 

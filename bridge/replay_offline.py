@@ -21,6 +21,7 @@ from bridge.errors import BridgeError, CalibrationError, CsvFormatError
 from bridge.estimator import DEFAULT_MODE, PaperEstimator, create_estimator
 from bridge.estimator.params import EstimatorParams
 from bridge.estimator.rig import RigFrame, TrackedPoses
+from bridge.i18n import _
 from bridge.sinks.recorder import meta_path
 
 
@@ -42,9 +43,15 @@ class ReplaySummary:
         return self.rows / self.elapsed_s if self.elapsed_s > 0 else math.inf
 
     def line(self) -> str:
-        return (f"{self.rows} rows ({self.duration_s:.1f} s) -> travel {self.travel_m:.2f} m, "
-                f"heading {self.heading_deg:+.1f} deg, steps R {self.steps_r} L {self.steps_l}; "
-                f"{self.frames_per_s:,.0f} frames/s; calibration: {self.calibration_from}")
+        """One line for the user: what the replay estimated, how fast, from which calibration."""
+        source = (_("the standing baseline of the first {seconds:g} s").format(
+            seconds=BASELINE_S) if self.calibration_from == "baseline" else self.calibration_from)
+        return _("{rows} rows ({seconds:.1f} s) -> travel {travel:.2f} m, heading {heading:+.1f} "
+                 "deg, steps R {right} L {left}; {rate:,.0f} frames/s; calibration: "
+                 "{source}").format(rows=self.rows, seconds=self.duration_s,
+                                    travel=self.travel_m, heading=self.heading_deg,
+                                    right=self.steps_r, left=self.steps_l,
+                                    rate=self.frames_per_s, source=source)
 
 
 def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
@@ -106,10 +113,10 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
     started = time.perf_counter()
     src, dst = Path(in_path), Path(out_path)
     if dst.exists() and src.exists() and dst.resolve() == src.resolve():
-        raise BridgeError(f"{dst}: the output would overwrite the recording it is made from; "
-                          "choose another --out")
+        raise BridgeError(f"{dst}: " + _("the output would overwrite the recording it is made "
+                                         "from; choose another --out"))
     if next(read_load_csv(src), None) is None:
-        raise CsvFormatError(f"{src}: has a header but no rows")
+        raise CsvFormatError(f"{src}: " + _("has a header but no rows"))
     warnings: list[str] = []
     calibration_from = "--calibration" if calibration is not None else "baseline"
     if calibration is None:
@@ -121,9 +128,10 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
     def took(cal: Calibration, baseline: StandingBaseline | None) -> None:
         used.append(cal)
         if baseline is not None and baseline.still_std_kg > STILL_MAX_STD_KG:
-            warnings.append(f"the first {BASELINE_S:g} s are not still (the total load moves "
-                            f"by {baseline.still_std_kg:.1f} kg): the standing baseline may be "
-                            "off; pass --calibration FILE for a better one")
+            warnings.append(_(
+                "the first {seconds:g} s are not still (the total load moves by {kg:.1f} kg): "
+                "the standing baseline may be off; pass --calibration FILE for a better "
+                "one").format(seconds=BASELINE_S, kg=baseline.still_std_kg))
 
     rows = 0
     steps_r = steps_l = 0
@@ -163,8 +171,9 @@ def recorded_calibration(recording: Path) -> Calibration | None:
     try:
         data = json.loads(meta.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise BridgeError(f"{meta}: unreadable recording metadata ({e}); delete it or pass "
-                          "--calibration") from None
+        raise BridgeError(f"{meta}: " + _(
+            "unreadable recording metadata ({reason}); delete it or pass "
+            "--calibration").format(reason=e)) from None
     cal = data.get("calibration") if isinstance(data, dict) else None
     if cal is None:
         return None

@@ -26,7 +26,7 @@ def test_evaluate_prints_one_row_per_case_and_mode(gaitpdb_dir, tmp_path):
     assert len(rows) == 2 * (len(SUITE) + records)       # both modes, side by side
     assert sum(line.startswith("gaitpdb ") for line in rows) == 2 * records
     assert sum(" improved " in line for line in rows) == len(SUITE) + records
-    assert f"{len(SUITE) + records} cases x 2 mode(s)" in r.stderr
+    assert f"{len(SUITE) + records} cases x 2 modes" in r.stderr
 
 
 def test_the_paper_baseline_on_the_suite():

@@ -297,3 +297,18 @@ def test_a_broken_calibration_file_is_one_japanese_line(tmp_path):
                       str(path), "--no-oscquery", "--no-openvr"], lang, tmp_path)
             assert r.returncode == 2, r.stderr
             assert len(r.stderr.strip().splitlines()) == 1 and want in r.stderr, r.stderr
+
+
+def test_a_replay_sums_up_in_japanese(tmp_path):
+    rec = tmp_path / "walk.csv"
+    r = _cli(["record", "--source", "sim://walk_forward?seconds=3&paced=0", "--no-vrchat",
+              "--no-oscquery", str(rec)], "ja_JP.UTF-8", tmp_path)
+    assert r.returncode == 0, r.stderr
+    # without the live run's calibration beside it: the standing baseline of its first 2 s
+    (tmp_path / "walk.csv.meta.json").unlink()
+    out = tmp_path / "out.csv"
+    r = _cli(["replay", str(rec), "--out", str(out)], "ja_JP.UTF-8", tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = len(rec.read_text().splitlines()) - 1
+    assert r.stdout.startswith(f"{out}: {rows} 行（"), r.stdout
+    assert "→ 移動 " in r.stdout and "キャリブレーション: 最初の 2 秒の立位の基準" in r.stdout

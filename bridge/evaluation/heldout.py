@@ -31,6 +31,7 @@ from bridge.evaluation.suite import (
     stop_overrun_m,
     turn_first_s,
 )
+from bridge.i18n import _
 from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
 from bridge.replay_offline import estimate_rows
 
@@ -194,7 +195,8 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
                 else:   # the farthest the travel gets from where the stepping started
                     put(mode, "in_place_travel", stop_overrun_m(fr, STAND_S))
         if progress is not None:
-            progress(f"user {seed}: {user.stride_hz:.2f} strides/s, {user.mass_kg:.0f} kg")
+            progress(_("user {seed}: {rate:.2f} strides/s, {kg:.0f} kg").format(
+                seed=seed, rate=user.stride_hz, kg=user.mass_kg))
     return out
 
 

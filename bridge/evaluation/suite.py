@@ -27,6 +27,7 @@ import numpy as np
 from bridge.calibration.capture import CalibrationCapture, sim_activity
 from bridge.calibration.model import Calibration
 from bridge.estimator.rig import RigFrame
+from bridge.i18n import _
 from bridge.replay_offline import estimate_rows
 from bridge.sources.sim import LEAD_IN_S, SimSource
 from bridge.sources.sim_model import Realism
@@ -193,7 +194,7 @@ def run_case(case: Case, mode: str) -> Result:
     rows = []
     while (f := src.read()) is not None:
         rows.append((f.t_s, f.values))
-    loads = np.array([v for _, v in rows])
+    loads = np.array([v for _t, v in rows])
     totals = np.stack([loads[:, 0:4].sum(axis=1), loads[:, 4:8].sum(axis=1)], axis=1)
     frames = list(estimate_rows(rows, calibration=calibrate_sim(case.realism), mode=mode))
     agree, err = contacts(frames, totals, src.model.mass_kg)
@@ -245,7 +246,8 @@ def evaluate(modes: Iterable[str], gaitpdb: Path | None = None,
             k += 1
             name = item.name if isinstance(item, Case) else f"gaitpdb {item.stem}"
             if progress is not None:
-                progress(f"suite {k}/{total}: {name} ({mode})")
+                progress(_("suite {k}/{total}: {name} ({mode})").format(
+                    k=k, total=total, name=name, mode=mode))
             out.append(run_case(item, mode) if isinstance(item, Case)
                        else run_record(item, mode))
     return out
@@ -269,7 +271,7 @@ LEGEND = (
 
 def legend() -> str:
     """What each column of ``table`` means, and its target."""
-    width = max(len(c) for c, _, _ in LEGEND)
+    width = max(len(c) for c, _what, _target in LEGEND)
     return "\n".join(["columns (target):"]
                      + [f"  {c:{width}s}  {what} ({target})" for c, what, target in LEGEND])
 
