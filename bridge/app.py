@@ -109,21 +109,29 @@ class _Discovered:
         self._pending: tuple[str, int, str] | None = None
 
     def found(self, host: str, port: int, name: str) -> None:
-        if self._keep_port is not None:
-            port, name = self._keep_port, f"{name}, port {self._keep_port} as set"
         with self._lock:
             if self._service is None:
                 self._pending = (host, port, name)
                 return
             service, sink = self._service, self._sink
-        service.call_soon(lambda: sink.retarget(host, port, f"OSCQuery: {name}"))  # type: ignore[attr-defined]
+        if self._keep_port is not None:
+            port = self._keep_port
+        note = oscquery_note(name, self._keep_port)
+        service.call_soon(lambda: sink.retarget(host, port, note))  # type: ignore[attr-defined]
 
     def attach(self, service: Service, sink: object) -> None:
         with self._lock:
             self._service, self._sink = service, sink
             pending, self._pending = self._pending, None
-        if pending is not None and f"{pending[0]}:{pending[1]}" != sink.target:  # type: ignore[attr-defined]
+        if pending is not None and f"{pending[0]}:{self._keep_port or pending[1]}" != sink.target:  # type: ignore[attr-defined]
             self.found(*pending)
+
+
+def oscquery_note(name: str, kept_port: int | None) -> str:
+    """Where the VRChat target came from when OSCQuery found it, for the user."""
+    if kept_port is None:
+        return _("OSCQuery: {name}").format(name=name)
+    return _("OSCQuery: {name}, port {port} as set").format(name=name, port=kept_port)
 
 
 def build_session(cfg: Config, *, calibration: Calibration | None = None,
@@ -185,17 +193,15 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             host, port, note = _vrchat_target(cfg, vrchat_target, vrchat_note)
             if browser is not None:
                 if progress is not None and cfg.oscquery.discovery_wait_s > 0:
-                    progress(f"looking for VRChat with OSCQuery (up to "
-                             f"{cfg.oscquery.discovery_wait_s:g} s)...")
+                    progress(_("looking for VRChat with OSCQuery (up to {seconds:g} s)...")
+                             .format(seconds=cfg.oscquery.discovery_wait_s))
                 found = browser.wait(cfg.oscquery.discovery_wait_s)
                 if found is not None:
-                    host, note = found[0], f"OSCQuery: {found[2]}"
+                    host, note = found[0], oscquery_note(found[2], keep_port)
                     if keep_port is None:
                         port = found[1]
-                    else:
-                        note += f", port {port} as set"
             if host is None:
-                host, note = DEFAULT_HOST, "default"
+                host, note = DEFAULT_HOST, _("default")
             vrchat = VRChatSink(
                 host, port, mode=cfg.vrchat.mode, rate_hz=cfg.vrchat.rate_hz or None,
                 height_m=cfg.estimator.height_m, head_yaw=cfg.vrchat.head_yaw,
@@ -241,7 +247,7 @@ def _vrchat_target(cfg: Config, explicit: tuple[str, int] | None, note: str
         return explicit[0], explicit[1], note
     port = cfg.vrchat.port or DEFAULT_SEND_PORT
     if cfg.vrchat.host:
-        return cfg.vrchat.host, port, "config"
+        return cfg.vrchat.host, port, _("config")
     return None, port, ""
 
 

@@ -482,7 +482,8 @@ def _parse_env(var: str, raw: str, f: Field, key: str) -> Any:
             return json.loads(raw)
         return raw
     except (ValueError, json.JSONDecodeError):
-        raise ConfigError(f"{var}: {raw!r} is not a valid {key}.{f.name}") from None
+        raise ConfigError(f"{var}: " + _("{value} is not a valid {key}").format(
+            value=repr(raw), key=f"{key}.{f.name}")) from None
 
 
 def _unknown_env(var: str, known: dict[str, tuple[str, Field]]) -> str:
@@ -579,12 +580,12 @@ def set_values(cfg: Config, changes: dict[str, dict[str, Any]]) -> Config:
     for name, values in changes.items():
         cls = _SECTION_TYPES.get(name)
         if cls is None or not isinstance(values, dict):
-            raise ConfigError(f"{name}: unknown section")
+            raise ConfigError(f"{name}: " + _("unknown section"))
         known = {f.name: f for f in fields(cls)}
         checked = {}
         for key, value in values.items():
             if key not in known:
-                raise ConfigError(f"{section_key(name)}.{key}: unknown key")
+                raise ConfigError(f"{section_key(name)}.{key}: " + _("unknown key"))
             checked[key] = _check_value(f"{section_key(name)}.{key}", known[key], value)
         out = replace(out, **{name: replace(getattr(out, name), **checked)})
     return out
@@ -610,13 +611,13 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | 
     try:
         check = _from_tables(migrate(tomllib.loads(text), str(p)), str(p))
     except (tomllib.TOMLDecodeError, ConfigError) as e:
-        raise ConfigError(f"{p}: the edited file would not load ({e}); it was not changed"
-                          ) from None
+        raise ConfigError(f"{p}: " + _("the edited file would not load ({reason}); it was not "
+                                       "changed").format(reason=e)) from None
     for name, values in changes.items():
         for key in values:
             if getattr(getattr(check, name), key) != getattr(getattr(new, name), key):
-                raise ConfigError(f"{p}: {section_key(name)}.{key} could not be written in "
-                                  "place; it was not changed")
+                raise ConfigError(f"{p}: " + _("{key} could not be written in place; it was not "
+                                               "changed").format(key=f"{section_key(name)}.{key}"))
     backup = backup_path(p)
     if exists:      # atomically too: a full disk must not cut the previous backup short
         atomic_copy(p, backup)
@@ -638,7 +639,8 @@ def _edited(p: Path, text: str, changes: dict[str, dict[str, Any]]) -> str:
     try:
         doc = tomlkit.parse(text)
     except TOMLKitError as e:
-        raise ConfigError(f"{p}: cannot edit in place ({e}); it was not changed") from None
+        raise ConfigError(f"{p}: " + _("cannot edit in place ({reason}); it was not changed")
+                          .format(reason=e)) from None
     for table, values in changes.items():
         node: Any = doc
         for part in table.split("."):

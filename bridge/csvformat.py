@@ -20,6 +20,7 @@ from pathlib import Path
 from bridge.errors import CsvFormatError
 from bridge.estimator.rig import RigFrame, TrackedPoses
 from bridge.geometry import Pose, quat_normalize
+from bridge.i18n import _
 from bridge.sensors import CELL_NAMES
 
 log = logging.getLogger(__name__)
@@ -28,7 +29,7 @@ INPUT_COLUMNS: tuple[str, ...] = ("t", *CELL_NAMES)
 POSE_PARTS: tuple[tuple[str, str], ...] = (("head", "head"), ("lhand", "left_hand"),
                                             ("rhand", "right_hand"))
 POSE_FIELDS = ("x", "y", "z", "qx", "qy", "qz", "qw")
-POSE_COLUMNS: tuple[str, ...] = tuple(f"{p}_{f}" for p, _ in POSE_PARTS for f in POSE_FIELDS)
+POSE_COLUMNS: tuple[str, ...] = tuple(f"{p}_{f}" for p, _part in POSE_PARTS for f in POSE_FIELDS)
 OUTPUT_COLUMNS: tuple[str, ...] = (
     "t", "contact_r", "contact_l",
     "waist_x", "waist_y", "waist_z", "waist_yaw",
@@ -67,28 +68,32 @@ def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
         # utf-8-sig: a spreadsheet's byte-order mark must not hide the 't' column
         f = p.open(newline="", encoding="utf-8-sig")
     except FileNotFoundError:
-        raise CsvFormatError(f"{p}: no such file") from None
+        raise CsvFormatError(f"{p}: " + _("no such file")) from None
     except IsADirectoryError:
-        raise CsvFormatError(f"{p}: is a folder, not a CSV file") from None
+        raise CsvFormatError(f"{p}: " + _("is a folder, not a CSV file")) from None
     except OSError as e:
-        raise CsvFormatError(f"{p}: cannot open ({e.strerror})") from None
+        raise CsvFormatError(f"{p}: " + _("cannot open ({reason})").format(reason=e.strerror)
+                             ) from None
     with f:
         reader = csv.reader(f)
         try:
             header = next(reader)
         except StopIteration:
-            raise CsvFormatError(f"{p}: the file is empty (expected a header "
-                                 f"{','.join(INPUT_COLUMNS)})") from None
+            raise CsvFormatError(f"{p}: " + _("the file is empty (expected a header {header})")
+                                 .format(header=",".join(INPUT_COLUMNS))) from None
         except (csv.Error, UnicodeDecodeError) as e:
-            raise CsvFormatError(f"{p}:1: unreadable header ({e})") from None
+            raise CsvFormatError(f"{p}:1: " + _("unreadable header ({reason})").format(reason=e)
+                                 ) from None
         names = [h.strip() for h in header]
         idx = []
         for col in INPUT_COLUMNS:
             if names.count(col) > 1:
-                raise CsvFormatError(f"{p}:1: column {col!r} appears {names.count(col)} times")
+                raise CsvFormatError(f"{p}:1: " + _("column {column} appears {count} times").format(
+                    column=repr(col), count=names.count(col)))
             if col not in names:
-                raise CsvFormatError(f"{p}:1: missing column {col!r} (the header needs "
-                                     f"{','.join(INPUT_COLUMNS)})")
+                raise CsvFormatError(f"{p}:1: " + _("missing column {column} (the header needs "
+                                                    "{header})").format(
+                    column=repr(col), header=",".join(INPUT_COLUMNS)))
             idx.append(names.index(col))
         pose_idx = {part: [names.index(f"{prefix}_{f}") for f in POSE_FIELDS]
                     for prefix, part in POSE_PARTS
@@ -106,7 +111,8 @@ def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
                 if _at_end(reader):
                     _cut_warning(p, line + 1, f"unreadable ({e})")
                     return
-                raise CsvFormatError(f"{p}:{line + 1}: unreadable row ({e})") from None
+                raise CsvFormatError(f"{p}:{line + 1}: " + _("unreadable row ({reason})").format(
+                    reason=e)) from None
             line = reader.line_num
             if not row or all(not c.strip() for c in row):
                 continue
@@ -134,22 +140,26 @@ def _cut_warning(p: Path, line: int, what: str) -> None:
 def _parse_row(p: Path, line: int, row: list[str], idx: list[int], need: int,
                prev_t: float | None, pose_idx: dict, status_idx: int | None) -> LoadRow:
     if len(row) < need:
-        raise CsvFormatError(f"{p}:{line}: the row has {len(row)} fields, the header "
-                             f"asks for at least {need}")
+        raise CsvFormatError(f"{p}:{line}: " + _(
+            "the row has {fields} fields, the header asks for at least {need}").format(
+                fields=len(row), need=need))
     vals = []
     for col, i in zip(INPUT_COLUMNS, idx, strict=True):
         cell = row[i].strip()
         try:
             v = float(cell)
         except ValueError:
-            raise CsvFormatError(f"{p}:{line}: {col} is {cell!r}, not a number") from None
+            raise CsvFormatError(f"{p}:{line}: " + _("{column} is {cell}, not a number").format(
+                column=col, cell=repr(cell))) from None
         if not math.isfinite(v):
-            raise CsvFormatError(f"{p}:{line}: {col} is {cell!r}, not a finite number")
+            raise CsvFormatError(f"{p}:{line}: " + _(
+                "{column} is {cell}, not a finite number").format(column=col, cell=repr(cell)))
         vals.append(v)
     t = vals[0]
     if prev_t is not None and t <= prev_t:
-        raise CsvFormatError(f"{p}:{line}: time {t:g} s does not increase (the row "
-                             f"before is at {prev_t:g} s)")
+        raise CsvFormatError(f"{p}:{line}: " + _(
+            "time {t:g} s does not increase (the row before is at {before:g} s)").format(
+                t=t, before=prev_t))
     poses = _row_poses(p, line, row, pose_idx) if pose_idx else None
     status = 0
     if status_idx is not None and status_idx < len(row) and row[status_idx].strip():
@@ -157,10 +167,11 @@ def _parse_row(p: Path, line: int, row: list[str], idx: list[int], need: int,
         try:
             status = int(cell)
         except ValueError:
-            raise CsvFormatError(f"{p}:{line}: status is {cell!r}, not a whole "
-                                 "number") from None
+            raise CsvFormatError(f"{p}:{line}: " + _("status is {cell}, not a whole number")
+                                 .format(cell=repr(cell))) from None
         if not 0 <= status < 1 << 24:
-            raise CsvFormatError(f"{p}:{line}: status {status} is outside 0..2^24-1")
+            raise CsvFormatError(f"{p}:{line}: " + _("status {status} is outside 0..2^24-1").format(
+                status=status))
     return LoadRow(line, t, tuple(vals[1:]), poses, status)
 
 
@@ -175,15 +186,17 @@ def _row_poses(p: Path, line: int, row: list[str],
         try:
             v = [float(c) for c in cells]
         except ValueError:
-            raise CsvFormatError(f"{p}:{line}: the {part} pose needs seven numbers (or seven "
-                                 "empty cells)") from None
+            raise CsvFormatError(f"{p}:{line}: " + _(
+                "the {part} pose needs seven numbers (or seven empty cells)").format(part=part)
+            ) from None
         if not all(math.isfinite(x) for x in v):
-            raise CsvFormatError(f"{p}:{line}: the {part} pose has a value that is not finite")
+            raise CsvFormatError(f"{p}:{line}: " + _(
+                "the {part} pose has a value that is not finite").format(part=part))
         try:
             q = quat_normalize((v[3], v[4], v[5], v[6]))
         except ValueError:
-            raise CsvFormatError(f"{p}:{line}: the {part} rotation is a zero-length "
-                                 "quaternion") from None
+            raise CsvFormatError(f"{p}:{line}: " + _(
+                "the {part} rotation is a zero-length quaternion").format(part=part)) from None
         parts[part] = Pose((v[0], v[1], v[2]), q)
     return TrackedPoses(parts.get("head"), parts.get("left_hand"), parts.get("right_hand"))
 
@@ -191,7 +204,7 @@ def _row_poses(p: Path, line: int, row: list[str],
 def pose_cells(poses: TrackedPoses | None) -> list[str]:
     """The POSE_COLUMNS cells of a row (empty where a part is not tracked)."""
     out: list[str] = []
-    for _, part in POSE_PARTS:
+    for _prefix, part in POSE_PARTS:
         pose = getattr(poses, part) if poses is not None else None
         if pose is None:
             out += [""] * len(POSE_FIELDS)

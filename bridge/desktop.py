@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from bridge.errors import BridgeError
+from bridge.i18n import _
 
 _children: list[subprocess.Popen] = []   # openers still running; reaped on the next call
 
@@ -21,14 +22,14 @@ def open_path(path: Path) -> None:
         except OSError:
             # no application is associated with .toml on a stock Windows (WinError 1155)
             if not path.is_file():
-                raise BridgeError(f"cannot open {path}") from None
+                raise BridgeError(_("cannot open {file}").format(file=path)) from None
             _children.append(subprocess.Popen(["notepad.exe", str(path)]))
         return
     opener = "open" if sys.platform == "darwin" else "xdg-open"
     exe = shutil.which(opener)
     if exe is None:
-        raise BridgeError(f"cannot open {path}: '{opener}' is not installed "
-                          "(open it yourself, or install xdg-utils)")
+        raise BridgeError(_("cannot open {file}: '{opener}' is not installed (open it "
+                            "yourself, or install xdg-utils)").format(file=path, opener=opener))
     _children[:] = [c for c in _children if c.poll() is None]
     # the opener may wait for the application; never hold the tray's thread for it
     _children.append(subprocess.Popen(

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from bridge.errors import BridgeError
+from bridge.i18n import _
 
 RATE_HZ = 100.0
 # Sensor coordinates (X, Y) from the data set's format.txt; X < 0 is the left foot, +Y forward.
@@ -77,13 +78,15 @@ def subject_mass_kg(path: Path) -> float | None:
 def load_record(path: str | Path) -> GaitRecord:
     p = Path(path)
     if not p.is_file():
-        raise BridgeError(f"{p}: no such file" if not p.exists() else f"{p}: not a file")
+        raise BridgeError(f"{p}: " + (_("no such file") if not p.exists() else _("not a file")))
     try:
         data = np.loadtxt(p)
     except (OSError, ValueError) as e:
-        raise BridgeError(f"{p}: not a gaitpdb record ({e})") from None
+        raise BridgeError(f"{p}: " + _("not a gaitpdb record ({reason})").format(reason=e)
+                          ) from None
     if data.ndim != 2 or data.shape[1] != 19:
-        raise BridgeError(f"{p}: expected 19 columns, found {data.shape[-1]}")
+        raise BridgeError(f"{p}: " + _("expected 19 columns, found {found}").format(
+            found=data.shape[-1]))
     mass = subject_mass_kg(p) or DEFAULT_MASS_KG
     scale = mass / float(np.mean(data[:, 17] + data[:, 18]))
     left = data[:, 1:9] @ W_LEFT

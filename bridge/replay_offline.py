@@ -180,4 +180,5 @@ def recorded_calibration(recording: Path) -> Calibration | None:
     try:
         return Calibration.from_json_dict(cal)
     except CalibrationError as e:
-        raise CalibrationError(f"{meta}: calibration: {e}") from None
+        raise CalibrationError(f"{meta}: " + _("calibration: {problem}").format(problem=e)
+                               ) from None

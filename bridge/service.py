@@ -76,8 +76,9 @@ class Service:
         # tray starts anyway (allow_uncalibrated) and waits for a calibration from its menu.
         self.needs_calibration = source.unit == UNIT_COUNTS and not tared
         if self.needs_calibration and not allow_uncalibrated:
-            raise CalibrationError(f"{source.describe()} gives raw HX711 codes but there is no "
-                                   "calibration with a tare; run 'slipper-bridge calibrate'")
+            raise CalibrationError(_(
+                "{source} gives raw HX711 codes but there is no calibration with a tare; run "
+                "'slipper-bridge calibrate'").format(source=source.describe()))
         self.source = source
         self.sinks = list(sinks)
         self.calibration = calibration

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from urllib.parse import parse_qsl
 
 from bridge.errors import ConfigError
+from bridge.i18n import _
 
 
 @dataclass(frozen=True)
@@ -23,9 +24,11 @@ class SourceUrl:
         try:
             v = float(raw)
         except ValueError:
-            raise ConfigError(f"{self.text}: {name}={raw!r} is not a number") from None
+            raise ConfigError(f"{self.text}: " + _("{option} is not a number").format(
+                option=f"{name}={raw!r}")) from None
         if not (math.isfinite(v) and lo <= v <= hi):
-            raise ConfigError(f"{self.text}: {name}={raw} is outside {lo:g}..{hi:g}")
+            raise ConfigError(f"{self.text}: " + _("{option} is outside {lo:g}..{hi:g}").format(
+                option=f"{name}={raw}", lo=lo, hi=hi))
         return v
 
     def take_int(self, name: str, default: int, lo: int, hi: int) -> int:
@@ -35,9 +38,11 @@ class SourceUrl:
         try:
             v = int(raw)
         except ValueError:
-            raise ConfigError(f"{self.text}: {name}={raw!r} is not a whole number") from None
+            raise ConfigError(f"{self.text}: " + _("{option} is not a whole number").format(
+                option=f"{name}={raw!r}")) from None
         if not lo <= v <= hi:
-            raise ConfigError(f"{self.text}: {name}={raw} is outside {lo}..{hi}")
+            raise ConfigError(f"{self.text}: " + _("{option} is outside {lo}..{hi}").format(
+                option=f"{name}={raw}", lo=lo, hi=hi))
         return v
 
     def take_bool(self, name: str, default: bool) -> bool:
@@ -49,32 +54,34 @@ class SourceUrl:
             return True
         if low in ("0", "false", "no", "off"):
             return False
-        raise ConfigError(f"{self.text}: {name}={raw!r} is not one of 1/0/true/false")
+        raise ConfigError(f"{self.text}: " + _("{option} is not one of 1/0/true/false").format(
+            option=f"{name}={raw!r}"))
 
     def take_choice(self, name: str, default: str, choices: tuple[str, ...]) -> str:
         raw = self.params.pop(name, None)
         if raw is None:
             return default
         if raw not in choices:
-            raise ConfigError(f"{self.text}: {name}={raw!r}; choose one of {', '.join(choices)}")
+            raise ConfigError(f"{self.text}: " + _("{option}; choose one of {choices}").format(
+                option=f"{name}={raw!r}", choices=", ".join(choices)))
         return raw
 
     def reject_unused(self) -> None:
         if self.params:
             name = sorted(self.params)[0]
-            raise ConfigError(f"{self.text}: unknown option {name!r}")
+            raise ConfigError(f"{self.text}: " + _("unknown option {name}").format(name=repr(name)))
 
 
 def parse_source_url(text: str) -> SourceUrl:
     """Split ``scheme://target?k=v&...``. The target keeps Windows drive letters intact."""
     if "://" not in text:
-        raise ConfigError(f"{text!r} is not a source URL (expected e.g. sim://tour, "
-                          "replay://FILE.csv or a serial port)")
+        raise ConfigError(_("{text} is not a source URL (expected e.g. sim://tour, "
+                            "replay://FILE.csv or a serial port)").format(text=repr(text)))
     scheme, rest = text.split("://", 1)
-    target, _, query = rest.partition("?")
+    target, _sep, query = rest.partition("?")
     params: dict[str, str] = {}
     for k, v in parse_qsl(query, keep_blank_values=True, strict_parsing=False):
         if k in params:
-            raise ConfigError(f"{text}: option {k!r} is given twice")
+            raise ConfigError(f"{text}: " + _("option {name} is given twice").format(name=repr(k)))
         params[k] = v
     return SourceUrl(scheme.lower(), target, params, text)

@@ -312,3 +312,20 @@ def test_a_replay_sums_up_in_japanese(tmp_path):
     rows = len(rec.read_text().splitlines()) - 1
     assert r.stdout.startswith(f"{out}: {rows} 行（"), r.stdout
     assert "→ 移動 " in r.stdout and "キャリブレーション: 最初の 2 秒の立位の基準" in r.stdout
+
+
+@pytest.mark.parametrize(("source", "english", "japanese"), [
+    ("sim://nosuch", "sim://nosuch: unknown scenario; choose one of",
+     "sim://nosuch: 不明なシナリオです。"),
+    ("sim://tour?rate_hz=fast", "rate_hz='fast' is not a number",
+     "rate_hz='fast' は数値ではありません"),
+    ("/dev/no-such-slippers", "cannot open the serial port /dev/no-such-slippers:",
+     "シリアルポート /dev/no-such-slippers を開けません:"),
+])
+def test_a_wrong_source_is_one_line_in_either_language(tmp_path, source, english, japanese):
+    # the first-hour mistakes: a typo in the scenario, an option, the port
+    for lang, want in (("C.UTF-8", english), ("ja_JP.UTF-8", japanese)):
+        r = _cli(["run", "--source", source, "--seconds", "1", "--no-oscquery", "--no-openvr"],
+                 lang, tmp_path)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert want in r.stderr, r.stderr

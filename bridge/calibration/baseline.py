@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 from bridge.calibration.model import Calibration
 from bridge.errors import CalibrationError
+from bridge.i18n import _
 from bridge.sensors import N_CELLS
 
 BASELINE_S = 2.0
@@ -65,7 +66,7 @@ class StandingBaseline:
         if n == 0:
             if self.require_still:
                 return None
-            raise CalibrationError("no rows to take a standing baseline from")
+            raise CalibrationError(_("no rows to take a standing baseline from"))
         mean = [s / n for s in self._sums]
         m = self._total_sum / n
         self.still_std_kg = math.sqrt(max(0.0, self._total_sq / n - m * m))

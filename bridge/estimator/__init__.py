@@ -8,6 +8,7 @@ from bridge.estimator.improved import ImprovedEstimator
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import EstimatorParams
 from bridge.estimator.rig import RigFrame, TrackedPoses
+from bridge.i18n import _
 
 MODES = ("paper", "improved")
 DEFAULT_MODE = "paper"   # issue 16: "improved" once it holds on every held-out case
@@ -16,7 +17,8 @@ DEFAULT_MODE = "paper"   # issue 16: "improved" once it holds on every held-out 
 def check_mode(mode: str) -> None:
     """Raise ConfigError unless ``mode`` names an estimator."""
     if mode not in MODES:
-        raise ConfigError(f"unknown estimator mode {mode!r}; choose one of: {', '.join(MODES)}")
+        raise ConfigError(_("unknown estimator mode {mode}; choose one of: {modes}").format(
+            mode=repr(mode), modes=", ".join(MODES)))
 
 
 def create_estimator(calibration: Calibration, mode: str = DEFAULT_MODE,

@@ -329,6 +329,7 @@ class VRChatBrowser:
         # the name is the peer's: one line, bounded, before it reaches a status line or log
         label = " ".join(name.split(".")[0].split())[:64]
         self.found = (host, int(info.port), label)
+        log.info("OSCQuery: found %s at %s:%d", label, host, int(info.port))
         self._event.set()
         if self._on_found is not None:
             self._on_found(*self.found)

@@ -13,17 +13,19 @@ import socket
 import time
 
 from bridge.errors import ConfigError
+from bridge.i18n import _
 
 
 def resolve_udp(host: str, port: int) -> tuple[int, tuple]:
     """(family, sockaddr) for host:port; ConfigError with one clear line if it cannot be."""
     if not 0 < port < 65536:
-        raise ConfigError(f"{port} is not a UDP port (1-65535)")
+        raise ConfigError(_("{port} is not a UDP port (1-65535)").format(port=port))
     try:
         infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
     except socket.gaierror as e:
-        raise ConfigError(f"cannot resolve host {host!r}: {e.strerror}") from None
-    family, _, _, _, addr = infos[0]
+        raise ConfigError(_("cannot resolve host {host}: {reason}").format(
+            host=repr(host), reason=e.strerror)) from None
+    family, addr = infos[0][0], infos[0][4]
     return family, addr
 
 
@@ -31,7 +33,7 @@ def parse_host_port(text: str, default_port: int | None = None) -> tuple[str, in
     """'HOST:PORT', '[v6]:PORT', 'HOST' (with a default port) or ':PORT' (localhost)."""
     t = text.strip()
     if t.startswith("["):
-        host, _, rest = t[1:].partition("]")
+        host, _sep, rest = t[1:].partition("]")
         port_s = rest[1:] if rest.startswith(":") else ""
     elif t.count(":") == 1:
         host, port_s = t.split(":")
@@ -40,14 +42,15 @@ def parse_host_port(text: str, default_port: int | None = None) -> tuple[str, in
     host = host or "127.0.0.1"
     if not port_s:
         if default_port is None:
-            raise ConfigError(f"{text!r}: expected HOST:PORT")
+            raise ConfigError(f"{text!r}: " + _("expected HOST:PORT"))
         return host, default_port
     try:
         port = int(port_s)
     except ValueError:
-        raise ConfigError(f"{text!r}: {port_s!r} is not a port number") from None
+        raise ConfigError(f"{text!r}: " + _("{port} is not a port number").format(
+            port=repr(port_s))) from None
     if not 0 < port < 65536:
-        raise ConfigError(f"{text!r}: {port} is not a port (1-65535)")
+        raise ConfigError(f"{text!r}: " + _("{port} is not a port (1-65535)").format(port=port))
     return host, port
 
 
@@ -93,7 +96,7 @@ class UdpSender:
         self.clear_error()
         error: OSError | None = None
         sent = 0
-        for _ in range(repeats):
+        for _k in range(repeats):
             try:
                 self.send(data)
                 sent += 1

@@ -110,7 +110,7 @@ class EndpointSpec:
 
 def _num(where: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise ConfigError(f"{where}: {v!r} is not a finite number")
+        raise ConfigError(f"{where}: " + _("{value} is not a finite number").format(value=repr(v)))
     return float(v)
 
 
@@ -122,54 +122,61 @@ def parse_endpoints(items: Any, src: str, key: str = "sinks.endpoint"
                     ) -> tuple[EndpointSpec, ...]:
     """Validate ``[[sinks.endpoint]]`` tables; errors name the file, the endpoint and the key."""
     if not isinstance(items, list):
-        raise ConfigError(f"{src}: {key}: use [[{key}]] tables")
+        raise ConfigError(f"{src}: {key}: " + _("use [[{key}]] tables").format(key=key))
     out = []
     for i, e in enumerate(items):
         where = f"{src}: {key}[{i}]"
         if not isinstance(e, dict):
-            raise ConfigError(f"{where}: must be a table")
+            raise ConfigError(f"{where}: " + _("must be a table"))
         unknown = sorted(set(e) - {"name", "host", "port", "rate_hz", "frame", "value"})
         if unknown:
-            raise ConfigError(f"{where}.{unknown[0]}: unknown key")
+            raise ConfigError(f"{where}.{unknown[0]}: " + _("unknown key"))
         name = e.get("name", f"endpoint{i}")
         host = e.get("host", "127.0.0.1")
         port = e.get("port")
         if not isinstance(name, str) or not isinstance(host, str):
-            raise ConfigError(f"{where}: name and host are strings")
+            raise ConfigError(f"{where}: " + _("name and host are strings"))
         if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
-            raise ConfigError(f"{where}.port: {port!r} is not a port (1-65535)")
+            raise ConfigError(f"{where}.port: " + _("{port} is not a port (1-65535)").format(
+                port=repr(port)))
         rate = _num(f"{where}.rate_hz", e.get("rate_hz", 30.0))
         if rate < 0:
-            raise ConfigError(f"{where}.rate_hz: must not be negative")
+            raise ConfigError(f"{where}.rate_hz: " + _("must not be negative"))
         frame = e.get("frame", "in_place")
         if frame not in FRAMES:
-            raise ConfigError(f"{where}.frame: {frame!r}; choose one of {', '.join(FRAMES)}")
+            raise ConfigError(f"{where}.frame: " + _("{option}; choose one of {choices}").format(
+                option=repr(frame), choices=", ".join(FRAMES)))
         values = e.get("value", [])
         if not isinstance(values, list) or not values:
-            raise ConfigError(f"{where}: needs at least one [[{key}.value]]")
+            raise ConfigError(f"{where}: " + _("needs at least one [[{table}]]").format(
+                table=f"{key}.value"))
         specs = []
         for j, v in enumerate(values):
             vw = f"{where}.value[{j}]"
             if not isinstance(v, dict):
-                raise ConfigError(f"{vw}: must be a table")
+                raise ConfigError(f"{vw}: " + _("must be a table"))
             unknown = sorted(set(v) - {"address", "source", "type", "scale", "offset", "min",
                                        "max", "rest"})
             if unknown:
-                raise ConfigError(f"{vw}.{unknown[0]}: unknown key")
+                raise ConfigError(f"{vw}.{unknown[0]}: " + _("unknown key"))
             address, source = v.get("address"), v.get("source")
             if not isinstance(address, str) or not _valid_address(address):
-                raise ConfigError(f"{vw}.address: {address!r} is not an OSC address "
-                                  "(/like/this, no spaces or wildcards)")
+                raise ConfigError(f"{vw}.address: " + _(
+                    "{address} is not an OSC address (/like/this, no spaces or wildcards)")
+                    .format(address=repr(address)))
             if source not in SOURCES:
-                raise ConfigError(f"{vw}.source: {source!r} is not a known value (e.g. "
-                                  "lfoot.y, waist.yaw, axes.vertical, contact_r, heading)")
+                raise ConfigError(f"{vw}.source: " + _(
+                    "{source} is not a known value (e.g. lfoot.y, waist.yaw, axes.vertical, "
+                    "contact_r, heading)").format(source=repr(source)))
             typ = v.get("type", "float")
             if typ not in TYPES:
-                raise ConfigError(f"{vw}.type: {typ!r}; choose one of {', '.join(TYPES)}")
+                raise ConfigError(f"{vw}.type: " + _("{option}; choose one of {choices}").format(
+                    option=repr(typ), choices=", ".join(TYPES)))
             lo = _num(f"{vw}.min", v["min"]) if "min" in v else None
             hi = _num(f"{vw}.max", v["max"]) if "max" in v else None
             if lo is not None and hi is not None and lo > hi:
-                raise ConfigError(f"{vw}: min {lo:g} is above max {hi:g}")
+                raise ConfigError(f"{vw}: " + _("min {lo:g} is above max {hi:g}").format(
+                    lo=lo, hi=hi))
             rest = _num(f"{vw}.rest", v["rest"]) if "rest" in v else None
             specs.append(ValueSpec(address, source, typ, _num(f"{vw}.scale", v.get("scale", 1.0)),
                                    _num(f"{vw}.offset", v.get("offset", 0.0)), lo, hi, rest))

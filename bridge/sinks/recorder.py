@@ -72,7 +72,8 @@ class RecorderSink(Sink):
                     self._f.close()
                 raise
         except OSError as e:
-            raise BridgeError(f"{self.path}: cannot record there ({e.strerror or e})") from None
+            raise BridgeError(f"{self.path}: " + _("cannot record there ({reason})").format(
+                reason=e.strerror or e)) from None
         self._kept_bytes = len(header.encode("utf-8"))
 
     def on_calibration(self, calibration: dict[str, Any]) -> None:
@@ -104,7 +105,8 @@ class RecorderSink(Sink):
         row (a full disk can take half a row), say why in the sidecar. Returns the error to
         raise, which the sink's guard counts and logs once."""
         reason = e.strerror or str(e)
-        self.stopped = f"stopped after {self.written} frames: {reason}"
+        self.stopped = _("stopped after {frames} frames: {reason}").format(frames=self.written,
+                                                                        reason=reason)
         fd = -1
         with contextlib.suppress(OSError, ValueError):
             fd = os.dup(self._f.fileno())
@@ -119,9 +121,9 @@ class RecorderSink(Sink):
         self.meta.update(frames=self.written, complete=False, stopped=reason)
         with contextlib.suppress(OSError):    # the old sidecar stays if this one cannot go
             self._write_meta()
-        return RecordingStopped(f"{self.path}: cannot write ({reason}); the recording stopped "
-                                f"after {self.written} frames, which are kept, and the bridge "
-                                "goes on without it")
+        return RecordingStopped(f"{self.path}: " + _(
+            "cannot write ({reason}); the recording stopped after {frames} frames, which are "
+            "kept, and the bridge goes on without it").format(reason=reason, frames=self.written))
 
     def write(self, tick: Tick) -> None:
         if not self.stopped:

@@ -125,7 +125,8 @@ class VRChatSink(Sink):
         self._sender.retarget(host, port)
         self.target_note = note
         self._align_left = ALIGN_REPEATS   # a new receiver needs the alignment again
-        log.info("VRChat OSC: sending to %s:%d%s", host, port, f" ({note})" if note else "")
+        # the note is the user's language; the log stays English
+        log.info("VRChat OSC: sending to %s:%d", host, port)
 
     def realign(self) -> None:
         """Send the head alignment again on the next tick (recentre)."""

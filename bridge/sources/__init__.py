@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 
 from bridge.errors import ConfigError
+from bridge.i18n import _
 from bridge.sources.base import UNIT_COUNTS, UNIT_KG, LoadFrame, Source
 from bridge.urls import parse_source_url
 
@@ -34,8 +35,9 @@ def open_source(url: str, **kw: object) -> Source:
         return open_bare_port(url.strip(), **kw)
     parsed = parse_source_url(url)
     if parsed.scheme not in BACKENDS:
-        raise ConfigError(f"{url}: unknown source type {parsed.scheme!r}; use one of "
-                          + ", ".join(f"{s}://" for s in BACKENDS) + " or a serial port name")
+        raise ConfigError(f"{url}: " + _(
+            "unknown source type {scheme}; use one of {schemes} or a serial port name").format(
+                scheme=repr(parsed.scheme), schemes=", ".join(f"{s}://" for s in BACKENDS)))
     module_name, func = BACKENDS[parsed.scheme]
     module = importlib.import_module(module_name)
     return getattr(module, func)(parsed, **kw)

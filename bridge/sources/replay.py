@@ -11,6 +11,7 @@ from collections.abc import Iterator
 
 from bridge.csvformat import read_load_csv
 from bridge.errors import ConfigError, CsvFormatError
+from bridge.i18n import _
 from bridge.sources.base import IteratorSource, LoadFrame
 from bridge.urls import SourceUrl
 
@@ -24,7 +25,7 @@ class ReplaySource(IteratorSource):
         # Read the first row now so a missing or malformed file fails at open, not mid-run.
         first = next(read_load_csv(path), None)
         if first is None:
-            raise CsvFormatError(f"{path}: has a header but no rows")
+            raise CsvFormatError(f"{path}: " + _("has a header but no rows"))
         super().__init__(url or f"replay://{path}", self._generate(), paced=paced, **kw)  # type: ignore[arg-type]
 
     def _generate(self) -> Iterator[LoadFrame]:
@@ -51,7 +52,7 @@ class ReplaySource(IteratorSource):
 
 def open_replay(url: SourceUrl, **kw: object) -> ReplaySource:
     if not url.target:
-        raise ConfigError(f"{url.text}: give a file, e.g. replay://session.csv")
+        raise ConfigError(f"{url.text}: " + _("give a file, e.g. replay://session.csv"))
     src = ReplaySource(url.target, paced=url.take_bool("paced", True),
                        loop=url.take_bool("loop", False), url=url.text,
                        speed=url.take_float("speed", 1.0, 0.01, 1000.0), **kw)

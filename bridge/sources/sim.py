@@ -15,6 +15,7 @@ from collections.abc import Iterator
 
 from bridge.calibration.model import NOMINAL_COUNTS_PER_KG, Calibration
 from bridge.errors import ConfigError
+from bridge.i18n import _
 from bridge.sensors import N_CELLS
 from bridge.sources.base import UNIT_COUNTS, UNIT_KG, IteratorSource, LoadFrame
 from bridge.sources.sim_model import ACTIVITIES, Activity, Realism, SimModel
@@ -38,16 +39,17 @@ def scenario_script(name: str, seconds: float | None) -> list[tuple[str, float |
     if name == "tour":
         return list(TOUR)
     if name not in SCENARIOS:
-        raise ConfigError(f"sim://{name}: unknown scenario; choose one of {', '.join(SCENARIOS)}")
+        raise ConfigError(f"sim://{name}: " + _("unknown scenario; choose one of {choices}")
+                          .format(choices=", ".join(SCENARIOS)))
     if name == "stand":
         return [("stand", seconds)]
     return [("stand", LEAD_IN_S), (name, seconds)]
 
 
 def script_duration(script: list[tuple[str, float | None]]) -> float | None:
-    if any(d is None for _, d in script):
+    if any(d is None for _name, d in script):
         return None
-    return sum(d for _, d in script if d is not None)
+    return sum(d for _name, d in script if d is not None)
 
 
 class SimDevice:
@@ -55,9 +57,9 @@ class SimDevice:
 
     def __init__(self, seed: int) -> None:
         rng = random.Random(seed * 7919 + 17)
-        self.offset_counts = tuple(float(rng.randint(-400_000, 400_000)) for _ in range(N_CELLS))
+        self.offset_counts = tuple(float(rng.randint(-400_000, 400_000)) for _k in range(N_CELLS))
         self.counts_per_kg = tuple(NOMINAL_COUNTS_PER_KG * rng.uniform(0.93, 1.07)
-                                   for _ in range(N_CELLS))
+                                   for _k in range(N_CELLS))
 
     def encode(self, kg: list[float]) -> tuple[float, ...]:
         return tuple(float(round(o + v * s)) for v, o, s in
@@ -79,9 +81,9 @@ class SimSource(IteratorSource):
         self.scenario = scenario
         # an explicit script (activity, seconds) replaces the scenario's (evaluate uses it)
         self.script = list(script) if script else scenario_script(scenario, seconds)
-        for name, _ in self.script:
+        for name, _seconds in self.script:
             if name not in ACTIVITIES:
-                raise ConfigError(f"unknown simulated activity {name!r}")
+                raise ConfigError(_("unknown simulated activity {name}").format(name=repr(name)))
         self.duration_s = None if loop else script_duration(self.script)
         self.rate_hz = rate_hz
         self.unit = units
@@ -99,7 +101,7 @@ class SimSource(IteratorSource):
             self.current_activity = "calibration"
             return
         if what is not None and what not in ACTIVITIES:
-            raise ConfigError(f"unknown simulated activity {what!r}")
+            raise ConfigError(_("unknown simulated activity {name}").format(name=repr(what)))
         self.override = None if what is None else ACTIVITIES[what]
         if what is not None:
             self.current_activity = what

@@ -134,9 +134,10 @@ class SlipperSerialSource(Source):
             try:
                 self._adopt(open_port(port, baud))
             except Exception as e:
-                raise ConfigError(f"cannot open the serial port {port}: {_reason(e)} "
-                                  "('slipper-bridge ports' lists the serial ports; add "
-                                  "?wait=1 to wait for the device)") from None
+                raise ConfigError(_(
+                    "cannot open the serial port {port}: {reason} ('slipper-bridge ports' lists "
+                    "the serial ports; add ?wait=1 to wait for the device)").format(
+                        port=port, reason=_reason(e))) from None
 
     # -- reading (the caller's thread) --------------------------------------------------------
     def _read_internal(self, timeout_s: float | None) -> LoadFrame | None:
@@ -466,8 +467,8 @@ def open_serial(url: SourceUrl, **kw: object) -> SlipperSerialSource:
     """``serial://PORT?baud=N`` or a pyserial URL scheme (loop://, socket://, hwgrep://...)."""
     if url.scheme == "serial":
         if not url.target:
-            raise ConfigError(f"{url.text}: give a port, e.g. serial://COM3 or "
-                              "serial:///dev/ttyUSB0")
+            raise ConfigError(f"{url.text}: " + _("give a port, e.g. serial://COM3 or "
+                                                  "serial:///dev/ttyUSB0"))
         baud = url.take_int("baud", DEFAULT_BAUD, 300, 4_000_000)
         wait = url.take_bool("wait", False)
         url.reject_unused()
