@@ -14,7 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import NoReturn
 
-from bridge import __version__
+from bridge import __version__, i18n
 from bridge.calibration.model import (
     MAX_BODY_KG,
     MIN_BODY_KG,
@@ -565,7 +565,8 @@ def cmd_dashboard(args: argparse.Namespace) -> int:
     port = args.port or resolve(args.config).dashboard.port
     url = f"http://127.0.0.1:{port}/"
     try:
-        with urllib.request.urlopen(url + "api/state", timeout=2.0) as r:
+        with urllib.request.urlopen(url + f"api/state?lang={i18n.language()}",
+                                    timeout=2.0) as r:
             state = json.loads(r.read())
     except (urllib.error.URLError, OSError, ValueError):
         raise BridgeError(_("no slipper-bridge dashboard answers on {url}; start the bridge "

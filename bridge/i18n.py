@@ -18,10 +18,14 @@ elsewhere ``LANGUAGE``, ``LC_ALL``, ``LC_MESSAGES`` and ``LANG``, as gettext rea
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import gettext as _gettext
 import locale
 import os
 import sys
+import threading
+from collections.abc import Iterator
 from importlib import resources
 
 DOMAIN = "slipper_bridge"
@@ -31,6 +35,9 @@ AUTO = "auto"
 
 _translations: _gettext.NullTranslations = _gettext.NullTranslations()
 _language = SOURCE_LANGUAGE
+# one thread speaking another language for a while (the dashboard's snapshot for a page in the
+# browser's language): ``speaking``
+_local = threading.local()
 
 
 def locale_dir() -> str:
@@ -94,6 +101,7 @@ def choose(setting: str = AUTO, wanted: list[str] | None = None) -> str:
     return SOURCE_LANGUAGE
 
 
+@functools.cache
 def translations(lang: str) -> _gettext.NullTranslations:
     """The catalogue of ``lang`` (English: none), with English behind anything it lacks."""
     if lang == SOURCE_LANGUAGE:
@@ -114,14 +122,26 @@ def language() -> str:
     return _language
 
 
+@contextlib.contextmanager
+def speaking(lang: str) -> Iterator[None]:
+    """Within the block, this thread's ``_`` and ``ngettext`` speak ``lang`` (one of
+    ``LANGUAGES``); other threads and the rest of the program keep the user's language."""
+    before = getattr(_local, "translations", None)
+    _local.translations = translations(lang)
+    try:
+        yield
+    finally:
+        _local.translations = before
+
+
 def _(message: str) -> str:
     """``message`` in the user's language."""
-    return _translations.gettext(message)
+    return (getattr(_local, "translations", None) or _translations).gettext(message)
 
 
 def ngettext(singular: str, plural: str, n: int) -> str:
     """The form of a counted message that suits ``n``, in the user's language."""
-    return _translations.ngettext(singular, plural, n)
+    return (getattr(_local, "translations", None) or _translations).ngettext(singular, plural, n)
 
 
 def N_(message: str) -> str:

@@ -362,6 +362,51 @@ def test_the_page_speaks_the_browsers_language_unless_told_otherwise(tmp_path):
         b2.close()
 
 
+def _first_event(port: int, path: str, headers: dict | None = None) -> dict:
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    conn.request("GET", path, headers=headers or {})
+    r = conn.getresponse()
+    try:
+        while True:
+            line = r.fp.readline()
+            if line.startswith(b"data: "):
+                event = json.loads(line[6:])
+                if event.get("rig"):
+                    return event
+    finally:
+        conn.close()
+
+
+def test_each_page_gets_the_bridges_words_in_its_own_language(tmp_path):
+    # An English bridge; one page in a Japanese browser, one switched to English: each one's
+    # live state, health and outputs come in its own language, at the same time.
+    from bridge import i18n
+
+    assert i18n.language() == "en"
+    bridge = Running(tmp_path, "sim://stand")
+    try:
+        got: dict[str, dict] = {}
+        pages = [threading.Thread(target=lambda k=k, p=p, h=h: got.__setitem__(
+            k, _first_event(bridge.port, p, h))) for k, p, h in (
+                ("ja", "/api/stream", {"Accept-Language": "ja-JP,ja;q=0.9"}),
+                ("en", "/api/stream?lang=en", {"Accept-Language": "ja-JP"}))]
+        for t in pages:
+            t.start()
+        for t in pages:
+            t.join(10)
+        ja, en = got["ja"], got["en"]
+        assert en["summary"].isascii() and not ja["summary"].isascii(), (en, ja)
+        vr_en = next(k for k in en["sinks"] if k["name"] == "vrchat")["state"]
+        vr_ja = next(k for k in ja["sinks"] if k["name"] == "vrchat")["state"]
+        assert vr_en != vr_ja
+        # the one that asked by its browser alone gets the same from /api/state
+        status, _h, body = bridge.request("GET", "/api/state", headers={"Accept-Language": "ja"})
+        assert status == 200 and not json.loads(body)["summary"].isascii()
+        assert i18n.language() == "en"      # the bridge itself still speaks English
+    finally:
+        bridge.close()
+
+
 def test_every_word_the_page_shows_is_in_the_catalogue():
     # the page marks its words with data-i18n="..." and t("..."); each must be listed for the
     # catalogue (bridge/dashboard/page_text.py), or it would stay English

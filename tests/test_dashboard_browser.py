@@ -133,10 +133,15 @@ def test_the_page_speaks_japanese_to_a_japanese_browser_and_switches(browser, tm
         assert pg.title() == "slipper-bridge ダッシュボード"
         assert pg.evaluate("document.documentElement.lang") == "ja"
         assert "重心 x/z のゲイン" in _text(pg, "#tuning")
+        # the bridge speaks English; its words reach this page in the page's language
+        pg.wait_for_function("!/^[\\x00-\\x7f]*$/.test(document.getElementById('summary')"
+                             ".textContent)", timeout=15000)
         pg.select_option("#lang", "en")
         expect(pg.locator("#cal-start")).to_have_text("Start calibration")
         expect(pg.locator("#state")).to_have_text("running")
         assert "COG x/z gain" in _text(pg, "#tuning")
+        pg.wait_for_function("/^[\\x00-\\x7f]+$/.test(document.getElementById('summary')"
+                             ".textContent)", timeout=15000)
         pg.reload()
         expect(pg.locator("#cal-start")).to_have_text("Start calibration", timeout=15000)
         assert pg.locator("#lang").input_value() == "en"

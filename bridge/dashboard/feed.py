@@ -4,6 +4,10 @@
 state there, and publishes an immutable snapshot (already encoded) at most ``rate_hz`` times a
 second. The HTTP threads only ever read finished snapshots, and wait for the next one on a
 condition, so a slow browser never slows the tick.
+
+A snapshot's words (the state, the health lines, the outputs' states, the calibration's
+instructions) are in the language of the page that reads it: one snapshot per language that
+an open page speaks (``languages``, set by the server), built with ``i18n.speaking``.
 """
 
 from __future__ import annotations
@@ -12,9 +16,10 @@ import json
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any
 
+from bridge import i18n
 from bridge.estimator.stance import centre_of_pressure
 from bridge.health import NO_FRAMES_AFTER_S, assess
 from bridge.sinks.status import StatusLine
@@ -38,11 +43,13 @@ class DashboardFeed:
         self._next = 0.0
         self._cond = threading.Condition()
         self._seq = 0
-        self._data = b"{}"
+        self._data: dict[str, bytes] = {}
         self._published_at: float | None = None
         self.closed = False
         # whether anyone looks: with no page open no snapshot is built (set by the server)
         self.wanted: Callable[[], bool] = lambda: True
+        # the languages the open pages speak (set by the server; the user's by default)
+        self.languages: Callable[[], Iterable[str]] = lambda: (i18n.language(),)
         service.observers.append(self.observe)
 
     # -- tick thread ------------------------------------------------------------------------------
@@ -53,7 +60,10 @@ class DashboardFeed:
         # on schedule, not "a period after the last one": ticks come every 10-12.5 ms, and
         # the latter would publish only every second one of a 60 Hz period
         self._next = max(self._next + self.period_s, now - self.period_s / 2)
-        data = json.dumps(snapshot(service, now), separators=(",", ":")).encode()
+        data = {}
+        for lang in sorted(set(self.languages())):
+            with i18n.speaking(lang):
+                data[lang] = json.dumps(snapshot(service, now), separators=(",", ":")).encode()
         with self._cond:
             self._seq += 1
             self._data = data
@@ -61,26 +71,37 @@ class DashboardFeed:
             self._cond.notify_all()
 
     # -- any thread -------------------------------------------------------------------------------
-    def latest(self) -> tuple[int, bytes]:
-        with self._cond:
-            return self._seq, self._data
+    def _in(self, lang: str | None) -> bytes:
+        """The current snapshot in ``lang`` (None: the user's), or {} before there is one."""
+        d = self._data
+        return d.get(lang or i18n.language()) or next(iter(d.values()), b"{}")
 
-    def fresh(self, max_age_s: float, timeout_s: float) -> bytes:
+    def latest(self, lang: str | None = None) -> tuple[int, bytes]:
+        with self._cond:
+            return self._seq, self._in(lang)
+
+    def fresh(self, max_age_s: float, timeout_s: float, lang: str | None = None) -> bytes:
         """A snapshot at most ``max_age_s`` old, waiting up to ``timeout_s`` for one (the
         feed only publishes while someone looks, so the last one may be old)."""
         with self._cond:
             now = self._clock()
-            if self._published_at is not None and now - self._published_at <= max_age_s:
-                return self._data
+            if (self._published_at is not None and now - self._published_at <= max_age_s
+                    and (lang or i18n.language()) in self._data):
+                return self._in(lang)
             seq = self._seq
             self._cond.wait_for(lambda: self._seq != seq or self.closed, timeout_s)
-            return self._data
+            return self._in(lang)
 
-    def wait_newer(self, seq: int, timeout_s: float) -> tuple[int, bytes]:
-        """The first snapshot after ``seq`` (or the current one after ``timeout_s``)."""
+    def wait_newer(self, seq: int, timeout_s: float, lang: str | None = None
+                   ) -> tuple[int, bytes]:
+        """The first snapshot after ``seq`` in ``lang`` (or the current one after
+        ``timeout_s``): a page that has just asked for a language waits for the first snapshot
+        in it rather than get one in another."""
+        want = lang or i18n.language()
         with self._cond:
-            self._cond.wait_for(lambda: self._seq != seq or self.closed, timeout_s)
-            return self._seq, self._data
+            self._cond.wait_for(lambda: (self._seq != seq and want in self._data)
+                                or self.closed, timeout_s)
+            return self._seq, self._in(lang)
 
     def close(self) -> None:
         with self._cond:

@@ -62,21 +62,23 @@ class DashboardError(Exception):
 class Dashboard:
     """Serve the dashboard of ``service`` on 127.0.0.1:``port`` in a thread of its own."""
 
-    def page_language(self, request_path: str, accept_language: str) -> dict[str, Any]:
-        """``GET /api/i18n[?lang=xx]``: the page's words in the language the page should speak:
-        the page's own switch (``lang``), else the config's [ui] language, else the browser's
-        ``Accept-Language``, else English."""
+    def request_language(self, request_path: str, accept_language: str) -> str:
+        """The language a page speaks: its own switch (``?lang=``), else the config's
+        [ui] language, else the browser's ``Accept-Language``, else English."""
         from urllib.parse import parse_qs, urlsplit
-
-        from bridge.dashboard.page_text import PAGE_MESSAGES
 
         asked = parse_qs(urlsplit(request_path).query).get("lang", [""])[0]
         if asked in i18n.LANGUAGES:
-            lang = asked
-        elif self.language_setting != i18n.AUTO:
-            lang = i18n.choose(self.language_setting)
-        else:
-            lang = i18n.choose(i18n.AUTO, i18n.accept_languages(accept_language))
+            return asked
+        if self.language_setting != i18n.AUTO:
+            return i18n.choose(self.language_setting)
+        return i18n.choose(i18n.AUTO, i18n.accept_languages(accept_language))
+
+    def page_language(self, request_path: str, accept_language: str) -> dict[str, Any]:
+        """``GET /api/i18n[?lang=xx]``: the page's words in the language it speaks."""
+        from bridge.dashboard.page_text import PAGE_MESSAGES
+
+        lang = self.request_language(request_path, accept_language)
         return {"language": lang, "languages": list(i18n.LANGUAGES),
                 "messages": i18n.catalogue(lang, PAGE_MESSAGES)}
 
@@ -92,8 +94,11 @@ class Dashboard:
         self._lock = threading.Lock()
         self._conns: set = set()           # every open connection, shut down on close
         self.streams = 0
+        self._stream_languages: dict[str, int] = {}   # open streams per language
         self._asked_at = -1e9              # the last /api/state, monotonic
+        self._asked_in: dict[str, float] = {}         # ... per language
         self.feed.wanted = self._wanted
+        self.feed.languages = self._languages
         self._assets = {path: (_read_asset(name), ctype) for path, (name, ctype) in ASSETS.items()}
         handler = type("Handler", (_Handler,), {"dashboard": self})
         try:
@@ -135,9 +140,20 @@ class Dashboard:
         """Snapshots are built while a page streams, or shortly after a /api/state."""
         return self.streams > 0 or time.monotonic() - self._asked_at < WANTED_AFTER_ASK_S
 
-    def state(self) -> bytes:
+    def _languages(self) -> list[str]:
+        """The languages of the open streams and of the recent /api/state, else the user's."""
+        now = time.monotonic()
+        with self._lock:
+            out = {lang for lang, n in self._stream_languages.items() if n > 0}
+            out |= {lang for lang, t in self._asked_in.items() if now - t < WANTED_AFTER_ASK_S}
+        return sorted(out) or [i18n.language()]
+
+    def state(self, lang: str | None = None) -> bytes:
         self._asked_at = time.monotonic()
-        return self.feed.fresh(FRESH_S, FRESH_WAIT_S)
+        if lang is not None:
+            with self._lock:
+                self._asked_in[lang] = self._asked_at
+        return self.feed.fresh(FRESH_S, FRESH_WAIT_S, lang)
 
     def _track(self, conn: object, add: bool) -> None:
         with self._lock:
@@ -146,14 +162,16 @@ class Dashboard:
             else:
                 self._conns.discard(conn)
 
-    def _stream_slot(self, take: bool) -> bool:
+    def _stream_slot(self, take: bool, lang: str) -> bool:
         with self._lock:
             if take:
                 if self.streams >= MAX_STREAMS:
                     return False
                 self.streams += 1
+                self._stream_languages[lang] = self._stream_languages.get(lang, 0) + 1
             else:
                 self.streams -= 1
+                self._stream_languages[lang] -= 1
             return True
 
     # -- actions ----------------------------------------------------------------------------------
@@ -249,16 +267,17 @@ class _Handler(LimitedRequestHandler):
             csp = {"Content-Security-Policy": "default-src 'self'; img-src 'self' data:"}
             self._send(HTTPStatus.OK, body, ctype, csp if path == "/" else None)
         elif path == "/api/state":
-            self._send(HTTPStatus.OK, d.state(), "application/json")
+            self._send(HTTPStatus.OK, d.state(self._language()), "application/json")
         elif path == "/api/stream":
-            if not d._stream_slot(True):
+            lang = self._language()
+            if not d._stream_slot(True, lang):
                 self._error(HTTPStatus.SERVICE_UNAVAILABLE,
                             f"{MAX_STREAMS} live streams are open already; close a tab")
                 return
             try:
-                self._stream()
+                self._stream(lang)
             finally:
-                d._stream_slot(False)
+                d._stream_slot(False, lang)
         elif path == "/api/settings":
             self._json(d.settings.current())
         elif path == "/api/i18n":
@@ -268,19 +287,23 @@ class _Handler(LimitedRequestHandler):
         else:
             self._error(HTTPStatus.NOT_FOUND, f"{path}: no such page")
 
-    def _stream(self) -> None:
+    def _language(self) -> str:
+        return self.dashboard.request_language(self.path,
+                                               self.headers.get("Accept-Language", ""))
+
+    def _stream(self, lang: str) -> None:
         d = self.dashboard
         self.send_response(HTTPStatus.OK)
         self.send_header("Content-Type", "text/event-stream")
         self.send_header("Cache-Control", "no-store")
         self.send_header("X-Content-Type-Options", "nosniff")
         self.end_headers()
-        seq = d.feed.latest()[0]      # from the next snapshot on (one comes within 17 ms)
+        seq = d.feed.latest(lang)[0]  # from the next snapshot on (one comes within 17 ms)
         try:
             self.wfile.write(b"retry: 1000\n\n")
             # the feed publishes at most 60 times a second: each event goes out at once
             while not d.stopping.is_set():
-                new, data = d.feed.wait_newer(seq, KEEPALIVE_S)
+                new, data = d.feed.wait_newer(seq, KEEPALIVE_S, lang)
                 if d.stopping.is_set():
                     break
                 if new == seq:

@@ -18,8 +18,13 @@ function t(message, args) {
   for (const [k, v] of Object.entries(args || {})) text = text.split("{" + k + "}").join(v);
   return text;
 }
+let language = "";        // the page's language; the snapshots' words come in it too
 function applyLanguage(data) {
   MESSAGES = data.messages || {};
+  if (data.language !== language) {
+    language = data.language;
+    connect();              // the live channel again, in the new language
+  }
   document.documentElement.lang = data.language;
   $("lang").value = data.language;
   for (const el of document.querySelectorAll("[data-i18n]")) el.textContent = t(el.dataset.i18n);
@@ -46,8 +51,10 @@ let trail = [];           // [x, z] of the travel
 let dirty = false;
 
 // ---- the live channel ----------------------------------------------------------------------
+let es = null;
 function connect() {
-  const es = new EventSource("/api/stream");
+  if (es) es.close();
+  es = new EventSource("/api/stream?lang=" + encodeURIComponent(language));
   es.onopen = () => { link = "live"; showLink(); };
   es.onerror = () => { link = "reconnecting..."; showLink(); };
   es.onmessage = (ev) => {
@@ -394,7 +401,7 @@ $("lang").addEventListener("change", () => {
   localStorage.setItem("slipper-bridge-language", $("lang").value);
   loadLanguage($("lang").value);
 });
-loadLanguage(localStorage.getItem("slipper-bridge-language") || "");
-connect();
+// the live channel opens once the page knows its language (and without it if that fails)
+loadLanguage(localStorage.getItem("slipper-bridge-language") || "").catch(connect);
 loadSettings();
 requestAnimationFrame(frame);
