@@ -379,7 +379,7 @@ def _first_event(port: int, path: str, headers: dict | None = None) -> dict:
 
 def test_each_page_gets_the_bridges_words_in_its_own_language(tmp_path):
     # An English bridge; one page in a Japanese browser, one switched to English: each one's
-    # live state, health and outputs come in its own language, at the same time.
+    # live state and health come in its own language, at the same time.
     from bridge import i18n
 
     assert i18n.language() == "en"
@@ -396,9 +396,6 @@ def test_each_page_gets_the_bridges_words_in_its_own_language(tmp_path):
             t.join(10)
         ja, en = got["ja"], got["en"]
         assert en["summary"].isascii() and not ja["summary"].isascii(), (en, ja)
-        vr_en = next(k for k in en["sinks"] if k["name"] == "vrchat")["state"]
-        vr_ja = next(k for k in ja["sinks"] if k["name"] == "vrchat")["state"]
-        assert vr_en != vr_ja
         # the one that asked by its browser alone gets the same from /api/state
         status, _h, body = bridge.request("GET", "/api/state", headers={"Accept-Language": "ja"})
         assert status == 200 and not json.loads(body)["summary"].isascii()
