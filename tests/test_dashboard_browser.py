@@ -5,6 +5,7 @@ typed into the page reaches the estimator."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import time
 
@@ -134,14 +135,14 @@ def test_the_page_speaks_japanese_to_a_japanese_browser_and_switches(browser, tm
         assert pg.evaluate("document.documentElement.lang") == "ja"
         assert "重心 x/z のゲイン" in _text(pg, "#tuning")
         # the bridge speaks English; its words reach this page in the page's language
-        pg.wait_for_function("!/^[\\x00-\\x7f]*$/.test(document.getElementById('summary')"
-                             ".textContent)", timeout=15000)
+        expect(pg.locator("#summary")).to_have_text(re.compile(r"[^\x00-\x7f]"), timeout=15000)
+        expect(pg.locator("#phase")).to_have_text(re.compile("^(両足|右足|左足|空中)$"))
         pg.select_option("#lang", "en")
         expect(pg.locator("#cal-start")).to_have_text("Start calibration")
         expect(pg.locator("#state")).to_have_text("running")
         assert "COG x/z gain" in _text(pg, "#tuning")
-        pg.wait_for_function("/^[\\x00-\\x7f]+$/.test(document.getElementById('summary')"
-                             ".textContent)", timeout=15000)
+        expect(pg.locator("#summary")).to_have_text(re.compile(r"^[\x00-\x7f]+$"),
+                                                    timeout=15000)
         pg.reload()
         expect(pg.locator("#cal-start")).to_have_text("Start calibration", timeout=15000)
         assert pg.locator("#lang").input_value() == "en"

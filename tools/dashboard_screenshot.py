@@ -1,6 +1,7 @@
 """Take docs/dashboard.png: the dashboard of a running demo (sim://tour), in headless Chromium.
 
     python tools/dashboard_screenshot.py [--out docs/dashboard.png] [--chromium /usr/bin/chromium]
+    python tools/dashboard_screenshot.py --locale ja-JP --out docs/ja/dashboard.png
 
 Starts ``slipper-bridge demo --dashboard`` on a free port, waits until the person in the
 simulation walks, and photographs the page with Playwright driving the system's Chromium.
@@ -9,6 +10,7 @@ simulation walks, and photographs the page with Playwright driving the system's 
 from __future__ import annotations
 
 import argparse
+import os
 import socket
 import subprocess
 import sys
@@ -34,16 +36,21 @@ def main() -> int:
                     default=Path(__file__).resolve().parents[1] / "docs" / "dashboard.png")
     ap.add_argument("--chromium", default="/usr/bin/chromium")
     ap.add_argument("--wait", type=float, default=9.0, help="seconds into the tour")
+    ap.add_argument("--locale", default="en-US",
+                    help="the browser's language (the page follows it: ja-JP for Japanese)")
     args = ap.parse_args()
     port = free_port()
+    # the demo speaks the page's language too (its notes are made at start-up)
+    env = {**os.environ, "SLIPPER_BRIDGE_UI_LANGUAGE": args.locale.split("-")[0]}
     demo = subprocess.Popen([sys.executable, "-m", "bridge", "demo", "--dashboard",
                              "--dashboard-port", str(port), "--seconds", str(args.wait + 20)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=args.chromium, args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1400, "height": 1050})
-            for _ in range(50):
+            page = browser.new_page(viewport={"width": 1400, "height": 1050},
+                                    locale=args.locale)
+            for _k in range(50):
                 try:
                     page.goto(f"http://127.0.0.1:{port}/")
                     break

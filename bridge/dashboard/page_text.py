@@ -6,7 +6,7 @@ the browser's language and shows them in place of the English: an element with
 script fills in the named placeholders. Listing them here puts them in the gettext catalogue
 with the rest of the bridge's messages; a test checks that every one the page uses is listed.
 The texts the bridge itself sends (the state's summary, the outputs' states, the calibration's
-instructions) come in the bridge's own language ([ui] language, else the system's).
+instructions) come in the page's language too: the live channel asks for it (``?lang=``).
 """
 
 from __future__ import annotations
@@ -45,6 +45,14 @@ PAGE_MESSAGES: tuple[str, ...] = (
     N_("Heading (deg)"),
     N_("down"),
     N_("up"),
+    N_("waiting for the estimate (stand still)"),
+    N_("{key}: '{value}' is not a number"),
+    # the estimator's phase, shown as its id in English: both feet down, the right or the left
+    # foot alone, or neither
+    N_("double"),
+    N_("right"),
+    N_("left"),
+    N_("air"),
     N_("Calibration"),
     N_("Stand by the slippers. The wizard tells you what to do at each step; the outputs "
        "pause while it runs."),

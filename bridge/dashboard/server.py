@@ -341,6 +341,11 @@ class _Handler(LimitedRequestHandler):
             return
         d = self.dashboard
         path = self.path.split("?", 1)[0]
+        # a refused setting is said in the page's language
+        with i18n.speaking(self._language()):
+            self._act(d, path, body)
+
+    def _act(self, d: Dashboard, path: str, body: Any) -> None:
         try:
             if path == "/api/settings":
                 self._json(d.settings.apply(body))

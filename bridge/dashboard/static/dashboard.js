@@ -29,6 +29,7 @@ function applyLanguage(data) {
   $("lang").value = data.language;
   for (const el of document.querySelectorAll("[data-i18n]")) el.textContent = t(el.dataset.i18n);
   showLink();
+  if (shownNote) settingsNote(...shownNote);
   if (snap) { updateText(snap); updateCalibration(snap.calibration); }
   for (const label of document.querySelectorAll("#tuning label[data-label]")) {
     label.textContent = t(label.dataset.label);
@@ -102,7 +103,7 @@ function updateText(s) {
   $("contact-l").textContent = rig ? (rig.contact.l ? t("down") : t("up")) : "-";
   $("heading").textContent = rig ? fmt(rig.heading, 1) : "-";
   $("travel").textContent = rig ? fmt(Math.hypot(rig.travel[0], rig.travel[1]), 2) : "-";
-  $("phase").textContent = rig ? rig.phase : "-";
+  $("phase").textContent = rig ? t(rig.phase) : "-";   // double, right, left, air
   const ax = s.axes || { vertical: 0, horizontal: 0, look_horizontal: 0, sink: "" };
   $("axes-sink").textContent = ax.sink ? t("to {sink}", { sink: ax.sink }) : t("(no locomotion output)");
   setAxis("ax-vertical", ax.vertical); setAxis("ax-horizontal", ax.horizontal);
@@ -153,7 +154,7 @@ function drawSlippers(s) {
     g.strokeRect(x0, top, w, h);
     g.fillStyle = "#8b94a3";
     g.font = "13px system-ui";
-    g.fillText(name + (down === null ? "" : down ? "  down" : "  up"), x0, top - 10);
+    g.fillText(name + (down === null ? "" : "  " + t(down ? "down" : "up")), x0, top - 10);
     if (cop) {
       const cx = x0 + w / 2 + cop[0] * w / 2, cy = top + h / 2 - cop[1] * h / 2;
       g.fillStyle = "#ffffff";
@@ -175,7 +176,7 @@ function drawTop(s) {
   const c = $("top"), g = c.getContext("2d");
   g.clearRect(0, 0, c.width, c.height);
   const rig = s.rig;
-  if (!rig) { g.fillStyle = "#8b94a3"; g.fillText("waiting for the estimate (stand still)", 20, 30); return; }
+  if (!rig) { g.fillStyle = "#8b94a3"; g.fillText(t("waiting for the estimate (stand still)"), 20, 30); return; }
   const scale = 120;                 // px per metre
   const [cx, cz] = rig.travel;
   const sx = (x) => c.width / 2 + (x - cx) * scale;
@@ -272,7 +273,8 @@ function updateCalibration(cal) {
 }
 
 async function post(path, body) {
-  const r = await fetch(path, { method: "POST", headers: { "Content-Type": "application/json" },
+  const r = await fetch(path + "?lang=" + encodeURIComponent(language),
+                        { method: "POST", headers: { "Content-Type": "application/json" },
                                 body: JSON.stringify(body || {}) });
   const data = await r.json();
   if (!r.ok) throw new Error(data.error || r.statusText);
@@ -332,15 +334,23 @@ async function loadSettings() {
       form.appendChild(label); form.appendChild(input);
     }
   }
-  $("settings-msg").textContent = t("config: {file}", { file: data.config_path });
+  settingsNote("config: {file}", { file: data.config_path });
+}
+
+let shownNote = null;     // the settings' note, said again when the language changes
+function settingsNote(message, args) {
+  shownNote = [message, args];
+  $("settings-msg").textContent = t(message, args);
 }
 
 function parseValue(input) {
   // what the user typed, or an Error that says why it is not a value
   const kind = input.dataset.kind, raw = input.value.trim();
-  const num = (t) => {
-    if (t === "" || !isFinite(Number(t))) throw new Error(input.name + ": '" + t + "' is not a number");
-    return Number(t);
+  const num = (x) => {
+    if (x === "" || !isFinite(Number(x))) {
+      throw new Error(t("{key}: '{value}' is not a number", { key: input.name, value: x }));
+    }
+    return Number(x);
   };
   if (kind === "list") return raw.split(",").map((x) => num(x.trim()));
   if (kind === "number") return num(raw);
@@ -363,9 +373,11 @@ async function applySetting(input, section, key) {
     const r = await post("/api/settings", { [section]: { [key]: parseValue(input) } });
     input.classList.remove("invalid");
     fillSettings(r.values, input);          // what another tab changed meanwhile
+    shownNote = null;
     $("settings-msg").textContent = t("applied: {key} (not saved yet)", { key: section + "." + key });
   } catch (e) {
     input.classList.add("invalid");
+    shownNote = null;
     $("settings-msg").textContent = e.message;
   }
 }
@@ -374,10 +386,11 @@ $("save").onclick = async () => {
   try {
     const r = await post("/api/settings/save");
     fillSettings(r.values, null);
+    shownNote = null;
     $("settings-msg").textContent = !r.saved.length ? t("nothing to save")
       : r.backup ? t("saved {keys} to {file} (old file: {backup})", { keys: r.saved.join(", "), file: r.config_path, backup: r.backup })
       : t("saved {keys} to {file}", { keys: r.saved.join(", "), file: r.config_path });
-  } catch (e) { $("settings-msg").textContent = e.message; }
+  } catch (e) { shownNote = null; $("settings-msg").textContent = e.message; }
 };
 
 // ---- the draw loop -----------------------------------------------------------------------------
