@@ -5,6 +5,8 @@
 
 Starts ``slipper-bridge demo --dashboard`` on a free port, waits until the person in the
 simulation walks, and photographs the page with Playwright driving the system's Chromium.
+Japanese needs a CJK font for Chromium to draw it (Debian: ``fonts-noto-cjk``); without one the
+page's words are boxes.
 """
 
 from __future__ import annotations
