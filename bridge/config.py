@@ -112,25 +112,25 @@ def _within(lo: float, hi: float, unit: str = ""):
 
 @dataclass(frozen=True)
 class SourceConfig:
-    url: str = opt("sim://tour", doc="sim://SCENARIO, replay://FILE.csv or a serial port")
-    calibration: str = opt("", doc="calibration file; empty: the one 'calibrate' writes "
-                                   "(serial slippers), a standing baseline (sim, replay)")
+    url: str = opt("sim://tour", doc=N_("sim://SCENARIO, replay://FILE.csv or a serial port"))
+    calibration: str = opt("", doc=N_("calibration file; empty: the one 'calibrate' writes "
+                                      "(serial slippers), a standing baseline (sim, replay)"))
 
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    mode: str = opt(DEFAULT_MODE, _one_of(*MODES), "paper (the paper's method as written) or "
-                    "improved (docs/algorithm.md)")
-    height_m: float = opt(1.70, _height, "your standing height")
+    mode: str = opt(DEFAULT_MODE, _one_of(*MODES),
+                    N_("paper (the paper's method as written) or improved (docs/algorithm.md)"))
+    height_m: float = opt(1.70, _height, N_("your standing height"))
     # the COG gains (eqs 1-6) as metres per one cell's standing load, so they suit any weight
     cog_xz_m_per_cell: float = opt(0.05, _within(0.001, 1.0, " m"),
-                                   "COG x/z (AllG, G) per one cell's standing load")
-    cog_y_m_per_cell: float = opt(0.10, _within(0.001, 1.0, " m"), "COG y, likewise")
-    waist_gain: list = opt([1.0, 1.0, 1.0], _gains3, "WG, eq 7")  # noqa: RUF009
-    foot_step_gain: list = opt([10.0, 1.0, 10.0], _gains3, "FG, eqs 8-11")  # noqa: RUF009
-    ma_window_frames: int = opt(100, _within(1, 1000), "eq 7's moving average, frames")
-    theta_max_deg: float = opt(90.0, _within(1, 180, " deg"), "eq 16's largest turn")
-    stance_width_m: float = opt(0.20, _within(0.05, 0.6, " m"), "between the feet at rest")
+                                   N_("COG x/z (AllG, G) per one cell's standing load"))
+    cog_y_m_per_cell: float = opt(0.10, _within(0.001, 1.0, " m"), N_("COG y, likewise"))
+    waist_gain: list = opt([1.0, 1.0, 1.0], _gains3, N_("WG, eq 7"))  # noqa: RUF009
+    foot_step_gain: list = opt([10.0, 1.0, 10.0], _gains3, N_("FG, eqs 8-11"))  # noqa: RUF009
+    ma_window_frames: int = opt(100, _within(1, 1000), N_("eq 7's moving average, frames"))
+    theta_max_deg: float = opt(90.0, _within(1, 180, " deg"), N_("eq 16's largest turn"))
+    stance_width_m: float = opt(0.20, _within(0.05, 0.6, " m"), N_("between the feet at rest"))
     max_foot_lift_m: float = opt(0.25, _within(0.0, 1.0, " m"))
 
     def param_overrides(self) -> dict[str, Any]:
@@ -147,17 +147,18 @@ class EstimatorConfig:
 @dataclass(frozen=True)
 class VRChatConfig:
     enabled: bool = opt(True)
-    trackers: bool = opt(True, doc="send OSC trackers (false: locomotion input only, e.g. "
-                                   "with SteamVR trackers through VMT)")
-    host: str = opt("", doc="empty: find VRChat with OSCQuery, else 127.0.0.1")
-    port: int = opt(0, _port_or_default, "0: 9000, or the port OSCQuery finds VRChat on; another "
-                    "port is kept even then (VRChat advertises 9000 after --osc moved it)")
+    trackers: bool = opt(True, doc=N_("send OSC trackers (false: locomotion input only, e.g. "
+                                      "with SteamVR trackers through VMT)"))
+    host: str = opt("", doc=N_("empty: find VRChat with OSCQuery, else 127.0.0.1"))
+    port: int = opt(0, _port_or_default, N_(
+        "0: 9000, or the port OSCQuery finds VRChat on; another port is kept even then (VRChat "
+        "advertises 9000 after --osc moved it)"))
     mode: str = opt("input", _one_of("input", "travel"))
-    rate_hz: float = opt(0.0, _non_negative, "0: every frame")
+    rate_hz: float = opt(0.0, _non_negative, N_("0: every frame"))
     head_yaw: str = opt("snap", _one_of("snap", "stream", "off"))
-    tracker_ids: list = opt([1, 2, 3], _tracker_ids, "hip, left foot, right foot")  # noqa: RUF009 - opt() returns a field with a factory
+    tracker_ids: list = opt([1, 2, 3], _tracker_ids, N_("hip, left foot, right foot"))  # noqa: RUF009 - opt() returns a field with a factory
     foot_tracker_height_m: float = opt(0.08, _non_negative)
-    head_offset_m: list = opt([0.0, -0.10, -0.08], _vector3, "headset -> head-bone root")  # noqa: RUF009
+    head_offset_m: list = opt([0.0, -0.10, -0.08], _vector3, N_("headset -> head-bone root"))  # noqa: RUF009
 
 
 def _vmt_indices(v: list) -> str | None:
@@ -170,28 +171,28 @@ def _vmt_indices(v: list) -> str | None:
 
 @dataclass(frozen=True)
 class VMTConfig:
-    enabled: bool = opt(False, doc="SteamVR trackers through Virtual Motion Tracker")
+    enabled: bool = opt(False, doc=N_("SteamVR trackers through Virtual Motion Tracker"))
     host: str = opt("127.0.0.1")
     port: int = opt(39570, _port)
-    indices: list = opt([0, 1, 2], _vmt_indices, "hip, left foot, right foot")  # noqa: RUF009
+    indices: list = opt([0, 1, 2], _vmt_indices, N_("hip, left foot, right foot"))  # noqa: RUF009
     enable: int = opt(1, lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
-                      "1 tracker, 7 VIVE-tracker compatible, 2/3/5/6 controllers")
-    frame: str = opt("unity", _one_of("unity", "driver"), "/VMT/Room/Unity or /VMT/Room/Driver")
-    listen_port: int = opt(0, _port_or_zero, "0: do not listen (VMT Manager needs 39571, "
-                                              "where the driver reports); a port: read the "
-                                              "driver's status there")
-    rate_hz: float = opt(0.0, _non_negative, "0: every frame")
+                      N_("1 tracker, 7 VIVE-tracker compatible, 2/3/5/6 controllers"))
+    frame: str = opt("unity", _one_of("unity", "driver"), N_("/VMT/Room/Unity or /VMT/Room/Driver"))
+    listen_port: int = opt(0, _port_or_zero, N_("0: do not listen (VMT Manager needs 39571, "
+                                                 "where the driver reports); a port: read the "
+                                                 "driver's status there"))
+    rate_hz: float = opt(0.0, _non_negative, N_("0: every frame"))
 
 
 @dataclass(frozen=True)
 class VMCConfig:
-    enabled: bool = opt(False, doc="VMC protocol for VTuber and avatar tools")
+    enabled: bool = opt(False, doc=N_("VMC protocol for VTuber and avatar tools"))
     host: str = opt("127.0.0.1")
-    port: int = opt(0, _port_or_zero, "0: 39540 for a performer, 39539 for a marionette")
+    port: int = opt(0, _port_or_zero, N_("0: 39540 for a performer, 39539 for a marionette"))
     target: str = opt("performer", _one_of("performer", "marionette"))
     rate_hz: float = opt(60.0, _non_negative)
-    feet_bones: bool = opt(False, doc="marionette: also send the feet's rotations (legs not "
-                                      "solved, see docs/platforms.md)")
+    feet_bones: bool = opt(False, doc=N_("marionette: also send the feet's rotations (legs not "
+                                         "solved, see docs/platforms.md)"))
 
 
 @dataclass(frozen=True)
@@ -213,36 +214,36 @@ class LocomotionConfig:
 @dataclass(frozen=True)
 class PosesConfig:
     openvr: str = opt("auto", _one_of("auto", "on", "off"),
-                      "SteamVR headset/controllers: auto = when the openvr package is there")
-    vrchat: bool = opt(True, doc="VRChat's own pose output (/tracking/vrsystem)")
-    stale_s: float = opt(0.5, _positive, "a pose older than this is dropped")
+                      N_("SteamVR headset/controllers: auto = when the openvr package is there"))
+    vrchat: bool = opt(True, doc=N_("VRChat's own pose output (/tracking/vrsystem)"))
+    stale_s: float = opt(0.5, _positive, N_("a pose older than this is dropped"))
 
 
 @dataclass(frozen=True)
 class OscQueryConfig:
     enabled: bool = opt(True)
     interfaces: str = opt("all", _one_of("loopback", "all"),
-                          "all: announce on this PC's networks too, with its local-network "
-                          "address (VRChat's mDNS does not hear loopback); loopback: only here")
-    address: str = opt("", _ipv4_or_empty, "the local-network address to announce; empty: "
-                                           "the default route's")
-    receive_port: int = opt(0, _port_or_zero, "0: any free port with OSCQuery, 9001 without")
-    receive_host: str = opt("127.0.0.1", doc="where our OSC port listens; a Quest running "
-                                             "VRChat on its own needs this PC's LAN address")
+                          N_("all: announce on this PC's networks too, with its local-network "
+                             "address (VRChat's mDNS does not hear loopback); loopback: only here"))
+    address: str = opt("", _ipv4_or_empty, N_("the local-network address to announce; empty: "
+                                              "the default route's"))
+    receive_port: int = opt(0, _port_or_zero, N_("0: any free port with OSCQuery, 9001 without"))
+    receive_host: str = opt("127.0.0.1", doc=N_("where our OSC port listens; a Quest running "
+                                                "VRChat on its own needs this PC's LAN address"))
     discovery_wait_s: float = opt(1.0, _non_negative)
 
 
 @dataclass(frozen=True)
 class DashboardConfig:
-    enabled: bool = opt(True, doc="serve the live dashboard on 127.0.0.1 (only this machine)")
+    enabled: bool = opt(True, doc=N_("serve the live dashboard on 127.0.0.1 (only this machine)"))
     port: int = opt(8765, _port)
 
 
 @dataclass(frozen=True)
 class UiConfig:
     language: str = opt(AUTO, _one_of(AUTO, *LANGUAGES),
-                        "auto: the system's (Windows' display language, LANG elsewhere); "
-                        "en or ja")
+                        N_("auto: the system's (Windows' display language, LANG elsewhere); "
+                           "en or ja"))
 
 
 @dataclass(frozen=True)
@@ -522,7 +523,7 @@ def resolve(file: str | Path | None, flags: dict[str, dict[str, Any]] | None = N
 def to_toml(cfg: Config) -> str:
     """The configuration as a TOML file (``config show``, ``config init``), with each key's
     one-line doc as a comment."""
-    lines = ["# slipper-bridge configuration (docs/configuration.md)",
+    lines = ["# " + _("slipper-bridge configuration (docs/configuration.md)"),
              f"version = {CONFIG_VERSION}"]
     for name in _SECTION_TYPES:
         lines.append("")
@@ -531,7 +532,7 @@ def to_toml(cfg: Config) -> str:
         for f in fields(section):
             value = getattr(section, f.name)
             doc = f.metadata.get("doc", "")
-            lines.append(f"{f.name} = {_toml_value(value)}" + (f"    # {doc}" if doc else ""))
+            lines.append(f"{f.name} = {_toml_value(value)}" + (f"    # {_(doc)}" if doc else ""))
     for e in cfg.endpoints:
         lines += ["", f"[[{SINKS_TABLE}.{ENDPOINT}]]", f"name = {_toml_value(e.name)}",
                   f"host = {_toml_value(e.host)}", f"port = {e.port}",

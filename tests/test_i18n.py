@@ -329,3 +329,18 @@ def test_a_wrong_source_is_one_line_in_either_language(tmp_path, source, english
                  lang, tmp_path)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert want in r.stderr, r.stderr
+
+
+def test_config_init_comments_the_file_in_japanese_and_it_loads(tmp_path):
+    from dataclasses import replace
+
+    from bridge.config import defaults, load_config
+
+    path = tmp_path / "config.toml"
+    r = _cli(["config", "init", "--config", str(path)], "ja_JP.UTF-8", tmp_path)
+    assert r.returncode == 0, r.stderr
+    text = path.read_text(encoding="utf-8")
+    assert text.startswith("# slipper-bridge の設定（docs/configuration.md）\n")
+    assert 'height_m = 1.7    # 立ったときの身長' in text
+    # the comments are only comments
+    assert replace(load_config(path), path="") == defaults()
