@@ -265,6 +265,25 @@ def test_the_calibration_wizard_runs_through_the_api(bridge):
     assert bridge.state()["state"] == "running"
 
 
+def test_the_wizard_speaks_each_pages_language(bridge):
+    # an English bridge, the wizard under way: a Japanese page reads its step in Japanese
+    _wait(lambda: bridge.session.service.estimator is not None, what="the estimator")
+    assert bridge.request("POST", "/api/calibration/start", {"walk": False})[0] == 200
+
+    def during(lang: str) -> dict | None:
+        c = json.loads(bridge.request("GET", f"/api/state?lang={lang}")[2])["calibration"]
+        return c if c["active"] and c["step"] == "stand" else None
+
+    ja = _wait(lambda: during("ja"), timeout_s=20, what="the stand step")
+    en = _wait(lambda: during("en"), timeout_s=20, what="the stand step")
+    assert ja["instruction"] == ("両方のスリッパに乗り、両足に均等に体重をかけて静かに"
+                                 "立ってください。")
+    assert en["instruction"] == "Stand still on both slippers, weight even on both feet."
+    assert ja["line"].startswith("[1/3] ") and not ja["line"].isascii()
+    assert en["line"].startswith("[1/3] stand") and en["line"].isascii()
+    bridge.request("POST", "/api/calibration/cancel")
+
+
 def test_a_taken_port_is_a_warning_not_a_failed_start(bridge):
     cfg = with_overrides(defaults(), dashboard={"port": bridge.port})
     assert start_dashboard(bridge.session, cfg, config_path=bridge.config_path,

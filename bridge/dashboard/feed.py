@@ -17,9 +17,11 @@ import math
 import threading
 import time
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from bridge import i18n
+from bridge.calibration.capture import PHASE_DONE
 from bridge.estimator.stance import centre_of_pressure
 from bridge.health import NO_FRAMES_AFTER_S, assess
 from bridge.sinks.status import StatusLine
@@ -179,6 +181,10 @@ def _calibration(service: Service) -> dict[str, Any]:
         return {"active": False, "last": service.last_calibration,
                 "complete": service.last_calibration_ok, "needed": service.needs_calibration}
     st = live.status
+    if st.phase != PHASE_DONE:
+        # said again here, in the language this snapshot speaks (the status was made in the
+        # bridge's own)
+        st = replace(st, instruction=live.capture.instruction(st.step))
     return {"active": True, "steps": list(live.capture.steps), "step": st.step,
             "index": st.step_index, "count": st.step_count,
             "phase": st.phase, "instruction": st.instruction,
