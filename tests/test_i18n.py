@@ -344,3 +344,20 @@ def test_config_init_comments_the_file_in_japanese_and_it_loads(tmp_path):
     assert 'height_m = 1.7    # 立ったときの身長' in text
     # the comments are only comments
     assert replace(load_config(path), path="") == defaults()
+
+
+def test_the_steamvr_poses_state_is_japanese():
+    # what the status line and the dashboard show for the headset's poses
+    from bridge.sources.openvr_poses import OpenVRPoses
+
+    i18n.set_language("ja")
+    try:
+        missing = OpenVRPoses(openvr=None).status()
+    finally:
+        i18n.set_language("en")
+    # before the first poll: the package is missing, or the connection is still to come
+    assert missing in ("openvr パッケージが入っていません: pip install 'slipper-bridge[openvr]'",
+                       "SteamVR に接続しています"), missing
+    assert OpenVRPoses(openvr=None).status() in (
+        "the openvr package is not installed: pip install 'slipper-bridge[openvr]'",
+        "connecting to SteamVR")

@@ -23,11 +23,16 @@ from types import ModuleType
 
 from bridge.estimator.rig import TrackedPoses
 from bridge.geometry import Pose, checked_pose
-from bridge.i18n import _
+from bridge.i18n import N_, _
 from bridge.protocols.openvr_frame import openvr_to_unity
 from bridge.sources.poses import NO_POSES, PoseSource
 
 log = logging.getLogger(__name__)
+# what the connection's end says (the log in English, the state in the user's language)
+QUIT = N_("SteamVR quit; the headset poses come back when it starts")
+STOPPED = N_("SteamVR stopped answering ({error}); retrying")
+NO_HEADSET = N_("no headset pose from SteamVR for {seconds:g} s (SteamVR closed or crashed?); "
+                "reconnecting")
 
 RETRY_S = 5.0
 NATIVE_NOISE = ("Unable to read VR Path Registry",)   # what OpenVR prints without SteamVR
@@ -105,8 +110,9 @@ class OpenVRPoses(PoseSource):
         self.vr_module = openvr
         self.retry_s = retry_s
         self.system = None
-        self.state = ("the openvr package is not installed: pip install 'slipper-bridge[openvr]'"
-                      if openvr is None else "connecting to SteamVR")
+        self.state = (_("the openvr package is not installed: pip install "
+                        "'slipper-bridge[openvr]'") if openvr is None
+                      else _("connecting to SteamVR"))
         self.connected = False
         self.connects = 0
         self.rejected = 0        # device poses SteamVR called valid that were not (NaN, zeros)
@@ -134,13 +140,15 @@ class OpenVRPoses(PoseSource):
             return
         self.connected = True
         self.connects += 1
-        self.state = "SteamVR connected"
+        self.state = _("SteamVR connected")
         # pyopenvr fills an array it is given; given None it passes OpenVR a count of 0
         self._poses = (vr.TrackedDevicePose_t * vr.k_unMaxTrackedDeviceCount)()
         self._hmd_seen = now_s
         log.info("SteamVR connected")
 
-    def _disconnect(self, why: str) -> None:
+    def _disconnect(self, why: str, said: str | None = None) -> None:
+        """Drop the connection; ``why`` goes to the log (English), ``said`` (its translation,
+        else ``why``) to the state the user reads."""
         vr = self.vr_module
         self.connected = False
         self.system = None
@@ -148,7 +156,7 @@ class OpenVRPoses(PoseSource):
             vr.shutdown()  # type: ignore[union-attr]
         except Exception as e:
             log.debug("openvr.shutdown: %s", e)
-        self.state = why
+        self.state = why if said is None else said
         log.info("%s", why)
 
     # -- per tick -------------------------------------------------------------------------------
@@ -166,7 +174,7 @@ class OpenVRPoses(PoseSource):
                         system.acknowledgeQuit_Exiting()
                     except Exception as e:
                         log.debug("acknowledgeQuit_Exiting: %s", e)
-                    self._disconnect("SteamVR quit; the headset poses come back when it starts")
+                    self._disconnect(QUIT, _(QUIT))
                     self._next_try = now_s + self.retry_s
                     return NO_POSES
             system.getDeviceToAbsoluteTrackingPose(vr.TrackingUniverseStanding, 0.0,
@@ -178,19 +186,20 @@ class OpenVRPoses(PoseSource):
             poses = TrackedPoses(self._pose(vr.k_unTrackedDeviceIndex_Hmd), self._pose(left),
                                  self._pose(right))
         except Exception as e:      # the runtime went away under us
-            self._disconnect(f"SteamVR stopped answering ({type(e).__name__}); retrying")
+            self._disconnect(STOPPED.format(error=type(e).__name__),
+                             _(STOPPED).format(error=type(e).__name__))
             self._next_try = now_s + self.retry_s
             return NO_POSES
         if poses.head is not None:
             self._hmd_seen = now_s
-            self.state = "SteamVR connected"
+            self.state = _("SteamVR connected")
         elif now_s - self._hmd_seen > HMD_LOST_S:
-            self._disconnect(f"no headset pose from SteamVR for {HMD_LOST_S:g} s (SteamVR "
-                             "closed or crashed?); reconnecting")
+            self._disconnect(NO_HEADSET.format(seconds=HMD_LOST_S),
+                             _(NO_HEADSET).format(seconds=HMD_LOST_S))
             self._next_try = now_s
             return NO_POSES
         else:
-            self.state = "SteamVR connected, no headset pose"
+            self.state = _("SteamVR connected, no headset pose")
         return poses
 
     def _pose(self, index: int) -> Pose | None:
@@ -217,4 +226,4 @@ class OpenVRPoses(PoseSource):
 
     def close(self) -> None:
         if self.connected:
-            self._disconnect("closed")
+            self._disconnect("closed", _("closed"))
