@@ -340,10 +340,12 @@ def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
 
     port = cfg.oscquery.receive_port or (0 if cfg.oscquery.enabled else DEFAULT_RECEIVE_PORT)
     host = cfg.oscquery.receive_host
-    fix = ("choose another port with oscquery.receive_port (--vrchat-listen)"
-           + ("" if cfg.oscquery.enabled else ", or turn OSCQuery on to use any free one"))
+    fix = (_("choose another port with oscquery.receive_port (--vrchat-listen)")
+           if cfg.oscquery.enabled else
+           _("choose another port with oscquery.receive_port (--vrchat-listen), or turn OSCQuery "
+             "on to use any free one"))
     also = [lan.host] if lan.host is not None and not lan.open else []
-    receiver = OscReceiver(host, port, purpose="VRChat's pose output", fix=fix,
+    receiver = OscReceiver(host, port, purpose=_("VRChat's pose output"), fix=fix,
                            also_on=also, allow_also=lan.own)
     closers.append(receiver.close)
     receiver.start()

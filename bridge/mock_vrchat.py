@@ -106,8 +106,8 @@ class MockVRChat:
             self._listener = UdpListener(host, port, self.handle_datagram, "mock-vrchat",
                                          recv_buffer=RECEIVE_BUFFER_BYTES, clock=clock)
         except OSError as e:
-            raise OSError(e.errno, bind_failure(host, port, "udp", e, "choose another --port",
-                                                "the mock VRChat")) from None
+            raise OSError(e.errno, bind_failure(host, port, "udp", e, _("choose another --port"),
+                                                _("the mock VRChat"))) from None
         self.host, self.port = self._listener.host, self._listener.port
         warning = exposure_warning(_("the mock VRChat"), host, self.port, "--host")
         if warning:

@@ -361,3 +361,19 @@ def test_the_steamvr_poses_state_is_japanese():
     assert OpenVRPoses(openvr=None).status() in (
         "the openvr package is not installed: pip install 'slipper-bridge[openvr]'",
         "connecting to SteamVR")
+
+
+def test_a_taken_port_is_named_in_japanese(tmp_path):
+    # the first hour's likeliest clash: another OSC app on VRChat's output port
+    import socket
+
+    from tests.helpers import closed_udp_port
+
+    port = closed_udp_port()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as held:
+        held.bind(("127.0.0.1", port))
+        r = _cli(["run", "--source", "sim://stand", "--seconds", "1", "--no-oscquery",
+                  "--no-openvr", "--vrchat-listen", str(port)], "ja_JP.UTF-8", tmp_path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert f"127.0.0.1:{port} (UDP, VRChat の姿勢出力) で OSC を待ち受けできません: " in r.stderr
+    assert "が使っています" in r.stderr        # who holds it, as Linux can tell

@@ -33,6 +33,7 @@ from bridge import i18n
 from bridge.dashboard.feed import DashboardFeed
 from bridge.dashboard.settings import Settings
 from bridge.errors import ConfigError
+from bridge.i18n import N_, _
 from bridge.net.http_limits import LimitedRequestHandler, LocalHTTPServer
 from bridge.net.port_owner import bind_failure
 
@@ -106,8 +107,8 @@ class Dashboard:
         except OSError as e:
             self.feed.close()
             raise DashboardError(bind_failure(
-                HOST, port, "tcp", e, "set [dashboard] port or enabled = false",
-                lead="dashboard: cannot listen on")) from None
+                HOST, port, "tcp", e, _("set [dashboard] port or enabled = false"),
+                lead=N_("dashboard: cannot listen on {where}"))) from None
         self.httpd.daemon_threads = False      # server_close() waits for every handler
         self.port = self.httpd.server_address[1]
         self._thread = threading.Thread(target=self.httpd.serve_forever, name="dashboard",

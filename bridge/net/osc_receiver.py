@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 from pythonosc.osc_packet import OscPacket, ParseError
 
 from bridge.errors import ConfigError
+from bridge.i18n import N_, _
 from bridge.logs import Every
 from bridge.net.port_owner import bind_failure
 from bridge.net.udp_listener import LOG_EVERY_S, UdpListener
@@ -68,7 +69,7 @@ def parse(data: bytes) -> OscPacket:
 class OscReceiver:
     def __init__(self, host: str = "127.0.0.1", port: int = 0,
                  clock: Callable[[], float] = time.monotonic,
-                 purpose: str = "", fix: str = "choose another port",
+                 purpose: str = "", fix: str | None = None,
                  also_on: Sequence[str] = (), allow_also: Callable[[str], bool] | None = None
                  ) -> None:
         """Bind ``host:port`` now; a taken port is a ConfigError naming the port, ``purpose``
@@ -89,8 +90,11 @@ class OscReceiver:
             for listener in self._listeners:
                 listener.close()
             where = also_on[len(self._listeners) - 1] if self._listeners else host
-            raise ConfigError(bind_failure(where, port, "udp", e, fix, purpose,
-                                           lead="cannot listen for OSC on")) from None
+            raise ConfigError(bind_failure(where, port, "udp", e,
+                                           _("choose another port") if fix is None else fix,
+                                           purpose,
+                                           lead=N_("cannot listen for OSC on {where}"))
+                              ) from None
         self.host, self.port = self._listener.host, self._listener.port
         self.also_on = tuple(also_on)
         self.queue: collections.deque[tuple[float, str, tuple]] = collections.deque(

@@ -36,6 +36,7 @@ from typing import Any
 from urllib.parse import unquote, urlsplit
 
 from bridge.errors import ConfigError
+from bridge.i18n import N_, _
 from bridge.net.http_limits import LimitedRequestHandler, LocalHTTPServer
 from bridge.net.port_owner import bind_failure
 
@@ -165,9 +166,9 @@ def _zeroconf(interfaces: str):  # -> zeroconf.Zeroconf (imported lazily)
         return Zeroconf(interfaces=choice, ip_version=IPVersion.V4Only)
     except OSError as e:
         raise ConfigError(bind_failure(
-            "0.0.0.0", MDNS_PORT, "udp", e, "set oscquery.enabled = false and give VRChat's "
-            "address with sinks.vrchat.host", "OSCQuery discovery",
-            lead="cannot listen for mDNS on")) from None
+            "0.0.0.0", MDNS_PORT, "udp", e, _("set oscquery.enabled = false and give VRChat's "
+                                              "address with sinks.vrchat.host"),
+            _("OSCQuery discovery"), lead=N_("cannot listen for mDNS on {where}"))) from None
 
 
 class Mdns:
@@ -217,9 +218,10 @@ class OscQueryAdvertiser:
                 for done in self._servers:
                     done.server_close()
                 raise ConfigError(bind_failure(host, http_port, "tcp", e,
-                                               "choose another port (0: any free one)",
-                                               "the OSCQuery tree",
-                                               lead="cannot serve OSCQuery on")) from None
+                                               _("choose another port (0: any free one)"),
+                                               _("the OSCQuery tree"),
+                                               lead=N_("cannot serve OSCQuery on {where}"))
+                                  ) from None
             server.tree, server.host_info = tree, host_info
             if host != LOOPBACK:
                 server.allow = allow

@@ -15,6 +15,8 @@ import socket
 import sys
 from pathlib import Path
 
+from bridge.i18n import N_, _
+
 PROC = Path("/proc")
 TCP_LISTEN = "0A"                 # the st column of /proc/net/tcp for a listening socket
 MAX_CMDLINE = 60                  # characters of the holder's command line shown
@@ -24,15 +26,15 @@ WSAEADDRNOTAVAIL = 10049
 
 # who usually holds a port we may want
 KNOWN_PORTS = {
-    9000: "9000 is VRChat's OSC input: VRChat or a mock VRChat listens there",
-    9001: "9001 is where VRChat sends its OSC output: another OSC app reading VRChat (an OSC "
-          "router, VRCOSC, a face-tracking or chatbox tool) may be holding it",
-    39570: "39570 is the VMT driver's own port (SteamVR with VMT holds it)",
-    39571: "39571 is VMT's status port: VMT Manager listens there while it is open",
-    39539: "39539 is the VMC marionette port: a VTuber app may be holding it",
-    39540: "39540 is the VMC performer port: a tracking app may be holding it",
-    5353: "5353 is mDNS: Bonjour, avahi or a browser may be holding it",
-    8765: "8765 is the dashboard's port: another slipper-bridge may be running",
+    9000: N_("9000 is VRChat's OSC input: VRChat or a mock VRChat listens there"),
+    9001: N_("9001 is where VRChat sends its OSC output: another OSC app reading VRChat (an OSC "
+             "router, VRCOSC, a face-tracking or chatbox tool) may be holding it"),
+    39570: N_("39570 is the VMT driver's own port (SteamVR with VMT holds it)"),
+    39571: N_("39571 is VMT's status port: VMT Manager listens there while it is open"),
+    39539: N_("39539 is the VMC marionette port: a VTuber app may be holding it"),
+    39540: N_("39540 is the VMC performer port: a tracking app may be holding it"),
+    5353: N_("5353 is mDNS: Bonjour, avahi or a browser may be holding it"),
+    8765: N_("8765 is the dashboard's port: another slipper-bridge may be running"),
 }
 
 
@@ -74,7 +76,7 @@ def _describe(pid: str) -> str:
     if len(cmd) > MAX_CMDLINE:
         cmd = cmd[: MAX_CMDLINE - 3] + "..."
     who = f"{name} (pid {pid}: {cmd})" if cmd else f"{name} (pid {pid})"
-    return f"this very process, {who}" if pid == str(os.getpid()) else who
+    return _("this very process, {who}").format(who=who) if pid == str(os.getpid()) else who
 
 
 def linux_owners(port: int, proto: str = "udp") -> list[str] | None:
@@ -107,13 +109,13 @@ def linux_owners(port: int, proto: str = "udp") -> list[str] | None:
 def finder_hint(port: int, proto: str = "udp", platform: str = sys.platform) -> str:
     """The command that shows which program holds ``port`` on this platform."""
     if platform == "win32":
-        return (f"`netstat -ano -p {proto.upper()} | findstr :{port}` shows which (the last "
-                "column is the PID; Task Manager's Details tab names it)")
+        return _("{command} shows which (the last column is the PID; Task Manager's Details tab "
+                 "names it)").format(command=f"`netstat -ano -p {proto.upper()} | findstr :{port}`")
     if platform == "darwin":
         flag = f"-iUDP:{port}" if proto == "udp" else f"-iTCP:{port} -sTCP:LISTEN"
-        return f"`lsof -nP {flag}` shows which"
+        return _("{command} shows which").format(command=f"`lsof -nP {flag}`")
     flags = "-lunp" if proto == "udp" else "-ltnp"
-    return f"`sudo ss {flags} 'sport = :{port}'` shows which"
+    return _("{command} shows which").format(command=f"`sudo ss {flags} 'sport = :{port}'`")
 
 
 def holder(port: int, proto: str = "udp", platform: str = sys.platform) -> str:
@@ -122,15 +124,15 @@ def holder(port: int, proto: str = "udp", platform: str = sys.platform) -> str:
     owners = linux_owners(port, proto) if platform.startswith("linux") else None
     known = KNOWN_PORTS.get(port)
     if owners:
-        return "held by " + ", ".join(owners[:3])
+        return _("held by {owners}").format(owners=", ".join(owners[:3]))
     parts = []
     if owners is not None:
-        parts.append("held by a process of another user")
+        parts.append(_("held by a process of another user"))
     elif known is None:
-        parts.append("another program holds it (another OSC app, e.g. VRChat's OSC router or "
-                     "VMT Manager, or another slipper-bridge?)")
+        parts.append(_("another program holds it (another OSC app, e.g. VRChat's OSC router or "
+                       "VMT Manager, or another slipper-bridge?)"))
     if known is not None:
-        parts.append(known)
+        parts.append(_(known))
     parts.append(finder_hint(port, proto, platform))
     return "; ".join(parts)
 
@@ -145,28 +147,31 @@ def _win_denied(e: OSError) -> bool:
     return getattr(e, "winerror", None) == WSAEACCES
 
 
+LISTEN_ON = N_("cannot listen on {where}")
+
+
 def bind_failure(host: str, port: int, proto: str, error: OSError, fix: str, purpose: str = "",
-                 lead: str = "cannot listen on", platform: str = sys.platform) -> str:
+                 lead: str = LISTEN_ON, platform: str = sys.platform) -> str:
     """One line for a failed bind of ``host:port``: what it was for, why, who holds it, and
     ``fix``, e.g. "cannot listen for OSC on 127.0.0.1:9001 (UDP, VRChat's pose output):
-    Address already in use; held by python3 (pid 12: ...); choose another port" (``lead`` is
-    the words before the address)."""
+    Address already in use; held by python3 (pid 12: ...); choose another port". ``lead`` is
+    an N_-marked sentence around ``{where}``; ``fix`` and ``purpose`` come translated."""
     reason = error.strerror or str(error)
     where = f"{host}:{port} ({proto.upper()}{', ' + purpose if purpose else ''})"
+    head = _(lead).format(where=where)
     if isinstance(error, socket.gaierror):
         # the name does not resolve: no port would help
-        return (f"{lead} {where}: {host!r} is an unknown host name; give an address of this "
-                "machine (127.0.0.1, or its network address)")
+        return f"{head}: " + _("{host} is an unknown host name; give an address of this machine "
+                               "(127.0.0.1, or its network address)").format(host=repr(host))
     if error.errno in (errno.EADDRNOTAVAIL, WSAEADDRNOTAVAIL):
-        why = f"{host} is not an address of this machine"
+        why = _("{host} is not an address of this machine").format(host=host)
     elif _in_use(error) and port:
         why = holder(port, proto, platform)
         if _win_denied(error):
-            why += (f"; or Windows reserves the port (`netsh int ipv4 show excludedportrange "
-                    f"protocol={proto}`)")
+            why += "; " + _("or Windows reserves the port ({command})").format(
+                command=f"`netsh int ipv4 show excludedportrange protocol={proto}`")
     elif error.errno == errno.EACCES:
-        why = "the system does not let this user open it (a port below 1024 needs root)"
+        why = _("the system does not let this user open it (a port below 1024 needs root)")
     else:
         why = ""
-    return f"{lead} {where}: {reason}" + (f"; {why}" if why else "") + (
-        f"; {fix}" if fix else "")
+    return f"{head}: {reason}" + (f"; {why}" if why else "") + (f"; {fix}" if fix else "")

@@ -69,8 +69,8 @@ class VMTSink(Sink):
         if listen_port is not None:
             try:
                 self.receiver = OscReceiver(
-                    "127.0.0.1", listen_port, clock=clock, purpose="the VMT driver's status",
-                    fix="set sinks.vmt.listen_port (0: do not listen)").start()
+                    "127.0.0.1", listen_port, clock=clock, purpose=_("the VMT driver's status"),
+                    fix=_("set sinks.vmt.listen_port (0: do not listen)")).start()
             except Exception as e:
                 # VMT Manager listens on 39571 too while it is open: run without the status
                 self.listen_note = str(e)
