@@ -201,7 +201,7 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                     if keep_port is None:
                         port = found[1]
             if host is None:
-                host, note = DEFAULT_HOST, _("default")
+                host, note = DEFAULT_HOST, N_("default")
             vrchat = VRChatSink(
                 host, port, mode=cfg.vrchat.mode, rate_hz=cfg.vrchat.rate_hz or None,
                 height_m=cfg.estimator.height_m, head_yaw=cfg.vrchat.head_yaw,
@@ -215,7 +215,7 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             notes.append((_("VRChat OSC -> {target} ({note}), {mode} mode")
                           if cfg.vrchat.trackers else
                           _("VRChat OSC -> {target} ({note}), {mode} mode, locomotion only"))
-                         .format(target=f"{host}:{port}", note=note, mode=cfg.vrchat.mode))
+                         .format(target=f"{host}:{port}", note=_(note), mode=cfg.vrchat.mode))
         sinks += _more_sinks(cfg, closers, notes)
         service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
                           height_m=cfg.estimator.height_m, pose_sources=pose_sources,
@@ -247,7 +247,7 @@ def _vrchat_target(cfg: Config, explicit: tuple[str, int] | None, note: str
         return explicit[0], explicit[1], note
     port = cfg.vrchat.port or DEFAULT_SEND_PORT
     if cfg.vrchat.host:
-        return cfg.vrchat.host, port, _("config")
+        return cfg.vrchat.host, port, N_("config")
     return None, port, ""
 
 

@@ -613,7 +613,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 return ""
 
         session = build_session(cfg, vrchat_target=("127.0.0.1", mock.port),
-                                vrchat_note=_("the demo's mock VRChat"), extra_sinks=[DemoView()])
+                                vrchat_note=N_("the demo's mock VRChat"), extra_sinks=[DemoView()])
         session.status.enabled = False
         service = session.service
         # from here a signal stops the service, which closes the session (as in cmd_run)

@@ -84,7 +84,8 @@ class VRChatSink(Sink):
                  foot_tracker_height_m: float = FOOT_TRACKER_HEIGHT_M,
                  head_offset_m: tuple[float, float, float] = HMD_TO_HEAD_ROOT_M,
                  send_trackers: bool = True,
-                 target_note: str = "", clock: Callable[[], float] = time.monotonic) -> None:
+                 target_note: str = "",  # where the target came from: N_-marked, or said
+                 clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__(rate_hz, clock)
         if mode not in MODES:
             raise ValueError(f"VRChat mode must be one of {', '.join(MODES)}")
@@ -281,7 +282,8 @@ class VRChatSink(Sink):
         self._align_left = ALIGN_REPEATS
 
     def state(self) -> str:
-        note = f" ({self.target_note})" if self.target_note else ""
+        # a note marked N_ (config, default) in the language of whoever reads the state
+        note = f" ({_(self.target_note)})" if self.target_note else ""
         s = f"-> {self.target}{note} {self.rate_out_hz:.0f}/s"
         if self.mode == MODE_INPUT:
             a = self.axes
