@@ -38,6 +38,8 @@ _language = SOURCE_LANGUAGE
 # one thread speaking another language for a while (the dashboard's snapshot for a page in the
 # browser's language): ``speaking``
 _local = threading.local()
+_speaking = 0               # blocks in ``speaking`` now, any thread: 0 keeps ``_`` at its cost
+_speaking_lock = threading.Lock()
 
 
 def locale_dir() -> str:
@@ -126,22 +128,33 @@ def language() -> str:
 def speaking(lang: str) -> Iterator[None]:
     """Within the block, this thread's ``_`` and ``ngettext`` speak ``lang`` (one of
     ``LANGUAGES``); other threads and the rest of the program keep the user's language."""
+    global _speaking
     before = getattr(_local, "translations", None)
     _local.translations = translations(lang)
+    with _speaking_lock:
+        _speaking += 1
     try:
         yield
     finally:
         _local.translations = before
+        with _speaking_lock:
+            _speaking -= 1
+
+
+def _current() -> _gettext.NullTranslations:
+    if _speaking:
+        return getattr(_local, "translations", None) or _translations
+    return _translations
 
 
 def _(message: str) -> str:
     """``message`` in the user's language."""
-    return (getattr(_local, "translations", None) or _translations).gettext(message)
+    return _current().gettext(message)
 
 
 def ngettext(singular: str, plural: str, n: int) -> str:
     """The form of a counted message that suits ``n``, in the user's language."""
-    return (getattr(_local, "translations", None) or _translations).ngettext(singular, plural, n)
+    return _current().ngettext(singular, plural, n)
 
 
 def N_(message: str) -> str:

@@ -64,6 +64,9 @@ class DashboardFeed:
         self._next = max(self._next + self.period_s, now - self.period_s / 2)
         data = {}
         for lang in sorted(set(self.languages())):
+            if lang == i18n.language():     # the user's own: no need to speak another
+                data[lang] = json.dumps(snapshot(service, now), separators=(",", ":")).encode()
+                continue
             with i18n.speaking(lang):
                 data[lang] = json.dumps(snapshot(service, now), separators=(",", ":")).encode()
         with self._cond:
