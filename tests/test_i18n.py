@@ -377,3 +377,27 @@ def test_a_taken_port_is_named_in_japanese(tmp_path):
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert f"127.0.0.1:{port} (UDP, VRChat の姿勢出力) で OSC を待ち受けできません: " in r.stderr
     assert "が使っています" in r.stderr        # who holds it, as Linux can tell
+
+
+def test_speaking_another_language_is_one_threads_own():
+    # the dashboard builds a Japanese page's snapshot in the tick thread while the tray and
+    # the status line go on in the user's English
+    import threading
+
+    inside, outside = threading.Event(), threading.Event()
+    seen: dict[str, str] = {}
+
+    def page() -> None:
+        with i18n.speaking("ja"):
+            seen["page"] = i18n._("running")
+            inside.set()
+            outside.wait(5)
+        seen["page after"] = i18n._("running")
+
+    t = threading.Thread(target=page)
+    t.start()
+    assert inside.wait(5)
+    seen["other thread"] = i18n._("running")
+    outside.set()
+    t.join(5)
+    assert seen == {"page": "動作中", "other thread": "running", "page after": "running"}
