@@ -97,8 +97,11 @@ class Service:
         self._head_offset = Pose(tuple(float(v) for v in head_offset_m))  # type: ignore[arg-type]
         self._head_last_seen: float | None = None
         # Other threads reach the tick only through this queue: a command name, or a callable
-        # run inside the tick (e.g. OSCQuery found VRChat: retarget the sink).
-        self.commands: queue.Queue[Command] = queue.Queue()
+        # run inside the tick (e.g. OSCQuery found VRChat: retarget the sink). A SimpleQueue,
+        # whose put is reentrant: Ctrl-C's handler calls ``stop`` in the main thread, which may
+        # be inside the tick's own get at that moment. A Queue's lock then deadlocked the stop
+        # (a CI run hung 30 s on a Ctrl-C).
+        self.commands: queue.SimpleQueue[Command] = queue.SimpleQueue()
         self.paused = False
         self.calibrating: LiveCalibration | None = None
         self.last_calibration = ""      # how the last live calibration ended, for the status

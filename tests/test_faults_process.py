@@ -171,3 +171,42 @@ def test_a_signal_during_start_up_closes_what_was_opened(tmp_path, isolated_conf
         assert rc == EXIT_INTERRUPTED, (rc, err)
         assert err.strip() == "interrupted; nothing more was written"
         assert mock.packets == 0 and vmt.packets == 0
+
+
+STOP_IN_A_HANDLER = """
+import os, signal, sys, threading, time
+from bridge.service import Service
+from bridge.sources import open_source
+from bridge.calibration.model import Calibration
+
+svc = Service(open_source("sim://stand?paced=0"), [], Calibration.from_standing([8.8] * 8))
+signal.signal(signal.SIGUSR1, lambda *_a: svc.stop())
+stop = threading.Event()
+
+def pester():
+    while not stop.is_set():
+        os.kill(os.getpid(), signal.SIGUSR1)
+        time.sleep(0.0005)
+
+t = threading.Thread(target=pester, daemon=True)
+t.start()
+end = time.monotonic() + 1.0
+n = 0
+while time.monotonic() < end:
+    svc._drain_commands()       # the tick's own get, as each tick begins
+    n += 1
+stop.set()
+print("drained", n)
+"""
+
+
+def test_a_stop_asked_in_a_signal_handler_never_waits_for_the_tick():
+    """Ctrl-C's handler calls ``stop`` in the main thread, which may be in the middle of the
+    tick's own take from the command queue at that moment. A queue with a lock deadlocked there
+    (a CI run's Ctrl-C hung for 30 s). Here the main thread does nothing but take commands while
+    another thread signals it every half millisecond for a second. The old queue failed within
+    that second every time it was tried: its lock, re-entered by the handlers, ended the
+    process in a RecursionError (in CI, the one signal of a Ctrl-C deadlocked it instead)."""
+    r = subprocess.run([sys.executable, "-c", STOP_IN_A_HANDLER], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 0 and r.stdout.startswith("drained "), r.stderr
