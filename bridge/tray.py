@@ -79,6 +79,9 @@ class TrayApp:
         self.notice = ""                       # the last action's problem, shown in the menu
         self.changed = threading.Event()       # set when the snapshot or the notice changes
         self.stopping = threading.Event()
+        # Ctrl-C or SIGTERM asked to quit (``ask_quit``): a plain flag, since a signal handler
+        # must take no lock (it runs in the main thread, which may hold one at that moment)
+        self.quit_asked = False
         self.has_menu = True                   # False: the backend only runs the default entry
         self.service_error: str | None = None
         self._next_snapshot = 0.0
@@ -188,6 +191,10 @@ class TrayApp:
             self.notice = str(e)
             log.error("%s", e)
         self.changed.set()
+
+    def ask_quit(self) -> None:
+        """Quit, from a signal handler: the loops that drive the tray see it within 0.5 s."""
+        self.quit_asked = True
 
     def quit(self) -> None:
         """Stop the service (sinks zero VRChat's axes and disable VMT's trackers on close).
@@ -483,6 +490,9 @@ def drive_icon(app: TrayApp, icon: Any, seconds: float | None = None) -> None:
         state, title, structure = None, None, None
         while not app.stopping.is_set():
             pump.tick()
+            if app.quit_asked:
+                app.quit()
+                break
             if deadline is not None and time.monotonic() >= deadline:
                 app.quit()
                 break
@@ -574,11 +584,11 @@ def _run_headless(app: TrayApp, seconds: float | None) -> int:
     previous = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(ValueError, OSError):
-            previous[sig] = signal.signal(sig, lambda *_args: app.quit())
+            previous[sig] = signal.signal(sig, lambda *_args: app.ask_quit())
     try:
         app.start_service()
         deadline = None if seconds is None else time.monotonic() + seconds
-        while not app.stopping.is_set() and app.join(0.0) is False:
+        while not (app.stopping.is_set() or app.quit_asked) and app.join(0.0) is False:
             if deadline is not None and time.monotonic() >= deadline:
                 app.quit()
                 break
@@ -608,7 +618,7 @@ def run_tray(app: TrayApp, seconds: float | None = None) -> int:
         icon = app.icon = create_icon(pystray, app)
         for sig in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(ValueError, OSError):
-                previous[sig] = signal.signal(sig, lambda *_args: app.quit())
+                previous[sig] = signal.signal(sig, lambda *_args: app.ask_quit())
         icon.run(setup=lambda i: drive_icon(app, i, seconds))
         _release_setup_thread(icon)
     finally:

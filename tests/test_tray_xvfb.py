@@ -246,6 +246,31 @@ def test_a_desktop_without_a_system_tray_runs_headless_and_says_where_to_look(
     assert len(lines) == 1 and "no system tray on this desktop" in lines[0], r.stderr
     assert "the dashboard is at http://127.0.0.1:" in lines[0]
     assert "Traceback" not in r.stderr and "Failed to dock" not in r.stderr
+    # ... and Ctrl-C quits it, as the line says (the handler only asks; the loop quits)
+    proc = subprocess.Popen([sys.executable, "-m", "bridge", "tray", "--source",
+                             "sim://stand?seconds=60", "--no-vrchat", "--no-oscquery",
+                             "--no-openvr"], env=env, cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        _wait(lambda: _dashboard_answers(env["SLIPPER_BRIDGE_DASHBOARD_PORT"]), 30,
+                 "the headless tray's dashboard")
+        proc.send_signal(signal.SIGINT)
+        _out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0 and "Traceback" not in err, err
+
+
+def _dashboard_answers(port: str) -> bool:
+    import urllib.request
+
+    try:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/state", timeout=1):
+            return True
+    except OSError:
+        return False
 
 
 def test_the_tray_speaks_japanese_under_a_japanese_locale(x_tray_display: str,
