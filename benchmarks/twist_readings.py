@@ -8,6 +8,7 @@
    - on the real walks of both folds (no twist there): the 99.5th percentile and the largest;
    - on the second load generator's users twisting while stepping: the largest in the first
      second of the twist, signed the way of the twist.
+   The population's users and cases are ``evaluate``'s (``heldout.user_cases``).
 2. **The standing reading at the first lift-off.** The pair twist both feet agree on, from the
    loads of the last ``--window`` s before the first foot lifts, against the 0.4-0.6 s before
    (load-weighted, like a stance's reading), for the population's cases without a twist and
@@ -21,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import random
 import sys
 from collections.abc import Sequence
 from multiprocessing import Pool
@@ -34,9 +34,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bridge.estimator.improved import ImprovedEstimator
 from bridge.estimator.stance import minmod, pair_twist
 from bridge.evaluation.folds import records, shared_data
-from bridge.evaluation.heldout import CONTACT_FRACTION, STAND_S
+from bridge.evaluation.heldout import CONTACT_FRACTION, STAND_S, user_cases
 from bridge.gaitpdb import load_record
-from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
+from bridge.loadgen import LoadGenerator
 from bridge.replay_offline import estimate_rows
 
 Rows = list[tuple[float, list[float]]]
@@ -66,28 +66,6 @@ def support_changes(rows: Rows, t_from: float = -math.inf, t_to: float = math.in
     return out
 
 
-def _user_case(seed: int) -> tuple[float, dict[str, tuple[list[Act], tuple[Disturbance, ...]]]]:
-    """The held-out population's draws for ``seed`` (bridge/evaluation/heldout.py)."""
-    rng = random.Random(seed * 613 + 1)
-    lean = rng.uniform(0.25, 0.45)
-    wobble = Disturbance("heel", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), True)
-    toe = Disturbance("toe", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), False)
-    twist = (1.0 if seed % 2 else -1.0) * rng.uniform(0.04, 0.10)
-    angle = rng.uniform(0, 2 * math.pi)
-    d = (math.sin(angle), math.cos(angle))
-    back = [Act(STAND_S), Act(12.0, True, (0.0, -lean))]
-    return twist, {
-        "common wobble": (back, (wobble,)),
-        "own wobble": (back, (Disturbance(wobble.pair, wobble.amp, wobble.hz, False),)),
-        "toe": ([Act(STAND_S), Act(12.0, True, (0.0, lean))], (toe,)),
-        "start": ([Act(STAND_S), Act(3.0, True, (lean * d[0], lean * d[1]))], ()),
-        "in place": ([Act(STAND_S), Act(10.0, True)], ()),
-        "twist from start": ([Act(STAND_S), Act(6.0, True, twist=twist)], ()),
-        "twist while stepping": ([Act(STAND_S), Act(2.0, True), Act(6.0, True, twist=twist)],
-                                 ()),
-    }
-
-
 def _ratios(cells: Sequence[Sequence[float]]) -> tuple[float, float]:
     a = np.asarray(cells)
     tr, hr, hl, tl = a.T
@@ -109,19 +87,18 @@ def liftoff_twist(rows: Rows, mass_kg: float, window_s: float) -> float:
 
 def _population_user(args: tuple[int, float]) -> tuple[int, float, float, float]:
     seed, window_s = args
-    user = draw_user(seed)
-    twist, cases = _user_case(seed)
-    sign = math.copysign(1.0, twist)
+    case = user_cases(seed)
+    sign = math.copysign(1.0, case.twist)
     quiet = 0.0
-    for name, (script, dist) in cases.items():
-        rows = LoadGenerator(user, dist).run(script)
-        if name == "twist while stepping":
+    for name, (script, dist) in case.runs.items():
+        rows = LoadGenerator(case.user, dist).run(script)
+        if name == "twist":
             first = support_changes(rows, STAND_S + 2.0, STAND_S + 3.0)
             one_foot = max((sign * c for c in first), default=0.0)
         elif name == "twist from start":
-            at_lift = sign * liftoff_twist(rows, user.mass_kg, window_s)
+            at_lift = sign * liftoff_twist(rows, case.user.mass_kg, window_s)
         else:
-            quiet = max(quiet, abs(liftoff_twist(rows, user.mass_kg, window_s)))
+            quiet = max(quiet, abs(liftoff_twist(rows, case.user.mass_kg, window_s)))
     return seed, one_foot, at_lift, quiet
 
 

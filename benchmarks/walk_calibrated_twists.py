@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import random
 import sys
 from multiprocessing import Pool
 from pathlib import Path
@@ -23,24 +22,21 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bridge.estimator.improved import ImprovedEstimator
-from bridge.evaluation.heldout import LET_GO_SETTLE_S, STAND_S, TWIST_S, max_turn_deg
+from bridge.evaluation.heldout import (
+    LET_GO_SETTLE_S,
+    STAND_S,
+    TWIST_S,
+    max_turn_deg,
+    user_cases,
+)
 from bridge.evaluation.suite import turn_first_s
-from bridge.loadgen import Act, LoadGenerator, draw_user
+from bridge.loadgen import Act, LoadGenerator
 from bridge.replay_offline import estimate_rows
 
 
-def _twist(seed: int) -> float:
-    """The held-out population's twist for ``seed`` (bridge/evaluation/heldout.py's draws)."""
-    rng = random.Random(seed * 613 + 1)
-    for lo, hi in ((0.25, 0.45), (0.06, 0.2), (3.0, 10.0), (0.06, 0.2), (3.0, 10.0)):
-        rng.uniform(lo, hi)
-    return (1.0 if seed % 2 else -1.0) * rng.uniform(0.04, 0.10)
-
-
 def one(seed: int) -> tuple[int, float, float, float]:
-    user = draw_user(seed)
-    twist = _twist(seed)
-    sign = math.copysign(1.0, twist)
+    case = user_cases(seed)
+    user, sign = case.user, math.copysign(1.0, case.twist)
     walk = LoadGenerator(user).run([Act(STAND_S), Act(12.0, True), Act(1.5)])
     made: list[ImprovedEstimator] = []
 
@@ -50,10 +46,8 @@ def one(seed: int) -> tuple[int, float, float, float]:
 
     list(estimate_rows(walk, factory=factory))
     cal = dataclasses.replace(made[0].calibration, gait=made[0].gait_profile())
-    stepping = LoadGenerator(user).run([Act(STAND_S), Act(2.0, True),
-                                        Act(TWIST_S, True, twist=twist), Act(2.0, True)])
-    start = LoadGenerator(user).run([Act(STAND_S), Act(TWIST_S, True, twist=twist),
-                                     Act(2.0, True)])
+    stepping = LoadGenerator(user).run(case.runs["twist"][0])
+    start = LoadGenerator(user).run(case.runs["twist from start"][0])
     f1 = list(estimate_rows(stepping, calibration=cal, mode="improved"))
     f2 = list(estimate_rows(start, calibration=cal, mode="improved"))
     first = turn_first_s(f1, STAND_S + 2.0, sign)

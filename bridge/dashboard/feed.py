@@ -12,6 +12,7 @@ an open page speaks (``languages``, set by the server), built with ``i18n.speaki
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import threading
@@ -64,10 +65,8 @@ class DashboardFeed:
         self._next = max(self._next + self.period_s, now - self.period_s / 2)
         data = {}
         for lang in sorted(set(self.languages())):
-            if lang == i18n.language():     # the user's own: no need to speak another
-                data[lang] = json.dumps(snapshot(service, now), separators=(",", ":")).encode()
-                continue
-            with i18n.speaking(lang):
+            # the user's own language needs no switching (``_`` then costs what it did)
+            with (contextlib.nullcontext() if lang == i18n.language() else i18n.speaking(lang)):
                 data[lang] = json.dumps(snapshot(service, now), separators=(",", ":")).encode()
         with self._cond:
             self._seq += 1

@@ -32,7 +32,7 @@ from bridge.evaluation.suite import (
     turn_first_s,
 )
 from bridge.i18n import _
-from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
+from bridge.loadgen import Act, Disturbance, LoadGenerator, User, draw_user
 from bridge.replay_offline import estimate_rows
 
 STAND_S = 2.5
@@ -137,6 +137,46 @@ def first_liftoff_s(rows: Sequence[tuple[float, Sequence[float]]], t0: float,
 
 
 # -- the randomised population ----------------------------------------------------------------
+Script = tuple[list[Act], tuple[Disturbance, ...]]
+
+
+@dataclass(frozen=True)
+class UserCases:
+    """One population user's draws and the scripts of its cases (what ``population`` runs)."""
+
+    user: User
+    twist: float                    # + right; its sign alternates with the seed
+    direction: tuple[float, float]  # of the start's lean (u right, v forward)
+    runs: dict[str, Script]
+
+
+def user_cases(seed: int) -> UserCases:
+    """The cases of population user ``seed``: the same draws, in the same order, every time
+    (the benchmarks that look closer at one row take them from here)."""
+    user = draw_user(seed)
+    rng = random.Random(seed * 613 + 1)
+    lean = rng.uniform(0.25, 0.45)
+    wobble = Disturbance("heel", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), True)
+    toe = Disturbance("toe", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), False)
+    twist = (1.0 if seed % 2 else -1.0) * rng.uniform(0.04, 0.10)
+    angle = rng.uniform(0, 2 * math.pi)
+    direction = (math.sin(angle), math.cos(angle))
+    back = [Act(STAND_S), Act(12.0, True, (0.0, -lean)), Act(3.0)]
+    runs: dict[str, Script] = {
+        "common": (back, (wobble,)),
+        "own": (back, (Disturbance(wobble.pair, wobble.amp, wobble.hz, False),)),
+        "toe": ([Act(STAND_S), Act(12.0, True, (0.0, lean)), Act(3.0)], (toe,)),
+        "twist": ([Act(STAND_S), Act(2.0, True), Act(TWIST_S, True, twist=twist),
+                   Act(2.0, True)], ()),
+        "twist from start": ([Act(STAND_S), Act(TWIST_S, True, twist=twist),
+                              Act(2.0, True)], ()),
+        "start": ([Act(STAND_S), Act(3.0, True, (lean * direction[0],
+                                                 lean * direction[1])), Act(2.0)], ()),
+        "in place": ([Act(STAND_S), Act(20.0, True)], ()),
+    }
+    return UserCases(user, twist, direction, runs)
+
+
 def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int = 1,
                progress: Callable[[str], None] | None = None) -> dict[str, dict[str, list]]:
     """Every population row's values per mode: {mode: {row key: [value per user]}}."""
@@ -147,28 +187,9 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
         out[mode].setdefault(key, []).append(value)
 
     for seed in range(first_seed, first_seed + users):
-        user = draw_user(seed)
-        rng = random.Random(seed * 613 + 1)
-        lean = rng.uniform(0.25, 0.45)
-        wobble = Disturbance("heel", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), True)
-        toe = Disturbance("toe", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), False)
-        sign = 1.0 if seed % 2 else -1.0
-        twist = sign * rng.uniform(0.04, 0.10)
-        angle = rng.uniform(0, 2 * math.pi)
-        direction = (math.sin(angle), math.cos(angle))
-        back = [Act(STAND_S), Act(12.0, True, (0.0, -lean)), Act(3.0)]
-        runs = {
-            "common": (back, (wobble,)),
-            "own": (back, (Disturbance(wobble.pair, wobble.amp, wobble.hz, False),)),
-            "toe": ([Act(STAND_S), Act(12.0, True, (0.0, lean)), Act(3.0)], (toe,)),
-            "twist": ([Act(STAND_S), Act(2.0, True), Act(TWIST_S, True, twist=twist),
-                       Act(2.0, True)], ()),
-            "twist from start": ([Act(STAND_S), Act(TWIST_S, True, twist=twist),
-                                  Act(2.0, True)], ()),
-            "start": ([Act(STAND_S), Act(3.0, True, (lean * direction[0],
-                                                     lean * direction[1])), Act(2.0)], ()),
-            "in place": ([Act(STAND_S), Act(20.0, True)], ()),
-        }
+        case = user_cases(seed)
+        user, direction, runs = case.user, case.direction, case.runs
+        sign = math.copysign(1.0, case.twist)
         for name, (script, dist) in runs.items():
             rows = LoadGenerator(user, dist).run(script)
             for mode in modes:
