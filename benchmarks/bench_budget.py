@@ -40,7 +40,7 @@ from pathlib import Path
 
 from loopback_sinks import RAW_CALIBRATION, config_toml
 
-from bridge.calibration.model import save_calibration
+from bridge.core.calibration import save_calibration
 from bridge.protocols.slipper import encode_samples
 
 SINKS = ("vrchat", "vmt", "vmc")

@@ -23,9 +23,9 @@ import time
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
-from bridge.app import build_session
 from bridge.config import defaults, with_overrides
-from bridge.dashboard import Dashboard
+from bridge.runtime.app import build_session
+from bridge.ui.dashboard import Dashboard
 
 
 def main() -> int:

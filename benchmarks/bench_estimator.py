@@ -18,9 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
 from bridge.estimator import MODES, create_estimator
-from bridge.replay_offline import replay_file
+from bridge.offline.replay import replay_file
 from bridge.sources.sim import SimSource
 
 

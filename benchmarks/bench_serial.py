@@ -23,9 +23,9 @@ import threading
 import time
 import tty
 
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
 from bridge.protocols.slipper import FrameDecoder, encode_samples
-from bridge.service import Service
+from bridge.runtime.service import Service
 from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources.slipper_serial import SlipperSerialSource
 

@@ -22,7 +22,7 @@ import threading
 import time
 from pathlib import Path
 
-from bridge.service import Service
+from bridge.runtime.service import Service
 from bridge.sinks.recorder import RecorderSink
 from bridge.sinks.steamvr_driver_shim import VMTSink
 from bridge.sinks.vmc import VMCSink

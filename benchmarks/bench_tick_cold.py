@@ -25,9 +25,10 @@ from pathlib import Path
 
 from loopback_sinks import RAW_CALIBRATION, config_toml
 
-from bridge.app import build_session
 from bridge.config import load_config
-from bridge.sources.base import UNIT_COUNTS, LoadFrame, Source
+from bridge.core.frames import LoadFrame
+from bridge.runtime.app import build_session
+from bridge.sources.base import UNIT_COUNTS, Source
 
 
 class Frames(Source):

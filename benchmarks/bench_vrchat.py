@@ -18,10 +18,10 @@ import sys
 import threading
 import time
 
-from bridge.replay_offline import estimate_rows
+from bridge.core.frames import LoadFrame
+from bridge.offline.replay import estimate_rows
 from bridge.sinks.base import Tick
 from bridge.sinks.vrchat_osc import VRChatSink
-from bridge.sources.base import LoadFrame
 from bridge.sources.sim import SimSource
 
 

@@ -16,8 +16,8 @@ import argparse
 import math
 
 from bridge.estimator import MODES
-from bridge.evaluation import calibrate_sim, heading_change, start_lag_s, stop_overrun_m
-from bridge.replay_offline import estimate_rows
+from bridge.offline.evaluation import calibrate_sim, heading_change, start_lag_s, stop_overrun_m
+from bridge.offline.replay import estimate_rows
 from bridge.sources.sim import LEAD_IN_S, SimSource
 from bridge.sources.sim_model import Realism
 

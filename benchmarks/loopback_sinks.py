@@ -4,7 +4,7 @@ the calibration of the synthetic raw frames they feed."""
 
 from __future__ import annotations
 
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
 
 # raw codes of 100,000 read as 8.75 kg a cell: a 70 kg user standing still
 RAW_CALIBRATION = Calibration(standing_kg=(8.75,) * 8, twist_right_kg=(7.0, 7.0),

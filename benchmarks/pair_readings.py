@@ -24,8 +24,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bridge.estimator.stance import minmod
-from bridge.evaluation.folds import records, shared_data
-from bridge.gaitpdb import load_record
+from bridge.offline.evaluation.folds import records, shared_data
+from bridge.offline.gaitpdb import load_record
 
 
 def stances(loads: np.ndarray, mass_kg: float, foot: int) -> np.ndarray:

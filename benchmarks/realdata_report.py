@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from bridge.estimator import DEFAULT_MODE, MODES
-from bridge.evaluation import REFERENCE_FRACTION, onsets
-from bridge.gaitpdb import RATE_HZ, load_record
-from bridge.replay_offline import estimate_rows
+from bridge.offline.evaluation import REFERENCE_FRACTION, onsets
+from bridge.offline.gaitpdb import RATE_HZ, load_record
+from bridge.offline.replay import estimate_rows
 
 DEFAULT_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "gaitpdb"
 

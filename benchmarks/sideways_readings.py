@@ -33,8 +33,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bridge.evaluation.folds import records, shared_data
-from bridge.gaitpdb import load_record
+from bridge.offline.evaluation.folds import records, shared_data
+from bridge.offline.gaitpdb import load_record
 
 BASELINE_S = 2.0
 DOWN_FRACTION = 0.1

@@ -13,7 +13,7 @@ import itertools
 import math
 import sys
 
-from bridge.replay_offline import estimate_rows
+from bridge.offline.replay import estimate_rows
 from bridge.sources.sim import SimSource
 
 

@@ -38,11 +38,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bridge.estimator.improved import ImprovedEstimator
 from bridge.estimator.stance import minmod, pair_twist
-from bridge.evaluation.folds import records, shared_data
-from bridge.evaluation.heldout import CONTACT_FRACTION, STAND_S, user_cases
-from bridge.gaitpdb import load_record
-from bridge.loadgen import LoadGenerator
-from bridge.replay_offline import estimate_rows
+from bridge.offline.evaluation.folds import records, shared_data
+from bridge.offline.evaluation.heldout import CONTACT_FRACTION, STAND_S, user_cases
+from bridge.offline.gaitpdb import load_record
+from bridge.offline.loadgen import LoadGenerator
+from bridge.offline.replay import estimate_rows
 
 Rows = list[tuple[float, list[float]]]
 

@@ -22,16 +22,16 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bridge.estimator.improved import ImprovedEstimator
-from bridge.evaluation.heldout import (
+from bridge.offline.evaluation.heldout import (
     LET_GO_SETTLE_S,
     STAND_S,
     TWIST_S,
     max_turn_deg,
     user_cases,
 )
-from bridge.evaluation.suite import turn_first_s
-from bridge.loadgen import Act, LoadGenerator
-from bridge.replay_offline import estimate_rows
+from bridge.offline.evaluation.suite import turn_first_s
+from bridge.offline.loadgen import Act, LoadGenerator
+from bridge.offline.replay import estimate_rows
 
 
 def one(seed: int) -> tuple[int, float, float, float]:

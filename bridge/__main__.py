@@ -1,3 +1,3 @@
-from bridge.cli import entry
+from bridge.ui.cli import entry
 
 entry()

@@ -14,12 +14,12 @@ from dataclasses import MISSING, Field, dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bridge.errors import ConfigError
+from bridge.core.errors import ConfigError
+from bridge.core.i18n import AUTO, LANGUAGES, N_, _
 from bridge.estimator import DEFAULT_MODE, MODES
-from bridge.i18n import AUTO, LANGUAGES, N_, _
 
 if TYPE_CHECKING:
-    from bridge.locomotion import LocomotionParams
+    from bridge.sinks.locomotion import LocomotionParams
 
 
 def _port(v: int) -> str | None:
@@ -205,7 +205,7 @@ class LocomotionConfig:
 
     def params(self) -> LocomotionParams:
         """The LocomotionParams these keys stand for."""
-        from bridge.locomotion import LocomotionParams
+        from bridge.sinks.locomotion import LocomotionParams
 
         return LocomotionParams(self.walk_speed_mps, self.turn_speed_dps, self.dead_zone,
                                 self.window_s, self.smoothing_s)
@@ -509,7 +509,7 @@ def resolve(file: str | Path | None, flags: dict[str, dict[str, Any]] | None = N
             environ: dict[str, str] | None = None) -> Config:
     """The one place precedence lives: flags > environment > file > defaults. Without a file
     given, the user's config.toml is used when it exists."""
-    from bridge.paths import config_dir
+    from bridge.core.paths import config_dir
 
     if file is None:
         default = config_dir() / CONFIG_FILE
@@ -599,7 +599,7 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | 
     environment or the command line set is not written. The new text is read back and checked
     before it replaces the file. Returns the backup's path, or None when there was no file.
     """
-    from bridge.atomic import atomic_copy, atomic_write_text
+    from bridge.core.atomic import atomic_copy, atomic_write_text
 
     p = Path(path)
     exists = p.exists()

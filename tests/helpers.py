@@ -6,10 +6,10 @@ import itertools
 import math
 import time
 
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
+from bridge.core.frames import RigFrame
 from bridge.estimator.params import EstimatorParams
-from bridge.estimator.rig import RigFrame
-from bridge.replay_offline import estimate_rows
+from bridge.offline.replay import estimate_rows
 from bridge.sources.sim import SimSource
 
 

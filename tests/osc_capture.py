@@ -11,7 +11,7 @@ import time
 from pythonosc.osc_bundle import OscBundle
 from pythonosc.osc_packet import OscPacket
 
-from bridge.mock_vrchat import typetag_of
+from bridge.devtools.mock_vrchat import typetag_of
 
 
 class OscCapture:

@@ -11,8 +11,8 @@ import types
 
 import pytest
 
-from bridge import autostart
-from bridge.errors import BridgeError
+from bridge.core.errors import BridgeError
+from bridge.ui import autostart
 
 
 def test_manifest_content():
@@ -41,7 +41,7 @@ def test_windows_launch_opens_no_console(tmp_path):
 
 def test_the_manifest_command_line_starts_the_tray():
     """What SteamVR will run parses as the tray command (not just any string)."""
-    from bridge.cli import build_parser
+    from bridge.ui.cli import build_parser
 
     args = build_parser().parse_args(autostart.LAUNCH_TRAY.split()[2:])
     assert args.command == "tray"

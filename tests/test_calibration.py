@@ -11,11 +11,10 @@ from bridge.calibration.capture import (
     PHASE_COUNTDOWN,
     PHASE_FAILED,
     CalibrationCapture,
-    sim_activity,
 )
-from bridge.calibration.model import Calibration, load_calibration, save_calibration
-from bridge.errors import CalibrationError
-from bridge.sources.sim import SimSource
+from bridge.core.calibration import Calibration, load_calibration, save_calibration
+from bridge.core.errors import CalibrationError
+from bridge.sources.sim import SimSource, calibration_activity
 
 GOOD = Calibration(standing_kg=(9.0, 8.0, 8.5, 9.5, 9.0, 8.0, 8.5, 9.5),
                    twist_right_kg=(7.0, 6.5), twist_left_kg=(-6.8, -7.1),
@@ -114,8 +113,8 @@ def run_capture(units: str, mass=None, misbehave=None, max_s=90.0, cell_mass=Non
     while not cap.done:
         step = cap.step
         act = wrong.get(step, step)
-        src.set_activity(sim_activity(act, cell_mass) if act.startswith("scale_")
-                         else wrong.get(step, sim_activity(step, cell_mass)))
+        src.set_activity(calibration_activity(act, cell_mass) if act.startswith("scale_")
+                         else wrong.get(step, calibration_activity(step, cell_mass)))
         f = src.read()
         st = cap.feed(f.values, f.t_s)
         if not phases or phases[-1] != (st.step, st.phase):
@@ -169,7 +168,7 @@ def test_per_cell_scale_keeps_a_raw_count_walk_straight():
         cal = run_capture("counts", mass=80.0, cell_mass=cell_mass)[0].result
         src = SimSource("walk_forward", seconds=6.0, paced=False, units="counts", seed=3,
                         mass_kg=80.0)
-        from bridge.service import Service
+        from bridge.runtime.service import Service
 
         svc = Service(src, calibration=cal)
         svc.run()
@@ -188,7 +187,7 @@ def test_a_mass_that_spreads_evenly_cannot_set_the_scales(monkeypatch):
     src = SimSource("stand", paced=False, units="counts", seed=3)
     cap = CalibrationCapture(units="counts", countdown_s=0.5, cell_mass_kg=5.0)
     while not cap.failed:
-        src.set_activity(sim_activity(cap.step, 5.0))
+        src.set_activity(calibration_activity(cap.step, 5.0))
         f = src.read()
         cap.feed(f.values, f.t_s)
         assert f.t_s < 60

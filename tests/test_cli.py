@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from bridge.csvformat import INPUT_COLUMNS, OUTPUT_COLUMNS
+from bridge.protocols.csv_formats import INPUT_COLUMNS, OUTPUT_COLUMNS
 from tests.helpers import free_udp_port
 
 BRIDGE = [sys.executable, "-m", "bridge"]
@@ -228,7 +228,7 @@ def test_status_line_shows_what_goes_out_to_vrchat():
 
 
 def test_ctrl_c_or_sigterm_leaves_vrchat_standing_still():
-    from bridge.mock_vrchat import MockVRChat
+    from bridge.devtools.mock_vrchat import MockVRChat
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
         p = subprocess.Popen([*BRIDGE, "run", "--source", "sim://walk_forward", "--vrchat",
@@ -259,7 +259,7 @@ def test_without_a_console_errors_go_to_the_log_file(tmp_path, isolated_config):
 
     bad = tmp_path / "bad.toml"
     bad.write_text("version = 2\n[sinks.vrchat]\nport = 70000\n")
-    code = ("import sys; sys.stdout = sys.stderr = None; from bridge.cli import main; "
+    code = ("import sys; sys.stdout = sys.stderr = None; from bridge.ui.cli import main; "
             f"raise SystemExit(main(['run', '--config', {str(bad)!r}]))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from bridge.app import build_session
 from bridge.config import defaults, load_config, with_overrides
-from bridge.errors import ConfigError
-from bridge.mock_vrchat import MockVRChat
+from bridge.core.errors import ConfigError
+from bridge.devtools.mock_vrchat import MockVRChat
+from bridge.runtime.app import build_session
 
 
 def write(tmp_path, text):
@@ -265,7 +265,7 @@ def test_estimator_keys_reach_the_estimator(tmp_path):
                              oscquery={"enabled": False}, poses={"openvr": "off",
                                                                  "vrchat": False},
                              vrchat={"enabled": False})
-        from bridge.calibration.model import Calibration
+        from bridge.core.calibration import Calibration
 
         cal = Calibration.from_standing([8.75] * 8)
         session = build_session(cfg, calibration=cal)
@@ -288,7 +288,7 @@ def test_calibration_file_from_the_config(tmp_path):
     import subprocess
     import sys
 
-    from bridge.calibration.model import Calibration, save_calibration
+    from bridge.core.calibration import Calibration, save_calibration
 
     cal = tmp_path / "mine.json"
     save_calibration(Calibration.from_standing([10.0] * 8), cal)

@@ -2,8 +2,8 @@
 
 import pytest
 
-from bridge.csvformat import read_load_csv
-from bridge.errors import CsvFormatError
+from bridge.core.errors import CsvFormatError
+from bridge.protocols.csv_formats import read_load_csv
 
 HEADER = "t,L0,L1,L2,L3,L4,L5,L6,L7\n"
 ROW = ",1,2,3,4,5,6,7,8\n"

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from bridge.app import build_session, start_dashboard
 from bridge.config import defaults, load_config, with_overrides
-from bridge.dashboard import Dashboard
-from bridge.mock_vrchat import MockVRChat
+from bridge.devtools.mock_vrchat import MockVRChat
+from bridge.runtime.app import build_session
+from bridge.ui.dashboard import Dashboard
+from bridge.ui.dashboard.launch import start_dashboard
 from tests.helpers import free_tcp_port
 from tests.helpers import wait_for as _wait
 
@@ -31,7 +32,6 @@ class Running:
         self.cfg = with_overrides(defaults(), source={"url": source}, oscquery={"enabled": False},
                                   poses={"openvr": "off", "vrchat": False})
         self.session = build_session(self.cfg, vrchat_target=("127.0.0.1", self.mock.port))
-        self.session.status.enabled = False
         self.config_path = tmp_path / "config.toml"
         self.dash = Dashboard(self.session.service, self.cfg, self.config_path, None, 0,
                               countdown_s=0.3).start()
@@ -213,7 +213,7 @@ def test_closing_with_streams_open_does_not_hang(tmp_path):
 
 
 def test_too_many_streams_are_refused(bridge):
-    from bridge.dashboard.server import MAX_STREAMS
+    from bridge.ui.dashboard.server import MAX_STREAMS
 
     conns, responses = [], []      # the responses are kept: a dropped one closes its stream
     try:
@@ -307,19 +307,19 @@ def test_the_dashboard_command_without_a_bridge_is_one_line(tmp_path):
 
 
 def test_a_failed_step_says_why_and_retry_finishes_it(bridge, monkeypatch):
-    import bridge.calibration.live as live
+    import bridge.sources.sim as sim
 
     _wait(lambda: bridge.session.service.estimator is not None, what="the estimator")
-    real = live.sim_activity
+    real = sim.calibration_activity
     # the simulated user keeps stepping when asked to stand still
-    monkeypatch.setattr(live, "sim_activity", lambda step: "step" if step == "stand"
-                        else real(step))
+    monkeypatch.setattr(sim, "calibration_activity", lambda step, cell_mass_kg=None: "step"
+                        if step == "stand" else real(step, cell_mass_kg))
     assert bridge.request("POST", "/api/calibration/start", {})[0] == 200
     failed = _wait(lambda: (c := bridge.state()["calibration"]).get("failed") and c,
                    timeout_s=20, what="the stand step to fail")
     assert failed["step"] == "stand" and "stand still and retry" in failed["message"]
     assert bridge.state()["state"] == "calibrating"        # the outputs stay paused
-    monkeypatch.setattr(live, "sim_activity", real)          # now the user stands still
+    monkeypatch.setattr(sim, "calibration_activity", real)   # now the user stands still
     assert bridge.request("POST", "/api/calibration/retry", {})[0] == 200
     last = _wait(lambda: not (c := bridge.state()["calibration"])["active"] and c["last"],
                  timeout_s=30, what="the calibration to end")
@@ -399,7 +399,7 @@ def _first_event(port: int, path: str, headers: dict | None = None) -> dict:
 def test_each_page_gets_the_bridges_words_in_its_own_language(tmp_path):
     # An English bridge; one page in a Japanese browser, one switched to English: each one's
     # live state and health come in its own language, at the same time.
-    from bridge import i18n
+    from bridge.core import i18n
 
     assert i18n.language() == "en"
     bridge = Running(tmp_path, "sim://stand")
@@ -428,9 +428,9 @@ def test_every_word_the_page_shows_is_in_the_catalogue():
     # catalogue (bridge/dashboard/page_text.py), or it would stay English
     import re
 
-    from bridge.dashboard.page_text import PAGE_MESSAGES
+    from bridge.ui.dashboard.page_text import PAGE_MESSAGES
 
-    static = Path(__file__).resolve().parents[1] / "bridge" / "dashboard" / "static"
+    static = Path(__file__).resolve().parents[1] / "bridge" / "ui" / "dashboard" / "static"
     html = (static / "index.html").read_text(encoding="utf-8")
     js = (static / "dashboard.js").read_text(encoding="utf-8")
     used = set(re.findall(r'data-i18n="([^"]+)"', html)) | set(re.findall(r'\bt\("([^"]+)"', js))

@@ -2,7 +2,7 @@
 
 import pytest
 
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
 from bridge.estimator.cog import all_cog, foot_cog, twist
 from bridge.estimator.contact import ContactParams
 from bridge.estimator.paper import PaperEstimator, final_rotation

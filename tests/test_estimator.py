@@ -6,11 +6,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
+from bridge.core.frames import TrackedPoses
+from bridge.core.geometry import Pose
+from bridge.core.sensors import mirror_loads
 from bridge.estimator import create_estimator
-from bridge.estimator.rig import TrackedPoses
-from bridge.geometry import Pose
-from bridge.sensors import mirror_loads
 from tests.helpers import sim_frames
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from bridge.evaluation import SUITE, run_case
+from bridge.offline.evaluation import SUITE, run_case
 
 
 def test_evaluate_prints_one_row_per_case_and_mode(gaitpdb_dir, tmp_path):

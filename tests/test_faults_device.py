@@ -16,14 +16,14 @@ import time
 
 import pytest
 
-from bridge.calibration.model import Calibration
-from bridge.cell_health import SATURATED_SHIFT
-from bridge.service import Service
+from bridge.core.calibration import Calibration
+from bridge.core.frames import SATURATED_SHIFT, LoadFrame
+from bridge.runtime.service import Service
 from bridge.sinks.base import Sink, Tick
-from bridge.sinks.status import format_status
 from bridge.sources import open_source
-from bridge.sources.base import IteratorSource, LoadFrame
+from bridge.sources.base import IteratorSource
 from bridge.sources.sim import SimSource
+from bridge.ui.status_line import format_status
 from tests.fake_slippers import FakeSlippers, pattern
 from tests.helpers import onsets, read_n
 
@@ -251,8 +251,8 @@ def test_a_whole_dead_foot_stands_still():
 def test_a_recording_with_a_dead_cell_replays_to_the_live_estimate(tmp_path):
     """live == replay: the recording keeps the measured loads and the status bits, and both
     the offline replay and a replay through the service estimate the dead cell the same way."""
-    from bridge.csvformat import read_load_csv
-    from bridge.replay_offline import estimate_rows
+    from bridge.offline.replay import estimate_rows
+    from bridge.protocols.csv_formats import read_load_csv
     from bridge.sinks.recorder import RecorderSink
 
     sim = SimSource("walk_forward", seconds=8.0, paced=False)

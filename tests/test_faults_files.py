@@ -22,16 +22,16 @@ from pathlib import Path
 
 import pytest
 
-from bridge.calibration.model import Calibration, save_calibration
-from bridge.cli import EXIT_RECORDING_STOPPED
 from bridge.config import load_config, save_values
-from bridge.csvformat import read_load_csv
-from bridge.errors import ConfigError
-from bridge.mock_vrchat import MockVRChat
-from bridge.service import Service
+from bridge.core.calibration import Calibration, save_calibration
+from bridge.core.errors import ConfigError
+from bridge.devtools.mock_vrchat import MockVRChat
+from bridge.protocols.csv_formats import read_load_csv
+from bridge.runtime.service import Service
 from bridge.sinks.recorder import RecorderSink, meta_path
 from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources.sim import SimSource
+from bridge.ui.cli import EXIT_RECORDING_STOPPED
 from tests.helpers import free_udp_port
 
 LINUX = sys.platform.startswith("linux")
@@ -168,7 +168,7 @@ def test_calibrate_onto_a_full_disk_keeps_the_previous_calibration(tmp_path):
     p = save_calibration(GOOD, tmp_path / "calibration.json")
     before = p.read_bytes()
     code = ("from tests.test_faults_files import temp_files_on_a_full_disk as full; full(); "
-            "from bridge.cli import main; raise SystemExit(main(['calibrate', '--source', "
+            "from bridge.ui.cli import main; raise SystemExit(main(['calibrate', '--source', "
             "'sim://stand?units=counts&seed=3&mass_kg=80&paced=0', '--mass', '80', "
             f"'--countdown', '0.2', '--out', {str(p)!r}]))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=90,

@@ -17,15 +17,16 @@ import time
 
 import pytest
 
-from bridge.app import build_session, start_dashboard
 from bridge.config import defaults, with_overrides
-from bridge.errors import ConfigError
+from bridge.core.errors import ConfigError
 from bridge.net.osc_receiver import MAX_OSC_DATAGRAM, QUEUE_LEN, OscReceiver
 from bridge.net.port_owner import holder
 from bridge.protocols.osc import encode_bundle, encode_message
 from bridge.protocols.vrchat import vrsystem_address
+from bridge.runtime.app import build_session
 from bridge.sinks.steamvr_driver_shim import VMTSink
 from bridge.sources.vrchat_poses import VRChatPoses
+from bridge.ui.dashboard.launch import start_dashboard
 from tests.helpers import free_udp_port, wait_for
 
 LINUX = sys.platform.startswith("linux")
@@ -236,7 +237,6 @@ def test_an_unpaced_flood_on_the_running_bridge_never_stops_it():
     port = free_udp_port()
     cfg = _quiet_cfg(poses={"vrchat": True}, oscquery={"receive_port": port})
     session = build_session(cfg)
-    session.status.enabled = False
     service, rx = session.service, session.receiver
     runner = threading.Thread(target=session.run, name="test service")
     runner.start()

@@ -14,16 +14,16 @@ import math
 
 import pytest
 
-from bridge.estimator.rig import TrackedPoses
-from bridge.geometry import Pose, yaw_quat
-from bridge.mock_vrchat import MockVRChat
+from bridge.core.frames import LoadFrame, TrackedPoses
+from bridge.core.geometry import Pose, yaw_quat
+from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.protocols import vmt
 from bridge.protocols.openvr_frame import openvr_to_unity
-from bridge.service import Service
+from bridge.runtime.service import Service
 from bridge.sinks.steamvr_driver_shim import VMTSink
 from bridge.sinks.vmc import VMCSink
 from bridge.sinks.vrchat_osc import VRChatSink
-from bridge.sources.base import IteratorSource, LoadFrame
+from bridge.sources.base import IteratorSource
 from bridge.sources.poses import PoseSource
 from bridge.sources.sim import SimSource
 from tests import fake_openvr

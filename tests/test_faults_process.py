@@ -20,10 +20,10 @@ import urllib.request
 
 import pytest
 
-from bridge.calibration.model import Calibration, save_calibration
-from bridge.cli import EXIT_INTERRUPTED
-from bridge.mock_vrchat import MockVRChat
+from bridge.core.calibration import Calibration, save_calibration
+from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.protocols.vmt import ADDR_ROOM_DRIVER, ADDR_ROOM_UNITY, ENABLE_DISABLE
+from bridge.ui.cli import EXIT_INTERRUPTED
 from tests.helpers import free_tcp_port, free_udp_port, wait_for
 from tests.osc_capture import OscCapture
 
@@ -175,9 +175,9 @@ def test_a_signal_during_start_up_closes_what_was_opened(tmp_path, isolated_conf
 
 STOP_IN_A_HANDLER = """
 import os, signal, sys, threading, time
-from bridge.service import Service
+from bridge.runtime.service import Service
 from bridge.sources import open_source
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
 
 svc = Service(open_source("sim://stand?paced=0"), [], Calibration.from_standing([8.8] * 8))
 signal.signal(signal.SIGUSR1, lambda *_a: svc.stop())

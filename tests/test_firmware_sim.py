@@ -219,7 +219,7 @@ def test_firmware_to_vrchat_through_the_whole_bridge(sim, tmp_path):
     import json
     import sys
 
-    from bridge.mock_vrchat import MockVRChat
+    from bridge.devtools.mock_vrchat import MockVRChat
 
     # a calibration that makes the harness's codes read as a 70 kg user standing still:
     # code k = k * 1e6 - 4e6 + n, so offset_k = code - 8.75 kg / scale

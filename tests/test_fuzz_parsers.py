@@ -11,10 +11,10 @@ from pathlib import Path
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from bridge.calibration.model import load_calibration
 from bridge.config import load_config
-from bridge.csvformat import CsvFormatError, read_load_csv
-from bridge.errors import CalibrationError, ConfigError
+from bridge.core.calibration import load_calibration
+from bridge.core.errors import CalibrationError, ConfigError
+from bridge.protocols.csv_formats import CsvFormatError, read_load_csv
 
 FUZZ = settings(max_examples=150, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from bridge.geometry import Pose, quat_normalize, quat_rotate, rotate_xz, wrap_deg, yaw_quat
+from bridge.core.geometry import Pose, quat_normalize, quat_rotate, rotate_xz, wrap_deg, yaw_quat
 
 
 def close(a, b, tol=1e-9):

@@ -14,7 +14,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 import hardware_doc  # noqa: E402
 
-from bridge.sensors import CELL_NAMES  # noqa: E402
+from bridge.core.sensors import CELL_NAMES  # noqa: E402
 
 
 def test_the_wiring_diagram_is_drawn_from_the_pin_table():

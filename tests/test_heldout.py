@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from bridge.evaluation import folds, heldout
-from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
+from bridge.offline.evaluation import folds, heldout
+from bridge.offline.loadgen import Act, Disturbance, LoadGenerator, draw_user
 
 
 def _loads(user, script, dist=()):

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from rich.cells import cell_len
 
-from bridge import i18n
+from bridge.core import i18n
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -206,7 +206,7 @@ def test_no_module_shadows_the_translation_function():
     bad = []
     for path in sorted((ROOT / "bridge").rglob("*.py")):
         tree = ast.parse(path.read_text(encoding="utf-8"))
-        imports = any(isinstance(n, ast.ImportFrom) and n.module == "bridge.i18n"
+        imports = any(isinstance(n, ast.ImportFrom) and n.module == "bridge.core.i18n"
                       and any(a.name == "_" for a in n.names) for n in ast.walk(tree))
         if not imports:
             continue
@@ -256,8 +256,8 @@ def test_a_mistake_in_the_config_file_is_one_japanese_line(tmp_path):
 
 
 def test_a_dead_cell_in_a_calibration_is_named_in_japanese():
-    from bridge.calibration.model import Calibration
-    from bridge.errors import CalibrationError
+    from bridge.core.calibration import Calibration
+    from bridge.core.errors import CalibrationError
 
     def problem() -> str:
         with pytest.raises(CalibrationError) as e:
@@ -279,7 +279,7 @@ def test_a_dead_cell_in_a_calibration_is_named_in_japanese():
 
 def test_a_broken_calibration_file_is_one_japanese_line(tmp_path):
     # The user's file, edited by hand or cut short: what run and replay report on it.
-    from bridge.calibration.model import Calibration, save_calibration
+    from bridge.core.calibration import Calibration, save_calibration
 
     save_calibration(Calibration.from_standing([8.8] * 8), tmp_path / "c.json")
     d = json.loads((tmp_path / "c.json").read_text())

@@ -9,18 +9,18 @@ import json
 import numpy as np
 import pytest
 
-from bridge.calibration.capture import STEP_WALK, CalibrationCapture, sim_activity
-from bridge.calibration.model import Calibration, load_calibration, save_calibration
-from bridge.errors import CalibrationError
+from bridge.calibration.capture import STEP_WALK, CalibrationCapture
+from bridge.core.calibration import Calibration, load_calibration, save_calibration
+from bridge.core.errors import CalibrationError
 from bridge.estimator import create_estimator
 from bridge.estimator.filters import LowPass2
 from bridge.estimator.improved import ImprovedEstimator, ImprovedParams, population_prior
 from bridge.estimator.stance import StanceMean, minmod, pair_lean, pair_signals, pair_twist
-from bridge.evaluation import REALISTIC, SUITE, calibrate_sim, run_case, run_record
-from bridge.evaluation.heldout import max_turn_deg
-from bridge.loadgen import Act, Disturbance, LoadGenerator, draw_user
-from bridge.replay_offline import estimate_rows
-from bridge.sources.sim import SimSource
+from bridge.offline.evaluation import REALISTIC, SUITE, calibrate_sim, run_case, run_record
+from bridge.offline.evaluation.heldout import max_turn_deg
+from bridge.offline.loadgen import Act, Disturbance, LoadGenerator, draw_user
+from bridge.offline.replay import estimate_rows
+from bridge.sources.sim import SimSource, calibration_activity
 
 
 @pytest.fixture(scope="module")
@@ -119,8 +119,8 @@ def test_the_first_step_follows_the_lean_the_user_stood_with(seed):
     # The second generator's users whose lean is still building at the first lift-off (2, 12)
     # or leans diagonally, past neither axis' level alone (4, 6): the first 10 cm of travel
     # the way they lean come within a frame or two of the first lift-off, as in the paper.
-    from bridge.evaluation.heldout import STAND_S, first_liftoff_s
-    from bridge.evaluation.suite import start_lag_s
+    from bridge.offline.evaluation.heldout import STAND_S, first_liftoff_s
+    from bridge.offline.evaluation.suite import start_lag_s
 
     user = draw_user(seed)
     lean = {2: (-0.18, 0.33), 4: (0.27, -0.22), 6: (-0.26, -0.17), 12: (0.15, 0.29)}[seed]
@@ -188,7 +188,7 @@ def test_a_twist_let_go_stops_the_turn_and_does_not_turn_back(seed):
     # and 12 back by 101 and 179 deg from 1 s after it (issue 16's twist_let_go row). User 17's
     # twist was never found (part of it hidden on one foot): its let-go turned it 18 deg back
     # while only what both feet's stances agreed on counted as their twist.
-    from bridge.evaluation.heldout import LET_GO_SETTLE_S, STAND_S
+    from bridge.offline.evaluation.heldout import LET_GO_SETTLE_S, STAND_S
 
     user = draw_user(seed)
     twist = 0.07 if seed % 2 else -0.07
@@ -200,7 +200,7 @@ def test_a_twist_let_go_stops_the_turn_and_does_not_turn_back(seed):
 
 # -- the prior and the walk calibration --------------------------------------------------------
 def test_the_prior_was_fitted_on_the_tune_fold_only():
-    from bridge.evaluation.folds import records
+    from bridge.offline.evaluation.folds import records
 
     prior = population_prior()
     assert 0 < prior.twist_off < prior.twist_on < 0.05
@@ -247,7 +247,7 @@ def test_the_walk_step_fails_clearly_when_the_user_does_not_step():
     cap = CalibrationCapture(countdown_s=0.5, walk=True)
     while not (cap.done or cap.failed):
         # the simulated user stands still where they are asked to step
-        src.set_activity("stand" if cap.step == STEP_WALK else sim_activity(cap.step))
+        src.set_activity("stand" if cap.step == STEP_WALK else calibration_activity(cap.step))
         f = src.read()
         cap.feed(f.values, f.t_s)
     assert cap.failed and cap.step == STEP_WALK

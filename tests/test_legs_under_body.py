@@ -17,7 +17,7 @@ import math
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bridge.service import Service
+from bridge.runtime.service import Service
 from bridge.sinks.steamvr_driver_shim import VMTSink
 from bridge.sinks.vmc import VMCSink
 from bridge.sinks.vrchat_osc import MODE_TRAVEL, VRChatSink
@@ -136,8 +136,8 @@ def test_the_feet_stay_under_the_body_in_every_sink(scenario):
 def test_the_improved_mode_keeps_them_there_too(scenario):
     # off the wire: the same check on the poses every sink starts from, for the improved mode
     # with a walk calibration (so that it turns as the user does)
-    from bridge.evaluation import REALISTIC, calibrate_sim
-    from bridge.replay_offline import estimate_rows
+    from bridge.offline.evaluation import REALISTIC, calibrate_sim
+    from bridge.offline.replay import estimate_rows
     from bridge.sinks.common import body_poses
 
     cal = calibrate_sim(REALISTIC)

@@ -6,7 +6,7 @@ import logging
 import subprocess
 import sys
 
-from bridge.logs import ThrottleFilter
+from bridge.core.logs import ThrottleFilter
 from tests.helpers import free_udp_port
 
 
@@ -57,7 +57,7 @@ def test_a_run_writes_the_log_file(isolated_config):
 def test_warnings_and_errors_reach_the_file_with_a_console_attached(isolated_config):
     """Issue 18: one throttle serves the console and the file; it must judge each record once,
     or the file takes the console's copy for a repeat and drops it."""
-    from bridge.logs import setup_logging
+    from bridge.core.logs import setup_logging
 
     root = logging.getLogger()
     saved = list(root.handlers)

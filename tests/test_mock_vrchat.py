@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from bridge.mock_vrchat import MockVRChat
+from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.protocols.osc import encode_bundle, encode_message
 from tests.conftest import in_ci
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bridge.geometry import Pose, quat_rotate, quat_to_matrix, quat_to_unity_euler
+from bridge.core.geometry import Pose, quat_rotate, quat_to_matrix, quat_to_unity_euler
 from bridge.protocols.openvr_frame import openvr_to_unity, unity_to_openvr
 
 

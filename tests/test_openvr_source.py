@@ -9,7 +9,7 @@ import math
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bridge.service import Service
+from bridge.runtime.service import Service
 from bridge.sinks.base import Sink
 from bridge.sources.openvr_poses import OpenVRPoses
 from bridge.sources.sim import SimSource

@@ -15,8 +15,8 @@ from pythonosc.osc_bundle import OscBundle
 from pythonosc.osc_message import OscMessage
 from scipy.spatial.transform import Rotation
 
-from bridge.geometry import quat_rotate, quat_to_unity_euler, unity_euler_to_quat, yaw_quat
-from bridge.mock_vrchat import typetag_of
+from bridge.core.geometry import quat_rotate, quat_to_unity_euler, unity_euler_to_quat, yaw_quat
+from bridge.devtools.mock_vrchat import typetag_of
 from bridge.protocols.osc import encode_bundle, encode_floats, encode_message, osc_string
 from tests.conftest import in_ci
 from tests.helpers import free_udp_port

@@ -12,9 +12,8 @@ import urllib.request
 import pytest
 from zeroconf import ServiceBrowser, ServiceStateChange
 
-from bridge.app import build_session
 from bridge.config import defaults, with_overrides
-from bridge.mock_vrchat import MockVRChat
+from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.net.oscquery import (
     OSC_JSON,
     OSC_UDP,
@@ -25,6 +24,7 @@ from bridge.net.oscquery import (
     VRChatBrowser,
     unique_name,
 )
+from bridge.runtime.app import build_session
 
 
 @pytest.fixture
@@ -184,7 +184,7 @@ def test_a_failed_start_closes_everything_and_keeps_the_recording(tmp_path):
     import os
     import socket
 
-    from bridge.errors import ConfigError
+    from bridge.core.errors import ConfigError
 
     rec = tmp_path / "old.csv"
     rec.write_text("t,L0,L1,L2,L3,L4,L5,L6,L7\n0,1,1,1,1,1,1,1,1\n")

@@ -21,10 +21,10 @@ import urllib.request
 
 import pytest
 
-from bridge.app import build_session
 from bridge.config import defaults, with_overrides
 from bridge.protocols.osc import encode_message
 from bridge.protocols.vrchat import vrsystem_address
+from bridge.runtime.app import build_session
 from tests.conftest import in_ci
 from tests.helpers import wait_for
 

@@ -14,11 +14,11 @@ import time
 import pytest
 from pythonosc.udp_client import SimpleUDPClient
 
-from bridge.app import build_session
 from bridge.config import defaults, with_overrides
-from bridge.geometry import Pose, yaw_quat
-from bridge.mock_vrchat import MockVRChat
-from bridge.service import CMD_RECENTER
+from bridge.core.geometry import Pose, yaw_quat
+from bridge.devtools.mock_vrchat import MockVRChat
+from bridge.runtime.app import build_session
+from bridge.runtime.service import CMD_RECENTER
 from tests.helpers import free_udp_port
 
 
@@ -147,7 +147,7 @@ def test_run_command_with_vrchat_listen():
 
 def test_replay_with_scripted_head_and_wrist_poses(tmp_path):
     """The replay format's optional pose columns reach the head and hand rigs (paper 3.2, 3.3)."""
-    from bridge.csvformat import POSE_COLUMNS
+    from bridge.protocols.csv_formats import POSE_COLUMNS
 
     rows = []
     for i in range(400):
@@ -191,7 +191,7 @@ def test_recording_keeps_the_poses_for_replay(tmp_path):
     sender.start()
     session.run()
     sender.join()
-    from bridge.csvformat import read_load_csv
+    from bridge.protocols.csv_formats import read_load_csv
 
     got = [row.poses.head for row in read_load_csv(rec) if row.poses and row.poses.head]
     assert len(got) > 50
@@ -204,8 +204,8 @@ def test_replay_while_walking_and_twisting_composes_the_rigs(tmp_path):
     """The head and hand rigs while the waist moves, sways and twists: each must be the waist
     rig's transform (from its rest pose) applied to the measured pose, computed here by hand
     from the output's own waist columns."""
-    from bridge.csvformat import POSE_COLUMNS
-    from bridge.geometry import rotate_xz
+    from bridge.core.geometry import rotate_xz
+    from bridge.protocols.csv_formats import POSE_COLUMNS
     from bridge.sources.sim import SimSource
 
     src = SimSource("turn_right", seconds=4.0, paced=False)

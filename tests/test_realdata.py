@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from bridge.gaitpdb import load_record
-from bridge.replay_offline import estimate_rows
+from bridge.offline.gaitpdb import load_record
+from bridge.offline.replay import estimate_rows
 from tests.conftest import GAITPDB_RECORDS
 from tests.helpers import onsets
 

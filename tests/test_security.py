@@ -13,13 +13,14 @@ from pathlib import Path
 
 import pytest
 
-from bridge.app import MDNS_ALL_NOTE, build_session, start_dashboard
 from bridge.config import defaults, env_overrides, load_config, with_overrides
-from bridge.dashboard import Dashboard
-from bridge.errors import ConfigError
+from bridge.core.errors import ConfigError
 from bridge.net.exposure import exposure_warning
 from bridge.net.http_limits import MAX_HEADER_BYTES, MAX_REQUEST_LINE
 from bridge.net.oscquery import MDNS_PORT
+from bridge.runtime.app import MDNS_ALL_NOTE, build_session
+from bridge.ui.dashboard import Dashboard
+from bridge.ui.dashboard.launch import start_dashboard
 from tests.helpers import free_tcp_port, free_udp_port
 
 LINUX = sys.platform.startswith("linux")

@@ -7,9 +7,9 @@ import time
 
 import pytest
 
-from bridge.errors import ConfigError
-from bridge.mock_vrchat import MockVRChat
-from bridge.service import Service
+from bridge.core.errors import ConfigError
+from bridge.devtools.mock_vrchat import MockVRChat
+from bridge.runtime.service import Service
 from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources import open_source
 from bridge.sources.slipper_serial import STATE_LOST, STATE_STREAMING
@@ -70,7 +70,7 @@ def test_a_dead_channel_is_named_in_the_status(tmp_path):
 def test_unplug_and_replug_mid_stream(device):
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
         src = open_source(f"serial://{device.link}")
-        from bridge.calibration.model import Calibration
+        from bridge.core.calibration import Calibration
 
         cal = Calibration(standing_kg=(8.75,) * 8, twist_right_kg=(7.0, 7.0),
                           twist_left_kg=(-7.0, -7.0), offset_counts=(-400_000.0,) * 8,

@@ -4,10 +4,11 @@ import math
 
 import pytest
 
-from bridge.errors import CalibrationError
-from bridge.service import Service
+from bridge.core.errors import CalibrationError
+from bridge.core.frames import LoadFrame
+from bridge.runtime.service import Service
 from bridge.sinks.base import Sink
-from bridge.sources.base import IteratorSource, LoadFrame
+from bridge.sources.base import IteratorSource
 from bridge.sources.sim import SimSource
 
 

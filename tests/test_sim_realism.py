@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bridge.errors import ConfigError
+from bridge.core.errors import ConfigError
 from bridge.sources import open_source
 from bridge.sources.sim_model import Realism
 from tests.helpers import run_sim, sim_frames
@@ -33,7 +33,7 @@ def test_off_by_default_the_scenarios_are_unchanged():
 
 
 def test_rollover_looks_like_real_walking(gaitpdb_dir):
-    from bridge.gaitpdb import load_record
+    from bridge.offline.gaitpdb import load_record
 
     real = []
     for path in sorted(gaitpdb_dir.glob("*_??.txt")):

@@ -9,12 +9,12 @@ from typing import ClassVar
 
 import pytest
 
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
+from bridge.core.frames import LoadFrame
+from bridge.core.geometry import Pose
 from bridge.estimator import create_estimator
-from bridge.geometry import Pose
-from bridge.service import Service
+from bridge.runtime.service import Service
 from bridge.sinks.base import Tick
-from bridge.sources.base import LoadFrame
 from bridge.sources.sim import SimSource
 from tests.osc_capture import OscCapture
 

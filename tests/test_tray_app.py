@@ -10,11 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from bridge.app import build_session
-from bridge.calibration.model import load_calibration
 from bridge.config import defaults, load_config, with_overrides
-from bridge.errors import BridgeError
-from bridge.health import (
+from bridge.core.calibration import load_calibration
+from bridge.core.errors import BridgeError
+from bridge.devtools.mock_vrchat import MockVRChat
+from bridge.runtime.app import build_session
+from bridge.runtime.health import (
     STATE_CALIBRATING,
     STATE_ERROR,
     STATE_NO_DEVICE,
@@ -23,9 +24,8 @@ from bridge.health import (
     STATE_RUNNING,
     STATES,
 )
-from bridge.mock_vrchat import MockVRChat
-from bridge.tray import TrayApp
-from bridge.tray_icons import COLOURS, dominant_colour, draw_icon
+from bridge.ui.tray import TrayApp
+from bridge.ui.tray_icons import COLOURS, dominant_colour, draw_icon
 from tests.helpers import closed_udp_port
 
 VERTICAL = "/input/Vertical"
@@ -241,7 +241,7 @@ def test_pause_waits_for_a_calibration_to_end(tmp_path: Path) -> None:
             _entry(app, "Calibrate").action()
             _wait(lambda: app.current_health().state == STATE_CALIBRATING, what="calibrating")
             assert not any(e.text in ("Pause", "Resume") for e in app.entries())
-            from bridge.service import CMD_RESUME
+            from bridge.runtime.service import CMD_RESUME
 
             app.service.commands.put(CMD_RESUME)       # e.g. a command from elsewhere
             time.sleep(0.3)
@@ -272,7 +272,7 @@ class FailingIcon:
 
 
 def test_a_failing_icon_stops_the_service_and_says_why(tmp_path: Path, caplog) -> None:
-    from bridge.tray import drive_icon
+    from bridge.ui.tray import drive_icon
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
         app = _app(tmp_path, _session("sim://walk_forward", mock.port))
@@ -284,7 +284,7 @@ def test_a_failing_icon_stops_the_service_and_says_why(tmp_path: Path, caplog) -
 
 
 def test_a_failing_sink_shows_as_error(tmp_path: Path) -> None:
-    from bridge.health import assess
+    from bridge.runtime.health import assess
     from bridge.sinks.base import Sink
 
     class Broken(Sink):
@@ -310,7 +310,7 @@ def test_a_failing_sink_shows_as_error(tmp_path: Path) -> None:
 
 
 def test_open_dashboard_is_in_the_menu_when_the_dashboard_runs(tmp_path: Path) -> None:
-    from bridge.app import start_dashboard
+    from bridge.ui.dashboard.launch import start_dashboard
 
     with MockVRChat("127.0.0.1", 0) as mock:
         session = _session("sim://stand", mock.port)
@@ -336,7 +336,7 @@ def test_open_dashboard_is_in_the_menu_when_the_dashboard_runs(tmp_path: Path) -
 def test_the_menu_and_the_status_speak_japanese(tmp_path: Path) -> None:
     # issue 20: the language set (as the config's [ui] language or the system's would), the
     # menu, the tooltip and the status lines are Japanese, and English again after
-    from bridge import i18n
+    from bridge.core import i18n
 
     with MockVRChat("127.0.0.1", 0) as mock:
         i18n.set_language("ja")

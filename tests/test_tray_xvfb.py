@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from bridge.mock_vrchat import MockVRChat
-from bridge.tray_icons import COLOURS, dominant_colour
+from bridge.devtools.mock_vrchat import MockVRChat
+from bridge.ui.tray_icons import COLOURS, dominant_colour
 from tests.helpers import free_tcp_port, free_udp_port
 from tests.helpers import wait_for as _wait
 
@@ -114,9 +114,9 @@ def _menu_item(icon, text: str):
 
 def test_tray_icon_shows_state_and_its_menu_drives_the_service(xorg: XProbe,
                                                               tmp_path: Path) -> None:
-    from bridge.app import build_session
     from bridge.config import defaults, with_overrides
-    from bridge.tray import TrayApp, run_tray
+    from bridge.runtime.app import build_session
+    from bridge.ui.tray import TrayApp, run_tray
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
         cfg = with_overrides(defaults(), source={"url": "sim://walk_forward"},

@@ -10,12 +10,12 @@ import time
 import pytest
 from pythonosc.udp_client import SimpleUDPClient
 
-from bridge.app import build_session, duplicate_tracker_warning
 from bridge.config import defaults, load_config, with_overrides
-from bridge.errors import ConfigError
-from bridge.geometry import Pose, yaw_quat
+from bridge.core.errors import ConfigError
+from bridge.core.geometry import Pose, yaw_quat
 from bridge.protocols import vmt
-from bridge.service import CMD_PAUSE, CMD_RESUME, Service
+from bridge.runtime.app import build_session, duplicate_tracker_warning
+from bridge.runtime.service import CMD_PAUSE, CMD_RESUME, Service
 from bridge.sinks.steamvr_driver_shim import VMTSink
 from bridge.sinks.vmc import VMCSink
 from bridge.sources.sim import SimSource
@@ -33,7 +33,7 @@ def test_vmt_room_message_golden_bytes():
 
 
 def test_vmt_driver_frame_golden_bytes_with_pitch_and_roll():
-    from bridge.geometry import unity_euler_to_quat
+    from bridge.core.geometry import unity_euler_to_quat
     from bridge.protocols.openvr_frame import openvr_to_unity, unity_to_openvr
 
     pose = Pose((0.1, 1.2, 0.3), unity_euler_to_quat(20.0, 30.0, -10.0))
@@ -45,7 +45,7 @@ def test_vmt_driver_frame_golden_bytes_with_pitch_and_roll():
     back = openvr_to_unity(ovr)                      # via matrices, independently of vmt.py
     sent = Pose(tuple(args[3:6]), tuple(args[6:10]))
     # what we sent, read as OpenVR and brought back, is the Unity pose we started from
-    from bridge.geometry import quat_rotate
+    from bridge.core.geometry import quat_rotate
     q_unity = openvr_to_unity(
         [[*r, t] for r, t in zip(_matrix(sent.rotation), sent.position, strict=True)])
     for v in ((1, 0, 0), (0, 1, 0), (0, 0, 1)):
@@ -57,7 +57,7 @@ def test_vmt_driver_frame_golden_bytes_with_pitch_and_roll():
 
 
 def _matrix(q):
-    from bridge.geometry import quat_to_matrix
+    from bridge.core.geometry import quat_to_matrix
 
     return quat_to_matrix(q)
 
@@ -126,7 +126,7 @@ def test_vmt_status_notices_a_silent_driver():
 def test_vmt_trackers_stand_where_the_user_stands_in_the_room():
     """VMT's space is SteamVR's standing space: the in-place trackers are put back under the
     user's real headset (the recentre's anchor), not left at the room's origin."""
-    from bridge.estimator.rig import TrackedPoses
+    from bridge.core.frames import TrackedPoses
     from bridge.sources.poses import PoseSource
 
     class Headset(PoseSource):
@@ -183,10 +183,10 @@ def test_vmt_disables_its_trackers_on_pause_and_on_source_loss():
 
 
 def _tick(t):
-    from bridge.calibration.model import Calibration
+    from bridge.core.calibration import Calibration
+    from bridge.core.frames import LoadFrame
     from bridge.estimator import create_estimator
     from bridge.sinks.base import Tick
-    from bridge.sources.base import LoadFrame
 
     est = create_estimator(Calibration.from_standing([8.75] * 8))
     frame = LoadFrame(t, (8.75,) * 8)
@@ -354,14 +354,14 @@ def test_the_shipped_endpoint_examples_load():
     (["--vmc", "10.0.0.5:40000"], lambda c: (c.vmc.host, c.vmc.port) == ("10.0.0.5", 40000)),
 ])
 def test_output_flags(argv, check):
-    from bridge.cli import _config, build_parser
+    from bridge.ui.cli import _config, build_parser
 
     cfg = _config(build_parser().parse_args(["run", *argv]))
     assert check(cfg)
 
 
 def test_vmc_target_alone_is_an_error():
-    from bridge.cli import _config, build_parser
+    from bridge.ui.cli import _config, build_parser
 
     with pytest.raises(ConfigError, match="--vmc-target needs --vmc"):
         _config(build_parser().parse_args(["run", "--vmc-target", "marionette"]))

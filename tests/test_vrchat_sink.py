@@ -13,13 +13,14 @@ from dataclasses import replace
 
 import pytest
 
-from bridge.calibration.model import Calibration
+from bridge.core.calibration import Calibration
+from bridge.core.frames import LoadFrame
+from bridge.core.geometry import Pose
+from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.estimator import create_estimator
-from bridge.geometry import Pose
-from bridge.mock_vrchat import MockVRChat
-from bridge.service import CMD_PAUSE, Service
+from bridge.runtime.service import CMD_PAUSE, Service
 from bridge.sinks.vrchat_osc import MODE_TRAVEL, VRChatSink
-from bridge.sources.base import IteratorSource, LoadFrame
+from bridge.sources.base import IteratorSource
 from bridge.sources.sim import SimSource
 
 AXES = ("/input/Vertical", "/input/Horizontal", "/input/LookHorizontal")
@@ -249,7 +250,7 @@ def test_pause_zeroes_the_axes_and_stops_sending():
 
 
 def test_the_alignment_is_sent_again_on_resume():
-    from bridge.service import CMD_RESUME
+    from bridge.runtime.service import CMD_RESUME
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
         sink = VRChatSink("127.0.0.1", mock.port)
@@ -273,8 +274,8 @@ def test_the_alignment_is_sent_again_on_resume():
 
 
 def test_with_a_headset_the_head_is_its_pose_every_tick_and_the_yaw_only_at_start():
-    from bridge.estimator.rig import TrackedPoses
-    from bridge.geometry import quat_rotate, yaw_quat
+    from bridge.core.frames import TrackedPoses
+    from bridge.core.geometry import quat_rotate, yaw_quat
     from bridge.sinks.base import Tick
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
@@ -312,8 +313,8 @@ def test_travel_mode_keeps_the_head_where_the_user_is():
 def test_walking_after_a_turn_is_still_forward_input():
     """The travel velocity is turned into the heading frame: after turning ~90 deg right, the
     user walks along world +x, which must still read as Vertical (forward), not Horizontal."""
-    from bridge.locomotion import Locomotion
-    from bridge.replay_offline import estimate_rows
+    from bridge.offline.replay import estimate_rows
+    from bridge.sinks.locomotion import Locomotion
 
     src = SimSource("stand", seconds=25.0, paced=False)
     frames, phase = [], "stand"

@@ -40,10 +40,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bridge.atomic import atomic_open
+from bridge.core.atomic import atomic_open
 from bridge.estimator.improved import ImprovedEstimator, ImprovedParams
-from bridge.evaluation.folds import TUNE, records, shared_data
-from bridge.replay_offline import estimate_rows
+from bridge.offline.evaluation.folds import TUNE, records, shared_data
+from bridge.offline.replay import estimate_rows
 
 OUT = Path(__file__).resolve().parents[1] / "bridge" / "estimator" / "prior.json"
 # turning and sideways travel off: what straight walking reads, not what a turn did to it
@@ -71,7 +71,7 @@ def readings(rows: list) -> tuple[np.ndarray, np.ndarray]:
 
 def change_drift(rows: list, level: float) -> float:
     """deg/min one record turns with only the change reading, at ``level``."""
-    from bridge.evaluation.heldout import max_turn_deg
+    from bridge.offline.evaluation.heldout import max_turn_deg
 
     p = ImprovedParams(twist_on=9.0, twist_off=8.0, change_on=level,
                        change_off=round(0.7 * level, 6))
@@ -91,7 +91,7 @@ def main() -> int:
     paths = records(args.data)[TUNE]
     if not paths:
         raise SystemExit(f"no tune-fold records under {args.data}")
-    from bridge.gaitpdb import load_record
+    from bridge.offline.gaitpdb import load_record
 
     tune_rows = {p.stem: load_record(p).rows() for p in paths}
     per = {}

@@ -137,7 +137,7 @@ def size_sentence(elf: Path) -> str:
 
 
 def main() -> int:
-    from bridge.atomic import atomic_write_text
+    from bridge.core.atomic import atomic_write_text
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="only say whether they are current")

@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from bridge.calibration.model import Calibration
-from bridge.errors import CalibrationError
-from bridge.i18n import _
-from bridge.sensors import N_CELLS
+from bridge.core.calibration import Calibration
+from bridge.core.errors import CalibrationError
+from bridge.core.i18n import _
+from bridge.core.sensors import N_CELLS
 
 BASELINE_S = 2.0
 # The total may wobble this much (standard deviation, kg) for the window to count as standing still.

@@ -16,7 +16,7 @@ import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from bridge.calibration.model import (
+from bridge.core.calibration import (
     HX711_MAX_CODE,
     HX711_MIN_CODE,
     MAX_BODY_KG,
@@ -25,10 +25,10 @@ from bridge.calibration.model import (
     SATURATION_MARGIN_CODES,
     Calibration,
 )
-from bridge.errors import CalibrationError
+from bridge.core.errors import CalibrationError
+from bridge.core.i18n import N_, _, ngettext
+from bridge.core.sensors import N_CELLS, cell_label
 from bridge.estimator.cog import twist
-from bridge.i18n import N_, _, ngettext
-from bridge.sensors import N_CELLS, cell_label
 
 STEP_TARE = "tare"
 STEP_STAND = "stand"
@@ -50,9 +50,6 @@ INSTRUCTIONS = {
 STEP_NAMES = {STEP_TARE: N_("tare"), STEP_STAND: N_("stand"),
               STEP_TWIST_RIGHT: N_("twist_right"), STEP_TWIST_LEFT: N_("twist_left"),
               STEP_WALK: N_("step_in_place")}
-# What the simulated user does when asked for each step (sim:// sources).
-SIM_ACTIVITY = {STEP_TARE: "empty", STEP_STAND: "stand", STEP_TWIST_RIGHT: "twist_right",
-                STEP_TWIST_LEFT: "twist_left", STEP_WALK: "step"}
 SCALE_PREFIX = "scale_"   # scale_0 .. scale_7: the reference mass over cell k
 
 
@@ -64,15 +61,6 @@ def scale_cell(step: str) -> int | None:
     """The cell a scale step is about (None for other steps)."""
     return int(step[len(SCALE_PREFIX):]) if step.startswith(SCALE_PREFIX) else None
 
-
-def sim_activity(step: str, cell_mass_kg: float | None = None) -> object:
-    """What the simulated user does for ``step`` (an activity name or an Activity)."""
-    k = scale_cell(step)
-    if k is None:
-        return SIM_ACTIVITY[step]
-    from bridge.sources.sim_model import Activity
-
-    return Activity(on_slippers=False, point_cell=k, point_mass_kg=cell_mass_kg or 0.0)
 
 # (right foot?, twisting right?, the wrong sign?) -> the whole sentence
 _TWIST_MESSAGES = {

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from bridge.calibration.model import Calibration
-from bridge.errors import ConfigError
+from bridge.core.calibration import Calibration
+from bridge.core.errors import ConfigError
+from bridge.core.i18n import _
 from bridge.estimator.improved import ImprovedEstimator
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import EstimatorParams
-from bridge.estimator.rig import RigFrame, TrackedPoses
-from bridge.i18n import _
 
 MODES = ("paper", "improved")
 DEFAULT_MODE = "paper"   # issue 16: "improved" once it holds on every held-out case
@@ -32,6 +31,5 @@ def create_estimator(calibration: Calibration, mode: str = DEFAULT_MODE,
     return PaperEstimator(calibration, params)
 
 
-__all__ = ["MODES", "EstimatorParams", "ImprovedEstimator", "PaperEstimator", "RigFrame",
-           "TrackedPoses",
+__all__ = ["DEFAULT_MODE", "MODES", "EstimatorParams", "ImprovedEstimator", "PaperEstimator",
            "check_mode", "create_estimator"]

@@ -46,12 +46,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 
-from bridge.calibration.model import Calibration, GaitProfile
+from bridge.core.calibration import Calibration, GaitProfile
+from bridge.core.frames import PHASE_AIR
+from bridge.core.geometry import Vec3
 from bridge.estimator.contact import ContactDetector, ContactParams
 from bridge.estimator.filters import LowPass2
 from bridge.estimator.paper import MIN_TOTAL_KG, PaperEstimator
 from bridge.estimator.params import EstimatorParams
-from bridge.estimator.rig import PHASE_AIR
 from bridge.estimator.stance import (
     COP_V,
     PAIR_MIN_SHARE,
@@ -63,7 +64,6 @@ from bridge.estimator.stance import (
     pair_signals,
     pair_twist,
 )
-from bridge.geometry import Vec3
 
 # A swinging foot carrying this share of its standing load is touching down.
 TOUCH_FRACTION = 0.15

@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from bridge.geometry import Pose, rotate_xz, wrap_deg
+from bridge.core.geometry import Pose, rotate_xz, wrap_deg
 
 
 @dataclass(frozen=True, slots=True)

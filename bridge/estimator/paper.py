@@ -20,23 +20,23 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from bridge.calibration.model import Calibration
-from bridge.estimator.cog import all_cog, foot_cog, twist
-from bridge.estimator.contact import ContactDetector
-from bridge.estimator.filters import MovingAverage3
-from bridge.estimator.in_place import InPlaceFeet
-from bridge.estimator.params import HEAD_ROOT_RATIO, WAIST_HEIGHT_RATIO, EstimatorParams
-from bridge.estimator.rig import (
+from bridge.core.calibration import Calibration
+from bridge.core.frames import (
     PHASE_AIR,
     PHASE_DOUBLE,
     PHASE_LEFT,
     PHASE_RIGHT,
     RigFrame,
     TrackedPoses,
-    compose_rig,
 )
-from bridge.geometry import Pose, Vec3, rotate_xz
-from bridge.sensors import N_CELLS
+from bridge.core.geometry import Pose, Vec3, rotate_xz
+from bridge.core.sensors import N_CELLS
+from bridge.estimator.cog import all_cog, foot_cog, twist
+from bridge.estimator.contact import ContactDetector
+from bridge.estimator.filters import MovingAverage3
+from bridge.estimator.in_place import InPlaceFeet
+from bridge.estimator.params import HEAD_ROOT_RATIO, WAIST_HEIGHT_RATIO, EstimatorParams
+from bridge.estimator.rig import compose_rig
 
 # Below this total load (kg) the user is not on the slippers: no weight shares, no turning.
 MIN_TOTAL_KG = 1.0

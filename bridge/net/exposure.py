@@ -7,7 +7,7 @@ addresses too: a warning too many costs less than one missing.
 
 from __future__ import annotations
 
-from bridge.i18n import _, warning_line
+from bridge.core.i18n import _, warning_line
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost")
 ANY_HOSTS = ("", "0.0.0.0")

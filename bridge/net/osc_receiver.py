@@ -20,9 +20,9 @@ from collections.abc import Callable, Sequence
 
 from pythonosc.osc_packet import OscPacket, ParseError
 
-from bridge.errors import ConfigError
-from bridge.i18n import N_, _
-from bridge.logs import Every
+from bridge.core.errors import ConfigError
+from bridge.core.i18n import N_, _
+from bridge.core.logs import Every
 from bridge.net.port_owner import bind_failure
 from bridge.net.udp_listener import LOG_EVERY_S, UdpListener
 

@@ -35,8 +35,8 @@ from dataclasses import dataclass
 from typing import Any
 from urllib.parse import unquote, urlsplit
 
-from bridge.errors import ConfigError
-from bridge.i18n import N_, _
+from bridge.core.errors import ConfigError
+from bridge.core.i18n import N_, _
 from bridge.net.http_limits import LimitedRequestHandler, LocalHTTPServer
 from bridge.net.port_owner import bind_failure
 

@@ -15,7 +15,7 @@ import socket
 import sys
 from pathlib import Path
 
-from bridge.i18n import N_, _
+from bridge.core.i18n import N_, _
 
 PROC = Path("/proc")
 TCP_LISTEN = "0A"                 # the st column of /proc/net/tcp for a listening socket

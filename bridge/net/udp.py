@@ -12,8 +12,8 @@ import contextlib
 import socket
 import time
 
-from bridge.errors import ConfigError
-from bridge.i18n import _
+from bridge.core.errors import ConfigError
+from bridge.core.i18n import _
 
 
 def resolve_udp(host: str, port: int) -> tuple[int, tuple]:

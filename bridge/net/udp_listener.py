@@ -18,7 +18,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from bridge.logs import THROTTLE_S, Every
+from bridge.core.logs import THROTTLE_S, Every
 
 log = logging.getLogger(__name__)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from bridge.geometry import Pose, quat_from_matrix, quat_to_matrix
+from bridge.core.geometry import Pose, quat_from_matrix, quat_to_matrix
 
 ROTATION_TOLERANCE = 0.05
 

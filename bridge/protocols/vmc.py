@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import functools
 
-from bridge.geometry import Pose
+from bridge.core.geometry import Pose
 from bridge.protocols.osc import MessageTemplate, encode_message
 
 PERFORMER_PORT = 39540     # Assistant -> Performer

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import functools
 
-from bridge.geometry import Pose
+from bridge.core.geometry import Pose
 from bridge.protocols.osc import MessageTemplate
 
 DRIVER_PORT = 39570

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from bridge.geometry import Pose, quat_to_unity_euler
+from bridge.core.geometry import Pose, quat_to_unity_euler
 from bridge.protocols.osc import encode_bundle, encode_floats, osc_string
 
 DEFAULT_HOST = "127.0.0.1"

@@ -12,10 +12,9 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from bridge.estimator.rig import RigFrame, TrackedPoses
-from bridge.geometry import Pose
-from bridge.i18n import _
-from bridge.sources.base import LoadFrame
+from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
+from bridge.core.geometry import Pose
+from bridge.core.i18n import _
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +47,9 @@ class Sink:
 
     name = "sink"
     receiver_hint = ""     # what to check when nobody listens, e.g. "is VRChat running?"
+    # an output whose state the status, the tray and the dashboard list (the terminal's own
+    # status line is not one)
+    is_output = True
 
     def __init__(self, rate_hz: float | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:

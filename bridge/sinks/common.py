@@ -3,8 +3,8 @@ the check-and-hold of values before they are encoded."""
 
 from __future__ import annotations
 
-from bridge.estimator.rig import RigFrame
-from bridge.geometry import Pose, within
+from bridge.core.frames import RigFrame
+from bridge.core.geometry import Pose, within
 
 FOOT_TRACKER_HEIGHT_M = 0.08  # a foot tracker sits on the ankle, above the sole
 MAX_ABS_VALUE = 1e5           # anything larger is not a pose (and would overflow a float32)

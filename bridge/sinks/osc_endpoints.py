@@ -27,15 +27,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from bridge.errors import ConfigError
-from bridge.estimator.rig import RigFrame
-from bridge.geometry import Pose
-from bridge.i18n import _
-from bridge.locomotion import Axes, Locomotion, LocomotionParams
+from bridge.core.errors import ConfigError
+from bridge.core.frames import RigFrame
+from bridge.core.geometry import Pose
+from bridge.core.i18n import _
 from bridge.net.udp import UdpSender
 from bridge.protocols.osc import encode_bundle, encode_message
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import body_poses
+from bridge.sinks.locomotion import Axes, Locomotion, LocomotionParams
 
 TYPES = ("float", "int", "bool")
 STALE_S = 0.3        # no frame for this long: values with a rest value go to it

@@ -20,11 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from bridge import __version__
-from bridge.atomic import atomic_write_text
-from bridge.csvformat import INPUT_COLUMNS, POSE_COLUMNS, pose_cells
-from bridge.errors import BridgeError
-from bridge.i18n import _
-from bridge.sensors import N_CELLS
+from bridge.core.atomic import atomic_write_text
+from bridge.core.errors import BridgeError
+from bridge.core.i18n import _
+from bridge.core.sensors import N_CELLS
+from bridge.protocols.csv_formats import INPUT_COLUMNS, POSE_COLUMNS, pose_cells
 from bridge.sinks.base import Sink, Tick
 
 RECORDING_VERSION = 1

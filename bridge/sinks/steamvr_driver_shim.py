@@ -22,7 +22,7 @@ import logging
 import time
 from collections.abc import Callable
 
-from bridge.i18n import _
+from bridge.core.i18n import _
 from bridge.net.osc_receiver import OscReceiver
 from bridge.net.udp import UdpSender
 from bridge.protocols import vmt

@@ -21,9 +21,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from bridge.estimator.rig import RigFrame
-from bridge.geometry import Pose
-from bridge.i18n import N_
+from bridge.core.frames import RigFrame
+from bridge.core.geometry import Pose
+from bridge.core.i18n import N_
 from bridge.net.udp import UdpSender
 from bridge.protocols import vmc
 from bridge.protocols.osc import encode_bundle

@@ -20,11 +20,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from bridge.core.frames import RigFrame
+from bridge.core.geometry import Pose, yaw_quat
+from bridge.core.i18n import N_, _
 from bridge.estimator.params import DEFAULT_HEIGHT_M, HEAD_ROOT_RATIO, WAIST_HEIGHT_RATIO
-from bridge.estimator.rig import RigFrame
-from bridge.geometry import Pose, yaw_quat
-from bridge.i18n import N_, _
-from bridge.locomotion import ZERO, Axes, Locomotion, LocomotionParams
 from bridge.net.udp import UdpSender
 from bridge.protocols.vrchat import (
     AXIS_HORIZONTAL,
@@ -39,6 +38,7 @@ from bridge.protocols.vrchat import (
 )
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, body_poses
+from bridge.sinks.locomotion import ZERO, Axes, Locomotion, LocomotionParams
 
 log = logging.getLogger(__name__)
 

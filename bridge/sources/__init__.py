@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import importlib
 
-from bridge.errors import ConfigError
-from bridge.i18n import _
-from bridge.sources.base import UNIT_COUNTS, UNIT_KG, LoadFrame, Source
-from bridge.urls import parse_source_url
+from bridge.core.errors import ConfigError
+from bridge.core.frames import LoadFrame
+from bridge.core.i18n import _
+from bridge.sources.base import UNIT_COUNTS, UNIT_KG, Source
+from bridge.sources.urls import parse_source_url
 
 _SERIAL = ("bridge.sources.slipper_serial", "open_serial")
 # pyserial's own URL schemes, opened by the serial source too

@@ -9,24 +9,12 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 
-from bridge.estimator.rig import TrackedPoses
-from bridge.sensors import N_CELLS
+from bridge.core.frames import LoadFrame
+from bridge.core.sensors import N_CELLS
 
 UNIT_KG = "kg"
 UNIT_COUNTS = "counts"
-
-
-@dataclass(frozen=True, slots=True)
-class LoadFrame:
-    """One sample of the 8 cells. ``t_s`` is source time in seconds (starts near 0)."""
-
-    t_s: float
-    values: tuple[float, ...]
-    seq: int = 0
-    status: int = 0       # bits 0-7 no-reading faults, 8-15 device flags, 16-23 saturated
-    poses: TrackedPoses | None = None   # headset/controllers recorded with it (replays)
 
 
 class Source:
@@ -34,6 +22,8 @@ class Source:
 
     unit: str = UNIT_KG
     rate_hz: float | None = None
+    # a simulated user who does what each calibration step asks (``follow_calibration_step``)
+    follows_calibration: bool = False
 
     def __init__(self, url: str) -> None:
         self.url = url
@@ -62,6 +52,11 @@ class Source:
 
     def describe(self) -> str:
         return self.url
+
+    def follow_calibration_step(self, step: str | None, cell_mass_kg: float | None = None
+                                ) -> None:
+        """Do what calibration step ``step`` asks (None: go back to what this source did
+        before). Only a simulated user can (``follows_calibration``); a device ignores it."""
 
     @property
     def dropped_frames(self) -> int:

@@ -21,9 +21,9 @@ import tempfile
 from collections.abc import Iterator
 from types import ModuleType
 
-from bridge.estimator.rig import TrackedPoses
-from bridge.geometry import Pose, checked_pose
-from bridge.i18n import N_, _
+from bridge.core.frames import TrackedPoses
+from bridge.core.geometry import Pose, checked_pose
+from bridge.core.i18n import N_, _
 from bridge.protocols.openvr_frame import openvr_to_unity
 from bridge.sources.poses import NO_POSES, PoseSource
 

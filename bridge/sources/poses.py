@@ -7,7 +7,7 @@ lost its runtime says so in ``status()`` and keeps trying to come back.
 
 from __future__ import annotations
 
-from bridge.estimator.rig import TrackedPoses
+from bridge.core.frames import TrackedPoses
 
 NO_POSES = TrackedPoses()
 

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-from bridge.csvformat import read_load_csv
-from bridge.errors import ConfigError, CsvFormatError
-from bridge.i18n import _
-from bridge.sources.base import IteratorSource, LoadFrame
-from bridge.urls import SourceUrl
+from bridge.core.errors import ConfigError, CsvFormatError
+from bridge.core.frames import LoadFrame
+from bridge.core.i18n import _
+from bridge.protocols.csv_formats import read_load_csv
+from bridge.sources.base import IteratorSource
+from bridge.sources.urls import SourceUrl
 
 
 class ReplaySource(IteratorSource):

@@ -13,13 +13,22 @@ import itertools
 import random
 from collections.abc import Iterator
 
-from bridge.calibration.model import NOMINAL_COUNTS_PER_KG, Calibration
-from bridge.errors import ConfigError
-from bridge.i18n import _
-from bridge.sensors import N_CELLS
-from bridge.sources.base import UNIT_COUNTS, UNIT_KG, IteratorSource, LoadFrame
+from bridge.calibration.capture import (
+    STEP_STAND,
+    STEP_TARE,
+    STEP_TWIST_LEFT,
+    STEP_TWIST_RIGHT,
+    STEP_WALK,
+    scale_cell,
+)
+from bridge.core.calibration import NOMINAL_COUNTS_PER_KG, Calibration
+from bridge.core.errors import ConfigError
+from bridge.core.frames import LoadFrame
+from bridge.core.i18n import _
+from bridge.core.sensors import N_CELLS
+from bridge.sources.base import UNIT_COUNTS, UNIT_KG, IteratorSource
 from bridge.sources.sim_model import ACTIVITIES, Activity, Realism, SimModel
-from bridge.urls import SourceUrl
+from bridge.sources.urls import SourceUrl
 
 DEFAULT_RATE_HZ = 100.0
 LEAD_IN_S = 2.5   # single-activity scenarios start standing, so a baseline can be taken
@@ -50,6 +59,20 @@ def script_duration(script: list[tuple[str, float | None]]) -> float | None:
     if any(d is None for _name, d in script):
         return None
     return sum(d for _name, d in script if d is not None)
+
+
+# What the simulated user does when asked for each calibration step.
+CALIBRATION_ACTIVITY = {STEP_TARE: "empty", STEP_STAND: "stand", STEP_TWIST_RIGHT: "twist_right",
+                        STEP_TWIST_LEFT: "twist_left", STEP_WALK: "step"}
+
+
+def calibration_activity(step: str, cell_mass_kg: float | None = None) -> str | Activity:
+    """What the simulated user does for calibration ``step``: an activity's name, or, for a
+    cell's scale step, the reference mass put over that cell."""
+    k = scale_cell(step)
+    if k is None:
+        return CALIBRATION_ACTIVITY[step]
+    return Activity(on_slippers=False, point_cell=k, point_mass_kg=cell_mass_kg or 0.0)
 
 
 class SimDevice:
@@ -93,6 +116,12 @@ class SimSource(IteratorSource):
         self.override: Activity | None = None
         self.current_activity = self.script[0][0]
         super().__init__(url or f"sim://{scenario}", self._generate(), paced=paced, **kw)  # type: ignore[arg-type]
+
+    follows_calibration = True
+
+    def follow_calibration_step(self, step: str | None, cell_mass_kg: float | None = None
+                                ) -> None:
+        self.set_activity(None if step is None else calibration_activity(step, cell_mass_kg))
 
     def set_activity(self, what: str | Activity | None) -> None:
         """Make the simulated user do ``what`` now (a name or an Activity; None: the script)."""

@@ -23,9 +23,10 @@ import time
 from collections import deque
 from collections.abc import Callable
 
-from bridge.cell_health import SATURATED_SHIFT, cell_names
-from bridge.errors import ConfigError
-from bridge.i18n import N_, _
+from bridge.core.errors import ConfigError
+from bridge.core.frames import SATURATED_SHIFT, LoadFrame
+from bridge.core.i18n import N_, _
+from bridge.core.sensors import N_CELLS, cell_names
 from bridge.protocols.slipper import (
     FLAG_BOOT,
     IDENTIFY_REQUEST,
@@ -35,10 +36,9 @@ from bridge.protocols.slipper import (
     Identity,
     SampleFrame,
 )
-from bridge.sensors import N_CELLS
-from bridge.sources.base import UNIT_COUNTS, LoadFrame, Source
+from bridge.sources.base import UNIT_COUNTS, Source
 from bridge.sources.sample_clock import SampleClock
-from bridge.urls import SourceUrl, parse_source_url
+from bridge.sources.urls import SourceUrl, parse_source_url
 
 log = logging.getLogger(__name__)
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import math
 
-from bridge.estimator.rig import TrackedPoses
-from bridge.geometry import Pose, checked_pose, unity_euler_to_quat
-from bridge.i18n import _
+from bridge.core.frames import TrackedPoses
+from bridge.core.geometry import Pose, checked_pose, unity_euler_to_quat
+from bridge.core.i18n import _
 from bridge.net.osc_receiver import OscReceiver
 from bridge.protocols.vrchat import vrsystem_address
 from bridge.sources.poses import PoseSource

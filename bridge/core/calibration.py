@@ -1,0 +1,412 @@
+"""The calibration file: tare, scale, standing baseline and twist maxima, validated on load.
+
+Stored as versioned JSON (docs/calibration.md), written atomically. Every validation error names
+the file, the field and what is wrong with it.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import statistics
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bridge.core.atomic import atomic_write_text
+from bridge.core.errors import CalibrationError
+from bridge.core.i18n import N_, _, ngettext
+from bridge.core.sensors import LEFT_FOOT, N_CELLS, RIGHT_FOOT, cell_label
+
+FORMAT_NAME = "slipper-bridge-calibration"
+FORMAT_VERSION = 1
+
+# HX711 output is 24-bit two's complement; it pins at these codes when the input is out of range.
+HX711_MAX_CODE = 0x7FFFFF
+HX711_MIN_CODE = -0x800000
+SATURATION_MARGIN_CODES = 1024
+# A cell carrying less than this share of the median standing load is taken as dead or unplugged.
+DEAD_CELL_FRACTION = 0.05
+# No cell can plausibly carry this many times the median cell load when standing.
+SATURATED_CELL_FACTOR = 6.0
+MIN_BODY_KG = 15.0
+MAX_BODY_KG = 300.0
+# Without a twist calibration, a full twist is taken as this share of the foot's standing load.
+DEFAULT_TWIST_FRACTION = 0.20
+# A twist maximum smaller than this share of the foot's standing load would make any noise a turn.
+MIN_TWIST_FRACTION = 0.03
+# Plausible kg per HX711 code: 1e-7 (a 1000 kg cell) to 1e-3 (a cell of a few hundred grams).
+SCALE_RANGE = (1e-7, 1e-3)
+# Nominal HX711 scale (gain 128, 5 V excitation, 1 mV/V 50 kg half-bridge pair), counts per kg.
+NOMINAL_COUNTS_PER_KG = 21000.0
+
+
+def _now_iso() -> str:
+    return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
+
+
+GAIT_BINS = 4       # rows per foot of a version-1 profile (issue 8's stance slices)
+GAIT_CHANNELS = 3   # version 1: d/F, u, v; version 2: x_toe, x_heel, v (half-foot units)
+
+
+def gait_rows(signals: int) -> int:
+    """Rows per foot of a gait profile of this version."""
+    return GAIT_BINS if signals == 1 else 1
+
+
+@dataclass(frozen=True)
+class GaitProfile:
+    """The user's own stepping in place without turning (the calibration's last, optional
+    step), learned with the improved estimator's own learner.
+
+    ``signals`` 2 (issue 16): per foot one row, how the toe pair's and the heel pair's sideways
+    centres and the foot's fore-aft centre sit over an ordinary stance, relative to how the
+    foot stood (its walking neutral). ``signals`` 1 (issue 8, still read, no longer used): 4
+    stance slices of (d/F, u, v). docs/algorithm.md gives the meaning."""
+
+    stance_s: tuple[float, float]
+    pattern: tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]
+    steps: tuple[int, int]
+    twist_noise: float = 0.005    # rms of d/F around the pattern while stepping (gait noise)
+    # what the pattern's first two channels are: 1, eq. 12's d/F and the centre of pressure u
+    # (before issue 16); 2, the pair-read twist and sideways lean (estimator/stance.py)
+    signals: int = 2
+
+    def errors(self) -> list[str]:
+        errs = []
+        if not (math.isfinite(self.twist_noise) and 0 <= self.twist_noise <= 0.2):
+            errs.append("gait.twist_noise: " + _(
+                "{value} is not a plausible twist noise (0-0.2)").format(value=self.twist_noise))
+        for i, foot in enumerate(("right", "left")):
+            if not (math.isfinite(self.stance_s[i]) and 0.25 <= self.stance_s[i] <= 1.5):
+                errs.append(f"gait.stance_s[{i}]: " + (
+                    _("{value} s is not a plausible stance of the right foot (0.25-1.5 s)")
+                    if i == 0 else
+                    _("{value} s is not a plausible stance of the left foot (0.25-1.5 s)")
+                ).format(value=self.stance_s[i]))
+            if not self.steps[i] >= 1:
+                errs.append(f"gait.steps[{i}]: " + _("needs at least one step"))
+            rows = self.pattern[i]
+            n = gait_rows(self.signals)
+            if len(rows) != n or any(len(r) != GAIT_CHANNELS for r in rows):
+                errs.append(f"gait.pattern_{foot}: " + ngettext(
+                    "expected {n} row of {channels} numbers",
+                    "expected {n} rows of {channels} numbers", n).format(
+                        n=n, channels=GAIT_CHANNELS))
+                continue
+            for b, r in enumerate(rows):
+                first = 0.5 if self.signals == 1 else 1.5   # d/F, or a pair's x_toe
+                if not all(math.isfinite(x) for x in r) or abs(r[0]) > first or max(
+                        abs(r[1]), abs(r[2])) > 1.5:
+                    errs.append(f"gait.pattern_{foot}[{b}]: " + _(
+                        "{value} is not a plausible twist fraction and centre of "
+                        "pressure").format(value=list(r)))
+        return errs
+
+    def to_json_dict(self) -> dict[str, Any]:
+        return {"stance_s": list(self.stance_s), "steps": list(self.steps),
+                "twist_noise": self.twist_noise, "signals": self.signals,
+                "pattern_right": [list(r) for r in self.pattern[0]],
+                "pattern_left": [list(r) for r in self.pattern[1]]}
+
+    @staticmethod
+    def from_json_dict(d: Any) -> GaitProfile:
+        if not isinstance(d, dict):
+            raise CalibrationError("gait: " + _("expected an object"))
+        unknown = sorted(set(d) - {"stance_s", "steps", "pattern_right", "pattern_left",
+                                   "twist_noise", "signals"})
+        if unknown:
+            raise CalibrationError(f"gait.{unknown[0]}: " + _("unknown field"))
+        for key in ("stance_s", "steps", "pattern_right", "pattern_left"):
+            if key not in d:
+                raise CalibrationError(f"gait.{key}: " + _("missing"))
+        signals = _number(d, "signals") if "signals" in d else 1
+        if signals not in (1, 2):
+            raise CalibrationError("gait.signals: " + _("{value} is not 1 or 2").format(
+                value=signals))
+        n = gait_rows(int(signals))
+        pattern = []
+        for key in ("pattern_right", "pattern_left"):
+            rows = d[key]
+            if not isinstance(rows, list) or len(rows) != n:
+                raise CalibrationError(f"gait.{key}: " + ngettext(
+                    "expected {n} row", "expected {n} rows", n).format(n=n))
+            pattern.append(tuple(_numbers({key: r}, key, GAIT_CHANNELS) for r in rows))
+        steps = _numbers(d, "steps", 2)
+        if any(x != int(x) for x in steps):
+            raise CalibrationError("gait.steps: " + _("expected whole numbers"))
+        noise = _number(d, "twist_noise") if "twist_noise" in d else 0.005
+        return GaitProfile(stance_s=_numbers(d, "stance_s", 2),  # type: ignore[arg-type]
+                           pattern=(pattern[0], pattern[1]),
+                           steps=(int(steps[0]), int(steps[1])), twist_noise=noise,
+                           signals=int(signals))
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Per-user, per-slipper calibration. Loads are in kg after tare."""
+
+    standing_kg: tuple[float, ...]                 # NL_k, k = 0..7
+    twist_right_kg: tuple[float, float]            # (dR, dL) at a full right twist, both > 0
+    twist_left_kg: tuple[float, float]             # (dR, dL) at a full left twist, both < 0
+    offset_counts: tuple[float, ...] | None = None         # tare: raw code with empty slippers
+    scale_kg_per_count: tuple[float, ...] | None = None    # kg = (code - offset) * scale
+    user_mass_kg: float | None = None
+    created: str = field(default_factory=_now_iso)
+    note: str = ""
+    gait: GaitProfile | None = None
+
+    def __post_init__(self) -> None:
+        errors = validate_fields(self)
+        if errors:
+            raise CalibrationError(errors[0])
+
+    # -- derived ---------------------------------------------------------------------------
+    @property
+    def foot_standing_kg(self) -> tuple[float, float]:
+        """(right, left) total standing load."""
+        return (sum(self.standing_kg[k] for k in RIGHT_FOOT),
+                sum(self.standing_kg[k] for k in LEFT_FOOT))
+
+    def counts_to_kg(self, counts: Sequence[float]) -> list[float]:
+        """Apply tare and scale to 8 raw HX711 codes."""
+        if self.offset_counts is None or self.scale_kg_per_count is None:
+            raise CalibrationError(_(
+                "this calibration has no tare: run 'slipper-bridge calibrate'"))
+        return [(c - o) * s for c, o, s in
+                zip(counts, self.offset_counts, self.scale_kg_per_count, strict=True)]
+
+    @staticmethod
+    def from_standing(standing_kg: Sequence[float], note: str = "") -> Calibration:
+        """A calibration from a standing baseline alone; twist maxima take the defaults."""
+        nl = tuple(float(v) for v in standing_kg)
+        r = DEFAULT_TWIST_FRACTION * sum(nl[k] for k in RIGHT_FOOT)
+        lf = DEFAULT_TWIST_FRACTION * sum(nl[k] for k in LEFT_FOOT)
+        return Calibration(standing_kg=nl, twist_right_kg=(r, lf), twist_left_kg=(-r, -lf),
+                           note=note)
+
+    # -- serialisation -------------------------------------------------------------------
+    def to_json_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "created": self.created,
+            "standing_kg": list(self.standing_kg),
+            "twist_right_kg": list(self.twist_right_kg),
+            "twist_left_kg": list(self.twist_left_kg),
+        }
+        if self.offset_counts is not None:
+            d["offset_counts"] = list(self.offset_counts)
+        if self.scale_kg_per_count is not None:
+            d["scale_kg_per_count"] = list(self.scale_kg_per_count)
+        if self.user_mass_kg is not None:
+            d["user_mass_kg"] = self.user_mass_kg
+        if self.note:
+            d["note"] = self.note
+        if self.gait is not None:
+            d["gait"] = self.gait.to_json_dict()
+        return d
+
+    @staticmethod
+    def from_json_dict(d: Any) -> Calibration:
+        if not isinstance(d, dict):
+            raise CalibrationError(_("the file does not hold a JSON object"))
+        if d.get("format") != FORMAT_NAME:
+            raise CalibrationError("format: " + _("expected {expected}, found {found}").format(
+                expected=repr(FORMAT_NAME), found=repr(d.get("format"))))
+        version = d.get("version")
+        if version != FORMAT_VERSION:
+            raise CalibrationError("version: " + _(
+                "this slipper-bridge reads version {expected}, found {found}").format(
+                    expected=FORMAT_VERSION, found=repr(version)))
+        known = {"format", "version", "created", "standing_kg", "twist_right_kg",
+                 "twist_left_kg", "offset_counts", "scale_kg_per_count", "user_mass_kg", "note",
+                 "gait"}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise CalibrationError(f"{unknown[0]}: " + _("unknown field"))
+        for key in ("standing_kg", "twist_right_kg", "twist_left_kg"):
+            if key not in d:
+                raise CalibrationError(f"{key}: " + _("missing"))
+        return Calibration(
+            standing_kg=_numbers(d, "standing_kg", N_CELLS),
+            twist_right_kg=_numbers(d, "twist_right_kg", 2),  # type: ignore[arg-type]
+            twist_left_kg=_numbers(d, "twist_left_kg", 2),  # type: ignore[arg-type]
+            offset_counts=_numbers(d, "offset_counts", N_CELLS) if "offset_counts" in d else None,
+            scale_kg_per_count=(_numbers(d, "scale_kg_per_count", N_CELLS)
+                                if "scale_kg_per_count" in d else None),
+            user_mass_kg=_number(d, "user_mass_kg") if "user_mass_kg" in d else None,
+            created=str(d.get("created", "")),
+            note=str(d.get("note", "")),
+            gait=GaitProfile.from_json_dict(d["gait"]) if "gait" in d else None,
+        )
+
+
+def _number(d: dict[str, Any], key: str) -> float:
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise CalibrationError(f"{key}: " + _("{value} is not a number").format(value=repr(v)))
+    return float(v)
+
+
+def _numbers(d: dict[str, Any], key: str, n: int) -> tuple[float, ...]:
+    v = d[key]
+    if not isinstance(v, list):
+        raise CalibrationError(f"{key}: " + ngettext(
+            "expected a list of {n} number", "expected a list of {n} numbers", n).format(n=n))
+    if len(v) != n:
+        raise CalibrationError(f"{key}: " + _values_message(len(v), n))
+    out = []
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            raise CalibrationError(f"{key}[{i}]: " + _("{value} is not a number").format(
+                value=repr(x)))
+        out.append(float(x))
+    return tuple(out)
+
+
+def _values_message(have: int, want: int) -> str:
+    """'has N values, expected M', with the plural of N."""
+    return ngettext("has {have} value, expected {want}", "has {have} values, expected {want}",
+                    have).format(have=have, want=want)
+
+
+# (right foot?, a right twist?) -> the whole sentence for a twist read with the wrong sign
+_WRONG_SIGN = {
+    (True, True): N_("{kg:.3f} kg has the wrong sign for the right foot (a right twist "
+                    "must read positive); were the slippers swapped or the twists "
+                    "reversed?"),
+    (False, True): N_("{kg:.3f} kg has the wrong sign for the left foot (a right twist "
+                     "must read positive); were the slippers swapped or the twists "
+                     "reversed?"),
+    (True, False): N_("{kg:.3f} kg has the wrong sign for the right foot (a left twist "
+                     "must read negative); were the slippers swapped or the twists "
+                     "reversed?"),
+    (False, False): N_("{kg:.3f} kg has the wrong sign for the left foot (a left twist "
+                      "must read negative); were the slippers swapped or the twists "
+                      "reversed?"),
+}
+
+
+def validate_fields(c: Calibration) -> list[str]:
+    """Every problem with a calibration, each as 'field: problem' (empty list = valid)."""
+    errs: list[str] = []
+
+    def vec(name: str, v: Sequence[float] | None, n: int) -> bool:
+        if v is None:
+            return False
+        if len(v) != n:
+            errs.append(f"{name}: " + _values_message(len(v), n))
+            return False
+        for i, x in enumerate(v):
+            if not math.isfinite(x):
+                errs.append(f"{name}[{i}]: " + _("{value} is not a finite number").format(
+                    value=x))
+                return False
+        return True
+
+    if vec("standing_kg", c.standing_kg, N_CELLS):
+        nl = c.standing_kg
+        total = sum(nl)
+        # A dead cell is judged against the mean (several dead cells drag the median down), a
+        # saturated one against the median (which one runaway cell cannot drag up).
+        mean = total / N_CELLS
+        typical = statistics.median(nl)
+        if not MIN_BODY_KG <= total <= MAX_BODY_KG:
+            errs.append("standing_kg: " + _(
+                "the cells add up to {kg:.1f} kg, outside the plausible {lo:.0f}-{hi:.0f} kg; "
+                "was the user standing on both slippers, and is the scale right?").format(
+                    kg=total, lo=MIN_BODY_KG, hi=MAX_BODY_KG))
+        else:
+            for k, x in enumerate(nl):
+                if x < DEAD_CELL_FRACTION * mean:
+                    errs.append(f"standing_kg[{k}]: " + _(
+                        "{cell} reads {kg:.2f} kg while the mean cell reads {mean:.1f} kg; the "
+                        "cell looks dead or unplugged").format(cell=cell_label(k), kg=x,
+                                                               mean=mean))
+                elif x > SATURATED_CELL_FACTOR * typical:
+                    errs.append(f"standing_kg[{k}]: " + _(
+                        "{cell} reads {kg:.1f} kg, over {factor:.0f}x a typical cell "
+                        "({typical:.1f} kg); the cell looks saturated or miswired").format(
+                            cell=cell_label(k), kg=x, factor=SATURATED_CELL_FACTOR,
+                            typical=typical))
+    feet = None
+    if not errs:
+        feet = (sum(c.standing_kg[k] for k in RIGHT_FOOT), sum(c.standing_kg[k] for k in LEFT_FOOT))
+    for name, v, sign in (("twist_right_kg", c.twist_right_kg, 1.0),
+                          ("twist_left_kg", c.twist_left_kg, -1.0)):
+        if vec(name, v, 2):
+            for i, x in enumerate(v):
+                if not x * sign > 0:
+                    errs.append(f"{name}[{i}]: " + _(_WRONG_SIGN[(i == 0, sign > 0)]).format(
+                        kg=x))
+                elif feet is not None and abs(x) < MIN_TWIST_FRACTION * feet[i]:
+                    errs.append(f"{name}[{i}]: " + (
+                        _("{kg:.3f} kg is under {share:.0%} of the right foot's standing load "
+                          "({standing:.1f} kg); every bit of noise would turn the avatar: "
+                          "calibrate the twists again") if i == 0 else
+                        _("{kg:.3f} kg is under {share:.0%} of the left foot's standing load "
+                          "({standing:.1f} kg); every bit of noise would turn the avatar: "
+                          "calibrate the twists again")).format(
+                            kg=abs(x), share=MIN_TWIST_FRACTION, standing=feet[i]))
+    if vec("offset_counts", c.offset_counts, N_CELLS):
+        for k, x in enumerate(c.offset_counts or ()):
+            if (x >= HX711_MAX_CODE - SATURATION_MARGIN_CODES
+                    or x <= HX711_MIN_CODE + SATURATION_MARGIN_CODES):
+                errs.append(f"offset_counts[{k}]: " + _(
+                    "{cell} sits at the HX711 limit ({code:.0f}); the amplifier is saturated "
+                    "(check the cell's wiring)").format(cell=cell_label(k), code=x))
+    if vec("scale_kg_per_count", c.scale_kg_per_count, N_CELLS):
+        lo, hi = SCALE_RANGE
+        for k, x in enumerate(c.scale_kg_per_count or ()):
+            if not lo <= abs(x) <= hi:
+                errs.append(f"scale_kg_per_count[{k}]: " + _(
+                    "{value:g} kg per code is outside the plausible {lo:g}..{hi:g} (its sign "
+                    "may be negative for a cell wired the other way round)").format(
+                        value=x, lo=lo, hi=hi))
+    if (c.offset_counts is None) != (c.scale_kg_per_count is None):
+        errs.append("offset_counts: " + _(
+            "tare needs both offset_counts and scale_kg_per_count"))
+    if c.user_mass_kg is not None and not (
+            math.isfinite(c.user_mass_kg) and MIN_BODY_KG <= c.user_mass_kg <= MAX_BODY_KG):
+        errs.append("user_mass_kg: " + _("{value} is not a plausible body mass").format(
+            value=c.user_mass_kg))
+    if c.gait is not None:
+        errs += c.gait.errors()
+    return errs
+
+
+def save_calibration(cal: Calibration, path: str | os.PathLike[str]) -> Path:
+    """Write ``cal`` atomically as JSON; returns the path written."""
+    p = Path(path)
+    atomic_write_text(p, json.dumps(cal.to_json_dict(), indent=2) + "\n")
+    return p
+
+
+def load_calibration(path: str | os.PathLike[str]) -> Calibration:
+    """Read and validate a calibration file; errors name the file and the field."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CalibrationError(f"{p}: " + _(
+            "no calibration file; run 'slipper-bridge calibrate' or pass --calibration")
+        ) from None
+    except OSError as e:
+        raise CalibrationError(f"{p}: " + _("cannot read ({reason})").format(
+            reason=e.strerror)) from None
+    except UnicodeDecodeError:
+        raise CalibrationError(f"{p}: " + _("not a text file; calibrate again")) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise CalibrationError(f"{p}: " + _(
+            "not valid JSON (line {line}: {reason}); the file may be truncated: calibrate "
+            "again").format(line=e.lineno, reason=e.msg)) from None
+    try:
+        return Calibration.from_json_dict(data)
+    except CalibrationError as e:
+        raise CalibrationError(f"{p}: {e}") from None

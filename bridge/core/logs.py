@@ -1,0 +1,116 @@
+"""Logging: a rotating file in the platform's log folder, a quiet console, throttled repeats.
+
+The same message (same logger, same format string) more than once a minute is held back and
+counted; the next time it gets through it says how often it came: "serial read failed
+(x240 in the last 60 s)". ``SLIPPER_BRIDGE_LOG_DIR`` overrides the folder.
+"""
+
+from __future__ import annotations
+
+import logging
+import logging.handlers
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from bridge.core.paths import log_dir
+
+LOG_FILE = "slipper-bridge.log"
+MAX_BYTES = 1 << 20
+BACKUPS = 5
+THROTTLE_S = 60.0
+FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
+
+
+class ThrottleFilter(logging.Filter):
+    """Lets a given message through at most once per ``period_s``, counting the rest.
+
+    One instance serves the console and the log file: each record is judged once (the first
+    handler that asks) and every other handler gets the same answer, so the file never takes
+    the console's copy of a record for a repeat."""
+
+    def __init__(self, period_s: float = THROTTLE_S,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__()
+        self.period_s = period_s
+        self._clock = clock
+        self._seen: dict[tuple[str, str, str], tuple[float, int]] = {}
+        self._mark = f"_throttle_{id(self)}"     # this filter's verdict, kept on the record
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        judged = record.__dict__.get(self._mark)
+        if judged is not None:
+            return judged
+        passed = self._judge(record)
+        record.__dict__[self._mark] = passed
+        return passed
+
+    def _judge(self, record: logging.LogRecord) -> bool:
+        # the same message: same logger, same format string and the same first argument (the
+        # sink or the port it is about), whatever the varying details after it
+        first = str(record.args[0]) if isinstance(record.args, tuple) and record.args else ""
+        key = (record.name, str(record.msg), first)
+        now = self._clock()
+        last = self._seen.get(key)
+        if last is not None and now - last[0] < self.period_s:
+            self._seen[key] = (last[0], last[1] + 1)
+            return False
+        held = last[1] if last is not None else 0
+        self._seen[key] = (now, 0)
+        if held:
+            record.msg = f"{record.msg} (x{held + 1} in the last {self.period_s:g} s)"
+        if len(self._seen) > 1000:          # bounded: forget the oldest half
+            for k in sorted(self._seen, key=lambda k: self._seen[k][0])[:500]:
+                del self._seen[k]
+        return True
+
+
+class Every:
+    """``due(kind, now)`` is True the first time for each kind, then at most once every
+    ``period_s``: for a drop that can come thousands of times a second (a flood), so that no
+    log record is even made for the repeats."""
+
+    def __init__(self, period_s: float = THROTTLE_S) -> None:
+        self.period_s = period_s
+        self._next: dict[str, float] = {}
+
+    def due(self, kind: str, now: float) -> bool:
+        if now < self._next.get(kind, -math.inf):
+            return False
+        self._next[kind] = now + self.period_s
+        return True
+
+
+def setup_logging(verbose: int = 0, to_file: bool = True) -> Path | None:
+    """Console at WARNING (``-v`` INFO, ``-vv`` DEBUG) and, unless ``to_file`` is False, a
+    rotating file at INFO. Returns the log file's path (None when it could not be opened)."""
+    root = logging.getLogger()
+    root.setLevel(logging.DEBUG)
+    for h in list(root.handlers):
+        root.removeHandler(h)
+    throttle = ThrottleFilter()
+    if sys.stderr is not None:         # None under pythonw.exe (the tray on Windows)
+        console = logging.StreamHandler()
+        console.setLevel(logging.WARNING - 10 * min(2, verbose))
+        console.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+        console.addFilter(throttle)
+        # extra={"file_only": True}: already said on the console some other way
+        console.addFilter(lambda r: not getattr(r, "file_only", False))
+        root.addHandler(console)
+    if not to_file:
+        return None
+    path = log_dir() / LOG_FILE
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fh = logging.handlers.RotatingFileHandler(path, maxBytes=MAX_BYTES,
+                                                  backupCount=BACKUPS, encoding="utf-8")
+    except OSError as e:
+        logging.getLogger(__name__).warning("no log file (%s): %s", path, e.strerror)
+        return None
+    fh.setLevel(logging.DEBUG if verbose >= 2 else logging.INFO)
+    fh.setFormatter(logging.Formatter(FORMAT))
+    fh.addFilter(throttle)
+    root.addHandler(fh)
+    return path

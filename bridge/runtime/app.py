@@ -1,0 +1,374 @@
+"""Assembles a running bridge from a Config: source, estimator, sinks and network services.
+
+The command line, the demo and the tray all build their session here, so every entry
+point wires the same parts in the same way and closes them in the right order.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from bridge.config import Config
+from bridge.core.calibration import Calibration
+from bridge.core.i18n import N_, _, ngettext, warning_line
+from bridge.protocols.vrchat import (
+    DEFAULT_HOST,
+    DEFAULT_RECEIVE_PORT,
+    DEFAULT_SEND_PORT,
+    VRSYSTEM_POSES,
+    vrsystem_address,
+)
+from bridge.runtime.service import Service
+from bridge.sinks.base import Sink
+from bridge.sources import open_source
+
+log = logging.getLogger(__name__)
+
+APP_NAME_PREFIX = "slipper-bridge-"
+MDNS_ALL_NOTE = N_("OSCQuery: announced over mDNS (UDP 5353) on this PC's networks, as VRChat "
+                   "needs; its ports there answer only this machine (docs/security.md, "
+                   "oscquery.interfaces)")
+NO_LAN_WARNING = N_("no local network found: OSCQuery announces on loopback only, where "
+                    "VRChat's mDNS may not hear it; VRChat then gets the bridge's default port "
+                    "only")
+
+
+@dataclass
+class Session:
+    """A built, not yet running, bridge. ``close()`` releases everything ``build`` opened."""
+
+    service: Service
+    vrchat: object | None = None          # VRChatSink
+    receiver: object | None = None        # OscReceiver
+    advertiser: object | None = None      # OscQueryAdvertiser
+    dashboard: object | None = None       # Dashboard, once start_dashboard ran
+    notes: list[str] = field(default_factory=list)
+    _closers: list[Callable[[], None]] = field(default_factory=list)
+
+    def on_close(self, close: Callable[[], None]) -> None:
+        """Close ``close`` with the session (before what it opened itself)."""
+        self._closers.append(close)
+
+    def run(self, seconds: float | None = None) -> None:
+        try:
+            self.service.run(seconds)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        # The service closes its sinks (zeroing VRChat's axes) and its source; the network
+        # services go after, in reverse order of opening.
+        self.service.close()
+        while self._closers:
+            try:
+                self._closers.pop()()
+            except Exception as e:
+                log.error("closing: %s", e)
+
+
+def _tracker_nodes() -> list:
+    from bridge.net.oscquery import OscNode
+
+    return [OscNode(vrsystem_address(p), "ffffff",
+                    description=f"{p} pose from VRChat: x y z (m), Euler x y z (deg)")
+            for p in VRSYSTEM_POSES]
+
+
+class _Discovered:
+    """Carries a late OSCQuery discovery from zeroconf's thread to the tick, without a race:
+    a VRChat found before the service exists is kept and handed over when it does."""
+
+    def __init__(self, keep_port: int | None = None) -> None:
+        self._lock = threading.Lock()
+        self._keep_port = keep_port     # a port the user set: discovery gives the host only
+        self._service: Service | None = None
+        self._sink: object | None = None
+        self._pending: tuple[str, int, str] | None = None
+
+    def found(self, host: str, port: int, name: str) -> None:
+        with self._lock:
+            if self._service is None:
+                self._pending = (host, port, name)
+                return
+            service, sink = self._service, self._sink
+        if self._keep_port is not None:
+            port = self._keep_port
+        note = oscquery_note(name, self._keep_port)
+        service.call_soon(lambda: sink.retarget(host, port, note))  # type: ignore[attr-defined]
+
+    def attach(self, service: Service, sink: object) -> None:
+        with self._lock:
+            self._service, self._sink = service, sink
+            pending, self._pending = self._pending, None
+        if pending is not None and f"{pending[0]}:{self._keep_port or pending[1]}" != sink.target:  # type: ignore[attr-defined]
+            self.found(*pending)
+
+
+def oscquery_note(name: str, kept_port: int | None) -> str:
+    """Where the VRChat target came from when OSCQuery found it, for the user."""
+    if kept_port is None:
+        return _("OSCQuery: {name}").format(name=name)
+    return _("OSCQuery: {name}, port {port} as set").format(name=name, port=kept_port)
+
+
+def build_session(cfg: Config, *, calibration: Calibration | None = None,
+                  record_to: str | None = None, vrchat_target: tuple[str, int] | None = None,
+                  vrchat_note: str = "--vrchat",
+                  extra_sinks: list[Sink] | None = None,
+                  allow_uncalibrated: bool = False,
+                  progress: Callable[[str], None] | None = None) -> Session:
+    """Open everything ``cfg`` asks for. On any failure, what was opened is closed again.
+
+    Order: the source, the network services (ports may be taken), the sinks, the service, and
+    the recording file last, so a failed start never truncates an existing recording.
+    """
+    from bridge.sinks.recorder import RecorderSink
+
+    closers: list[Callable[[], None]] = []
+    notes: list[str] = []
+    source = open_source(cfg.source.url)
+    closers.append(source.close)
+    try:
+        mdns = browser = None
+        # VRChat keeps advertising 9000 when --osc moved its input port: a port the user set
+        # is kept, and discovery only finds the host
+        keep_port = (vrchat_target[1] if vrchat_target is not None
+                     else cfg.vrchat.port or None)
+        discovered = _Discovered(keep_port)
+        want_discovery = (cfg.vrchat.enabled and cfg.oscquery.enabled
+                          and _vrchat_target(cfg, vrchat_target, vrchat_note)[0] is None)
+        lan = _lan_plan(cfg) if cfg.oscquery.enabled else _LanPlan(None, False)
+        if cfg.oscquery.enabled:
+            from bridge.net.oscquery import Mdns
+
+            mdns = Mdns(cfg.oscquery.interfaces if lan.host is not None else "loopback")
+            closers.append(mdns.close)
+            if cfg.oscquery.interfaces != "loopback":
+                notes.append(_(MDNS_ALL_NOTE) if lan.host is not None
+                             else warning_line(_(NO_LAN_WARNING)))
+        if want_discovery:
+            from bridge.net.oscquery import VRChatBrowser
+
+            browser = VRChatBrowser(mdns, on_found=discovered.found)  # type: ignore[arg-type]
+            closers.append(browser.close)
+        receiver = adv = None
+        if cfg.oscquery.enabled or cfg.poses.vrchat:
+            receiver = _receiver(cfg, lan, closers, notes)
+        if cfg.oscquery.enabled:
+            adv = _advertise(receiver, mdns, lan, closers, notes)
+        pose_sources = _pose_sources(cfg, receiver, closers, notes)
+
+        sinks: list[Sink] = list(extra_sinks or [])
+        vrchat = None
+        if cfg.vrchat.enabled:
+            from bridge.sinks.vrchat_osc import TrackerIds, VRChatSink
+
+            host, port, note = _vrchat_target(cfg, vrchat_target, vrchat_note)
+            if browser is not None:
+                if progress is not None and cfg.oscquery.discovery_wait_s > 0:
+                    progress(_("looking for VRChat with OSCQuery (up to {seconds:g} s)...")
+                             .format(seconds=cfg.oscquery.discovery_wait_s))
+                found = browser.wait(cfg.oscquery.discovery_wait_s)
+                if found is not None:
+                    host, note = found[0], oscquery_note(found[2], keep_port)
+                    if keep_port is None:
+                        port = found[1]
+            if host is None:
+                host, note = DEFAULT_HOST, N_("default")
+            vrchat = VRChatSink(
+                host, port, mode=cfg.vrchat.mode, rate_hz=cfg.vrchat.rate_hz or None,
+                height_m=cfg.estimator.height_m, head_yaw=cfg.vrchat.head_yaw,
+                trackers=TrackerIds(*cfg.vrchat.tracker_ids),
+                locomotion=cfg.locomotion.params(),
+                foot_tracker_height_m=cfg.vrchat.foot_tracker_height_m,
+                head_offset_m=tuple(cfg.vrchat.head_offset_m),
+                send_trackers=cfg.vrchat.trackers, target_note=note)
+            closers.append(vrchat.close)
+            sinks.append(vrchat)
+            notes.append((_("VRChat OSC -> {target} ({note}), {mode} mode")
+                          if cfg.vrchat.trackers else
+                          _("VRChat OSC -> {target} ({note}), {mode} mode, locomotion only"))
+                         .format(target=f"{host}:{port}", note=_(note), mode=cfg.vrchat.mode))
+        sinks += _more_sinks(cfg, closers, notes)
+        service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
+                          height_m=cfg.estimator.height_m, pose_sources=pose_sources,
+                          head_offset_m=tuple(cfg.vrchat.head_offset_m),
+                          allow_uncalibrated=allow_uncalibrated,
+                          param_overrides=cfg.estimator.param_overrides())
+        if record_to:
+            rec = RecorderSink(record_to, source_url=cfg.source.url, rate_hz=source.rate_hz,
+                               raw=source.unit == "counts",
+                               calibration=calibration.to_json_dict() if calibration else None)
+            closers.append(rec.close)
+            service.sinks.append(rec)
+        if vrchat is not None:
+            discovered.attach(service, vrchat)
+        return Session(service, vrchat, receiver, adv, notes=notes, _closers=closers)
+    except BaseException:
+        while closers:
+            try:
+                closers.pop()()
+            except Exception as e:
+                log.error("closing after a failed start: %s", e)
+        raise
+
+
+def _vrchat_target(cfg: Config, explicit: tuple[str, int] | None, note: str
+                   ) -> tuple[str | None, int, str]:
+    if explicit is not None:
+        return explicit[0], explicit[1], note
+    port = cfg.vrchat.port or DEFAULT_SEND_PORT
+    if cfg.vrchat.host:
+        return cfg.vrchat.host, port, N_("config")
+    return None, port, ""
+
+
+def duplicate_tracker_warning(cfg: Config) -> str | None:
+    """VRChat shows SteamVR trackers and OSC trackers side by side: say so when both are on."""
+    if cfg.vmt.enabled and cfg.vrchat.enabled and cfg.vrchat.trackers:
+        return warning_line(_(
+            "both SteamVR trackers (VMT) and VRChat OSC trackers are on; VRChat would show each "
+            "tracker twice. Set vrchat.trackers = false (VRChat keeps the locomotion input) or "
+            "turn VMT off."))
+    return None
+
+
+def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]) -> list[Sink]:
+    sinks: list[Sink] = []
+    if cfg.vmt.enabled:
+        from bridge.sinks.steamvr_driver_shim import VMTSink
+
+        vmt = VMTSink(cfg.vmt.host, cfg.vmt.port, indices=tuple(cfg.vmt.indices),
+                      enable=cfg.vmt.enable, driver_frame=cfg.vmt.frame == "driver",
+                      listen_port=cfg.vmt.listen_port or None,
+                      rate_hz=cfg.vmt.rate_hz or None,
+                      foot_tracker_height_m=cfg.vrchat.foot_tracker_height_m)
+        closers.append(vmt.close)
+        sinks.append(vmt)
+        notes.append(_("SteamVR trackers through VMT -> {target}, indices {indices}").format(
+            target=vmt.target, indices=cfg.vmt.indices))
+    if cfg.vmc.enabled:
+        from bridge.sinks.vmc import VMCSink
+
+        vmc = VMCSink(cfg.vmc.host, cfg.vmc.port or None, target=cfg.vmc.target,
+                      rate_hz=cfg.vmc.rate_hz or None,
+                      foot_tracker_height_m=cfg.vrchat.foot_tracker_height_m,
+                      feet_bones=cfg.vmc.feet_bones)
+        closers.append(vmc.close)
+        sinks.append(vmc)
+        notes.append(_("VMC -> {target} ({kind})").format(target=vmc.target,
+                                                          kind=cfg.vmc.target))
+    if cfg.endpoints:
+        from bridge.sinks.osc_endpoints import OscEndpointSink
+
+        for spec in cfg.endpoints:
+            ep = OscEndpointSink(spec, cfg.locomotion.params())
+            closers.append(ep.close)
+            sinks.append(ep)
+            notes.append(ngettext("OSC endpoint {name} -> {target} ({count} value)",
+                                  "OSC endpoint {name} -> {target} ({count} values)",
+                                  len(spec.values)).format(name=spec.name, target=ep.target,
+                                                           count=len(spec.values)))
+    warning = duplicate_tracker_warning(cfg)
+    if warning:
+        notes.append(warning)
+    return sinks
+
+
+@dataclass(frozen=True)
+class _LanPlan:
+    """Where OSCQuery meets VRChat off loopback: ``host``, the local-network address announced
+    (None: loopback only); ``open``, whether other machines may use it (a Quest)."""
+
+    host: str | None
+    open: bool
+    own: Callable[[str], bool] | None = None     # is a peer this machine (one reader)
+
+
+def _lan_plan(cfg: Config) -> _LanPlan:
+    from bridge.net.exposure import ANY_HOSTS, exposed
+    from bridge.net.lan import primary_lan_address
+
+    q = cfg.oscquery
+    if exposed(q.receive_host):
+        # the user asked for the network (a Quest): there, and announced there
+        host = q.receive_host if q.receive_host not in ANY_HOSTS else (
+            q.address or primary_lan_address() or "127.0.0.1")
+        return _LanPlan(host, True)
+    if q.interfaces == "loopback":
+        return _LanPlan(None, False)
+    from bridge.net.lan import OwnAddresses
+
+    return _LanPlan(q.address or primary_lan_address(), False, OwnAddresses().__contains__)
+
+
+def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
+              notes: list[str]) -> object:
+    """Our OSC receive port: advertised with OSCQuery (any free port unless one is given), or
+    VRChat's classic output port 9001 without it. On this PC, with OSCQuery announced on the
+    network, it also receives on the announced address, from this machine only."""
+    from bridge.net.exposure import exposure_warning
+    from bridge.net.osc_receiver import OscReceiver
+
+    port = cfg.oscquery.receive_port or (0 if cfg.oscquery.enabled else DEFAULT_RECEIVE_PORT)
+    host = cfg.oscquery.receive_host
+    fix = (_("choose another port with oscquery.receive_port (--vrchat-listen)")
+           if cfg.oscquery.enabled else
+           _("choose another port with oscquery.receive_port (--vrchat-listen), or turn OSCQuery "
+             "on to use any free one"))
+    also = [lan.host] if lan.host is not None and not lan.open else []
+    receiver = OscReceiver(host, port, purpose=_("VRChat's pose output"), fix=fix,
+                           also_on=also, allow_also=lan.own)
+    closers.append(receiver.close)
+    receiver.start()
+    if also:
+        notes.append(_("OSC in on {address} and {lan} (this machine only)").format(
+            address=f"{host}:{receiver.port}", lan=f"{also[0]}:{receiver.port}"))
+    else:
+        notes.append(_("OSC in on {address}").format(address=f"{host}:{receiver.port}"))
+    warning = exposure_warning(_("the OSC receive port"), host, receiver.port,
+                               "oscquery.receive_host")
+    if warning:
+        notes.append(warning)
+    return receiver
+
+
+def _advertise(receiver: object, mdns: object, lan: _LanPlan,
+               closers: list[Callable[[], None]], notes: list[str]) -> object:
+    from bridge.net.oscquery import OscQueryAdvertiser, unique_name
+
+    adv = OscQueryAdvertiser(mdns, unique_name(APP_NAME_PREFIX), receiver.port,  # type: ignore[arg-type, attr-defined]
+                             _tracker_nodes(), lan_host=lan.host,
+                             allow=lan.own)
+    closers.append(adv.close)
+    adv.start()
+    if lan.host is None:
+        notes.append(_("OSCQuery: advertising {name} (HTTP on {address})").format(
+            name=adv.name, address=f"127.0.0.1:{adv.http_port}"))
+    else:
+        notes.append(_("OSCQuery: advertising {name} (HTTP on 127.0.0.1 and {lan})").format(
+            name=adv.name, lan=f"{lan.host}:{adv.http_port}"))
+    return adv
+
+
+def _pose_sources(cfg: Config, receiver: object | None, closers: list[Callable[[], None]],
+                  notes: list[str]) -> list:
+    sources: list = []
+    mode = cfg.poses.openvr
+    if mode != "off":
+        from bridge.sources.openvr_poses import OpenVRPoses
+
+        src = OpenVRPoses()
+        if src.vr_module is not None or mode == "on":
+            closers.append(src.close)
+            sources.append(src)
+            notes.append(_("SteamVR poses: {status}").format(status=src.status()))
+    if cfg.poses.vrchat and receiver is not None:
+        from bridge.sources.vrchat_poses import VRChatPoses
+
+        sources.append(VRChatPoses(receiver, cfg.poses.stale_s,  # type: ignore[arg-type]
+                                   advertised=cfg.oscquery.enabled))
+    return sources

@@ -1,0 +1,451 @@
+"""The bridge service: one explicit tick, drain commands -> read source -> estimate -> sinks.
+
+I/O threads (added by later sources and sinks) talk to the tick only through ``commands``.
+Without a calibration file the service takes a standing baseline first (StandingBaseline).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import queue
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from bridge.calibration.baseline import BASELINE_S, StandingBaseline
+from bridge.core.calibration import Calibration
+from bridge.core.errors import CalibrationError
+from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
+from bridge.core.geometry import Pose, checked_pose
+from bridge.core.i18n import _
+from bridge.estimator import DEFAULT_MODE, check_mode, create_estimator
+from bridge.estimator.paper import PaperEstimator
+from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
+from bridge.runtime.cell_health import CellHealth
+from bridge.runtime.live_calibration import LiveCalibration
+from bridge.sinks.base import Sink, Tick
+from bridge.sources.base import UNIT_COUNTS, Source
+from bridge.sources.poses import NO_POSES, PoseSource, merge
+
+log = logging.getLogger(__name__)
+
+READ_TIMEOUT_S = 0.1
+NOMINAL_DT_S = 0.0125          # a source that does not say its rate: the firmware's 80 Hz
+RATE_WINDOW_S = 1.0
+CMD_STOP = "stop"
+CMD_PAUSE = "pause"
+CMD_RESUME = "resume"
+CMD_RECENTER = "recenter"
+RECENTER_COUNTDOWN_S = 3.0
+# A headset that appears (first pose, or back after this long) recentres at once: the slippers'
+# origin goes under the head and their forward along the headset's yaw.
+AUTO_RECENTER_AFTER_S = 2.0
+HEAD_ROOT_OFFSET_M = (0.0, -0.10, -0.08)   # headset -> head-bone root, in the headset's frame
+Command = str | Callable[[], None]
+
+
+@dataclass
+class ServiceStats:
+    ticks: int = 0
+    frames: int = 0
+    rate_in_hz: float = 0.0
+    last_rig: RigFrame | None = None
+    last_loads: tuple[float, ...] | None = None   # kg, the last frame's (dashboard)
+    started_wall_s: float = 0.0
+    last_frame_wall_s: float | None = None
+    time_jumps: int = 0          # frames whose source time went backwards (re-timed)
+    estimator_errors: int = 0    # estimator steps that raised (logged; estimator restarted)
+    bad_poses: int = 0           # headset/controller poses dropped as invalid
+
+
+class Service:
+    def __init__(self, source: Source, sinks: Sequence[Sink] = (),
+                 calibration: Calibration | None = None, mode: str = DEFAULT_MODE,
+                 params: EstimatorParams | None = None, baseline_s: float = BASELINE_S,
+                 height_m: float = DEFAULT_HEIGHT_M,
+                 pose_sources: Sequence[PoseSource] = (),
+                 auto_recenter: bool = True,
+                 head_offset_m: tuple[float, float, float] = HEAD_ROOT_OFFSET_M,
+                 allow_uncalibrated: bool = False,
+                 param_overrides: dict | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        tared = calibration is not None and calibration.offset_counts is not None
+        # Raw HX711 codes mean nothing without a tare. The command line refuses to start; the
+        # tray starts anyway (allow_uncalibrated) and waits for a calibration from its menu.
+        self.needs_calibration = source.unit == UNIT_COUNTS and not tared
+        if self.needs_calibration and not allow_uncalibrated:
+            raise CalibrationError(_(
+                "{source} gives raw HX711 codes but there is no calibration with a tare; run "
+                "'slipper-bridge calibrate'").format(source=source.describe()))
+        self.source = source
+        self.sinks = list(sinks)
+        self.calibration = calibration
+        self.mode = mode
+        self.params = params
+        self.param_overrides = dict(param_overrides or {})   # for defaults_for (the config)
+        self.height_m = height_m
+        self.pose_sources = list(pose_sources)
+        # Where the slippers' origin stands in the room, facing which way (a recentre sets it).
+        self.anchor = Pose()
+        self._anchor_inv = Pose()
+        self.recenter_at: float | None = None
+        self.last_recenter: str = ""
+        self.room_poses = NO_POSES
+        self.auto_recenter = auto_recenter
+        self._head_offset = Pose(tuple(float(v) for v in head_offset_m))  # type: ignore[arg-type]
+        self._head_last_seen: float | None = None
+        # Other threads reach the tick only through this queue: a command name, or a callable
+        # run inside the tick (e.g. OSCQuery found VRChat: retarget the sink). A SimpleQueue,
+        # whose put is reentrant: Ctrl-C's handler calls ``stop`` in the main thread, which may
+        # be inside the tick's own get at that moment. A Queue's lock then deadlocked the stop
+        # (a CI run hung 30 s on a Ctrl-C).
+        self.commands: queue.SimpleQueue[Command] = queue.SimpleQueue()
+        self.paused = False
+        self.calibrating: LiveCalibration | None = None
+        self.last_calibration = ""      # how the last live calibration ended, for the status
+        self.last_calibration_ok = False    # ... and whether it ended with a calibration
+        # called at the end of every tick, in the tick thread (the tray's status snapshot)
+        self.observers: list[Callable[[Service], None]] = []
+        self.stats = ServiceStats()
+        self.cell_health = CellHealth()
+        self._t_offset = 0.0                 # added to source time after a jump back
+        self._t_last: float | None = None
+        self._clock = clock
+        self._arrivals: deque[float] = deque()
+        self._stop = False
+        self.baseline = (StandingBaseline(baseline_s)
+                         if calibration is None and not self.needs_calibration else None)
+        self.estimator: PaperEstimator | None = (
+            self._build_estimator(calibration) if calibration is not None else None)
+        check_mode(mode)  # now, not after the baseline
+
+    def _build_estimator(self, cal: Calibration) -> PaperEstimator:
+        params = self.params or EstimatorParams.defaults_for(cal.standing_kg, self.height_m,
+                                                             **self.param_overrides)
+        return create_estimator(cal, self.mode, params)
+
+    # -- control ------------------------------------------------------------------------------
+    def stop(self) -> None:
+        """Ask the loop to finish after the current tick (thread-safe)."""
+        self.commands.put(CMD_STOP)
+
+    def call_soon(self, fn: Callable[[], None]) -> None:
+        """Run ``fn`` inside the tick thread at the next tick (thread-safe)."""
+        self.commands.put(fn)
+
+    @property
+    def ready(self) -> bool:
+        return self.estimator is not None
+
+    def retune(self, mode: str, param_overrides: dict,
+               locomotion: object | None = None, estimator: bool = True) -> None:
+        """New estimator mode and gains (the config's [estimator] keys) and, optionally, new
+        LocomotionParams for every sink that walks the avatar. Thread-safe: applied at the next
+        tick. With ``estimator``, the estimator restarts from the user's calibration (its feet
+        at rest); a locomotion change alone leaves it as it is."""
+        check_mode(mode)
+
+        def apply() -> None:
+            self.mode = mode
+            self.param_overrides = dict(param_overrides)
+            if estimator and self.calibration is not None and self.estimator is not None:
+                self.estimator = self._build_estimator(self.calibration)
+            if locomotion is not None:
+                for s in self.sinks:
+                    set_locomotion = getattr(s, "set_locomotion", None)
+                    if set_locomotion is not None:
+                        set_locomotion(locomotion)
+            log.info("retuned: %s mode", mode)
+        self.call_soon(apply)
+
+    # -- live calibration (thread-safe) ---------------------------------------------------------
+    def start_calibration(self, live: LiveCalibration) -> None:
+        """Capture a calibration from the running frames; outputs pause until it ends."""
+        def start() -> None:
+            if self.calibrating is not None:
+                self.calibrating.end()
+            self.calibrating = live
+            self.last_calibration, self.last_calibration_ok = "", False
+            for s in self.sinks:
+                s.pause()
+            log.info("calibration started")
+        self.call_soon(start)
+
+    def retry_calibration(self) -> None:
+        self.call_soon(lambda: self.calibrating.retry() if self.calibrating else None)
+
+    def cancel_calibration(self) -> None:
+        def cancel() -> None:
+            if self.calibrating is not None:
+                self._end_calibration(_("calibration cancelled; the old one is still in use"),
+                                      "calibration cancelled; the old one is still in use")
+        self.call_soon(cancel)
+
+    def _end_calibration(self, message: str, log_message: str, ok: bool = False) -> None:
+        """``message`` for the user (the status), ``log_message`` in English for the log;
+        ``ok``: it ended with a calibration in use."""
+        assert self.calibrating is not None
+        self.calibrating.end()
+        self.calibrating = None
+        self.last_calibration = message
+        self.last_calibration_ok = ok
+        log.info("%s", log_message)
+        if not self.paused:
+            for s in self.sinks:
+                s.resume()
+
+    def _feed_calibration(self, frame: LoadFrame) -> None:
+        assert self.calibrating is not None
+        try:
+            cal = self.calibrating.feed(frame)
+        except Exception as e:     # e.g. the file cannot be written: say so, keep running
+            self._end_calibration(_("calibration failed: {error}").format(error=e),
+                                  f"calibration failed: {e}")
+            return
+        if cal is None:
+            return
+        live = self.calibrating
+        self.calibration = cal
+        self.needs_calibration = False
+        self.baseline = None
+        self.estimator = self._build_estimator(cal)
+        for s in self.sinks:
+            s.on_calibration(cal.to_json_dict())
+        kg = sum(cal.standing_kg)
+        if live.saved_to is not None:
+            self._end_calibration(
+                _("calibration complete: {kg:.1f} kg, saved to {file}").format(
+                    kg=kg, file=live.saved_to),
+                f"calibration complete: {kg:.1f} kg, saved to {live.saved_to}", ok=True)
+        else:
+            self._end_calibration(
+                _("calibration complete: {kg:.1f} kg, in use until the bridge stops "
+                  "(simulated slippers: not saved)").format(kg=kg),
+                f"calibration complete: {kg:.1f} kg, in use until the bridge stops "
+                "(simulated slippers: not saved)", ok=True)
+
+    def _drain_commands(self) -> None:
+        while True:
+            try:
+                cmd = self.commands.get_nowait()
+            except queue.Empty:
+                return
+            if callable(cmd):
+                try:
+                    cmd()
+                except Exception as e:
+                    log.error("command %r failed: %s", cmd, e)
+            elif cmd == CMD_STOP:
+                self._stop = True
+            elif cmd == CMD_PAUSE:
+                self.paused = True
+                for s in self.sinks:
+                    s.pause()
+            elif cmd == CMD_RESUME:
+                self.paused = False
+                if self.calibrating is None:     # a capture keeps them paused till it ends
+                    for s in self.sinks:
+                        s.resume()
+            elif cmd == CMD_RECENTER:
+                self.recenter_at = self._clock() + RECENTER_COUNTDOWN_S
+            else:
+                log.warning("unknown command %r ignored", cmd)
+
+    # -- the tick -----------------------------------------------------------------------------
+    def tick(self) -> bool:
+        """Run one tick. Returns False when the service should stop."""
+        self._drain_commands()
+        if self._stop:
+            return False
+        frame = self.source.read(READ_TIMEOUT_S)
+        now = self._clock()
+        if frame is None:
+            self._update_rate(now)
+            # keep the pose sources serviced (SteamVR's quit event must be answered even while
+            # the slippers are unplugged)
+            self.room_poses = self._poll_poses(None, now)
+            for sink in self.sinks:
+                sink.idle()
+            self._notify()
+            return not self.source.finished
+        self._arrivals.append(now)
+        self.stats.last_frame_wall_s = now
+        self._update_rate(now)
+        self.stats.frames += 1
+        frame = self._monotonic(frame)
+        if self.calibrating is not None:
+            self._feed_calibration(frame)
+        if self.source.unit != UNIT_COUNTS:
+            loads = frame.values
+        elif self.calibration is not None and self.calibration.offset_counts is not None:
+            loads = tuple(self.calibration.counts_to_kg(frame.values))
+        else:             # raw codes and no calibration yet: nothing to estimate from
+            self.stats.ticks += 1
+            self._notify()
+            return True
+        rig = None
+        self.stats.last_loads = tuple(loads)
+        # a dead or saturated cell is estimated from its foot's other cells (runtime/cell_health)
+        est_loads = self.cell_health.checked(
+            loads, frame.status, self.calibration.standing_kg
+            if self.calibration is not None and self.estimator is not None else None)
+        self.room_poses = self._poll_poses(frame.poses, now)
+        if self.room_poses.head is not None:
+            if self.auto_recenter and (self._head_last_seen is None
+                                       or now - self._head_last_seen > AUTO_RECENTER_AFTER_S):
+                self.recenter_at = now
+            self._head_last_seen = now
+        if self.recenter_at is not None and now >= self.recenter_at:
+            self._do_recenter()
+        poses = self._to_slippers(self.room_poses)
+        if self.calibrating is not None:
+            pass      # the user is stepping off and twisting on request: no estimate
+        elif self.estimator is None:
+            assert self.baseline is not None
+            cal = self.baseline.feed(loads, frame.t_s)
+            if cal is not None:
+                self.calibration = cal
+                self.estimator = self._build_estimator(cal)
+                # Run the estimator over the baseline window too, so its state (moving average,
+                # contacts) is what a replay of the recording computes: live == replay.
+                for t, held in self.baseline.held:
+                    rig = self.estimator.step(held, t, poses)
+                self.stats.last_rig = rig
+                log.info("standing baseline taken: %.1f kg in all", sum(cal.standing_kg))
+                for s in self.sinks:
+                    s.on_calibration(cal.to_json_dict())
+        else:
+            rig = self._estimate(est_loads, frame.t_s, poses)
+        # sinks (the recorder) get the poses in the slippers' frame, after any recentre, so a
+        # replay of a recording needs no anchor to reproduce the live run
+        tick = Tick(t_s=frame.t_s, frame=frame, loads_kg=tuple(loads), rig=rig, wall_s=now,
+                    poses=poses, anchor=self.anchor)
+        for sink in self.sinks:
+            sink.write(tick)
+        self.stats.ticks += 1
+        self._notify()
+        return True
+
+    def _monotonic(self, frame: LoadFrame) -> LoadFrame:
+        """Source time never goes backwards for the estimator, the sinks and a recording: a
+        jump back (a replay spliced from two files, a device that reset without saying so) is
+        counted, logged, and the timeline continues one nominal period after the last frame."""
+        t = frame.t_s + self._t_offset
+        last = self._t_last
+        if last is not None and t <= last:
+            dt = 1.0 / self.source.rate_hz if self.source.rate_hz else NOMINAL_DT_S
+            self.stats.time_jumps += 1
+            # (repeats are held back by the log's throttle, bridge.core.logs)
+            log.warning("%s: source time did not advance (%.3f s back); continuing from the "
+                        "last frame (%d such frames)", self.source.describe(), last - t,
+                        self.stats.time_jumps)
+            self._t_offset += last - t + dt
+            t = frame.t_s + self._t_offset
+        self._t_last = t
+        return frame if t == frame.t_s else dataclasses.replace(frame, t_s=t)
+
+    def _estimate(self, loads: Sequence[float], t_s: float, poses: TrackedPoses
+                  ) -> RigFrame | None:
+        """One estimator step. A failure is a bug, but it must not stop the bridge beside a
+        running game: it is logged with its traceback (throttled), counted, and the estimator
+        starts afresh from the calibration; the sinks hold their last poses meanwhile."""
+        assert self.estimator is not None
+        try:
+            rig = self.estimator.step(loads, t_s, poses)
+        except Exception as e:
+            self.stats.estimator_errors += 1
+            # a stable first argument: the log's throttle holds back the repeats
+            log.exception("the estimator failed (%s); restarting it (%d failures so far)",
+                          type(e).__name__, self.stats.estimator_errors)
+            if self.calibration is not None:
+                self.estimator = self._build_estimator(self.calibration)
+            return None
+        self.stats.last_rig = rig
+        return rig
+
+    def _notify(self) -> None:
+        for fn in self.observers:
+            try:
+                fn(self)
+            except Exception as e:   # an observer must never take the tick down
+                log.error("status observer failed: %s", e)
+
+    def recenter(self, countdown_s: float = RECENTER_COUNTDOWN_S) -> None:
+        """Align the slippers' heading and origin with the headset after a countdown (the user
+        looks straight ahead). Thread-safe."""
+        self.call_soon(lambda: setattr(self, "recenter_at", self._clock() + countdown_s))
+
+    def _do_recenter(self) -> None:
+        self.recenter_at = None
+        head = self.room_poses.head
+        if head is None:
+            self.last_recenter = "no headset pose: only the VRChat alignment was reset"
+        else:
+            # under the head-bone root (the neck), not the eyes
+            x, _y, z = head.compose(self._head_offset).position
+            self.anchor = Pose.from_yaw(x, 0.0, z, head.yaw_deg)
+            self._anchor_inv = self.anchor.inverse()
+            self.last_recenter = (f"recentred on the headset: {head.yaw_deg:+.0f} deg at "
+                                  f"x {x:+.2f} z {z:+.2f} m")
+        log.info("%s", self.last_recenter)
+        for s in self.sinks:
+            realign = getattr(s, "realign", None)
+            if realign is not None:
+                realign()
+
+    def _poll_poses(self, frame_poses: TrackedPoses | None, now: float) -> TrackedPoses:
+        """Room-frame poses for this tick: the frame's own (a replay), then each source."""
+        poses = frame_poses
+        for src in self.pose_sources:
+            try:
+                got = src.poll(now)
+            except Exception as e:     # a pose source must never take the tick down
+                log.error("%s: %s", src.name, e)
+                continue
+            poses = merge(poses, got)
+        return poses or NO_POSES
+
+    def _to_slippers(self, p: TrackedPoses) -> TrackedPoses:
+        inv = self._anchor_inv
+
+        def conv(x: Pose | None) -> Pose | None:
+            if x is None:
+                return None
+            checked = checked_pose(x)     # NaN, inf, a zero-length rotation: no pose
+            if checked is None:
+                self.stats.bad_poses += 1
+                return None
+            return inv.compose(checked)
+
+        return TrackedPoses(conv(p.head), conv(p.left_hand), conv(p.right_hand))
+
+    def _update_rate(self, now: float) -> None:
+        while self._arrivals and now - self._arrivals[0] > RATE_WINDOW_S:
+            self._arrivals.popleft()
+        self.stats.rate_in_hz = len(self._arrivals) / RATE_WINDOW_S
+
+    def run(self, seconds: float | None = None) -> None:
+        """Tick until stopped, the source ends, or ``seconds`` of wall time have passed."""
+        start = self._clock()
+        self.stats.started_wall_s = start
+        try:
+            while self.tick():
+                if seconds is not None and self._clock() - start >= seconds:
+                    break
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        for sink in self.sinks:
+            try:
+                sink.close()
+            except Exception as e:
+                log.error("%s: close failed: %s", sink.name, e)
+        for src in self.pose_sources:
+            try:
+                src.close()
+            except Exception as e:
+                log.error("%s: close failed: %s", src.name, e)
+        self.source.close()

@@ -1,0 +1,194 @@
+"""What the dashboard shows, as one JSON snapshot per published tick.
+
+``DashboardFeed`` is a Service observer: it runs in the tick thread, reads the service's live
+state there, and publishes an immutable snapshot (already encoded) at most ``rate_hz`` times a
+second. The HTTP threads only ever read finished snapshots, and wait for the next one on a
+condition, so a slow browser never slows the tick.
+
+A snapshot's words (the state, the health lines, the outputs' states, the calibration's
+instructions) are in the language of the page that reads it: one snapshot per language that
+an open page speaks (``languages``, set by the server), built with ``i18n.speaking``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+from bridge.calibration.capture import PHASE_DONE
+from bridge.core import i18n
+from bridge.estimator.stance import centre_of_pressure
+from bridge.runtime.health import NO_FRAMES_AFTER_S, assess
+
+if TYPE_CHECKING:
+    from bridge.runtime.service import Service
+
+PUBLISH_HZ = 60.0
+
+
+def _r(v: float, nd: int = 4) -> float | None:
+    return round(v, nd) if math.isfinite(v) else None
+
+
+class DashboardFeed:
+    def __init__(self, service: Service, rate_hz: float = PUBLISH_HZ,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.service = service
+        self.period_s = 1.0 / rate_hz
+        self._clock = clock
+        self._next = 0.0
+        self._cond = threading.Condition()
+        self._seq = 0
+        self._data: dict[str, bytes] = {}
+        self._published_at: float | None = None
+        self.closed = False
+        # whether anyone looks: with no page open no snapshot is built (set by the server)
+        self.wanted: Callable[[], bool] = lambda: True
+        # the languages the open pages speak (set by the server; the user's by default)
+        self.languages: Callable[[], Iterable[str]] = lambda: (i18n.language(),)
+        service.observers.append(self.observe)
+
+    # -- tick thread ------------------------------------------------------------------------------
+    def observe(self, service: Service) -> None:
+        now = self._clock()
+        if now < self._next or not self.wanted():
+            return
+        # on schedule, not "a period after the last one": ticks come every 10-12.5 ms, and
+        # the latter would publish only every second one of a 60 Hz period
+        self._next = max(self._next + self.period_s, now - self.period_s / 2)
+        data = {}
+        for lang in sorted(set(self.languages())):
+            # the user's own language needs no switching (``_`` then costs what it did)
+            with (contextlib.nullcontext() if lang == i18n.language() else i18n.speaking(lang)):
+                data[lang] = json.dumps(snapshot(service, now), separators=(",", ":")).encode()
+        with self._cond:
+            self._seq += 1
+            self._data = data
+            self._published_at = now
+            self._cond.notify_all()
+
+    # -- any thread -------------------------------------------------------------------------------
+    def _in(self, lang: str | None) -> bytes:
+        """The current snapshot in ``lang`` (None: the user's), or {} before there is one."""
+        d = self._data
+        return d.get(lang or i18n.language()) or next(iter(d.values()), b"{}")
+
+    def latest(self, lang: str | None = None) -> tuple[int, bytes]:
+        with self._cond:
+            return self._seq, self._in(lang)
+
+    def fresh(self, max_age_s: float, timeout_s: float, lang: str | None = None) -> bytes:
+        """A snapshot at most ``max_age_s`` old, waiting up to ``timeout_s`` for one (the
+        feed only publishes while someone looks, so the last one may be old)."""
+        with self._cond:
+            now = self._clock()
+            if (self._published_at is not None and now - self._published_at <= max_age_s
+                    and (lang or i18n.language()) in self._data):
+                return self._in(lang)
+            seq = self._seq
+            self._cond.wait_for(lambda: self._seq != seq or self.closed, timeout_s)
+            return self._in(lang)
+
+    def wait_newer(self, seq: int, timeout_s: float, lang: str | None = None
+                   ) -> tuple[int, bytes]:
+        """The first snapshot after ``seq`` in ``lang`` (or the current one after
+        ``timeout_s``): a page that has just asked for a language waits for the first snapshot
+        in it rather than get one in another."""
+        want = lang or i18n.language()
+        with self._cond:
+            self._cond.wait_for(lambda: (self._seq != seq and want in self._data)
+                                or self.closed, timeout_s)
+            return self._seq, self._in(lang)
+
+    def close(self) -> None:
+        with self._cond:
+            self.closed = True
+            self._cond.notify_all()
+        if self.observe in self.service.observers:
+            self.service.observers.remove(self.observe)
+
+
+def snapshot(service: Service, now: float) -> dict[str, Any]:
+    """Everything the page draws, from the service's state at the end of a tick."""
+    src = service.source
+    health = assess(service, now)
+    last = service.stats.last_frame_wall_s
+    # a device gone quiet shows no loads, rather than its last ones as if they were live
+    silent = last is None or now - last > NO_FRAMES_AFTER_S
+    loads = None if silent else service.stats.last_loads
+    cal = service.calibration
+    out: dict[str, Any] = {
+        "t": _r(now, 3),
+        "state": health.state, "summary": health.summary, "lines": list(health.lines),
+        "mode": service.mode, "paused": service.paused,
+        "device": {"name": src.describe(), "rate_hz": _r(service.stats.rate_in_hz, 1),
+                   "frames": service.stats.frames, "dropped": src.dropped_frames,
+                   "bad": src.bad_frames, "crc": _crc_errors(src),
+                   "status": src.status() if callable(getattr(src, "status", None)) else ""},
+        "loads": [_r(v, 3) for v in loads] if loads is not None else None,
+        "standing": [_r(v, 3) for v in cal.standing_kg] if cal is not None else None,
+        "cop": None, "rig": None, "axes": None,
+        "sinks": [{"name": s.name, "state": "paused" if s.paused else s.state(),
+                   "health": s.health()}
+                  for s in service.sinks if s.is_output],
+        "calibration": _calibration(service),
+    }
+    if loads is not None:
+        cop = []
+        for cells in (loads[0:4], loads[4:8]):
+            c = centre_of_pressure(cells)
+            cop.append(None if c is None or sum(cells) < 1.0 else [_r(c[0]), _r(c[1])])
+        out["cop"] = {"r": cop[0], "l": cop[1]}
+    rig = service.stats.last_rig
+    if rig is not None:
+        def pose(p: Any, yaw: float) -> list[float | None]:
+            x, y, z = p.position
+            return [_r(x), _r(y), _r(z), _r(yaw, 2)]
+
+        out["rig"] = {
+            "t": _r(rig.t_s, 3), "phase": rig.phase,
+            "contact": {"r": rig.contact_r, "l": rig.contact_l},
+            "waist": pose(rig.waist, rig.waist_yaw_deg),
+            "rfoot": pose(rig.rfoot, rig.rfoot_yaw_deg),
+            "lfoot": pose(rig.lfoot, rig.lfoot_yaw_deg),
+            "heading": _r(rig.heading_deg, 2), "final_rot": _r(rig.final_rot_deg, 2),
+            "travel": [_r(rig.travel.position[0]), _r(rig.travel.position[2])],
+            "cog": [_r(v) for v in rig.cog_all],
+        }
+    for s in service.sinks:
+        axes = getattr(s, "axes", None)
+        if axes is not None and hasattr(axes, "look_horizontal"):
+            out["axes"] = {"vertical": _r(axes.vertical), "horizontal": _r(axes.horizontal),
+                           "look_horizontal": _r(axes.look_horizontal), "sink": s.name}
+            break
+    return out
+
+
+def _crc_errors(src: Any) -> int:
+    decoder = getattr(src, "decoder", None)
+    stats = getattr(decoder, "stats", None)
+    return int(getattr(stats, "crc_errors", 0) or 0)
+
+
+def _calibration(service: Service) -> dict[str, Any]:
+    live = service.calibrating
+    if live is None:
+        return {"active": False, "last": service.last_calibration,
+                "complete": service.last_calibration_ok, "needed": service.needs_calibration}
+    st = live.status
+    if st.phase != PHASE_DONE:
+        # said again here, in the language this snapshot speaks (the status was made in the
+        # bridge's own)
+        st = replace(st, instruction=live.capture.instruction(st.step))
+    return {"active": True, "steps": list(live.capture.steps), "step": st.step,
+            "index": st.step_index, "count": st.step_count,
+            "phase": st.phase, "instruction": st.instruction,
+            "seconds_left": _r(st.seconds_left, 2), "progress": _r(st.progress, 3),
+            "message": st.message, "line": st.line(), "failed": live.failed,
+            "last": service.last_calibration, "needed": service.needs_calibration}
