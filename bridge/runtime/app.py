@@ -10,6 +10,7 @@ import logging
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
 
 from bridge.config import Config
 from bridge.core.calibration import Calibration
@@ -23,7 +24,12 @@ from bridge.protocols.vrchat import (
 )
 from bridge.runtime.service import Service
 from bridge.sinks.base import Sink
+from bridge.sinks.vrchat_osc import TrackerIds, VRChatSink
 from bridge.sources import open_source
+
+if TYPE_CHECKING:
+    from bridge.net.osc_receiver import OscReceiver
+    from bridge.net.oscquery import OscQueryAdvertiser
 
 log = logging.getLogger(__name__)
 
@@ -36,15 +42,23 @@ NO_LAN_WARNING = N_("no local network found: OSCQuery announces on loopback only
                     "only")
 
 
+class ServedPage(Protocol):
+    """A page the session serves: the dashboard, which the ui starts (ui/dashboard/launch.py)."""
+
+    url: str
+
+    def close(self) -> None: ...
+
+
 @dataclass
 class Session:
     """A built, not yet running, bridge. ``close()`` releases everything ``build`` opened."""
 
     service: Service
-    vrchat: object | None = None          # VRChatSink
-    receiver: object | None = None        # OscReceiver
-    advertiser: object | None = None      # OscQueryAdvertiser
-    dashboard: object | None = None       # Dashboard, once start_dashboard ran
+    vrchat: VRChatSink | None = None
+    receiver: OscReceiver | None = None
+    advertiser: OscQueryAdvertiser | None = None
+    dashboard: ServedPage | None = None   # once the ui served the dashboard
     notes: list[str] = field(default_factory=list)
     _closers: list[Callable[[], None]] = field(default_factory=list)
 
@@ -85,7 +99,7 @@ class _Discovered:
         self._lock = threading.Lock()
         self._keep_port = keep_port     # a port the user set: discovery gives the host only
         self._service: Service | None = None
-        self._sink: object | None = None
+        self._sink: VRChatSink | None = None
         self._pending: tuple[str, int, str] | None = None
 
     def found(self, host: str, port: int, name: str) -> None:
@@ -94,16 +108,17 @@ class _Discovered:
                 self._pending = (host, port, name)
                 return
             service, sink = self._service, self._sink
+        assert sink is not None
         if self._keep_port is not None:
             port = self._keep_port
         note = oscquery_note(name, self._keep_port)
-        service.call_soon(lambda: sink.retarget(host, port, note))  # type: ignore[attr-defined]
+        service.call_soon(lambda: sink.retarget(host, port, note))
 
-    def attach(self, service: Service, sink: object) -> None:
+    def attach(self, service: Service, sink: VRChatSink) -> None:
         with self._lock:
             self._service, self._sink = service, sink
             pending, self._pending = self._pending, None
-        if pending is not None and f"{pending[0]}:{self._keep_port or pending[1]}" != sink.target:  # type: ignore[attr-defined]
+        if pending is not None and f"{pending[0]}:{self._keep_port or pending[1]}" != sink.target:
             self.found(*pending)
 
 
@@ -164,8 +179,6 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         sinks: list[Sink] = list(extra_sinks or [])
         vrchat = None
         if cfg.vrchat.enabled:
-            from bridge.sinks.vrchat_osc import TrackerIds, VRChatSink
-
             host, port, note = _vrchat_target(cfg, vrchat_target, vrchat_note)
             if browser is not None:
                 if progress is not None and cfg.oscquery.discovery_wait_s > 0:

@@ -69,8 +69,7 @@ def assess(service: Service, now: float) -> Health:
     if service.paused:
         return Health(STATE_PAUSED, _("the avatar stands still"), tuple(lines))
     if src.finished or not src.device_ok or silent:
-        why = getattr(src, "state_reason", "") or (_("ended") if src.finished
-                                                    else _("no frames"))
+        why = src.state_reason or (_("ended") if src.finished else _("no frames"))
         return Health(STATE_NO_DEVICE, _("no slippers ({why})").format(why=why), tuple(lines))
     broken = [n for n, h in health.items() if h == HEALTH_ERROR]
     if broken:
@@ -90,9 +89,9 @@ def assess(service: Service, now: float) -> Health:
 
 def _device_line(service: Service, now: float, last_frame_wall_s: float | None) -> str:
     src = service.source
-    link = getattr(src, "status", None)
-    if callable(link):
-        return _("Device: {device} ({status})").format(device=src.describe(), status=link())
+    link = src.status()
+    if link:
+        return _("Device: {device} ({status})").format(device=src.describe(), status=link)
     if last_frame_wall_s is None or now - last_frame_wall_s > NO_FRAMES_AFTER_S:
         return _("Device: {device} (no frames)").format(device=src.describe())
     return _("Device: {device}").format(device=src.describe())

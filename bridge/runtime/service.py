@@ -154,9 +154,7 @@ class Service:
                 self.estimator = self._build_estimator(self.calibration)
             if locomotion is not None:
                 for s in self.sinks:
-                    set_locomotion = getattr(s, "set_locomotion", None)
-                    if set_locomotion is not None:
-                        set_locomotion(locomotion)
+                    s.set_locomotion(locomotion)
             log.info("retuned: %s mode", mode)
         self.call_soon(apply)
 
@@ -391,9 +389,7 @@ class Service:
                                   f"x {x:+.2f} z {z:+.2f} m")
         log.info("%s", self.last_recenter)
         for s in self.sinks:
-            realign = getattr(s, "realign", None)
-            if realign is not None:
-                realign()
+            s.realign()
 
     def _poll_poses(self, frame_poses: TrackedPoses | None, now: float) -> TrackedPoses:
         """Room-frame poses for this tick: the frame's own (a replay), then each source."""

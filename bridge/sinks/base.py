@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
 from bridge.core.geometry import Pose
 from bridge.core.i18n import _
+from bridge.sinks.locomotion import Axes, LocomotionParams
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +51,8 @@ class Sink:
     # an output whose state the status, the tray and the dashboard list (the terminal's own
     # status line is not one)
     is_output = True
+    # the /input axes this sink sent last, for the dashboard (None: it moves no avatar)
+    axes: Axes | None = None
 
     def __init__(self, rate_hz: float | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -197,6 +200,12 @@ class Sink:
         """A few words for the status line."""
         out = _("{count} out").format(count=self.written)
         return out + (", " + _("{count} errors").format(count=self.errors) if self.errors else "")
+
+    def set_locomotion(self, params: LocomotionParams) -> None:
+        """Take new locomotion settings (live tuning); a sink that moves no avatar has none."""
+
+    def realign(self) -> None:
+        """The user recentred on the headset: forget what was aligned to the old centre."""
 
     def close(self) -> None:
         """Flush and release. Safe to call twice."""

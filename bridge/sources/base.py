@@ -24,12 +24,18 @@ class Source:
     rate_hz: float | None = None
     # a simulated user who does what each calibration step asks (``follow_calibration_step``)
     follows_calibration: bool = False
+    # what a simulated user is doing now, for the status line (None: no simulated user)
+    current_activity: str | None = None
+    # why the device link is in the state it is in ("unplugged"), for the tray; "" if no reason
+    state_reason: str = ""
 
     def __init__(self, url: str) -> None:
         self.url = url
         self.frames_read = 0
         self.bad_frames = 0
         self.finished = False  # a finite source (replay, scripted scenario) has ended
+        # why a finite source ended early (a broken file): raised by the run when it is over
+        self.error: Exception | None = None
 
     def read(self, timeout_s: float | None = None) -> LoadFrame | None:
         """The next valid frame, or None on timeout or end. Invalid frames are counted, skipped."""
@@ -52,6 +58,11 @@ class Source:
 
     def describe(self) -> str:
         return self.url
+
+    def status(self) -> str:
+        """The device link's state in a few words, for the status line, the tray and the
+        dashboard ("" for a source without a link of its own)."""
+        return ""
 
     def follow_calibration_step(self, step: str | None, cell_mass_kg: float | None = None
                                 ) -> None:

@@ -22,7 +22,6 @@ class ReplaySource(IteratorSource):
                  url: str | None = None, **kw: object) -> None:
         self.path = path
         self.loop = loop
-        self.error: CsvFormatError | None = None
         # Read the first row now so a missing or malformed file fails at open, not mid-run.
         first = next(read_load_csv(path), None)
         if first is None:

@@ -500,7 +500,7 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
         text = _("no estimate was made: the standing baseline needs {seconds:g} s of standing "
                  "still on both slippers").format(seconds=b.seconds)
         print(warning_line(f"{text} ({b.problem})" if b.problem else text), file=sys.stderr)
-    err = getattr(service.source, "error", None)
+    err = service.source.error
     if err is not None:
         raise err
     # the bridge ran on, but the recording asked for is incomplete: a script must notice

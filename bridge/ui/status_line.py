@@ -34,13 +34,12 @@ def status_lines(service: Service) -> list[str]:
 def _parts(service: Service, flat: bool) -> list[str]:
     src = service.source
     parts = [src.describe()]
-    activity = getattr(src, "current_activity", None)
-    if activity:
-        parts[0] += f" [{activity}]"
+    if src.current_activity:
+        parts[0] += f" [{src.current_activity}]"
     parts.append(_("in {rate:5.1f} Hz").format(rate=service.stats.rate_in_hz))
-    link = getattr(src, "status", None)
-    if callable(link):
-        parts.append(link())
+    link = src.status()
+    if link:
+        parts.append(link)
     cells = service.cell_health.describe()
     if cells:
         parts.append(cells)

@@ -72,8 +72,8 @@ class TrayApp:
         self.icon: Any = None                  # the pystray icon while run_tray runs
         self._opener = opener or open_path
         self._browser = browser or _open_url
-        dash = getattr(session, "dashboard", None)
-        self.dashboard_url: str | None = getattr(dash, "url", None)
+        self.dashboard_url: str | None = (session.dashboard.url if session.dashboard is not None
+                                          else None)
         self._clock = clock
         self.health = Health("running", _("starting"), (_("Starting..."),))
         self.notice = ""                       # the last action's problem, shown in the menu
@@ -229,7 +229,7 @@ class TrayApp:
             self.service_error = str(e) or type(e).__name__
             log.exception("the bridge stopped")
         finally:
-            err = getattr(self.service.source, "error", None)
+            err = self.service.source.error
             if err is not None and self.service_error is None:
                 self.service_error = str(err)
             self.changed.set()
@@ -569,7 +569,7 @@ def _run_headless(app: TrayApp, seconds: float | None) -> int:
     import contextlib
     import signal
 
-    dash = getattr(app.session, "dashboard", None)
+    dash = app.session.dashboard
     where = (f"; the dashboard is at {dash.url}" if dash is not None else
              "; turn the dashboard on ([dashboard] enabled = true) to control it")
     log.warning("%s", NO_TRAY + where + " (Ctrl-C quits)", extra={"file_only": True})

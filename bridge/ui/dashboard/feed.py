@@ -130,7 +130,7 @@ def snapshot(service: Service, now: float) -> dict[str, Any]:
         "device": {"name": src.describe(), "rate_hz": _r(service.stats.rate_in_hz, 1),
                    "frames": service.stats.frames, "dropped": src.dropped_frames,
                    "bad": src.bad_frames, "crc": _crc_errors(src),
-                   "status": src.status() if callable(getattr(src, "status", None)) else ""},
+                   "status": src.status()},
         "loads": [_r(v, 3) for v in loads] if loads is not None else None,
         "standing": [_r(v, 3) for v in cal.standing_kg] if cal is not None else None,
         "cop": None, "rig": None, "axes": None,
@@ -162,8 +162,8 @@ def snapshot(service: Service, now: float) -> dict[str, Any]:
             "cog": [_r(v) for v in rig.cog_all],
         }
     for s in service.sinks:
-        axes = getattr(s, "axes", None)
-        if axes is not None and hasattr(axes, "look_horizontal"):
+        axes = s.axes
+        if axes is not None:
             out["axes"] = {"vertical": _r(axes.vertical), "horizontal": _r(axes.horizontal),
                            "look_horizontal": _r(axes.look_horizontal), "sink": s.name}
             break
