@@ -17,7 +17,7 @@ LAYERS = ("core", "protocols", "net", "estimator", "calibration", "sources", "si
           "runtime", "offline", "devtools", "ui")
 # modules directly in bridge/: the package's version is at the bottom, ``python -m bridge`` at
 # the top
-ROOT_MODULES = {"bridge": "core", "bridge.__main__": "ui", "bridge.config": "config"}
+ROOT_MODULES = {"bridge": "core", "bridge.__main__": "ui"}
 
 
 def _module_name(path: Path) -> str:

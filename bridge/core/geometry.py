@@ -10,6 +10,7 @@ forward (0, 0, 1) to right (1, 0, 0), which is exactly Unity's ``Quaternion.Eule
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 Vec3 = tuple[float, float, float]
@@ -181,7 +182,7 @@ def unity_euler_to_quat(x_deg: float, y_deg: float, z_deg: float) -> Quat:
     return quat_mul(qy, quat_mul(qx, qz))
 
 
-def quat_from_matrix(m: tuple[tuple[float, float, float], ...] | list) -> Quat:
+def quat_from_matrix(m: Sequence[Sequence[float]]) -> Quat:
     """Unit quaternion (x, y, z, w) of a 3x3 rotation matrix (rows), by Shepperd's method."""
     m00, m01, m02 = m[0][0], m[0][1], m[0][2]
     m10, m11, m12 = m[1][0], m[1][1], m[1][2]

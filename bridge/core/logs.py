@@ -42,7 +42,7 @@ class ThrottleFilter(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
         judged = record.__dict__.get(self._mark)
         if judged is not None:
-            return judged
+            return bool(judged)
         passed = self._judge(record)
         record.__dict__[self._mark] = passed
         return passed

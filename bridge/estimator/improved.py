@@ -521,8 +521,8 @@ class ImprovedEstimator(PaperEstimator):
         # wanders from stance to stance, a lean lasts
         prev = []
         for f in (fr, fl):
-            b = f.stance.last if f.in_stance else f.stance.before
-            prev.append(pair_lean(*f.rel(b)[:2]) if b is not None else None)
+            before = f.stance.last if f.in_stance else f.stance.before
+            prev.append(pair_lean(*f.rel(before)[:2]) if before is not None else None)
         if prev[0] is not None and prev[1] is not None:
             u = minmod(u, minmod(prev[0], prev[1]))
         v = (rr[COP_V] + rl[COP_V]) / 2.0

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from bridge.estimator.contact import ContactParams
 
@@ -58,7 +59,7 @@ class EstimatorParams:
     def defaults_for(standing_kg: Sequence[float], height_m: float = DEFAULT_HEIGHT_M,
                      cog_xz_m_per_cell: float = COG_XZ_M_PER_CELL,
                      cog_y_m_per_cell: float = COG_Y_M_PER_CELL,
-                     **overrides: object) -> EstimatorParams:
+                     **overrides: Any) -> EstimatorParams:
         """Default parameters scaled to this user's calibrated standing loads (NL); the COG
         gains are given per one cell's standing load (the config's [estimator] keys)."""
         c = sum(standing_kg) / len(standing_kg)

@@ -26,6 +26,7 @@ REQUEST_TIMEOUT_S = 3.0
 
 class LimitedRequestHandler(BaseHTTPRequestHandler):
     timeout = REQUEST_TIMEOUT_S
+    raw_requestline: bytes      # set by handle_one_request before parse_request
 
     def parse_request(self) -> bool:
         if not super().parse_request():

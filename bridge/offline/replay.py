@@ -59,9 +59,12 @@ class ReplaySummary:
                                     rate=self.frames_per_s, source=source)
 
 
-def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
-                                 | tuple[float, Sequence[float], TrackedPoses | None]
-                                 | tuple[float, Sequence[float], TrackedPoses | None, int]],
+# (t_s, loads_kg), optionally with the headset's and controllers' poses, and the status bits
+Row = (tuple[float, Sequence[float]] | tuple[float, Sequence[float], TrackedPoses | None]
+       | tuple[float, Sequence[float], TrackedPoses | None, int])
+
+
+def estimate_rows(rows: Iterable[Row],
                   calibration: Calibration | None = None, mode: str = DEFAULT_MODE,
                   params: EstimatorParams | None = None,
                   on_calibration: Callable[[Calibration, StandingBaseline | None], None]
@@ -80,7 +83,7 @@ def estimate_rows(rows: Iterable[tuple[float, Sequence[float]]
     ``factory`` builds the estimator instead of ``mode`` (tools that look inside one).
     """
     it = iter(rows)
-    held: list[tuple[float, Sequence[float]]] = []
+    held: list[Row] = []
     baseline = None
     if calibration is None:
         baseline = StandingBaseline(BASELINE_S, require_still=False)

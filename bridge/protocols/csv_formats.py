@@ -138,7 +138,8 @@ def _cut_warning(p: Path, line: int, what: str) -> None:
 
 
 def _parse_row(p: Path, line: int, row: list[str], idx: list[int], need: int,
-               prev_t: float | None, pose_idx: dict, status_idx: int | None) -> LoadRow:
+               prev_t: float | None, pose_idx: dict[str, list[int]], status_idx: int | None
+               ) -> LoadRow:
     if len(row) < need:
         raise CsvFormatError(f"{p}:{line}: " + _(
             "the row has {fields} fields, the header asks for at least {need}").format(

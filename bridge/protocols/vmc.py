@@ -29,7 +29,7 @@ ADDR_OK = "/VMC/Ext/OK"
 ADDR_TIME = "/VMC/Ext/T"
 
 
-def pose_args(name: str, pose: Pose) -> list:
+def pose_args(name: str, pose: Pose) -> list[str | float]:
     return [name, *(float(v) for v in pose.position), *(float(v) for v in pose.rotation)]
 
 

@@ -29,7 +29,7 @@ from bridge.sources import open_source
 
 if TYPE_CHECKING:
     from bridge.net.osc_receiver import OscReceiver
-    from bridge.net.oscquery import OscQueryAdvertiser
+    from bridge.net.oscquery import Mdns, OscQueryAdvertiser
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +45,8 @@ NO_LAN_WARNING = N_("no local network found: OSCQuery announces on loopback only
 class ServedPage(Protocol):
     """A page the session serves: the dashboard, which the ui starts (ui/dashboard/launch.py)."""
 
-    url: str
+    @property
+    def url(self) -> str: ...
 
     def close(self) -> None: ...
 
@@ -319,7 +320,7 @@ def _lan_plan(cfg: Config) -> _LanPlan:
 
 
 def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
-              notes: list[str]) -> object:
+              notes: list[str]) -> OscReceiver:
     """Our OSC receive port: advertised with OSCQuery (any free port unless one is given), or
     VRChat's classic output port 9001 without it. On this PC, with OSCQuery announced on the
     network, it also receives on the announced address, from this machine only."""
@@ -349,11 +350,12 @@ def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
     return receiver
 
 
-def _advertise(receiver: object, mdns: object, lan: _LanPlan,
-               closers: list[Callable[[], None]], notes: list[str]) -> object:
+def _advertise(receiver: OscReceiver | None, mdns: Mdns | None, lan: _LanPlan,
+               closers: list[Callable[[], None]], notes: list[str]) -> OscQueryAdvertiser:
     from bridge.net.oscquery import OscQueryAdvertiser, unique_name
 
-    adv = OscQueryAdvertiser(mdns, unique_name(APP_NAME_PREFIX), receiver.port,  # type: ignore[arg-type, attr-defined]
+    assert receiver is not None and mdns is not None   # OSCQuery has both (build_session)
+    adv = OscQueryAdvertiser(mdns, unique_name(APP_NAME_PREFIX), receiver.port,
                              _tracker_nodes(), lan_host=lan.host,
                              allow=lan.own)
     closers.append(adv.close)
@@ -367,7 +369,7 @@ def _advertise(receiver: object, mdns: object, lan: _LanPlan,
     return adv
 
 
-def _pose_sources(cfg: Config, receiver: object | None, closers: list[Callable[[], None]],
+def _pose_sources(cfg: Config, receiver: OscReceiver | None, closers: list[Callable[[], None]],
                   notes: list[str]) -> list:
     sources: list = []
     mode = cfg.poses.openvr
@@ -382,6 +384,6 @@ def _pose_sources(cfg: Config, receiver: object | None, closers: list[Callable[[
     if cfg.poses.vrchat and receiver is not None:
         from bridge.sources.vrchat_poses import VRChatPoses
 
-        sources.append(VRChatPoses(receiver, cfg.poses.stale_s,  # type: ignore[arg-type]
+        sources.append(VRChatPoses(receiver, cfg.poses.stale_s,
                                    advertised=cfg.oscquery.enabled))
     return sources

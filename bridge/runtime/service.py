@@ -26,6 +26,7 @@ from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.cell_health import CellHealth
 from bridge.runtime.live_calibration import LiveCalibration
 from bridge.sinks.base import Sink, Tick
+from bridge.sinks.locomotion import LocomotionParams
 from bridge.sources.base import UNIT_COUNTS, Source
 from bridge.sources.poses import NO_POSES, PoseSource, merge
 
@@ -140,7 +141,7 @@ class Service:
         return self.estimator is not None
 
     def retune(self, mode: str, param_overrides: dict,
-               locomotion: object | None = None, estimator: bool = True) -> None:
+               locomotion: LocomotionParams | None = None, estimator: bool = True) -> None:
         """New estimator mode and gains (the config's [estimator] keys) and, optionally, new
         LocomotionParams for every sink that walks the avatar. Thread-safe: applied at the next
         tick. With ``estimator``, the estimator restarts from the user's calibration (its feet

@@ -70,7 +70,7 @@ class Locomotion:
     def __init__(self, params: LocomotionParams | None = None) -> None:
         self.params = params or LocomotionParams()
         self._hist: deque[tuple[float, float, float, float]] = deque()
-        self._smooth = (0.0, 0.0, 0.0)
+        self._smooth: tuple[float, ...] = (0.0, 0.0, 0.0)
         self._t_last: float | None = None
 
     def reset(self) -> None:

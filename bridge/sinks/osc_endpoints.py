@@ -64,10 +64,13 @@ def _component(pose: Pose | None, comp: str) -> float | None:
 
 
 Getter = Callable[[RigFrame, Axes, bool], float | None]
-SOURCES: dict[str, Getter] = {
-    f"{p}.{c}": (lambda rig, ax, ip, p=p, c=c: _component(_part_pose(rig, p, ip), c))
-    for p in _PARTS for c in _COMPONENTS
-}
+
+
+def _pose_getter(part: str, comp: str) -> Getter:
+    return lambda rig, ax, ip: _component(_part_pose(rig, part, ip), comp)
+
+
+SOURCES: dict[str, Getter] = {f"{p}.{c}": _pose_getter(p, c) for p in _PARTS for c in _COMPONENTS}
 SOURCES.update({
     "contact_r": lambda rig, ax, ip: 1.0 if rig.contact_r else 0.0,
     "contact_l": lambda rig, ax, ip: 1.0 if rig.contact_l else 0.0,

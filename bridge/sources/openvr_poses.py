@@ -20,6 +20,7 @@ import sys
 import tempfile
 from collections.abc import Iterator
 from types import ModuleType
+from typing import Any
 
 from bridge.core.frames import TrackedPoses
 from bridge.core.geometry import Pose, checked_pose
@@ -109,7 +110,7 @@ class OpenVRPoses(PoseSource):
             openvr = openvr_module
         self.vr_module = openvr
         self.retry_s = retry_s
-        self.system = None
+        self.system: Any = None          # openvr's IVRSystem while connected
         self.state = (_("the openvr package is not installed: pip install "
                         "'slipper-bridge[openvr]'") if openvr is None
                       else _("connecting to SteamVR"))
@@ -117,7 +118,7 @@ class OpenVRPoses(PoseSource):
         self.connects = 0
         self.rejected = 0        # device poses SteamVR called valid that were not (NaN, zeros)
         self._next_try = 0.0
-        self._poses = None
+        self._poses: Any = None          # openvr's TrackedDevicePose_t array
         self._hmd_seen = 0.0
 
     # -- connection -----------------------------------------------------------------------------
@@ -153,7 +154,7 @@ class OpenVRPoses(PoseSource):
         self.connected = False
         self.system = None
         try:
-            vr.shutdown()  # type: ignore[union-attr]
+            vr.shutdown()
         except Exception as e:
             log.debug("openvr.shutdown: %s", e)
         self.state = why if said is None else said

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 from bridge.protocols.slipper import IDENTIFY_REQUEST, FrameDecoder, Identity
 
@@ -65,7 +66,7 @@ def _open_failure(url: str, e: Exception) -> str:
     return " ".join(str(e).split())[:200] or type(e).__name__
 
 
-def _ask(ser, timeout_s: float) -> Identity | None:  # type: ignore[no-untyped-def]
+def _ask(ser: Any, timeout_s: float) -> Identity | None:
     import serial
 
     dec = FrameDecoder()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import random
 from collections.abc import Iterator
+from typing import Any
 
 from bridge.calibration.capture import (
     STEP_STAND,
@@ -95,6 +96,8 @@ class SimDevice:
 class SimSource(IteratorSource):
     """Simulated slippers. ``activity`` can be overridden live (the calibration wizard uses it)."""
 
+    rate_hz: float
+
     def __init__(self, scenario: str = "tour", rate_hz: float = DEFAULT_RATE_HZ,
                  seconds: float | None = None, seed: int = 1, noise_kg: float = 0.05,
                  mass_kg: float = 70.0, units: str = UNIT_KG, paced: bool = True,
@@ -165,7 +168,7 @@ class SimSource(IteratorSource):
                 n += 1
 
 
-def open_sim(url: SourceUrl, **kw: object) -> SimSource:
+def open_sim(url: SourceUrl, **kw: Any) -> SimSource:
     scenario = url.target or "tour"
     seconds_raw = url.params.get("seconds")
     seconds = url.take_float("seconds", 0.0, 0.01, 1e7) if seconds_raw is not None else None

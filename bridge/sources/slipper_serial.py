@@ -22,6 +22,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from typing import Any
 
 from bridge.core.errors import ConfigError
 from bridge.core.frames import SATURATED_SHIFT, LoadFrame
@@ -84,6 +85,8 @@ class SlipperSerialSource(Source):
     handing frames to the tick cost a second wake-up and a lock hand-over for every frame,
     about a third of the bridge's CPU at 100 frames/s (docs/performance.md).
     """
+
+    rate_hz: float
 
     unit = UNIT_COUNTS
 
@@ -410,7 +413,7 @@ def _close_quietly(ser: object, port: str) -> None:
         log.debug("closing %s: %s", port, e)
 
 
-def _reader(ser: object) -> Callable[[float], bytes]:
+def _reader(ser: Any) -> Callable[[float], bytes]:
     """A function that waits up to the given time for bytes and returns what has arrived.
 
     A POSIX serial port (a USB adapter, a pty) is read straight from its descriptor: one
@@ -448,7 +451,7 @@ def _reader(ser: object) -> Callable[[float], bytes]:
         waiting = getattr(ser, "in_waiting", 0)
         if not waiting and timeout_s <= 0:
             return b""                # only asked what is there already
-        return ser.read(waiting or 1)  # type: ignore[attr-defined]
+        return ser.read(waiting or 1)
 
     return read_pyserial
 
@@ -463,7 +466,7 @@ def is_serial_target(text: str) -> bool:
     return "://" not in text and bool(text.strip())
 
 
-def open_serial(url: SourceUrl, **kw: object) -> SlipperSerialSource:
+def open_serial(url: SourceUrl, **kw: Any) -> SlipperSerialSource:
     """``serial://PORT?baud=N`` or a pyserial URL scheme (loop://, socket://, hwgrep://...)."""
     if url.scheme == "serial":
         if not url.target:
@@ -472,11 +475,10 @@ def open_serial(url: SourceUrl, **kw: object) -> SlipperSerialSource:
         baud = url.take_int("baud", DEFAULT_BAUD, 300, 4_000_000)
         wait = url.take_bool("wait", False)
         url.reject_unused()
-        return SlipperSerialSource(url.target, baud, url=url.text,  # type: ignore[arg-type]
-                                   wait_for_device=wait, **kw)
+        return SlipperSerialSource(url.target, baud, url=url.text, wait_for_device=wait, **kw)
     # a pyserial URL: handed over whole, its own options included
-    return SlipperSerialSource(url.text, DEFAULT_BAUD, url=url.text, **kw)  # type: ignore[arg-type]
+    return SlipperSerialSource(url.text, DEFAULT_BAUD, url=url.text, **kw)
 
 
-def open_bare_port(port: str, **kw: object) -> SlipperSerialSource:
+def open_bare_port(port: str, **kw: Any) -> SlipperSerialSource:
     return open_serial(parse_source_url(f"serial://{port}"), **kw)

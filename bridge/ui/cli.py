@@ -497,6 +497,7 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
                                .format(file=sink.path, why=sink.stopped)), file=sys.stderr)
     if not service.ready:
         b = service.baseline
+        assert b is not None        # without a calibration the service takes a baseline
         text = _("no estimate was made: the standing baseline needs {seconds:g} s of standing "
                  "still on both slippers").format(seconds=b.seconds)
         print(warning_line(f"{text} ({b.problem})" if b.problem else text), file=sys.stderr)
@@ -947,10 +948,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from bridge.offline.evaluation import SUITE, evaluate, heldout, legend, table
     from bridge.offline.evaluation import folds as folds_mod
 
+    gaitpdb: Path | None
     if args.gaitpdb:
-        gaitpdb: Path | None = Path(args.gaitpdb)
-        if not gaitpdb.is_dir() or not any(gaitpdb.glob("*_??.txt")):
-            raise ConfigError(f"{gaitpdb}: " + _("no gaitpdb records (*_NN.txt) there"))
+        given = Path(args.gaitpdb)
+        if not given.is_dir() or not any(given.glob("*_??.txt")):
+            raise ConfigError(f"{given}: " + _("no gaitpdb records (*_NN.txt) there"))
+        gaitpdb = given
     else:
         default = folds_mod.shared_data() / "gaitpdb"
         gaitpdb = default if any(default.glob("*_??.txt")) else None

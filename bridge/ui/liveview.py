@@ -19,15 +19,15 @@ width before it redraws (``LiveRender._shape``, rich's own record of what it dre
 from __future__ import annotations
 
 import sys
-from typing import TextIO
+from typing import Any, TextIO
 
 
 class LiveBlock:
     def __init__(self, stream: TextIO | None = None, force: bool = False) -> None:
         self.stream = stream or sys.stdout
         self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
-        self._live = None
-        self._console = None
+        self._live: Any = None
+        self._console: Any = None      # rich's Console and Live, from the first draw
         self._drawn: list[int] = []     # the cells of each line last drawn ...
         self._drawn_width = 0           # ... at this terminal width
 

@@ -10,6 +10,7 @@ the menu's default entry, Pause/Resume, on a click.
 
 from __future__ import annotations
 
+import functools
 import logging
 import sys
 import threading
@@ -499,11 +500,11 @@ def drive_icon(app: TrayApp, icon: Any, seconds: float | None = None) -> None:
             h = app.current_health()
             if h.state != state:
                 image = draw_icon(h.state)
-                pump.call(lambda image=image: setattr(icon, "icon", image))
+                pump.call(functools.partial(setattr, icon, "icon", image))
                 state = h.state
             if h.title()[:TITLE_MAX] != title:
                 title = h.title()[:TITLE_MAX]
-                pump.call(lambda title=title: setattr(icon, "title", title))
+                pump.call(functools.partial(setattr, icon, "title", title))
             if app.structure() != structure:
                 structure = app.structure()
                 pump.call(icon.update_menu)

@@ -239,10 +239,11 @@ def evaluate(modes: Iterable[str], gaitpdb: Path | None = None,
     one runs."""
     out = []
     modes = tuple(modes)
-    records = sorted(gaitpdb.glob("*_??.txt")) if gaitpdb is not None else []
+    records: list[Path] = sorted(gaitpdb.glob("*_??.txt")) if gaitpdb is not None else []
     total, k = len(modes) * (len(SUITE) + len(records)), 0
     for mode in modes:
-        for item in (*SUITE, *records):
+        items: tuple[Case | Path, ...] = (*SUITE, *records)
+        for item in items:
             k += 1
             name = item.name if isinstance(item, Case) else f"gaitpdb {item.stem}"
             if progress is not None:

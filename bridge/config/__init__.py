@@ -1,0 +1,49 @@
+"""The configuration file (TOML), validated: every error names the file, the key and the problem.
+
+Precedence, in one place (``resolve``): command-line flags > environment variables
+(``SLIPPER_BRIDGE_<SECTION>_<KEY>``) > file > defaults. The file is parsed with tomllib, never
+evaluated. Unknown keys are errors, not silently ignored. The file carries ``version``; older
+versions are migrated on load (``MIGRATIONS``), newer ones are refused with a clear message.
+
+The package's modules, one job each: ``schema`` (the sections, keys, defaults and docs),
+``checks`` (what a value must be), ``migrate`` (older versions), ``load`` (file, environment,
+flags) and ``edit`` (writing a file, editing the user's in place). This module is its public
+interface.
+"""
+
+from bridge.config.edit import save_values, to_toml
+from bridge.config.load import (
+    CONFIG_FILE,
+    ENV_PREFIX,
+    backup_path,
+    env_name,
+    env_overrides,
+    load_config,
+    resolve,
+    set_values,
+    with_overrides,
+)
+from bridge.config.migrate import CONFIG_VERSION, MIGRATIONS, migrate
+from bridge.config.schema import (
+    SINKS,
+    SINKS_TABLE,
+    Config,
+    DashboardConfig,
+    EstimatorConfig,
+    LocomotionConfig,
+    OscQueryConfig,
+    PosesConfig,
+    SourceConfig,
+    UiConfig,
+    VMCConfig,
+    VMTConfig,
+    VRChatConfig,
+    defaults,
+    section_key,
+)
+
+__all__ = ["CONFIG_FILE", "CONFIG_VERSION", "ENV_PREFIX", "MIGRATIONS", "SINKS", "SINKS_TABLE",
+           "Config", "DashboardConfig", "EstimatorConfig", "LocomotionConfig", "OscQueryConfig",
+           "PosesConfig", "SourceConfig", "UiConfig", "VMCConfig", "VMTConfig", "VRChatConfig",
+           "backup_path", "defaults", "env_name", "env_overrides", "load_config", "migrate",
+           "resolve", "save_values", "section_key", "set_values", "to_toml", "with_overrides"]

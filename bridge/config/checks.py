@@ -1,0 +1,127 @@
+"""What a config value must be: the checks each key names, and ``check_value``, which applies
+its type and its check and names the key in the one-line error."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import MISSING, Field
+from typing import Any
+
+from bridge.core.errors import ConfigError
+from bridge.core.i18n import N_, _
+
+
+def field_default(f: Field[Any]) -> Any:
+    """A key's default value."""
+    if f.default is not MISSING:
+        return f.default
+    assert f.default_factory is not MISSING, f.name
+    return f.default_factory()
+
+
+def _port(v: int) -> str | None:
+    return None if 1 <= v <= 65535 else _("{value} is not a port (1-65535)").format(value=v)
+
+
+def _port_or_zero(v: int) -> str | None:
+    return None if 0 <= v <= 65535 else _(
+        "{value} is not a port (0-65535, 0 = any free port)").format(value=v)
+
+
+def _ipv4_or_empty(v: str) -> str | None:
+    import ipaddress
+
+    if not v:
+        return None
+    try:
+        ipaddress.IPv4Address(v)
+    except ValueError:
+        return _("{value!r} is not an IPv4 address (like 192.168.1.20), nor empty").format(
+            value=v)
+    return None
+
+
+def _port_or_default(v: int) -> str | None:
+    return None if 0 <= v <= 65535 else _(
+        "{value} is not a port (1-65535, or 0 for the default)").format(value=v)
+
+
+def _positive(v: float) -> str | None:
+    return None if v > 0 else _("{value} must be greater than 0").format(value=v)
+
+
+def _non_negative(v: float) -> str | None:
+    return None if v >= 0 else _("{value} must not be negative").format(value=v)
+
+
+def _fraction(v: float) -> str | None:
+    return None if 0 <= v < 1 else _("{value} must be within [0, 1)").format(value=v)
+
+
+def _height(v: float) -> str | None:
+    return None if 0.8 <= v <= 2.5 else _(
+        "{value} m is not a plausible body height (0.8-2.5 m)").format(value=v)
+
+
+def _one_of(*choices: str):
+    def check(v: str) -> str | None:
+        return None if v in choices else _("{value!r}; choose one of {choices}").format(
+            value=v, choices=", ".join(choices))
+    return check
+
+
+def _tracker_ids(v: list) -> str | None:
+    if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
+        return _("expected three whole numbers [hip, left foot, right foot]")
+    if any(not 1 <= i <= 8 for i in v) or len(set(v)) != 3:
+        return _("{value}: three different tracker numbers from 1 to 8").format(value=v)
+    return None
+
+
+def _vector3(v: list) -> str | None:
+    if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
+                              and math.isfinite(x) and abs(x) < 1.0 for x in v):
+        return _("expected three numbers in metres (x right, y up, z forward), each within "
+                 "1 m")
+    return None
+
+
+def _gains3(v: list) -> str | None:
+    if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
+                              and math.isfinite(x) and 0 <= x <= 100 for x in v):
+        return _("expected three gains [x, y, z], each from 0 to 100")
+    return None
+
+
+def _within(lo: float, hi: float, unit: str = ""):
+    def check(v: float) -> str | None:
+        return None if lo <= v <= hi else f"{v}{unit} is outside {lo:g}-{hi:g}{unit}"
+    return check
+
+
+def _vmt_indices(v: list) -> str | None:
+    if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
+        return _("expected three whole numbers [hip, left foot, right foot]")
+    if any(not 0 <= i <= 57 for i in v) or len(set(v)) != 3:
+        return _("{value}: three different VMT indices from 0 to 57").format(value=v)
+    return None
+
+
+def check_value(where: str, f: Field, value: Any) -> Any:
+    default = field_default(f)
+    want = type(default)
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if want is float and isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where}: " + _("{value} is not a finite number").format(value=value))
+    if not isinstance(value, want) or (want is int and isinstance(value, bool)):
+        wrong = {bool: N_("{value!r} is not true or false"),
+                 int: N_("{value!r} is not a whole number"), float: N_("{value!r} is not a number"),
+                 str: N_("{value!r} is not a string"), list: N_("{value!r} is not a list")}
+        raise ConfigError(f"{where}: " + _(wrong.get(want, "{value!r}")).format(value=value))
+    check = f.metadata.get("check")
+    if check is not None:
+        problem = check(value)
+        if problem:
+            raise ConfigError(f"{where}: {problem}")
+    return value

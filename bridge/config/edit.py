@@ -1,0 +1,115 @@
+"""Writing the configuration: a whole file with every default and its doc (``to_toml``), and the
+user's own file edited in place with tomlkit (``save_values``), atomically, with a backup."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from bridge.config.load import backup_path, from_tables, load_config, set_values
+from bridge.config.migrate import CONFIG_VERSION, migrate
+from bridge.config.schema import ENDPOINT, SECTION_TYPES, SINKS_TABLE, Config, defaults, section_key
+from bridge.core.errors import ConfigError
+from bridge.core.i18n import _
+
+
+def to_toml(cfg: Config) -> str:
+    """The configuration as a TOML file (``config show``, ``config init``), with each key's
+    one-line doc as a comment."""
+    lines = ["# " + _("slipper-bridge configuration (docs/configuration.md)"),
+             f"version = {CONFIG_VERSION}"]
+    for name in SECTION_TYPES:
+        lines.append("")
+        lines.append(f"[{section_key(name)}]")
+        section = getattr(cfg, name)
+        for f in fields(section):
+            value = getattr(section, f.name)
+            doc = f.metadata.get("doc", "")
+            lines.append(f"{f.name} = {_toml_value(value)}" + (f"    # {_(doc)}" if doc else ""))
+    for e in cfg.endpoints:
+        lines += ["", f"[[{SINKS_TABLE}.{ENDPOINT}]]", f"name = {_toml_value(e.name)}",
+                  f"host = {_toml_value(e.host)}", f"port = {e.port}",
+                  f"rate_hz = {e.rate_hz!r}", f"frame = {_toml_value(e.frame)}"]
+        for v in e.values:
+            lines += [f"[[{SINKS_TABLE}.{ENDPOINT}.value]]", f"address = {_toml_value(v.address)}",
+                      f"source = {_toml_value(v.source)}", f"type = {_toml_value(v.type)}",
+                      f"scale = {v.scale!r}", f"offset = {v.offset!r}"]
+            lines += [f"{k} = {getattr(v, k)!r}" for k in ("min", "max", "rest")
+                      if getattr(v, k) is not None]
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(v: Any) -> str:
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    # a TOML basic string: JSON's escapes are TOML's, but not its surrogate pairs
+    return json.dumps(str(v), ensure_ascii=False)
+
+
+def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | None:
+    """Write ``changes`` into the config file at ``path`` (created with the defaults when
+    missing), atomically; the previous file is kept as ``config.toml.bak``. Only the keys in
+    ``changes`` change: the rest of the file, comments included, stays as it was, and what the
+    environment or the command line set is not written. The new text is read back and checked
+    before it replaces the file. Returns the backup's path, or None when there was no file.
+    """
+    from bridge.core.atomic import atomic_copy, atomic_write_text
+
+    p = Path(path)
+    exists = p.exists()
+    base = load_config(p) if exists else defaults()
+    new = set_values(base, changes)
+    text = p.read_text(encoding="utf-8") if exists else to_toml(base)
+    text = _edited(p, text, {section_key(name): {key: getattr(getattr(new, name), key)
+                                                for key in values}
+                             for name, values in changes.items()})
+    try:
+        check = from_tables(migrate(tomllib.loads(text), str(p)), str(p))
+    except (tomllib.TOMLDecodeError, ConfigError) as e:
+        raise ConfigError(f"{p}: " + _("the edited file would not load ({reason}); it was not "
+                                       "changed").format(reason=e)) from None
+    for name, values in changes.items():
+        for key in values:
+            if getattr(getattr(check, name), key) != getattr(getattr(new, name), key):
+                raise ConfigError(f"{p}: " + _("{key} could not be written in place; it was not "
+                                               "changed").format(key=f"{section_key(name)}.{key}"))
+    backup = backup_path(p)
+    if exists:      # atomically too: a full disk must not cut the previous backup short
+        atomic_copy(p, backup)
+    else:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(p, text)
+    return backup if exists else None
+
+
+def _edited(p: Path, text: str, changes: dict[str, dict[str, Any]]) -> str:
+    """``text`` with each ``changes[table][key]`` set, edited in place with tomlkit (the
+    library for editing TOML without losing it): comments, order, dotted keys
+    (``vrchat.port = 9001`` under ``[sinks]``) and multi-line arrays stay as the user wrote
+    them; a missing table is added. Values are as checked (an int given for a float key is
+    written 30.0)."""
+    import tomlkit
+    from tomlkit.exceptions import TOMLKitError
+
+    try:
+        doc = tomlkit.parse(text)
+    except TOMLKitError as e:
+        raise ConfigError(f"{p}: " + _("cannot edit in place ({reason}); it was not changed")
+                          .format(reason=e)) from None
+    for table, values in changes.items():
+        node: Any = doc
+        for part in table.split("."):
+            if part not in node:
+                node[part] = tomlkit.table()
+            node = node[part]
+        for key, value in values.items():
+            node[key] = list(value) if isinstance(value, tuple) else value
+    return tomlkit.dumps(doc)
