@@ -72,8 +72,8 @@ openvr = "off"
     ("[sinks.vmt]\nhost = 127\n", "sinks.vmt.host: 127 is not a string"),
     ("[sinks.vmc]\nport = 0.5\n", "sinks.vmc.port: 0.5 is not a whole number"),
     ("[sinks.vrchatt]\nport = 1\n", "sinks.vrchatt: unknown sink (known: vrchat, vmt, vmc"),
-    ("[sinks.vrchat]\nhead_offset_m = [0, 2, 0]\n",
-     "sinks.vrchat.head_offset_m: expected three numbers in metres"),
+    ("version = 3\n[body]\nhead_offset_m = [0, 2, 0]\n",
+     "body.head_offset_m: expected three numbers in metres"),
     ("[sinks.vrchat]\nhead_yaw = \"spin\"\n", "sinks.vrchat.head_yaw: 'spin'; choose one of"),
     ("[sinks.vmt]\nframe = \"steam\"\n", "sinks.vmt.frame: 'steam'; choose one of unity"),
     ("[sinks.vmt]\nlisten_port = 70000\n", "sinks.vmt.listen_port: 70000 is not a port (0-65535"),
@@ -82,7 +82,7 @@ openvr = "off"
     ("[poses]\nstale_s = 0\n", "poses.stale_s: 0.0 must be greater than 0"),
     ("[oscquery]\nreceive_port = -1\n", "oscquery.receive_port: -1 is not a port (0-65535"),
     ("sinks = 3\n", "[sinks] must be a table"),
-    ("[estimator]\nheight_m = 17.0\n", "estimator.height_m: 17.0 m is not a plausible"),
+    ("version = 3\n[body]\nheight_m = 17.0\n", "body.height_m: 17.0 m is not a plausible"),
     ("[estimator]\nmode = \"magic\"\n", "estimator.mode: 'magic'; choose one of"),
     ("[estimator]\nwaist_gain = [1, 1]\n", "estimator.waist_gain: expected three gains"),
     ("[estimator]\nfoot_step_gain = [10, 1, 1000]\n", "estimator.foot_step_gain"),
@@ -108,12 +108,11 @@ def test_mistakes_name_the_file_and_key(tmp_path, text, words):
 
 
 def test_flags_override_the_file(tmp_path):
-    p = write(tmp_path, "[sinks.vrchat]\nmode = \"travel\"\n[estimator]\nheight_m = 1.6\n")
-    cfg = with_overrides(load_config(p), vrchat={"mode": "input"},
-                         estimator={"height_m": None})
-    assert cfg.vrchat.mode == "input" and cfg.estimator.height_m == 1.6
-    with pytest.raises(ConfigError, match="--estimator-height-m"):
-        with_overrides(cfg, estimator={"height_m": 9.0})
+    p = write(tmp_path, "version = 3\n[sinks.vrchat]\nmode = \"travel\"\n[body]\nheight_m = 1.6\n")
+    cfg = with_overrides(load_config(p), vrchat={"mode": "input"}, body={"height_m": None})
+    assert cfg.vrchat.mode == "input" and cfg.body.height_m == 1.6
+    with pytest.raises(ConfigError, match="--body-height-m"):
+        with_overrides(cfg, body={"height_m": 9.0})
 
 
 def test_config_is_never_evaluated(tmp_path):
@@ -236,6 +235,46 @@ def test_a_version_1_file_migrates_to_version_2(tmp_path):
         load_config(write(tmp_path, "version = 1\n[vrchat]\nport = 1\n[sinks.vmt]\n"))
 
 
+# a version 2 file whose body keys are where version 2 had them, each with the user's comment
+V2_BODY = """version = 2   # mine
+[estimator]
+mode = "improved"
+height_m = 1.62   # me, in socks
+[sinks.vrchat]
+port = 9010
+foot_tracker_height_m = 0.1   # trackers on my shins
+head_offset_m = [0.0, -0.12, -0.07]
+"""
+
+
+def test_version_2_body_keys_are_read_into_body(tmp_path):
+    cfg = load_config(write(tmp_path, V2_BODY))
+    assert (cfg.body.height_m, cfg.body.foot_tracker_height_m) == (1.62, 0.1)
+    assert cfg.body.head_offset_m == [0.0, -0.12, -0.07]
+    assert cfg.estimator.mode == "improved" and cfg.vrchat.port == 9010
+    # a version 2 file that already has [body] is neither version: one line says what to do
+    with pytest.raises(ConfigError, match=r"\[body\] is a version 3 table"):
+        load_config(write(tmp_path, V2_BODY + "[body]\nheight_m = 1.7\n"))
+
+
+def test_config_upgrade_of_version_2_keeps_the_comments(isolated_config):
+    import subprocess
+    import sys
+
+    path = isolated_config / "config.toml"
+    path.write_text(V2_BODY)
+    before = load_config(path)
+    r = subprocess.run([sys.executable, "-m", "bridge", "config", "upgrade"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "from version 2 to 3 in place" in r.stdout, r.stderr
+    assert (isolated_config / "config.toml.v2.bak").read_text() == V2_BODY
+    text = path.read_text()
+    assert text.startswith("version = 3   # mine\n")
+    for kept in ("height_m = 1.62   # me, in socks", "foot_tracker_height_m = 0.1   # trackers"):
+        assert kept in text.split("[body]")[1], text
+    assert replace(load_config(path), path="") == replace(before, path="")
+
+
 def test_config_upgrade_rewrites_an_old_file(isolated_config):
     import subprocess
     import sys
@@ -246,15 +285,15 @@ def test_config_upgrade_rewrites_an_old_file(isolated_config):
     r = subprocess.run([sys.executable, "-m", "bridge", "config", "upgrade"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
-    assert "from version 1 to 2" in r.stdout
+    assert "from version 1 to 3" in r.stdout
     backup = isolated_config / "config.toml.v1.bak"
     assert backup.read_text() == V1_FILE                 # nothing lost
     text = path.read_text()
-    assert "version = 2" in text and "[sinks.vrchat]" in text and "[vrchat]" not in text
+    assert "version = 3" in text and "[sinks.vrchat]" in text and "[vrchat]" not in text
     assert replace(load_config(path), path="") == replace(before, path="")
     r = subprocess.run([sys.executable, "-m", "bridge", "config", "upgrade"],
                        capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0 and "already version 2" in r.stdout
+    assert r.returncode == 0 and "already version 3" in r.stdout
 
 
 def test_estimator_keys_reach_the_estimator(tmp_path):
@@ -330,13 +369,16 @@ def test_config_commands(isolated_config):
     r = subprocess.run([sys.executable, "-m", "bridge", "config", "show"], capture_output=True,
                        text=True, timeout=60,
                        env={**__import__("os").environ, "SLIPPER_BRIDGE_SINKS_VRCHAT_PORT": "9444"})
-    assert "port = 9444" in r.stdout and "version = 2" in r.stdout
+    assert "port = 9444" in r.stdout and "version = 3" in r.stdout
 
 
 @pytest.mark.parametrize(("env", "words"), [
     ({"SLIPPER_BRIDGE_VRCHAT_PORT": "9002"},
      "SLIPPER_BRIDGE_VRCHAT_PORT: renamed in configuration version 2; use "
      "SLIPPER_BRIDGE_SINKS_VRCHAT_PORT"),
+    ({"SLIPPER_BRIDGE_ESTIMATOR_HEIGHT_M": "1.8"},
+     "SLIPPER_BRIDGE_ESTIMATOR_HEIGHT_M: moved to [body] in configuration version 3; use "
+     "SLIPPER_BRIDGE_BODY_HEIGHT_M"),
     ({"SLIPPER_BRIDGE_SINKS_VRCHAT_PROT": "9002"},
      "SLIPPER_BRIDGE_SINKS_VRCHAT_PROT: no such configuration key (did you mean "
      "SLIPPER_BRIDGE_SINKS_VRCHAT_PORT?)"),
@@ -409,11 +451,14 @@ def test_save_edits_an_ordinary_file_in_place(tmp_path):
                  '[estimator]\n'
                  'height_m = 1.70   # me\n')
     save_values(p, {"vrchat": {"port": 9010, "tracker_ids": [7, 5, 6]},
-                    "estimator": {"height_m": 1.82}, "oscquery": {"address": "192.168.1.20"}})
+                    "body": {"height_m": 1.82}, "oscquery": {"address": "192.168.1.20"}})
     text = p.read_text()
     cfg = load_config(p)
     assert cfg.vrchat.port == 9010 and cfg.vrchat.tracker_ids == [7, 5, 6]
-    assert cfg.estimator.height_m == 1.82 and cfg.oscquery.address == "192.168.1.20"
+    assert cfg.body.height_m == 1.82 and cfg.oscquery.address == "192.168.1.20"
+    # a version 2 file is brought to version 3 as it is edited: height_m went to [body], its
+    # comment with it
+    assert "version = 3   # the format" in text and "[body]" in text
     for kept in ("# the format", "# my own settings, in my own order",
                  "vrchat.port = 9010   # VRChat runs with --osc", "height_m = 1.82   # me"):
         assert kept in text, text

@@ -130,7 +130,7 @@ def test_a_setting_applies_live_and_is_saved_atomically(bridge):
                                                 "locomotion.walk_speed_mps"]
     cfg = load_config(bridge.config_path)
     assert cfg.estimator.theta_max_deg == 45.0 and cfg.estimator.mode == "improved"
-    assert cfg.estimator.height_m == 1.8               # the file's own keys are kept ...
+    assert cfg.body.height_m == 1.8                    # the file's own keys are kept ...
     text = bridge.config_path.read_text()
     assert text.startswith("# mine\n") and "height_m = 1.8  # me" in text   # ... and comments
     assert "sim://tour" not in text and "[source]" not in text   # the run's flags are not saved

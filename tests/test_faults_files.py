@@ -72,7 +72,7 @@ def _config_with_a_backup(folder: Path) -> tuple[Path, Path]:
     """A config saved twice by the dashboard's Save: the file and its .bak."""
     p = folder / "config.toml"
     p.write_text('version = 2\n[source]\nurl = "COM3"  # my slippers\n')
-    save_values(p, {"estimator": {"height_m": 1.80}})
+    save_values(p, {"body": {"height_m": 1.80}})
     save_values(p, {"estimator": {"theta_max_deg": 60.0}})
     return p, folder / "config.toml.bak"
 
@@ -100,7 +100,7 @@ def test_a_damaged_config_is_one_line_and_neither_it_nor_its_backup_is_replaced(
     msg = str(e.value)
     assert _one_line(msg) and msg.startswith(f"{p}: ") and str(bak) in msg, msg
     with pytest.raises(ConfigError):
-        save_values(p, {"estimator": {"height_m": 1.75}})
+        save_values(p, {"body": {"height_m": 1.75}})
     assert p.read_bytes() == damaged and bak.read_bytes() == good
 
 
@@ -125,10 +125,10 @@ def test_a_full_disk_while_saving_the_config_keeps_the_file_and_its_backup(tmp_p
     before = {f.name: f.read_bytes() for f in tmp_path.iterdir()}
     full_disk()
     with pytest.raises(OSError) as e:
-        save_values(p, {"estimator": {"height_m": 1.60}})
+        save_values(p, {"body": {"height_m": 1.60}})
     assert e.value.strerror == os.strerror(28) and e.value.filename in (str(p), str(bak))
     assert {f.name: f.read_bytes() for f in tmp_path.iterdir()} == before
-    assert load_config(p).estimator.height_m == 1.80
+    assert load_config(p).body.height_m == 1.80
 
 
 # --- calibration -------------------------------------------------------------------------------

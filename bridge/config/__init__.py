@@ -11,7 +11,7 @@ flags) and ``edit`` (writing a file, editing the user's in place). This module i
 interface.
 """
 
-from bridge.config.edit import save_values, to_toml
+from bridge.config.edit import save_values, to_toml, upgraded_text
 from bridge.config.load import (
     CONFIG_FILE,
     ENV_PREFIX,
@@ -27,6 +27,7 @@ from bridge.config.migrate import CONFIG_VERSION, MIGRATIONS, migrate
 from bridge.config.schema import (
     SINKS,
     SINKS_TABLE,
+    BodyConfig,
     Config,
     DashboardConfig,
     EstimatorConfig,
@@ -43,7 +44,9 @@ from bridge.config.schema import (
 )
 
 __all__ = ["CONFIG_FILE", "CONFIG_VERSION", "ENV_PREFIX", "MIGRATIONS", "SINKS", "SINKS_TABLE",
-           "Config", "DashboardConfig", "EstimatorConfig", "LocomotionConfig", "OscQueryConfig",
-           "PosesConfig", "SourceConfig", "UiConfig", "VMCConfig", "VMTConfig", "VRChatConfig",
+           "BodyConfig", "Config", "DashboardConfig", "EstimatorConfig", "LocomotionConfig",
+           "OscQueryConfig", "PosesConfig", "SourceConfig", "UiConfig", "VMCConfig", "VMTConfig",
+           "VRChatConfig",
            "backup_path", "defaults", "env_name", "env_overrides", "load_config", "migrate",
-           "resolve", "save_values", "section_key", "set_values", "to_toml", "with_overrides"]
+           "resolve", "save_values", "section_key", "set_values", "to_toml", "upgraded_text",
+           "with_overrides"]

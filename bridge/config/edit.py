@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.load import backup_path, from_tables, load_config, set_values
-from bridge.config.migrate import CONFIG_VERSION, migrate
+from bridge.config.migrate import BODY_KEYS_V2, CONFIG_VERSION, migrate
 from bridge.config.schema import ENDPOINT, SECTION_TYPES, SINKS_TABLE, Config, defaults, section_key
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
@@ -104,6 +104,12 @@ def _edited(p: Path, text: str, changes: dict[str, dict[str, Any]]) -> str:
     except TOMLKitError as e:
         raise ConfigError(f"{p}: " + _("cannot edit in place ({reason}); it was not changed")
                           .format(reason=e)) from None
+    version = doc.get("version", 1)
+    if version != CONFIG_VERSION and not _upgraded(doc):
+        raise ConfigError(_("{file} is configuration version {version}: `slipper-bridge config "
+                            "upgrade` rewrites it as version {current} (the old file is kept); "
+                            "then it can be changed here").format(
+                                file=p, version=version, current=CONFIG_VERSION))
     for table, values in changes.items():
         node: Any = doc
         for part in table.split("."):
@@ -113,3 +119,46 @@ def _edited(p: Path, text: str, changes: dict[str, dict[str, Any]]) -> str:
         for key, value in values.items():
             node[key] = list(value) if isinstance(value, tuple) else value
     return tomlkit.dumps(doc)
+
+
+def upgraded_text(text: str) -> str | None:
+    """``text`` (a configuration file of an older version) brought to CONFIG_VERSION in place,
+    comments, order and layout kept; None when a step on the way is a rewrite (version 1)."""
+    import tomlkit
+
+    doc = tomlkit.parse(text)
+    return tomlkit.dumps(doc) if _upgraded(doc) else None
+
+
+def _upgraded(doc: Any) -> bool:
+    """Upgrade a tomlkit document in place to CONFIG_VERSION where that keeps it as written:
+    version 2's keys that version 3 moved to [body] move there, each with its own comment.
+    False (and ``doc`` unchanged) for a version this cannot do so (1: ``config upgrade``
+    rewrites it)."""
+    import tomlkit
+
+    version = doc.get("version", 1)
+    if version == CONFIG_VERSION:
+        return True
+    if version != 2:
+        return False
+    moved = []
+    for table, keys in BODY_KEYS_V2.items():
+        node: Any = doc
+        for part in table.split("."):
+            node = node.get(part) if hasattr(node, "get") else None
+            if node is None:
+                break
+        for key in keys:
+            if node is not None and key in node:
+                moved.append((key, node[key]))
+                del node[key]
+    if moved:
+        body = doc.get("body")
+        if body is None:
+            body = tomlkit.table()
+            doc["body"] = body
+        for key, item in moved:
+            body.add(key, item)
+    doc["version"] = CONFIG_VERSION
+    return True

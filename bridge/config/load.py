@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.checks import check_value, field_default
-from bridge.config.migrate import migrate
+from bridge.config.migrate import BODY_KEYS_V2, migrate
 from bridge.config.schema import (
     ENDPOINT,
     SECTION_TYPES,
@@ -151,6 +151,11 @@ def _parse_env(var: str, raw: str, f: Field, key: str) -> Any:
 
 
 def _unknown_env(var: str, known: dict[str, tuple[str, Field]]) -> str:
+    for table, keys in BODY_KEYS_V2.items():     # version 3 moved these to [body]
+        for key in keys:
+            if var == f"{ENV_PREFIX}{table.replace('.', '_')}_{key}".upper():
+                return (f"{var}: moved to [body] in configuration version 3; use "
+                        f"{env_name('body', key)}")
     rest = var[len(ENV_PREFIX):]
     for sink in SINKS:      # version 1 spelled the sinks without SINKS_
         moved = f"{ENV_PREFIX}{SINKS_TABLE}_{rest}".upper()

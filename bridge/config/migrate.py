@@ -9,7 +9,7 @@ from bridge.config.schema import ENDPOINT, SINKS, SINKS_TABLE
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
 
-CONFIG_VERSION = 2
+CONFIG_VERSION = 3
 
 
 def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
@@ -30,9 +30,42 @@ def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+# what moved to [body] in version 3: {version 2 table: keys}
+BODY_KEYS_V2 = {"estimator": ("height_m",),
+                f"{SINKS_TABLE}.vrchat": ("foot_tracker_height_m", "head_offset_m")}
+
+
+def _v2_to_v3(data: dict[str, Any]) -> dict[str, Any]:
+    """Version 3 gathered what the outputs share about the body under [body]: the height
+    ([estimator] height_m), the foot trackers' height and the head offset (both
+    [sinks.vrchat])."""
+    out = dict(data)
+    if "body" in out:
+        raise ConfigError(_("[body] is a version 3 table, but the file is read as version 2: "
+                            "write version = 3 at the top and move height_m, "
+                            "foot_tracker_height_m and head_offset_m under [body]"))
+    body: dict[str, Any] = {}
+    for table, keys in BODY_KEYS_V2.items():
+        parent: dict[str, Any] = out
+        *above, name = table.split(".")
+        for part in above:          # each level copied, so the caller's tables stay whole
+            if not isinstance(parent.get(part), dict):
+                break
+            parent[part] = dict(parent[part])
+            parent = parent[part]
+        else:
+            section = parent.get(name)
+            if isinstance(section, dict) and any(k in section for k in keys):
+                parent[name] = {k: v for k, v in section.items() if k not in keys}
+                body.update({k: section[k] for k in keys if k in section})
+    if body:
+        out["body"] = body
+    return out
+
+
 # version n -> a function turning a version-n table into a version n+1 table; each change of
 # format adds its step here, and a test loading a file of the old version.
-MIGRATIONS: dict[int, Any] = {1: _v1_to_v2}
+MIGRATIONS: dict[int, Any] = {1: _v1_to_v2, 2: _v2_to_v3}
 
 
 def migrate(data: dict[str, Any], src: str) -> dict[str, Any]:

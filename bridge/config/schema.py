@@ -3,7 +3,7 @@ where each section lives in the file (``[sinks.NAME]`` for an output)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import astuple, dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
 from bridge.config.checks import (
@@ -27,6 +27,11 @@ from bridge.config.checks import (
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import AUTO, LANGUAGES, N_, _
 from bridge.estimator import DEFAULT_MODE, MODES
+from bridge.estimator.params import DEFAULT_HEIGHT_M
+from bridge.net.http_limits import DASHBOARD_PORT
+from bridge.protocols import vmt
+from bridge.sinks import steamvr_driver_shim, vmc, vrchat_osc
+from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HEAD_ROOT_OFFSET_M
 
 if TYPE_CHECKING:
     from bridge.sinks.locomotion import LocomotionParams
@@ -51,7 +56,6 @@ class SourceConfig:
 class EstimatorConfig:
     mode: str = opt(DEFAULT_MODE, _one_of(*MODES),
                     N_("paper (the paper's method as written) or improved (docs/algorithm.md)"))
-    height_m: float = opt(1.70, _height, N_("your standing height"))
     # the COG gains (eqs 1-6) as metres per one cell's standing load, so they suit any weight
     cog_xz_m_per_cell: float = opt(0.05, _within(0.001, 1.0, " m"),
                                    N_("COG x/z (AllG, G) per one cell's standing load"))
@@ -75,6 +79,17 @@ class EstimatorConfig:
 
 
 @dataclass(frozen=True)
+class BodyConfig:
+    """What the outputs share about the user's body."""
+
+    height_m: float = opt(DEFAULT_HEIGHT_M, _height, N_("your standing height"))
+    foot_tracker_height_m: float = opt(FOOT_TRACKER_HEIGHT_M, _non_negative,
+                                       N_("a foot tracker's height above the sole"))
+    head_offset_m: list = opt(list(HEAD_ROOT_OFFSET_M), _vector3,  # noqa: RUF009
+                              N_("headset -> head-bone root"))
+
+
+@dataclass(frozen=True)
 class VRChatConfig:
     enabled: bool = opt(True)
     trackers: bool = opt(True, doc=N_("send OSC trackers (false: locomotion input only, e.g. "
@@ -83,21 +98,22 @@ class VRChatConfig:
     port: int = opt(0, _port_or_default, N_(
         "0: 9000, or the port OSCQuery finds VRChat on; another port is kept even then (VRChat "
         "advertises 9000 after --osc moved it)"))
-    mode: str = opt("input", _one_of("input", "travel"))
+    mode: str = opt(vrchat_osc.MODE_INPUT, _one_of(*vrchat_osc.MODES))
     rate_hz: float = opt(0.0, _non_negative, N_("0: every frame"))
-    head_yaw: str = opt("snap", _one_of("snap", "stream", "off"))
-    tracker_ids: list = opt([1, 2, 3], _tracker_ids, N_("hip, left foot, right foot"))  # noqa: RUF009 - opt() returns a field with a factory
-    foot_tracker_height_m: float = opt(0.08, _non_negative)
-    head_offset_m: list = opt([0.0, -0.10, -0.08], _vector3, N_("headset -> head-bone root"))  # noqa: RUF009
+    head_yaw: str = opt(vrchat_osc.HEAD_YAW_SNAP, _one_of(*vrchat_osc.HEAD_YAW_POLICIES))
+    tracker_ids: list = opt(list(astuple(vrchat_osc.TrackerIds())), _tracker_ids,  # noqa: RUF009
+                            N_("hip, left foot, right foot"))
 
 
 @dataclass(frozen=True)
 class VMTConfig:
     enabled: bool = opt(False, doc=N_("SteamVR trackers through Virtual Motion Tracker"))
     host: str = opt("127.0.0.1")
-    port: int = opt(39570, _port)
-    indices: list = opt([0, 1, 2], _vmt_indices, N_("hip, left foot, right foot"))  # noqa: RUF009
-    enable: int = opt(1, lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
+    port: int = opt(vmt.DRIVER_PORT, _port)
+    indices: list = opt(list(steamvr_driver_shim.DEFAULT_INDICES), _vmt_indices,  # noqa: RUF009
+                        N_("hip, left foot, right foot"))
+    enable: int = opt(vmt.ENABLE_TRACKER,
+                      lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
                       N_("1 tracker, 7 VIVE-tracker compatible, 2/3/5/6 controllers"))
     frame: str = opt("unity", _one_of("unity", "driver"), N_("/VMT/Room/Unity or /VMT/Room/Driver"))
     listen_port: int = opt(0, _port_or_zero, N_("0: do not listen (VMT Manager needs 39571, "
@@ -111,8 +127,8 @@ class VMCConfig:
     enabled: bool = opt(False, doc=N_("VMC protocol for VTuber and avatar tools"))
     host: str = opt("127.0.0.1")
     port: int = opt(0, _port_or_zero, N_("0: 39540 for a performer, 39539 for a marionette"))
-    target: str = opt("performer", _one_of("performer", "marionette"))
-    rate_hz: float = opt(60.0, _non_negative)
+    target: str = opt(vmc.TARGET_PERFORMER, _one_of(*vmc.TARGETS))
+    rate_hz: float = opt(vmc.DEFAULT_RATE_HZ, _non_negative)
     feet_bones: bool = opt(False, doc=N_("marionette: also send the feet's rotations (legs not "
                                          "solved, see docs/platforms.md)"))
 
@@ -158,7 +174,7 @@ class OscQueryConfig:
 @dataclass(frozen=True)
 class DashboardConfig:
     enabled: bool = opt(True, doc=N_("serve the live dashboard on 127.0.0.1 (only this machine)"))
-    port: int = opt(8765, _port)
+    port: int = opt(DASHBOARD_PORT, _port)
 
 
 @dataclass(frozen=True)
@@ -172,6 +188,7 @@ class UiConfig:
 class Config:
     source: SourceConfig = field(default_factory=SourceConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    body: BodyConfig = field(default_factory=BodyConfig)
     vrchat: VRChatConfig = field(default_factory=VRChatConfig)
     vmt: VMTConfig = field(default_factory=VMTConfig)
     vmc: VMCConfig = field(default_factory=VMCConfig)
@@ -184,7 +201,7 @@ class Config:
     path: str = ""
 
 
-SECTION_TYPES = {"source": SourceConfig, "estimator": EstimatorConfig,
+SECTION_TYPES = {"source": SourceConfig, "estimator": EstimatorConfig, "body": BodyConfig,
                   "vrchat": VRChatConfig, "vmt": VMTConfig, "vmc": VMCConfig,
                   "locomotion": LocomotionConfig, "poses": PosesConfig,
                   "oscquery": OscQueryConfig, "dashboard": DashboardConfig, "ui": UiConfig}

@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 
 from bridge.core.i18n import N_, _
+from bridge.net.http_limits import DASHBOARD_PORT
+from bridge.protocols import vmc, vmt, vrchat
 
 PROC = Path("/proc")
 TCP_LISTEN = "0A"                 # the st column of /proc/net/tcp for a listening socket
@@ -26,15 +28,17 @@ WSAEADDRNOTAVAIL = 10049
 
 # who usually holds a port we may want
 KNOWN_PORTS = {
-    9000: N_("9000 is VRChat's OSC input: VRChat or a mock VRChat listens there"),
-    9001: N_("9001 is where VRChat sends its OSC output: another OSC app reading VRChat (an OSC "
-             "router, VRCOSC, a face-tracking or chatbox tool) may be holding it"),
-    39570: N_("39570 is the VMT driver's own port (SteamVR with VMT holds it)"),
-    39571: N_("39571 is VMT's status port: VMT Manager listens there while it is open"),
-    39539: N_("39539 is the VMC marionette port: a VTuber app may be holding it"),
-    39540: N_("39540 is the VMC performer port: a tracking app may be holding it"),
+    vrchat.DEFAULT_SEND_PORT: N_(
+        "9000 is VRChat's OSC input: VRChat or a mock VRChat listens there"),
+    vrchat.DEFAULT_RECEIVE_PORT: N_(
+        "9001 is where VRChat sends its OSC output: another OSC app reading VRChat (an OSC "
+        "router, VRCOSC, a face-tracking or chatbox tool) may be holding it"),
+    vmt.DRIVER_PORT: N_("39570 is the VMT driver's own port (SteamVR with VMT holds it)"),
+    vmt.OUT_PORT: N_("39571 is VMT's status port: VMT Manager listens there while it is open"),
+    vmc.MARIONETTE_PORT: N_("39539 is the VMC marionette port: a VTuber app may be holding it"),
+    vmc.PERFORMER_PORT: N_("39540 is the VMC performer port: a tracking app may be holding it"),
     5353: N_("5353 is mDNS: Bonjour, avahi or a browser may be holding it"),
-    8765: N_("8765 is the dashboard's port: another slipper-bridge may be running"),
+    DASHBOARD_PORT: N_("8765 is the dashboard's port: another slipper-bridge may be running"),
 }
 
 

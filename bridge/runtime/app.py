@@ -194,11 +194,11 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                 host, note = DEFAULT_HOST, N_("default")
             vrchat = VRChatSink(
                 host, port, mode=cfg.vrchat.mode, rate_hz=cfg.vrchat.rate_hz or None,
-                height_m=cfg.estimator.height_m, head_yaw=cfg.vrchat.head_yaw,
+                height_m=cfg.body.height_m, head_yaw=cfg.vrchat.head_yaw,
                 trackers=TrackerIds(*cfg.vrchat.tracker_ids),
                 locomotion=cfg.locomotion.params(),
-                foot_tracker_height_m=cfg.vrchat.foot_tracker_height_m,
-                head_offset_m=tuple(cfg.vrchat.head_offset_m),
+                foot_tracker_height_m=cfg.body.foot_tracker_height_m,
+                head_offset_m=tuple(cfg.body.head_offset_m),
                 send_trackers=cfg.vrchat.trackers, target_note=note)
             closers.append(vrchat.close)
             sinks.append(vrchat)
@@ -208,8 +208,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                          .format(target=f"{host}:{port}", note=_(note), mode=cfg.vrchat.mode))
         sinks += _more_sinks(cfg, closers, notes)
         service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
-                          height_m=cfg.estimator.height_m, pose_sources=pose_sources,
-                          head_offset_m=tuple(cfg.vrchat.head_offset_m),
+                          height_m=cfg.body.height_m, pose_sources=pose_sources,
+                          head_offset_m=tuple(cfg.body.head_offset_m),
                           allow_uncalibrated=allow_uncalibrated,
                           param_overrides=cfg.estimator.param_overrides())
         if record_to:
@@ -259,7 +259,7 @@ def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]
                       enable=cfg.vmt.enable, driver_frame=cfg.vmt.frame == "driver",
                       listen_port=cfg.vmt.listen_port or None,
                       rate_hz=cfg.vmt.rate_hz or None,
-                      foot_tracker_height_m=cfg.vrchat.foot_tracker_height_m)
+                      foot_tracker_height_m=cfg.body.foot_tracker_height_m)
         closers.append(vmt.close)
         sinks.append(vmt)
         notes.append(_("SteamVR trackers through VMT -> {target}, indices {indices}").format(
@@ -269,7 +269,7 @@ def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]
 
         vmc = VMCSink(cfg.vmc.host, cfg.vmc.port or None, target=cfg.vmc.target,
                       rate_hz=cfg.vmc.rate_hz or None,
-                      foot_tracker_height_m=cfg.vrchat.foot_tracker_height_m,
+                      foot_tracker_height_m=cfg.body.foot_tracker_height_m,
                       feet_bones=cfg.vmc.feet_bones)
         closers.append(vmc.close)
         sinks.append(vmc)

@@ -26,6 +26,7 @@ from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.cell_health import CellHealth
 from bridge.runtime.live_calibration import LiveCalibration
 from bridge.sinks.base import Sink, Tick
+from bridge.sinks.common import HEAD_ROOT_OFFSET_M
 from bridge.sinks.locomotion import LocomotionParams
 from bridge.sources.base import UNIT_COUNTS, Source
 from bridge.sources.poses import NO_POSES, PoseSource, merge
@@ -43,7 +44,6 @@ RECENTER_COUNTDOWN_S = 3.0
 # A headset that appears (first pose, or back after this long) recentres at once: the slippers'
 # origin goes under the head and their forward along the headset's yaw.
 AUTO_RECENTER_AFTER_S = 2.0
-HEAD_ROOT_OFFSET_M = (0.0, -0.10, -0.08)   # headset -> head-bone root, in the headset's frame
 Command = str | Callable[[], None]
 
 

@@ -7,6 +7,9 @@ from bridge.core.frames import RigFrame
 from bridge.core.geometry import Pose, within
 
 FOOT_TRACKER_HEIGHT_M = 0.08  # a foot tracker sits on the ankle, above the sole
+# From a headset's pose (between the eyes) to the head-bone root, in the headset's own frame:
+# about 10 cm down and 8 cm back ([body] head_offset_m).
+HEAD_ROOT_OFFSET_M = (0.0, -0.10, -0.08)
 MAX_ABS_VALUE = 1e5           # anything larger is not a pose (and would overflow a float32)
 MIN_QUAT_NORM2 = 1e-24        # quat_normalize's bound, squared: shorter has no direction
 

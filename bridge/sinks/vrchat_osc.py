@@ -37,7 +37,12 @@ from bridge.protocols.vrchat import (
     TrackerEncoder,
 )
 from bridge.sinks.base import Sink, Tick
-from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, body_poses
+from bridge.sinks.common import (
+    FOOT_TRACKER_HEIGHT_M,
+    HEAD_ROOT_OFFSET_M,
+    HoldLastValid,
+    body_poses,
+)
 from bridge.sinks.locomotion import ZERO, Axes, Locomotion, LocomotionParams
 
 log = logging.getLogger(__name__)
@@ -53,9 +58,6 @@ HEAD_YAW_POLICIES = (HEAD_YAW_SNAP, HEAD_YAW_STREAM, HEAD_YAW_OFF)
 ALIGN_REPEATS = 3           # an alignment goes out on this many ticks (UDP may lose one)
 STALE_S = 0.3               # no frame for this long: the axes go to 0
 ZERO_REPEATS = 3            # UDP may lose one: the final zeros are sent this many times
-# From a headset's pose (between the eyes) to the head-bone root, in the headset's own frame:
-# about 10 cm down and 8 cm back (vrchat.head_offset_m).
-HMD_TO_HEAD_ROOT_M = (0.0, -0.10, -0.08)
 AXIS_REFRESH_S = 0.5        # unchanged, moving axes are re-sent this often (UDP may lose one)
 AXIS_CHANGE = 0.01          # a smaller change is not worth a datagram
 
@@ -82,7 +84,7 @@ class VRChatSink(Sink):
                  trackers: TrackerIds | None = None,
                  locomotion: LocomotionParams | None = None,
                  foot_tracker_height_m: float = FOOT_TRACKER_HEIGHT_M,
-                 head_offset_m: tuple[float, float, float] = HMD_TO_HEAD_ROOT_M,
+                 head_offset_m: tuple[float, float, float] = HEAD_ROOT_OFFSET_M,
                  send_trackers: bool = True,
                  target_note: str = "",  # where the target came from: N_-marked, or said
                  clock: Callable[[], float] = time.monotonic) -> None:

@@ -371,7 +371,8 @@ def _config(args: argparse.Namespace) -> Config:
         vmt={"enabled": True, "host": vmt[0], "port": vmt[1]} if vmt else {},
         vmc={"enabled": True if vmc else None, "host": vmc[0] if vmc else None,
              "port": vmc[1] if vmc else None, "target": getattr(args, "vmc_target", None)},
-        estimator={"mode": getattr(args, "mode", None), "height_m": getattr(args, "height", None)},
+        estimator={"mode": getattr(args, "mode", None)},
+        body={"height_m": getattr(args, "height", None)},
         vrchat={"enabled": False if getattr(args, "no_vrchat", False) else None,
                 "mode": getattr(args, "vrchat_mode", None),
                 # --vmt: SteamVR gets the trackers, so VRChat's own OSC trackers go off (VRChat
@@ -898,7 +899,7 @@ def _upgrade_config(path: Path) -> int:
     """Rewrite an older file in the current version; the old file is kept beside it."""
     import tomllib
 
-    from bridge.config import CONFIG_VERSION
+    from bridge.config import CONFIG_VERSION, upgraded_text
     from bridge.core.atomic import atomic_copy, atomic_write_text
 
     cfg = load_config(path)          # validates, migrating in memory
@@ -912,6 +913,13 @@ def _upgrade_config(path: Path) -> int:
         backup = path.with_name(f"{path.name}.v{version}.bak.{n}")
         n += 1
     atomic_copy(path, backup)        # whole or not at all (a full disk), then the rewrite
+    in_place = upgraded_text(path.read_text(encoding="utf-8"))
+    if in_place is not None:
+        atomic_write_text(path, in_place)
+        print(_("{file}: upgraded from version {old} to {new} in place (comments kept); the old "
+                "file is {backup}").format(file=path, old=version, new=CONFIG_VERSION,
+                                           backup=backup))
+        return 0
     atomic_write_text(path, to_toml(cfg))
     print(_("{file}: upgraded from version {old} to {new} (every key written out, comments "
             "not kept); the old file is {backup}").format(file=path, old=version,
