@@ -11,10 +11,12 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
 from bridge.core.geometry import Pose
 from bridge.core.i18n import _
+from bridge.sinks.common import BodyPoses, grounded_body
 from bridge.sinks.locomotion import Axes, LocomotionParams
 
 log = logging.getLogger(__name__)
@@ -29,9 +31,12 @@ HEALTH_NO_RECEIVER = "no receiver"
 HEALTH_ERROR = "error"
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Tick:
-    """Everything one tick produced. ``rig`` is None while the estimator is not ready yet."""
+    """Everything one tick produced. ``rig`` is None while the estimator is not ready yet.
+
+    ``body`` and ``travelled_body`` are the estimate's hip and feet in place and travelled,
+    computed once, when a sink first asks, and shared by every sink of the tick."""
 
     t_s: float
     frame: LoadFrame
@@ -40,6 +45,16 @@ class Tick:
     wall_s: float = 0.0          # monotonic wall time the frame was read
     poses: TrackedPoses | None = None   # headset/controllers as measured, slipper frame
     anchor: Pose | None = None          # where the slippers' frame stands in the room
+
+    @cached_property
+    def body(self) -> BodyPoses | None:
+        """The hip and the feet with the travel taken out (the user's real place)."""
+        return grounded_body(self.rig, in_place=True) if self.rig is not None else None
+
+    @cached_property
+    def travelled_body(self) -> BodyPoses | None:
+        """The hip and the feet where the avatar has walked."""
+        return grounded_body(self.rig, in_place=False) if self.rig is not None else None
 
 
 class Sink:

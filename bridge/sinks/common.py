@@ -3,6 +3,8 @@ the check-and-hold of values before they are encoded."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from bridge.core.frames import RigFrame
 from bridge.core.geometry import Pose, within
 
@@ -18,26 +20,29 @@ def lift(p: Pose, dy: float) -> Pose:
     return Pose((p.position[0], p.position[1] + dy, p.position[2]), p.rotation)
 
 
-# The tracker sinks ask for the same poses of the same tick; the last answer is kept (one
-# tuple, swapped whole, so a reader never sees half of another tick's).
-_body_memo: tuple = (None, None, None)
-_room_memo: tuple = (None, None, None)
+@dataclass(frozen=True, slots=True)
+class BodyPoses:
+    """The hip and the feet (on the ground) of one estimate, in one frame."""
+
+    hip: Pose
+    left_foot: Pose
+    right_foot: Pose
+
+    def lifted(self, foot_height_m: float) -> dict[str, Pose]:
+        """By role, the feet raised to where a foot tracker sits. Treat it as read-only."""
+        return {"hip": self.hip, "left_foot": lift(self.left_foot, foot_height_m),
+                "right_foot": lift(self.right_foot, foot_height_m)}
 
 
-def body_poses(rig: RigFrame, foot_height_m: float = FOOT_TRACKER_HEIGHT_M,
-               in_place: bool = True) -> dict[str, Pose]:
-    """Hip and foot trackers: with the travel taken out (the user's real place, for SteamVR and
-    VRChat's input mode) or with it (the travelled avatar). Treat the result as read-only.
+def grounded_body(rig: RigFrame, in_place: bool = True) -> BodyPoses:
+    """Hip and feet: with the travel taken out (the user's real place, for SteamVR and VRChat's
+    input mode) or with it (the travelled avatar). A tick computes each once (``Tick.body``,
+    ``Tick.travelled_body``), whichever sinks ask.
 
     The feet are the estimate's feet under the body (``RigFrame.rfoot_in_place``,
     estimator/in_place.py): side by side in the body's frame through turns and side steps, a
     swinging foot displaced by a step, never a stride. The travelled avatar's feet are those,
     carried by the travel, so its legs stay under it too."""
-    global _body_memo
-    key = (foot_height_m, in_place)
-    memo_rig, memo_key, memo = _body_memo
-    if memo_rig is rig and memo_key == key:
-        return memo
     inv = rig.travel.inverse()
     if rig.rfoot_in_place is not None and rig.lfoot_in_place is not None:
         lf, rf = rig.lfoot_in_place, rig.rfoot_in_place
@@ -47,25 +52,21 @@ def body_poses(rig: RigFrame, foot_height_m: float = FOOT_TRACKER_HEIGHT_M,
         waist = inv.compose(rig.waist)
     else:
         waist, lf, rf = rig.waist, rig.travel.compose(lf), rig.travel.compose(rf)
-    out = {"hip": waist, "left_foot": lift(lf, foot_height_m),
-           "right_foot": lift(rf, foot_height_m)}
-    _body_memo = (rig, key, out)
-    return out
+    return BodyPoses(waist, lf, rf)
+
+
+def body_poses(rig: RigFrame, foot_height_m: float = FOOT_TRACKER_HEIGHT_M,
+               in_place: bool = True) -> dict[str, Pose]:
+    """``grounded_body`` by role, the feet at ``foot_height_m``."""
+    return grounded_body(rig, in_place).lifted(foot_height_m)
 
 
 def to_room(anchor: Pose | None, poses: dict[str, Pose]) -> dict[str, Pose]:
     """Slipper-frame poses into the room (SteamVR's standing space), for sinks whose receiver
-    has no head alignment of its own: the anchor a recentre set, applied to each. Treat the
-    result as read-only."""
-    global _room_memo
+    has no head alignment of its own: the anchor a recentre set, applied to each."""
     if anchor is None:
         return poses
-    memo_anchor, memo_poses, memo = _room_memo
-    if memo_anchor is anchor and memo_poses is poses:
-        return memo
-    out = {k: anchor.compose(v) for k, v in poses.items()}
-    _room_memo = (anchor, poses, out)
-    return out
+    return {k: anchor.compose(v) for k, v in poses.items()}
 
 
 def sendable(pose: Pose) -> bool:

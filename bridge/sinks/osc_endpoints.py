@@ -34,7 +34,6 @@ from bridge.core.i18n import _
 from bridge.net.udp import UdpSender
 from bridge.protocols.osc import encode_bundle, encode_message
 from bridge.sinks.base import Sink, Tick
-from bridge.sinks.common import body_poses
 from bridge.sinks.locomotion import Axes, Locomotion, LocomotionParams
 
 TYPES = ("float", "int", "bool")
@@ -45,9 +44,11 @@ _PARTS = ("waist", "lfoot", "rfoot", "head", "lhand", "rhand")
 _COMPONENTS = ("x", "y", "z", "yaw")
 
 
-def _part_pose(rig: RigFrame, part: str, in_place: bool) -> Pose | None:
+def _part_pose(rig: RigFrame, tick: Tick, part: str, in_place: bool) -> Pose | None:
     if part in ("waist", "lfoot", "rfoot"):
-        body = body_poses(rig, 0.0, in_place=in_place)
+        grounded = tick.body if in_place else tick.travelled_body
+        assert grounded is not None
+        body = grounded.lifted(0.0)
         return body[{"waist": "hip", "lfoot": "left_foot", "rfoot": "right_foot"}[part]]
     pose = {"head": rig.head, "lhand": rig.left_hand, "rhand": rig.right_hand}[part]
     if pose is None:
@@ -63,24 +64,25 @@ def _component(pose: Pose | None, comp: str) -> float | None:
     return pose.position["xyz".index(comp)]
 
 
-Getter = Callable[[RigFrame, Axes, bool], float | None]
+# (the estimate, its tick, the locomotion axes, in place?) -> the value
+Getter = Callable[[RigFrame, Tick, Axes, bool], float | None]
 
 
 def _pose_getter(part: str, comp: str) -> Getter:
-    return lambda rig, ax, ip: _component(_part_pose(rig, part, ip), comp)
+    return lambda rig, tick, ax, ip: _component(_part_pose(rig, tick, part, ip), comp)
 
 
 SOURCES: dict[str, Getter] = {f"{p}.{c}": _pose_getter(p, c) for p in _PARTS for c in _COMPONENTS}
 SOURCES.update({
-    "contact_r": lambda rig, ax, ip: 1.0 if rig.contact_r else 0.0,
-    "contact_l": lambda rig, ax, ip: 1.0 if rig.contact_l else 0.0,
-    "heading": lambda rig, ax, ip: rig.heading_deg,
-    "final_rot": lambda rig, ax, ip: rig.final_rot_deg,
-    "travel.x": lambda rig, ax, ip: rig.travel.position[0],
-    "travel.z": lambda rig, ax, ip: rig.travel.position[2],
-    "axes.vertical": lambda rig, ax, ip: ax.vertical,
-    "axes.horizontal": lambda rig, ax, ip: ax.horizontal,
-    "axes.look": lambda rig, ax, ip: ax.look_horizontal,
+    "contact_r": lambda rig, tick, ax, ip: 1.0 if rig.contact_r else 0.0,
+    "contact_l": lambda rig, tick, ax, ip: 1.0 if rig.contact_l else 0.0,
+    "heading": lambda rig, tick, ax, ip: rig.heading_deg,
+    "final_rot": lambda rig, tick, ax, ip: rig.final_rot_deg,
+    "travel.x": lambda rig, tick, ax, ip: rig.travel.position[0],
+    "travel.z": lambda rig, tick, ax, ip: rig.travel.position[2],
+    "axes.vertical": lambda rig, tick, ax, ip: ax.vertical,
+    "axes.horizontal": lambda rig, tick, ax, ip: ax.horizontal,
+    "axes.look": lambda rig, tick, ax, ip: ax.look_horizontal,
 })
 
 
@@ -215,7 +217,7 @@ class OscEndpointSink(Sink):
         in_place = self.spec.frame == "in_place"
         msgs = []
         for v in self.spec.values:
-            raw = SOURCES[v.source](rig, axes, in_place)
+            raw = SOURCES[v.source](rig, tick, axes, in_place)
             x = None if raw is None else raw * v.scale + v.offset
             if x is None or not math.isfinite(x):      # scaling may overflow too
                 self.skipped += 1

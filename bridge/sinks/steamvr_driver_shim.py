@@ -28,7 +28,7 @@ from bridge.net.udp import UdpSender
 from bridge.protocols import vmt
 from bridge.protocols.osc import encode_bundle
 from bridge.sinks.base import Sink, Tick
-from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, body_poses, to_room
+from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, to_room
 
 log = logging.getLogger(__name__)
 
@@ -142,7 +142,8 @@ class VMTSink(Sink):
         if rig is None:
             return
         # in place, and in the room: VMT's space is SteamVR's standing space, where the user is
-        body = to_room(tick.anchor, body_poses(rig, self.foot_tracker_height_m, in_place=True))
+        assert tick.body is not None
+        body = to_room(tick.anchor, tick.body.lifted(self.foot_tracker_height_m))
         msgs = []
         for role in ROLES:
             pose = self._hold.check(role, body[role])

@@ -28,7 +28,7 @@ from bridge.net.udp import UdpSender
 from bridge.protocols import vmc
 from bridge.protocols.osc import encode_bundle
 from bridge.sinks.base import Sink, Tick
-from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, body_poses, to_room
+from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, to_room
 
 TARGET_PERFORMER = "performer"
 TARGET_MARIONETTE = "marionette"
@@ -77,16 +77,18 @@ class VMCSink(Sink):
             return
         if self._t0 is None:
             self._t0 = rig.t_s
-        msgs = (self._performer(rig, tick.anchor) if self.target_kind == TARGET_PERFORMER
+        msgs = (self._performer(tick) if self.target_kind == TARGET_PERFORMER
                 else self._marionette(rig))
         msgs.append(vmc.time_message(rig.t_s - self._t0))
         self._sender.send(encode_bundle(msgs))
 
-    def _performer(self, rig: RigFrame, anchor: Pose | None) -> list[bytes]:
+    def _performer(self, tick: Tick) -> list[bytes]:
         """Tracking-space poses, as a Performer's own SteamVR devices are: in place, put back
         into the room by the anchor."""
         msgs = []
-        body = to_room(anchor, body_poses(rig, self.foot_tracker_height_m, in_place=True))
+        rig, anchor = tick.rig, tick.anchor
+        assert rig is not None and tick.body is not None
+        body = to_room(anchor, tick.body.lifted(self.foot_tracker_height_m))
         for role, serial in SERIALS.items():
             pose = self._hold.check(role, body[role])
             if pose is not None:

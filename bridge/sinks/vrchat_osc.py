@@ -20,7 +20,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from bridge.core.frames import RigFrame
 from bridge.core.geometry import Pose, yaw_quat
 from bridge.core.i18n import N_, _
 from bridge.estimator.params import DEFAULT_HEIGHT_M, HEAD_ROOT_RATIO, WAIST_HEIGHT_RATIO
@@ -41,7 +40,6 @@ from bridge.sinks.common import (
     FOOT_TRACKER_HEIGHT_M,
     HEAD_ROOT_OFFSET_M,
     HoldLastValid,
-    body_poses,
 )
 from bridge.sinks.locomotion import ZERO, Axes, Locomotion, LocomotionParams
 
@@ -136,14 +134,16 @@ class VRChatSink(Sink):
         self._align_left = ALIGN_REPEATS
 
     # -- poses ----------------------------------------------------------------------------------
-    def tracker_poses(self, rig: RigFrame) -> dict[str, Pose]:
+    def tracker_poses(self, tick: Tick) -> dict[str, Pose]:
         """The poses to send, by role, in the frame of the mode (no validation here).
 
         The head is where the user's head really is in both modes: VRChat aligns the trackers'
         space by pulling the sent head onto the real headset, so a travelled head would cancel
         the travel of every tracker.
         """
-        body = body_poses(rig, self.foot_tracker_height_m, in_place=True)
+        rig, body_in_place, travelled_body = tick.rig, tick.body, tick.travelled_body
+        assert rig is not None and body_in_place is not None and travelled_body is not None
+        body = body_in_place.lifted(self.foot_tracker_height_m)
         waist, lf, rf = body["hip"], body["left_foot"], body["right_foot"]
         measured = rig.measured.head if rig.measured is not None else None
         if measured is not None:
@@ -159,7 +159,7 @@ class VRChatSink(Sink):
             # No headset pose: the head-bone root above the waist, facing the user's forward.
             head = Pose((waist.position[0], self.head_height_m, waist.position[2]), yaw_quat(0.0))
         if self.mode == MODE_TRAVEL:
-            travelled = body_poses(rig, self.foot_tracker_height_m, in_place=False)
+            travelled = travelled_body.lifted(self.foot_tracker_height_m)
             waist, lf, rf = travelled["hip"], travelled["left_foot"], travelled["right_foot"]
         return {"hip": waist, "left_foot": lf, "right_foot": rf, "head": head}
 
@@ -181,7 +181,7 @@ class VRChatSink(Sink):
             return
         enc = self._enc
         msgs: list[bytes] = []
-        poses = self.tracker_poses(rig) if self.send_trackers else {}
+        poses = self.tracker_poses(tick) if self.send_trackers else {}
         for role, tracker in (("hip", self.ids.hip), ("left_foot", self.ids.left_foot),
                               ("right_foot", self.ids.right_foot)):
             p = self._checked(role, poses[role]) if poses else None
