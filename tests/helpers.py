@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from bridge.core.calibration import Calibration
 from bridge.core.frames import RigFrame
@@ -99,3 +104,32 @@ def read_n(src, n: int, timeout_s: float = 10.0, poll_s: float = 0.2) -> list:
         if f is not None:
             out.append(f)
     return out
+
+
+def udp_bound_by(pid: int, port: int) -> bool:
+    """Whether process ``pid`` holds a UDP socket bound to ``port`` (from Linux's /proc)."""
+    try:
+        fds = list(Path(f"/proc/{pid}/fd").iterdir())
+    except OSError:
+        return False                     # not there yet, or gone
+    inodes = set()
+    for fd in fds:
+        with contextlib.suppress(OSError):
+            link = os.readlink(fd)
+            if link.startswith("socket:["):
+                inodes.add(link[len("socket:["):-1])
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        with contextlib.suppress(OSError):
+            for row in Path(table).read_text().splitlines()[1:]:
+                cols = row.split()
+                if int(cols[1].rsplit(":", 1)[1], 16) == port and cols[9] in inodes:
+                    return True
+    return False
+
+
+def wait_until_listening(proc: subprocess.Popen, port: int, what: str) -> None:
+    """Until ``proc`` has bound UDP ``port``; without Linux's /proc to ask, a fixed wait."""
+    if not sys.platform.startswith("linux"):
+        time.sleep(1.0)
+        return
+    wait_for(lambda: udp_bound_by(proc.pid, port), 15, what)

@@ -15,7 +15,7 @@ import time
 import pytest
 
 from bridge.protocols.csv_formats import INPUT_COLUMNS, OUTPUT_COLUMNS
-from tests.helpers import free_udp_port
+from tests.helpers import free_udp_port, wait_for
 
 BRIDGE = [sys.executable, "-m", "bridge"]
 QUIET = ["--no-vrchat", "--no-oscquery"]     # runs that test something else than the outputs
@@ -235,19 +235,14 @@ def test_ctrl_c_or_sigterm_leaves_vrchat_standing_still():
                               f"127.0.0.1:{mock.port}", "--no-oscquery",
                               "--vrchat-listen", str(free_udp_port())],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            v = mock.last("/input/Vertical")
-            if v and v[0] > 0.2:
-                break
-            time.sleep(0.1)
-        assert v and v[0] > 0.2, "the bridge never walked"
+        wait_for(lambda: (v := mock.last("/input/Vertical")) and v[0] > 0.2, 30,
+                 "the bridge to walk (/input/Vertical above 0.2)")
         p.send_signal(signal.SIGINT)                   # what Ctrl-C sends
         _, err = p.communicate(timeout=30)
-        time.sleep(0.2)
         assert p.returncode == 0, err
-        for axis in ("/input/Vertical", "/input/Horizontal", "/input/LookHorizontal"):
-            assert mock.last(axis) == (0.0,)
+        axes = ("/input/Vertical", "/input/Horizontal", "/input/LookHorizontal")
+        wait_for(lambda: all(mock.last(axis) == (0.0,) for axis in axes), 10,
+                 "VRChat's axes zeroed at exit")
         assert mock.invalid == 0
 
 

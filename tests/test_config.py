@@ -11,6 +11,7 @@ from bridge.config import defaults, load_config, with_overrides
 from bridge.core.errors import ConfigError
 from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.runtime.app import build_session
+from tests.helpers import wait_for
 
 
 def write(tmp_path, text):
@@ -53,9 +54,8 @@ openvr = "off"
         assert session.vrchat.target == f"127.0.0.1:{mock.port}"
         assert session.vrchat.locomotion.params.walk_speed_mps == 0.5
         session.run()
-        import time
-        time.sleep(0.3)
-        assert "/tracking/trackers/4/position" in mock.stats
+        wait_for(lambda: mock.last("/tracking/trackers/4/position") is not None, 10,
+                 "VRChat to receive tracker 4")
         assert "/tracking/trackers/1/position" not in mock.stats
         assert "/tracking/trackers/head/rotation" not in mock.stats
 

@@ -330,7 +330,7 @@ def test_no_snapshot_is_built_while_no_page_looks(tmp_path):
     b = Running(tmp_path)
     try:
         _wait(lambda: b.session.service.stats.frames > 30, what="frames")
-        time.sleep(0.3)
+        time.sleep(0.3)                              # checks an absence: more ticks, no build
         assert b.dash.feed.latest()[0] == 0          # nobody asked: nothing built
         conn = http.client.HTTPConnection("127.0.0.1", b.port, timeout=10)
         conn.request("GET", "/api/stream")

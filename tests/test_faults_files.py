@@ -32,7 +32,7 @@ from bridge.sinks.recorder import RecorderSink, meta_path
 from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources.sim import SimSource
 from bridge.ui.cli import EXIT_RECORDING_STOPPED
-from tests.helpers import free_udp_port
+from tests.helpers import free_udp_port, wait_for
 
 LINUX = sys.platform.startswith("linux")
 on_linux = pytest.mark.skipif(not LINUX, reason="/dev/full and prlimit() are Linux's")
@@ -201,16 +201,13 @@ def test_a_disk_that_fills_mid_recording_stops_the_recording_not_the_bridge(tmp_
             full = os.open("/dev/full", os.O_WRONLY)
             os.dup2(full, rec._f.fileno())
             os.close(full)
-            time.sleep(0.3)
+            time.sleep(0.3)          # let what was sent land: how much is in flight is unknown
             received = mock.packets
             with caplog.at_level(logging.ERROR):
                 for _ in range(200):
                     assert svc.tick()
             assert svc.stats.frames == 500 and vrchat.errors == 0
-            deadline = time.monotonic() + 5
-            while mock.packets < received + 100 and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert mock.packets >= received + 100, "VRChat stopped receiving"
+            wait_for(lambda: mock.packets >= received + 100, 10, "VRChat to go on receiving")
         finally:
             svc.close()
     assert rec.written == 300 and rec.errors == 1 and rec.stopped
@@ -257,16 +254,10 @@ def test_a_half_row_at_the_file_size_limit_is_cut_off_and_the_bridge_runs_on(tmp
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             resource.prlimit(p.pid, resource.RLIMIT_FSIZE, (limit, limit))
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and not (
-                    meta_path(rec).exists() and "stopped" in meta_path(rec).read_text()):
-                time.sleep(0.1)
-            assert "stopped" in meta_path(rec).read_text(), "the recording never hit the limit"
+            wait_for(lambda: meta_path(rec).exists() and "stopped" in meta_path(rec).read_text(),
+                     30, "the recording to stop at the file-size limit")
             received = mock.packets
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and mock.packets < received + 50:
-                time.sleep(0.1)
-            assert mock.packets >= received + 50, "VRChat stopped receiving"
+            wait_for(lambda: mock.packets >= received + 50, 30, "VRChat to go on receiving")
             assert p.poll() is None
         finally:
             p.send_signal(signal.SIGTERM)

@@ -10,12 +10,11 @@ import itertools
 import re
 import signal
 import subprocess
-import time
 
 import pytest
 
 from bridge.sources import open_source
-from tests.helpers import free_udp_port, read_n
+from tests.helpers import free_udp_port, read_n, wait_for
 
 SIM_LIMIT_S = "60"   # simulated seconds; the tests stop the harness long before
 
@@ -237,9 +236,10 @@ def test_firmware_to_vrchat_through_the_whole_bridge(sim, tmp_path):
                             f"127.0.0.1:{mock.port}", "--no-oscquery", "--seconds", "3",
                             "--vrchat-listen", str(free_udp_port())],
                            capture_output=True, text=True, timeout=60)
-        time.sleep(0.3)
         assert r.returncode == 0, r.stderr
         assert "streaming" in r.stdout and "feet R:down L:down" in r.stdout
+        wait_for(lambda: len(mock.values("/tracking/trackers/1/position")) > 100, 10,
+                 "VRChat to receive the hip tracker")
         assert mock.invalid == 0 and mock.stats["/tracking/trackers/1/position"].count > 100
         hip = mock.last("/tracking/trackers/1/position")
         assert hip[1] == pytest.approx(0.9, abs=0.05)       # standing still: hip at 0.9 m

@@ -6,13 +6,13 @@ import math
 import shutil
 import subprocess
 import sys
-import time
 
 import pytest
 
 from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.protocols.osc import encode_bundle, encode_message
 from tests.conftest import in_ci
+from tests.helpers import wait_for, wait_until_listening
 
 
 @pytest.mark.parametrize(("address", "args", "valid"), [
@@ -69,7 +69,7 @@ def test_mock_vrchat_command_with_liblo_oscsend(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "bridge", "mock-vrchat", "--port", str(port),
                           "--seconds", "3"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
-    time.sleep(1.0)
+    wait_until_listening(p, port, "the mock VRChat to listen")
     subprocess.run([oscsend, "127.0.0.1", str(port), "/tracking/trackers/1/position", "fff",
                     "0.1", "0.9", "0.0"], check=True, timeout=10)
     subprocess.run([oscsend, "127.0.0.1", str(port), "/tracking/trackers/1/position", "iii",
@@ -93,8 +93,7 @@ def test_garbage_never_stops_the_receiving_thread():
         s.sendto(b"/\xff\xfe\x00,f\x00\x00\x00\x00\x00\x00", ("127.0.0.1", mock.port))
         s.sendto(encode_message("/input/Vertical", [0.5]), ("127.0.0.1", mock.port))
         s.close()
-        deadline = time.monotonic() + 5
-        while mock.last("/input/Vertical") is None and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_for(lambda: mock.last("/input/Vertical") is not None, 10,
+                 "the valid message after the garbage")
         assert mock.last("/input/Vertical") == (0.5,)
         assert mock.invalid >= 290

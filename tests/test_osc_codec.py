@@ -19,7 +19,7 @@ from bridge.core.geometry import quat_rotate, quat_to_unity_euler, unity_euler_t
 from bridge.devtools.mock_vrchat import typetag_of
 from bridge.protocols.osc import encode_bundle, encode_floats, encode_message, osc_string
 from tests.conftest import in_ci
-from tests.helpers import free_udp_port
+from tests.helpers import free_udp_port, wait_until_listening
 
 
 def test_message_bytes_match_the_osc_spec():
@@ -55,8 +55,6 @@ def oscdump_path() -> str:
     return exe
 
 
-
-
 def test_liblo_oscdump_decodes_the_bridges_traffic(tmp_path):
     """An independent decoder (liblo) receives a real run of the bridge."""
     exe = oscdump_path()
@@ -65,7 +63,7 @@ def test_liblo_oscdump_decodes_the_bridges_traffic(tmp_path):
     with log.open("w") as f:
         dump = subprocess.Popen([exe, "-L", str(port)], stdout=f, stderr=subprocess.STDOUT)
     try:
-        time.sleep(0.3)
+        wait_until_listening(dump, port, "oscdump to listen")
         r = subprocess.run([sys.executable, "-m", "bridge", "run", "--source",
                             "sim://walk_forward?seconds=2&speed=2", "--vrchat",
                             f"127.0.0.1:{port}", "--no-oscquery",

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import threading
-import time
 import urllib.request
 
 import pytest
@@ -25,6 +24,7 @@ from bridge.net.oscquery import (
     unique_name,
 )
 from bridge.runtime.app import build_session
+from tests.helpers import wait_for
 
 
 @pytest.fixture
@@ -121,8 +121,8 @@ def test_the_bridge_sends_to_the_vrchat_it_discovers():
             assert session.vrchat.target == f"127.0.0.1:{mock.port}"
             assert "OSCQuery" in session.vrchat.target_note
             session.run()
-            time.sleep(0.3)
-            assert mock.packets > 100 and mock.invalid == 0
+            wait_for(lambda: mock.packets > 100, 10, "VRChat to receive the bridge's packets")
+            assert mock.invalid == 0
         finally:
             adv.close()
             fake.close()
@@ -141,8 +141,7 @@ def test_a_port_the_user_set_is_kept_when_vrchat_is_found():
             assert "OSCQuery" in session.vrchat.target_note
             assert f"port {mock.port} as set" in session.vrchat.target_note
             session.run()
-            time.sleep(0.3)
-            assert mock.packets > 100
+            wait_for(lambda: mock.packets > 100, 10, "VRChat to receive the bridge's packets")
         finally:
             adv.close()
             fake.close()
@@ -158,9 +157,9 @@ def test_a_vrchat_that_starts_later_is_picked_up():
                                  publish_json=False).start()
         try:
             session.run()
-            time.sleep(0.3)
+            wait_for(lambda: mock.packets > 20, 10, "VRChat to receive the bridge's packets")
             assert session.vrchat.target == f"127.0.0.1:{mock.port}"
-            assert mock.packets > 20 and mock.invalid == 0
+            assert mock.invalid == 0
         finally:
             adv.close()
             fake.close()

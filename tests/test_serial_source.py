@@ -14,7 +14,7 @@ from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources import open_source
 from bridge.sources.slipper_serial import STATE_LOST, STATE_STREAMING
 from tests.fake_slippers import FakeSlippers, pattern
-from tests.helpers import read_n
+from tests.helpers import read_n, wait_for
 
 
 @pytest.fixture
@@ -139,8 +139,11 @@ def test_loop_url_goes_through_serial_for_url():
     try:
         # loop:// echoes what is written: our own identify request comes back, decoded as a
         # frame of a type the host ignores, never as samples
-        time.sleep(0.3)
-        assert src.read(0.1) is None
-        assert src.decoder.stats.other_frames >= 1 and src.decoder.stats.crc_errors == 0
+        def echoed() -> bool:
+            assert src.read(0.1) is None
+            return src.decoder.stats.other_frames >= 1
+
+        wait_for(echoed, 10, "our identify request to come back")
+        assert src.decoder.stats.crc_errors == 0
     finally:
         src.close()

@@ -127,8 +127,12 @@ def test_menu_actions_drive_the_service(tmp_path: Path) -> None:
 
 
 def test_open_config_writes_defaults_and_opens_them(tmp_path: Path) -> None:
+    opened: list[Path] = []
+    opener = [opened.append]             # what opening a file does: swapped below for a failure
     with MockVRChat("127.0.0.1", 0) as mock:
-        app = _app(tmp_path, _session("sim://stand", mock.port))
+        app = _app(tmp_path, _session("sim://stand", mock.port),
+                   opener=lambda path: opener[0](path))
+        app.opened = opened  # type: ignore[attr-defined]
         try:
             assert not app.config_path.exists()
             _entry(app, "Open config file").action()
@@ -144,7 +148,7 @@ def test_open_config_writes_defaults_and_opens_them(tmp_path: Path) -> None:
 
             def broken(path: Path) -> None:
                 raise BridgeError(f"cannot open {path}: 'xdg-open' is not installed")
-            app._opener = broken
+            opener[0] = broken
             _entry(app, "Open log folder").action()
             assert any("'xdg-open' is not installed" in e.text and e.action is None
                        for e in app.entries())                # said in the menu, not lost
@@ -244,7 +248,7 @@ def test_pause_waits_for_a_calibration_to_end(tmp_path: Path) -> None:
             from bridge.runtime.service import CMD_RESUME
 
             app.service.commands.put(CMD_RESUME)       # e.g. a command from elsewhere
-            time.sleep(0.3)
+            time.sleep(0.3)                            # checks an absence: no resume
             vrchat = next(s for s in app.service.sinks if s.name == "vrchat")
             assert vrchat.paused                       # still paused: the capture runs
             _entry(app, "Cancel calibration").action()

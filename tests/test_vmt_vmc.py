@@ -19,7 +19,7 @@ from bridge.runtime.service import CMD_PAUSE, CMD_RESUME, Service
 from bridge.sinks.steamvr_driver_shim import VMTSink
 from bridge.sinks.vmc import VMCSink
 from bridge.sources.sim import SimSource
-from tests.helpers import free_udp_port
+from tests.helpers import free_udp_port, wait_for
 from tests.osc_capture import OscCapture
 
 
@@ -113,7 +113,7 @@ def test_vmt_status_notices_a_silent_driver():
     sink = VMTSink("127.0.0.1", free_udp_port(), listen_port=listen, clock=lambda: clock[0])
     try:
         SimpleUDPClient("127.0.0.1", listen).send_message("/VMT/Out/Alive", ["0.15", "x"])
-        time.sleep(0.2)
+        wait_for(lambda: sink.receiver.received >= 1, 10, "the driver's Alive to arrive")
         sink.idle()
         assert "alive" in sink.state()
         clock[0] = 5.0                       # nothing from the driver for 5 s

@@ -253,10 +253,9 @@ def test_the_alignment_is_sent_again_on_resume():
     from bridge.runtime.service import CMD_RESUME
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
-        sink = VRChatSink("127.0.0.1", mock.port)
-        svc = Service(SimSource("stand", seconds=20.0, paced=False), [sink])
         clock = [0.0]
-        sink._clock = lambda: clock[0]
+        sink = VRChatSink("127.0.0.1", mock.port, clock=lambda: clock[0])
+        svc = Service(SimSource("stand", seconds=20.0, paced=False), [sink])
         for _ in range(1200):                 # 12 s of the sink's clock
             clock[0] += 0.01
             svc.tick()
@@ -279,9 +278,8 @@ def test_with_a_headset_the_head_is_its_pose_every_tick_and_the_yaw_only_at_star
     from bridge.sinks.base import Tick
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
-        sink = VRChatSink("127.0.0.1", mock.port)
         clock = [0.0]
-        sink._clock = lambda: clock[0]
+        sink = VRChatSink("127.0.0.1", mock.port, clock=lambda: clock[0])
         est = create_estimator(Calibration.from_standing([8.75] * 8))
         hmd = Pose((0.2, 1.62, 0.1), yaw_quat(30.0))
         frame = LoadFrame(0.0, (8.75,) * 8)
@@ -374,7 +372,7 @@ def test_exit_zeros_survive_an_earlier_port_unreachable():
     probe.close()
     sink = VRChatSink("127.0.0.1", port)
     sink._sender.send(b"x")            # nobody listens: an ICMP error is now pending
-    time.sleep(0.05)
+    time.sleep(0.05)                   # not polled: asking for the error would clear it
     with MockVRChat("127.0.0.1", port, keep_history=True) as mock:
         sink.close()
         settle(mock)
