@@ -9,6 +9,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "bridge"
 
@@ -77,3 +79,63 @@ def test_the_check_sees_an_import_that_points_up(tmp_path):
     (line, imported), = bridge_imports(bad)
     assert (line, imported) == (2, "bridge.runtime.service")
     assert LAYERS.index(layer_of(imported)) > LAYERS.index(layer_of("bridge.estimator.paper"))
+
+
+# -- the worked examples of docs/architecture.md, "Adding things" --------------------------------
+
+RAMP_MODULE = '''"""A source of its own: the user stands on both slippers, ``seconds`` long."""
+
+from bridge.core.frames import LoadFrame
+from bridge.sources.base import IteratorSource
+
+
+def open_ramp(url, **kw):
+    seconds = url.take_float("seconds", 4.0, 0.1, 60.0)
+    kg = url.take_float("kg", 8.75, 1.0, 50.0)
+    url.reject_unused()
+    frames = (LoadFrame(i / 100.0, (kg,) * 8, seq=i) for i in range(round(seconds * 100)))
+    return IteratorSource(url.text, frames, paced=False)
+'''
+
+
+def test_adding_a_source_is_its_module_and_one_backends_entry(tmp_path, monkeypatch):
+    from bridge import sources
+    from bridge.runtime.service import Service
+
+    (tmp_path / "ramp_source.py").write_text(RAMP_MODULE, encoding="utf-8")   # 1. its module
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setitem(sources.BACKENDS, "ramp", ("ramp_source", "open_ramp"))   # 2. the entry
+    src = sources.open_source("ramp://?seconds=4")
+    svc = Service(src, [])
+    while svc.tick():
+        pass
+    assert src.frames_read == 400 and svc.ready          # the baseline was taken from it
+    rig = svc.stats.last_rig
+    assert rig is not None and rig.contact_r and rig.contact_l
+    # and its options are checked like every source's
+    from bridge.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="nope"):
+        sources.open_source("ramp://?nope=1")
+
+
+def test_adding_an_estimator_mode_is_a_subclass_and_one_entry(monkeypatch):
+    from bridge import estimator
+    from bridge.estimator.paper import PaperEstimator
+    from tests.helpers import sim_frames
+
+    class NeverTurns(PaperEstimator):          # 1. a subclass, overriding one of the hooks
+        mode = "never-turns"
+
+        def _turn(self, cells_r, cells_l, total_r, total_l, phase, t_s):
+            return 0.0
+
+    monkeypatch.setitem(estimator.ESTIMATORS, "never-turns", NeverTurns)    # 2. the entry
+    from bridge.offline.replay import estimate_rows
+
+    rows = [(f.t_s, f.values) for f in sim_frames("turn_left", 6.0)]
+    paper = list(estimate_rows(rows, mode="paper"))
+    mine = list(estimate_rows(rows, mode="never-turns"))
+    assert abs(paper[-1].heading_deg) > 20.0           # the paper's mode turns with the user ...
+    assert mine[-1].heading_deg == 0.0                 # ... the new mode, by its hook, does not
+    assert max(r.waist.position[1] for r in mine) > 0.5   # and estimates everything else

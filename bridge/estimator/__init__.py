@@ -9,15 +9,19 @@ from bridge.estimator.improved import ImprovedEstimator
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import EstimatorParams
 
-MODES = ("paper", "improved")
+# mode name -> its estimator: a mode is a PaperEstimator subclass (overriding its hooks) and one
+# entry here (docs/architecture.md, "Adding things")
+ESTIMATORS: dict[str, type[PaperEstimator]] = {"paper": PaperEstimator,
+                                               "improved": ImprovedEstimator}
+MODES = tuple(ESTIMATORS)
 DEFAULT_MODE = "paper"   # issue 16: "improved" once it holds on every held-out case
 
 
 def check_mode(mode: str) -> None:
     """Raise ConfigError unless ``mode`` names an estimator."""
-    if mode not in MODES:
+    if mode not in ESTIMATORS:
         raise ConfigError(_("unknown estimator mode {mode}; choose one of: {modes}").format(
-            mode=repr(mode), modes=", ".join(MODES)))
+            mode=repr(mode), modes=", ".join(ESTIMATORS)))
 
 
 def create_estimator(calibration: Calibration, mode: str = DEFAULT_MODE,
@@ -26,10 +30,8 @@ def create_estimator(calibration: Calibration, mode: str = DEFAULT_MODE,
     slipper's toe and heel pairs over stances, against false turns and drift:
     docs/algorithm.md)."""
     check_mode(mode)
-    if mode == "improved":
-        return ImprovedEstimator(calibration, params)
-    return PaperEstimator(calibration, params)
+    return ESTIMATORS[mode](calibration, params)
 
 
-__all__ = ["DEFAULT_MODE", "MODES", "EstimatorParams", "ImprovedEstimator", "PaperEstimator",
-           "check_mode", "create_estimator"]
+__all__ = ["DEFAULT_MODE", "ESTIMATORS", "MODES", "EstimatorParams", "ImprovedEstimator",
+           "PaperEstimator", "check_mode", "create_estimator"]
