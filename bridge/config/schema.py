@@ -28,9 +28,9 @@ from bridge.core.errors import ConfigError
 from bridge.core.i18n import AUTO, LANGUAGES, N_, _
 from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.estimator.params import DEFAULT_HEIGHT_M
-from bridge.net.http_limits import DASHBOARD_PORT
+from bridge.net.port_owner import DASHBOARD_PORT
 from bridge.protocols import vmt
-from bridge.sinks import steamvr_driver_shim, vmc, vrchat_osc
+from bridge.sinks import vmc, vrchat_osc
 from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HEAD_ROOT_OFFSET_M
 
 if TYPE_CHECKING:
@@ -110,7 +110,7 @@ class VMTConfig:
     enabled: bool = opt(False, doc=N_("SteamVR trackers through Virtual Motion Tracker"))
     host: str = opt("127.0.0.1")
     port: int = opt(vmt.DRIVER_PORT, _port)
-    indices: list = opt(list(steamvr_driver_shim.DEFAULT_INDICES), _vmt_indices,  # noqa: RUF009
+    indices: list = opt(list(vmt.DEFAULT_INDICES), _vmt_indices,  # noqa: RUF009
                         N_("hip, left foot, right foot"))
     enable: int = opt(vmt.ENABLE_TRACKER,
                       lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",

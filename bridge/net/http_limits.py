@@ -23,8 +23,6 @@ MAX_REQUEST_LINE = 8 * 1024
 MAX_HEADER_BYTES = 64 * 1024
 REQUEST_TIMEOUT_S = 3.0
 
-DASHBOARD_PORT = 8765   # the dashboard's port on 127.0.0.1 unless [dashboard] port says so
-
 
 class LimitedRequestHandler(BaseHTTPRequestHandler):
     timeout = REQUEST_TIMEOUT_S

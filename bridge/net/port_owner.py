@@ -16,7 +16,6 @@ import sys
 from pathlib import Path
 
 from bridge.core.i18n import N_, _
-from bridge.net.http_limits import DASHBOARD_PORT
 from bridge.protocols import vmc, vmt, vrchat
 
 PROC = Path("/proc")
@@ -25,6 +24,8 @@ MAX_CMDLINE = 60                  # characters of the holder's command line show
 WSAEACCES = 10013                 # Windows: a port held exclusively, or in a reserved range
 WSAEADDRINUSE = 10048
 WSAEADDRNOTAVAIL = 10049
+
+DASHBOARD_PORT = 8765   # the dashboard's port on 127.0.0.1 unless [dashboard] port says so
 
 # who usually holds a port we may want
 KNOWN_PORTS = {

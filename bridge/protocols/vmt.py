@@ -22,6 +22,7 @@ from bridge.core.geometry import Pose
 from bridge.protocols.osc import MessageTemplate
 
 DRIVER_PORT = 39570
+DEFAULT_INDICES = (0, 1, 2)   # our trackers' indices: the hip, the left foot, the right foot
 OUT_PORT = 39571
 ADDR_ROOM_UNITY = "/VMT/Room/Unity"
 ADDR_ROOM_DRIVER = "/VMT/Room/Driver"

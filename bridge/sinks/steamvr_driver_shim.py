@@ -37,14 +37,13 @@ ALIVE_TIMEOUT_S = 3.0  # the driver says Alive about once a second while SteamVR
 DISABLE_REPEATS = 3
 ROLES = ("hip", "left_foot", "right_foot")
 
-DEFAULT_INDICES = (0, 1, 2)   # VMT's tracker indices for the hip, the left foot, the right foot
-
 
 class VMTSink(Sink):
     name = "steamvr"
 
     def __init__(self, host: str = "127.0.0.1", port: int = vmt.DRIVER_PORT,
-                 indices: tuple[int, int, int] = DEFAULT_INDICES, enable: int = vmt.ENABLE_TRACKER,
+                 indices: tuple[int, int, int] = vmt.DEFAULT_INDICES,
+                 enable: int = vmt.ENABLE_TRACKER,
                  driver_frame: bool = False, listen_port: int | None = None,
                  rate_hz: float | None = None,
                  foot_tracker_height_m: float = FOOT_TRACKER_HEIGHT_M,

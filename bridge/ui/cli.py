@@ -45,6 +45,8 @@ from bridge.core.i18n import (
 )
 from bridge.core.paths import default_calibration_path
 from bridge.estimator import DEFAULT_MODE, MODES
+from bridge.net.port_owner import DASHBOARD_PORT
+from bridge.protocols import vmt, vrchat
 from bridge.sources.sim import SCENARIOS
 
 DEFAULT_SOURCE = "sim://tour"
@@ -180,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--vrchat-mode", choices=("input", "travel"), default="input")
     demo.add_argument("--dashboard", action="store_true",
                       help=_("also serve the live dashboard (open the URL it prints)"))
-    demo.add_argument("--dashboard-port", type=PORT, default=8765, metavar="PORT")
+    demo.add_argument("--dashboard-port", type=PORT, default=DASHBOARD_PORT, metavar="PORT")
 
     run = sub.add_parser("run", help=_("run the bridge live"))
     _add_live_args(run, _("a serial port, sim://SCENARIO, replay://FILE.csv (default: "
@@ -244,7 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     mock = sub.add_parser("mock-vrchat", help=_("listen like VRChat, validate and show what "
                                               "arrives"))
     mock.add_argument("--host", default="127.0.0.1")
-    mock.add_argument("--port", type=PORT, default=9000)
+    mock.add_argument("--port", type=PORT, default=vrchat.DEFAULT_SEND_PORT)
     mock.add_argument("--oscquery", action="store_true",
                       help=_("advertise as VRChat-Client-... so the bridge finds it"))
     mock.add_argument("--oscquery-interfaces", choices=("loopback", "all"), default="loopback")
@@ -354,7 +356,7 @@ def _config(args: argparse.Namespace) -> Config:
     cfg = resolve(getattr(args, "config", None))
     set_language(cfg.ui.language)      # the file named with --config has its say too
     src = getattr(args, "source", None)
-    vmt = parse_host_port(args.vmt, 39570) if getattr(args, "vmt", None) else None
+    to_vmt = parse_host_port(args.vmt, vmt.DRIVER_PORT) if getattr(args, "vmt", None) else None
     if getattr(args, "vmc_target", None) and not getattr(args, "vmc", None) and not (
             cfg.vmc.enabled):
         raise ConfigError(_("--vmc-target needs --vmc HOST[:PORT] (or [sinks.vmc] enabled = "
@@ -368,7 +370,7 @@ def _config(args: argparse.Namespace) -> Config:
     return with_overrides(
         cfg,
         source={"url": src},
-        vmt={"enabled": True, "host": vmt[0], "port": vmt[1]} if vmt else {},
+        vmt={"enabled": True, "host": to_vmt[0], "port": to_vmt[1]} if to_vmt else {},
         vmc={"enabled": True if vmc else None, "host": vmc[0] if vmc else None,
              "port": vmc[1] if vmc else None, "target": getattr(args, "vmc_target", None)},
         estimator={"mode": getattr(args, "mode", None)},
@@ -377,7 +379,7 @@ def _config(args: argparse.Namespace) -> Config:
                 "mode": getattr(args, "vrchat_mode", None),
                 # --vmt: SteamVR gets the trackers, so VRChat's own OSC trackers go off (VRChat
                 # would show each tracker twice); VRChat keeps the locomotion input
-                "trackers": False if vmt else None},
+                "trackers": False if to_vmt else None},
         oscquery={"enabled": False if getattr(args, "no_oscquery", False) else None,
                   "receive_host": listen[0] if listen else None,
                   "receive_port": listen[1] if listen else None},
@@ -453,7 +455,7 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
     if only_record and record_to and Path(record_to).is_file() and not args.force:
         raise ConfigError(_("{file}: a recording is already there; --force replaces it, or "
                             "choose another name").format(file=record_to))
-    target = parse_host_port(args.vrchat, 9000) if args.vrchat else None
+    target = parse_host_port(args.vrchat, vrchat.DEFAULT_SEND_PORT) if args.vrchat else None
     calibration = _calibration_for(args, cfg)
     status = StatusLine()
     session = build_session(cfg, calibration=calibration, record_to=record_to,
@@ -537,9 +539,9 @@ def cmd_tray(args: argparse.Namespace) -> int:
     cal_path = (Path(cal_file) if cal_file
                 else None if simulated else default_calibration_path())
     status = StatusLine()      # quiet unless the tray was started from a terminal
-    session = build_session(cfg, calibration=calibration, vrchat_target=(
-        parse_host_port(args.vrchat, 9000) if args.vrchat else None), extra_sinks=[status],
-        allow_uncalibrated=True)
+    target = parse_host_port(args.vrchat, vrchat.DEFAULT_SEND_PORT) if args.vrchat else None
+    session = build_session(cfg, calibration=calibration, vrchat_target=target,
+                            extra_sinks=[status], allow_uncalibrated=True)
     status.bind(session.service)
     try:                            # till the tray runs (and closes it), a signal closes it here
         _start_dashboard(session, cfg, args, calibration_path=cal_path)
