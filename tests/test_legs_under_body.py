@@ -138,7 +138,7 @@ def test_the_improved_mode_keeps_them_there_too(scenario):
     # with a walk calibration (so that it turns as the user does)
     from bridge.offline.evaluation import REALISTIC, calibrate_sim
     from bridge.offline.replay import estimate_rows
-    from bridge.sinks.common import body_poses
+    from bridge.sinks.common import grounded_body
 
     cal = calibrate_sim(REALISTIC)
     src = SimSource(scenario, seconds=SECONDS, paced=False, realism=REALISTIC)
@@ -147,10 +147,10 @@ def test_the_improved_mode_keeps_them_there_too(scenario):
     for rig in estimate_rows(rows, calibration=cal, mode="improved"):
         turned = max(turned, abs(rig.heading_deg))
         for in_place in (True, False):
-            b = body_poses(rig, in_place=in_place)
+            b = grounded_body(rig, in_place=in_place)
             frames.append({role: (p.position[0], p.position[2], _yaw_from_quat(p.rotation))
-                           for role, p in (("hip", b["hip"]), ("left", b["left_foot"]),
-                                           ("right", b["right_foot"]))})
+                           for role, p in (("hip", b.hip), ("left", b.left_foot),
+                                           ("right", b.right_foot))})
     if scenario == "turn_right":
         assert turned > 90.0          # it did turn: the feet stayed side by side through it
     assert not _problems(frames)

@@ -55,12 +55,6 @@ def grounded_body(rig: RigFrame, in_place: bool = True) -> BodyPoses:
     return BodyPoses(waist, lf, rf)
 
 
-def body_poses(rig: RigFrame, foot_height_m: float = FOOT_TRACKER_HEIGHT_M,
-               in_place: bool = True) -> dict[str, Pose]:
-    """``grounded_body`` by role, the feet at ``foot_height_m``."""
-    return grounded_body(rig, in_place).lifted(foot_height_m)
-
-
 def to_room(anchor: Pose | None, poses: dict[str, Pose]) -> dict[str, Pose]:
     """Slipper-frame poses into the room (SteamVR's standing space), for sinks whose receiver
     has no head alignment of its own: the anchor a recentre set, applied to each."""

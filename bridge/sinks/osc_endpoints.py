@@ -34,6 +34,7 @@ from bridge.core.i18n import _
 from bridge.net.udp import UdpSender
 from bridge.protocols.osc import encode_bundle, encode_message
 from bridge.sinks.base import Sink, Tick
+from bridge.sinks.common import lift
 from bridge.sinks.locomotion import Axes, Locomotion, LocomotionParams
 
 TYPES = ("float", "int", "bool")
@@ -48,8 +49,10 @@ def _part_pose(rig: RigFrame, tick: Tick, part: str, in_place: bool) -> Pose | N
     if part in ("waist", "lfoot", "rfoot"):
         grounded = tick.body if in_place else tick.travelled_body
         assert grounded is not None
-        body = grounded.lifted(0.0)
-        return body[{"waist": "hip", "lfoot": "left_foot", "rfoot": "right_foot"}[part]]
+        if part == "waist":
+            return grounded.hip
+        # the foot itself, on the ground (lifted by 0, as the trackers' feet are by their height)
+        return lift(grounded.left_foot if part == "lfoot" else grounded.right_foot, 0.0)
     pose = {"head": rig.head, "lhand": rig.left_hand, "rhand": rig.right_hand}[part]
     if pose is None:
         return None
