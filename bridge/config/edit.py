@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.load import backup_path, from_tables, load_config, set_values
-from bridge.config.migrate import BODY_KEYS_V2, CONFIG_VERSION, migrate
+from bridge.config.migrate import CONFIG_VERSION, migrate, move_to_body
 from bridge.config.schema import ENDPOINT, SECTION_TYPES, SINKS_TABLE, Config, defaults, section_key
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
@@ -142,23 +142,6 @@ def _upgraded(doc: Any) -> bool:
         return True
     if version != 2:
         return False
-    moved = []
-    for table, keys in BODY_KEYS_V2.items():
-        node: Any = doc
-        for part in table.split("."):
-            node = node.get(part) if hasattr(node, "get") else None
-            if node is None:
-                break
-        for key in keys:
-            if node is not None and key in node:
-                moved.append((key, node[key]))
-                del node[key]
-    if moved:
-        body = doc.get("body")
-        if body is None:
-            body = tomlkit.table()
-            doc["body"] = body
-        for key, item in moved:
-            body.add(key, item)
+    move_to_body(doc, tomlkit.table)
     doc["version"] = CONFIG_VERSION
     return True

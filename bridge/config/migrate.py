@@ -3,6 +3,8 @@ with a clear message."""
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Callable
 from typing import Any
 
 from bridge.config.schema import ENDPOINT, SINKS, SINKS_TABLE
@@ -35,31 +37,40 @@ BODY_KEYS_V2 = {"estimator": ("height_m",),
                 f"{SINKS_TABLE}.vrchat": ("foot_tracker_height_m", "head_offset_m")}
 
 
+def move_to_body(data: Any, new_table: Callable[[], Any]) -> None:
+    """Move version 2's keys that version 3 keeps under [body] there, in place. ``data`` is a
+    parsed file: tomllib's dicts (``migrate``), or tomlkit's document, whose items keep their
+    comments as they move (``edit``); ``new_table`` makes the [body] table when there is none.
+    A table that is not a table (``estimator = 3``) is left for the loader to name."""
+    moved = []
+    for table, keys in BODY_KEYS_V2.items():
+        node: Any = data
+        for part in table.split("."):
+            node = node.get(part) if hasattr(node, "get") else None
+            if node is None:
+                break
+        for key in keys:
+            if hasattr(node, "get") and key in node:
+                moved.append((key, node[key]))
+                del node[key]
+    if moved:
+        body = data.get("body")
+        if body is None:
+            body = data["body"] = new_table()
+        for key, value in moved:
+            body[key] = value
+
+
 def _v2_to_v3(data: dict[str, Any]) -> dict[str, Any]:
     """Version 3 gathered what the outputs share about the body under [body]: the height
     ([estimator] height_m), the foot trackers' height and the head offset (both
     [sinks.vrchat])."""
-    out = dict(data)
-    if "body" in out:
+    if "body" in data:
         raise ConfigError(_("[body] is a version 3 table, but the file is read as version 2: "
                             "write version = 3 at the top and move height_m, "
                             "foot_tracker_height_m and head_offset_m under [body]"))
-    body: dict[str, Any] = {}
-    for table, keys in BODY_KEYS_V2.items():
-        parent: dict[str, Any] = out
-        *above, name = table.split(".")
-        for part in above:          # each level copied, so the caller's tables stay whole
-            if not isinstance(parent.get(part), dict):
-                break
-            parent[part] = dict(parent[part])
-            parent = parent[part]
-        else:
-            section = parent.get(name)
-            if isinstance(section, dict) and any(k in section for k in keys):
-                parent[name] = {k: v for k, v in section.items() if k not in keys}
-                body.update({k: section[k] for k in keys if k in section})
-    if body:
-        out["body"] = body
+    out = copy.deepcopy(data)     # the caller's tables stay whole
+    move_to_body(out, dict)
     return out
 
 
