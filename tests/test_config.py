@@ -257,15 +257,20 @@ def test_version_2_body_keys_are_read_into_body(tmp_path):
         load_config(write(tmp_path, V2_BODY + "[body]\nheight_m = 1.7\n"))
 
 
-def test_config_upgrade_of_version_2_keeps_the_comments(isolated_config):
+def _config_upgrade():
+    """``slipper-bridge config upgrade`` on the user's (the isolated) config file."""
     import subprocess
     import sys
 
+    return subprocess.run([sys.executable, "-m", "bridge", "config", "upgrade"],
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_config_upgrade_of_version_2_keeps_the_comments(isolated_config):
     path = isolated_config / "config.toml"
     path.write_text(V2_BODY)
     before = load_config(path)
-    r = subprocess.run([sys.executable, "-m", "bridge", "config", "upgrade"],
-                       capture_output=True, text=True, timeout=60)
+    r = _config_upgrade()
     assert r.returncode == 0 and "from version 2 to 3 in place" in r.stdout, r.stderr
     assert (isolated_config / "config.toml.v2.bak").read_text() == V2_BODY
     text = path.read_text()
@@ -276,14 +281,10 @@ def test_config_upgrade_of_version_2_keeps_the_comments(isolated_config):
 
 
 def test_config_upgrade_rewrites_an_old_file(isolated_config):
-    import subprocess
-    import sys
-
     path = isolated_config / "config.toml"
     path.write_text(V1_FILE)
     before = load_config(path)
-    r = subprocess.run([sys.executable, "-m", "bridge", "config", "upgrade"],
-                       capture_output=True, text=True, timeout=60)
+    r = _config_upgrade()
     assert r.returncode == 0, r.stderr
     assert "from version 1 to 3" in r.stdout
     backup = isolated_config / "config.toml.v1.bak"
@@ -291,8 +292,7 @@ def test_config_upgrade_rewrites_an_old_file(isolated_config):
     text = path.read_text()
     assert "version = 3" in text and "[sinks.vrchat]" in text and "[vrchat]" not in text
     assert replace(load_config(path), path="") == replace(before, path="")
-    r = subprocess.run([sys.executable, "-m", "bridge", "config", "upgrade"],
-                       capture_output=True, text=True, timeout=60)
+    r = _config_upgrade()
     assert r.returncode == 0 and "already version 3" in r.stdout
 
 
@@ -419,14 +419,10 @@ def test_migration_edge_cases(tmp_path):
 
 
 def test_config_upgrade_keeps_every_backup(isolated_config):
-    import subprocess
-    import sys
-
     path = isolated_config / "config.toml"
     for n in range(2):
         path.write_text(V1_FILE.replace("9010", f"90{n}0"))
-        r = subprocess.run([sys.executable, "-m", "bridge", "config", "upgrade"],
-                           capture_output=True, text=True, timeout=60)
+        r = _config_upgrade()
         assert r.returncode == 0, r.stderr
     assert "9000" in (isolated_config / "config.toml.v1.bak").read_text()
     assert "9010" in (isolated_config / "config.toml.v1.bak.1").read_text()
