@@ -47,19 +47,23 @@ from bridge.offline.replay import estimate_rows
 Rows = list[tuple[float, list[float]]]
 
 
-def support_changes(rows: Rows, t_from: float = -math.inf, t_to: float = math.inf
-                    ) -> list[float]:
-    """The support foot's change from its recent stances, every single-support frame."""
+def readings(rows: Rows, t_from: float = -math.inf, t_to: float = math.inf
+             ) -> tuple[list[float], np.ndarray, np.ndarray]:
+    """One pass of the improved mode over ``rows``: the support foot's change from its recent
+    stances (every single-support frame from ``t_from`` to ``t_to``, outside a turn), and
+    (t, the cross-foot pair twist the mode turns on) every frame."""
     made: list[ImprovedEstimator] = []
 
     def factory(cal, params):  # type: ignore[no-untyped-def]
         made.append(ImprovedEstimator(cal, params))
         return made[-1]
 
-    out = []
-    for (t, _), fr in zip(rows, estimate_rows(rows, factory=factory), strict=True):
+    changes, t, twist = [], [], []
+    for (row_t, _), fr in zip(rows, estimate_rows(rows, factory=factory), strict=True):
         e = made[0]
-        if fr.phase not in ("right", "left") or not t_from <= t <= t_to or e._turning:
+        t.append(fr.t_s)
+        twist.append(e.twist_reading)
+        if fr.phase not in ("right", "left") or not t_from <= row_t <= t_to or e._turning:
             continue
         key = "r" if fr.phase == "right" else "l"
         f = e._feet[key]
@@ -67,8 +71,8 @@ def support_changes(rows: Rows, t_from: float = -math.inf, t_to: float = math.in
             continue
         m = e._readings()[0 if key == "r" else 1]
         ref = f.rel(f.recent)
-        out.append(pair_twist(m[0] - ref[0], m[1] - ref[1]))
-    return out
+        changes.append(pair_twist(m[0] - ref[0], m[1] - ref[1]))
+    return changes, np.array(t), np.array(twist)
 
 
 def _ratios(cells: Sequence[Sequence[float]]) -> tuple[float, float]:
@@ -88,21 +92,6 @@ def liftoff_twist(rows: Rows, mass_kg: float, window_s: float) -> float:
         ref = _ratios([v[k:k + 4] for _, v in rows[lift - r1:lift - r0]])
         feet.append(pair_twist(now[0] - ref[0], now[1] - ref[1]))
     return minmod(feet[0], feet[1])
-
-
-def turn_readings(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
-    """(t, the improved mode's cross-foot pair twist) every frame."""
-    made: list[ImprovedEstimator] = []
-
-    def factory(cal, params):  # type: ignore[no-untyped-def]
-        made.append(ImprovedEstimator(cal, params))
-        return made[-1]
-
-    t, e = [], []
-    for fr in estimate_rows(rows, factory=factory):
-        t.append(fr.t_s)
-        e.append(made[0].twist_reading)
-    return np.array(t), np.array(e)
 
 
 def held(t: np.ndarray, e: np.ndarray, hold_s: float) -> np.ndarray:
@@ -130,15 +119,15 @@ def _population_user(args: tuple[int, float, float]
     for name, (script, dist) in case.runs.items():
         rows = LoadGenerator(case.user, dist).run(script)
         if name == "twist":
-            first = support_changes(rows, STAND_S + 2.0, STAND_S + 3.0)
+            first, _, _ = readings(rows, STAND_S + 2.0, STAND_S + 3.0)
             one_foot = max((sign * c for c in first), default=0.0)
         elif name == "twist from start":
             at_lift = sign * liftoff_twist(rows, case.user.mass_kg, window_s)
-            t, e = turn_readings(rows)
+            _, t, e = readings(rows)
             from_start = (t - STAND_S, sign * held(t, e, hold_s))
         else:
             quiet = max(quiet, abs(liftoff_twist(rows, case.user.mass_kg, window_s)))
-            t, e = turn_readings(rows)
+            _, t, e = readings(rows)
             quiet_held = max(quiet_held, float(np.abs(held(t, e, hold_s)[t > STAND_S]).max()))
     return seed, one_foot, at_lift, quiet, quiet_held, from_start
 
@@ -146,8 +135,8 @@ def _population_user(args: tuple[int, float, float]
 def _real(args: tuple[Path, float]) -> tuple[str, float, float, float]:
     path, hold_s = args
     rows = load_record(path).rows()
-    v = np.abs(support_changes(rows))
-    t, e = turn_readings(rows)
+    changes, t, e = readings(rows)
+    v = np.abs(changes)
     return path.stem, float(np.percentile(v, 99.5)), float(v.max()), float(
         np.abs(held(t, e, hold_s)).max())
 
