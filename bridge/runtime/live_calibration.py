@@ -31,7 +31,6 @@ class LiveCalibration:
         self.status: CaptureStatus = self.capture.status
         self.result: Calibration | None = None
         self.saved_to: Path | None = None
-        self.simulated = source.follows_calibration
 
     @property
     def failed(self) -> bool:
