@@ -17,10 +17,11 @@ import math
 import pytest
 from scipy.spatial.transform import Rotation
 
+from bridge.protocols.vrchat import MODE_TRAVEL
 from bridge.runtime.service import Service
 from bridge.sinks.steamvr_driver_shim import VMTSink
 from bridge.sinks.vmc import VMCSink
-from bridge.sinks.vrchat_osc import MODE_TRAVEL, VRChatSink
+from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources.sim import SCENARIOS, SimSource
 from tests.osc_capture import OscCapture
 

@@ -18,8 +18,9 @@ from bridge.core.frames import LoadFrame
 from bridge.core.geometry import Pose
 from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.estimator import create_estimator
+from bridge.protocols.vrchat import MODE_TRAVEL
 from bridge.runtime.service import CMD_PAUSE, Service
-from bridge.sinks.vrchat_osc import MODE_TRAVEL, VRChatSink
+from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources.base import IteratorSource
 from bridge.sources.sim import SimSource
 

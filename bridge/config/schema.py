@@ -3,7 +3,7 @@ where each section lives in the file (``[sinks.NAME]`` for an output)."""
 
 from __future__ import annotations
 
-from dataclasses import astuple, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
 from bridge.config.checks import (
@@ -29,8 +29,7 @@ from bridge.core.i18n import AUTO, LANGUAGES, N_, _
 from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.estimator.params import DEFAULT_HEIGHT_M
 from bridge.net.port_owner import DASHBOARD_PORT
-from bridge.protocols import vmt
-from bridge.sinks import vmc, vrchat_osc
+from bridge.protocols import vmc, vmt, vrchat
 from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HEAD_ROOT_OFFSET_M
 
 if TYPE_CHECKING:
@@ -98,10 +97,11 @@ class VRChatConfig:
     port: int = opt(0, _port_or_default, N_(
         "0: 9000, or the port OSCQuery finds VRChat on; another port is kept even then (VRChat "
         "advertises 9000 after --osc moved it)"))
-    mode: str = opt(vrchat_osc.MODE_INPUT, _one_of(*vrchat_osc.MODES))
+    mode: str = opt(vrchat.MODE_INPUT, _one_of(*vrchat.MODES))
     rate_hz: float = opt(0.0, _non_negative, N_("0: every frame"))
-    head_yaw: str = opt(vrchat_osc.HEAD_YAW_SNAP, _one_of(*vrchat_osc.HEAD_YAW_POLICIES))
-    tracker_ids: list = opt(list(astuple(vrchat_osc.TrackerIds())), _tracker_ids,  # noqa: RUF009
+    head_yaw: str = opt(vrchat.HEAD_YAW_SNAP, _one_of(*vrchat.HEAD_YAW_POLICIES))
+    tracker_ids: list = opt([vrchat.TRACKER_HIP, vrchat.TRACKER_LEFT_FOOT,  # noqa: RUF009
+                             vrchat.TRACKER_RIGHT_FOOT], _tracker_ids,
                             N_("hip, left foot, right foot"))
 
 

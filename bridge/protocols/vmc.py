@@ -19,6 +19,10 @@ from bridge.protocols.osc import MessageTemplate, encode_message
 
 PERFORMER_PORT = 39540     # Assistant -> Performer
 MARIONETTE_PORT = 39539    # Performer -> Marionette
+TARGET_PERFORMER = "performer"
+TARGET_MARIONETTE = "marionette"
+TARGETS = (TARGET_PERFORMER, TARGET_MARIONETTE)
+DEFAULT_RATE_HZ = 60.0
 
 ADDR_TRA = "/VMC/Ext/Tra/Pos"
 ADDR_HMD = "/VMC/Ext/Hmd/Pos"

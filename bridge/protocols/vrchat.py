@@ -23,6 +23,17 @@ TRACKER_LEFT_FOOT = 2
 TRACKER_RIGHT_FOOT = 3
 MAX_TRACKERS = 8
 
+# How the bridge walks the avatar: the /input axes, or trackers that travel.
+MODE_INPUT = "input"
+MODE_TRAVEL = "travel"
+MODES = (MODE_INPUT, MODE_TRAVEL)
+
+# How the head's yaw aligns VRChat's tracking space (docs/vrchat.md).
+HEAD_YAW_SNAP = "snap"      # single messages, far apart: each one snaps the alignment
+HEAD_YAW_STREAM = "stream"  # every tick: VRChat eases towards it
+HEAD_YAW_OFF = "off"
+HEAD_YAW_POLICIES = (HEAD_YAW_SNAP, HEAD_YAW_STREAM, HEAD_YAW_OFF)
+
 AXIS_VERTICAL = "/input/Vertical"             # +1 forward
 AXIS_HORIZONTAL = "/input/Horizontal"         # +1 right
 AXIS_LOOK_HORIZONTAL = "/input/LookHorizontal"  # +1 turn right

@@ -27,13 +27,10 @@ from bridge.core.i18n import N_
 from bridge.net.udp import UdpSender
 from bridge.protocols import vmc
 from bridge.protocols.osc import encode_bundle
+from bridge.protocols.vmc import DEFAULT_RATE_HZ, TARGET_PERFORMER, TARGETS
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, to_room
 
-TARGET_PERFORMER = "performer"
-TARGET_MARIONETTE = "marionette"
-TARGETS = (TARGET_PERFORMER, TARGET_MARIONETTE)
-DEFAULT_RATE_HZ = 60.0
 SERIALS = {"hip": "slipper-hip", "left_foot": "slipper-left-foot",
            "right_foot": "slipper-right-foot"}
 BONES = {"left_foot": "LeftFoot", "right_foot": "RightFoot"}

@@ -30,6 +30,12 @@ from bridge.protocols.vrchat import (
     AXIS_VERTICAL,
     DEFAULT_HOST,
     DEFAULT_SEND_PORT,
+    HEAD_YAW_POLICIES,
+    HEAD_YAW_SNAP,
+    HEAD_YAW_STREAM,
+    MODE_INPUT,
+    MODE_TRAVEL,
+    MODES,
     TRACKER_HIP,
     TRACKER_LEFT_FOOT,
     TRACKER_RIGHT_FOOT,
@@ -45,14 +51,6 @@ from bridge.sinks.locomotion import ZERO, Axes, Locomotion, LocomotionParams
 
 log = logging.getLogger(__name__)
 
-MODE_INPUT = "input"
-MODE_TRAVEL = "travel"
-MODES = (MODE_INPUT, MODE_TRAVEL)
-
-HEAD_YAW_SNAP = "snap"      # single messages, far apart: each one snaps the alignment
-HEAD_YAW_STREAM = "stream"  # every tick: VRChat eases towards it
-HEAD_YAW_OFF = "off"
-HEAD_YAW_POLICIES = (HEAD_YAW_SNAP, HEAD_YAW_STREAM, HEAD_YAW_OFF)
 ALIGN_REPEATS = 3           # an alignment goes out on this many ticks (UDP may lose one)
 STALE_S = 0.3               # no frame for this long: the axes go to 0
 ZERO_REPEATS = 3            # UDP may lose one: the final zeros are sent this many times
