@@ -248,6 +248,55 @@ def test_a_whole_dead_foot_stands_still():
     assert travel(dead[-1]) < 0.3
 
 
+@pytest.mark.parametrize("mode", ["paper", "improved"])
+def test_a_live_run_that_takes_its_own_baseline_is_its_replay_row_for_row(tmp_path, mode):
+    """One pipeline (bridge/runtime/pipeline.py): a live run without a calibration file holds
+    its first 2 s back for the standing baseline, then estimates them as a replay of its
+    recording does, each row with its own head pose and its own dead-cell mask. So from the
+    baseline on, every live estimate is the replay's, to the last digit. (Before the one
+    pipeline, the live run estimated the held rows with the unfilled dead cell and the last
+    head pose, and its heading differed from the replay's for the rest of the run.)"""
+    from bridge.core.frames import TrackedPoses
+    from bridge.core.geometry import Pose
+    from bridge.offline.replay import estimate_rows, recorded_calibration
+    from bridge.protocols.csv_formats import output_row, read_load_csv
+    from bridge.sinks.recorder import RecorderSink
+
+    sim = SimSource("walk_forward", seconds=5.0, paced=False)
+    dead_from_s = 0.5            # inside the 2 s baseline window
+    held: list[float] = []
+
+    def frames():
+        for f in sim._frames:
+            values, status = list(f.values), 0
+            if f.t_s >= dead_from_s:
+                held[:] = held or [values[5]]
+                values[5], status = held[0], 1 << 5
+            # a headset that turns while the baseline is taken
+            head = Pose.from_yaw(0.0, 1.6, 0.0, 20.0 * f.t_s)
+            yield LoadFrame(f.t_s, tuple(values), f.seq, status,
+                            poses=TrackedPoses(head, None, None))
+
+    path = tmp_path / "own-baseline.csv"
+    keep = Keep()
+    live = Service(IteratorSource("sim", frames(), paced=False), [keep],
+                   mode=mode)
+    live.sinks.append(RecorderSink(path, source_url="sim"))
+    while live.tick():
+        pass
+    live.close()
+    live_rows = [(t.t_s, output_row(t.rig)) for t in keep.ticks if t.rig is not None]
+    first_s = live_rows[0][0]
+    assert first_s >= 2.0        # the first estimate waited for the baseline
+
+    cal = recorded_calibration(path)
+    assert cal is not None       # the live baseline went into the recording's metadata
+    rows = [(r.t_s, r.loads_kg, r.poses, r.status) for r in read_load_csv(path)]
+    replayed = [output_row(rig) for rig in estimate_rows(rows, cal, mode=mode)]
+    assert len(replayed) == len(rows) == len(keep.ticks)
+    assert [row for _t, row in live_rows] == replayed[len(rows) - len(live_rows):]
+
+
 def test_a_recording_with_a_dead_cell_replays_to_the_live_estimate(tmp_path):
     """live == replay: the recording keeps the measured loads and the status bits, and both
     the offline replay and a replay through the service estimate the dead cell the same way."""

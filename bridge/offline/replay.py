@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import itertools
 import json
 import math
 import os
@@ -18,15 +17,15 @@ from bridge.core.calibration import Calibration
 from bridge.core.errors import BridgeError, CalibrationError, CsvFormatError
 from bridge.core.frames import RigFrame, TrackedPoses
 from bridge.core.i18n import _
-from bridge.estimator import DEFAULT_MODE, PaperEstimator, create_estimator
-from bridge.estimator.params import EstimatorParams
+from bridge.estimator import DEFAULT_MODE
+from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.protocols.csv_formats import (
     OUTPUT_COLUMNS,
     OUTPUT_EXTRA_COLUMNS,
     output_row,
     read_load_csv,
 )
-from bridge.runtime.cell_health import CellHealth
+from bridge.runtime.pipeline import Factory, Pipeline
 from bridge.sinks.recorder import meta_path
 
 
@@ -68,11 +67,12 @@ def estimate_rows(rows: Iterable[Row],
                   calibration: Calibration | None = None, mode: str = DEFAULT_MODE,
                   params: EstimatorParams | None = None,
                   on_calibration: Callable[[Calibration, StandingBaseline | None], None]
-                  | None = None, height_m: float | None = None,
-                  factory: Callable[[Calibration, EstimatorParams | None], PaperEstimator]
                   | None = None,
+                  height_m: float | None = None,
+                  factory: Factory | None = None,
                   ) -> Iterator[RigFrame]:
-    """Estimate every (t_s, loads_kg) row, one RigFrame per row, in one pass.
+    """Estimate every (t_s, loads_kg) row, one RigFrame per row, in one pass, through the
+    pipeline the live service runs (bridge.runtime.pipeline).
 
     Without ``calibration`` the rows of the first 2 s are held back until the standing baseline
     (their mean) is known, then estimated like the rest: no row is left without an estimate.
@@ -82,31 +82,30 @@ def estimate_rows(rows: Iterable[Row],
     estimate.
     ``factory`` builds the estimator instead of ``mode`` (tools that look inside one).
     """
-    it = iter(rows)
-    held: list[Row] = []
-    baseline = None
-    if calibration is None:
-        baseline = StandingBaseline(BASELINE_S, require_still=False)
-        held = []
-        for row in it:
-            held.append(row)
-            calibration = baseline.feed(row[1], row[0])
-            if calibration is not None:
-                break
-        else:
-            calibration = baseline.finish()
-        assert calibration is not None
-    if on_calibration is not None:
-        on_calibration(calibration, baseline)
-    if params is None and height_m is not None:
-        params = EstimatorParams.defaults_for(calibration.standing_kg, height_m)
-    est = (factory(calibration, params) if factory is not None
-           else create_estimator(calibration, mode, params))
-    health = CellHealth()
-    for row in itertools.chain(held, it):
-        loads = health.checked(row[1], row[3] if len(row) > 3 else 0,
-                               calibration.standing_kg)
-        yield est.step(loads, row[0], row[2] if len(row) > 2 else None)
+    pipe = Pipeline(calibration, mode=mode, params=params,
+                    height_m=DEFAULT_HEIGHT_M if height_m is None else height_m,
+                    require_still=False, factory=factory)
+    told = False
+
+    def tell() -> None:
+        nonlocal told
+        told = True
+        if on_calibration is not None:
+            assert pipe.calibration is not None
+            on_calibration(pipe.calibration, pipe.baseline)
+
+    if pipe.ready:
+        tell()
+    for row in rows:
+        rigs = pipe.step(row[1], row[0], row[3] if len(row) > 3 else 0,
+                         row[2] if len(row) > 2 else None)
+        if rigs and not told:
+            tell()
+        yield from rigs
+    if not told:
+        rigs = pipe.finish()
+        tell()
+        yield from rigs
 
 
 def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str],

@@ -20,11 +20,12 @@ from bridge.core.errors import CalibrationError
 from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
 from bridge.core.geometry import Pose, checked_pose
 from bridge.core.i18n import _
-from bridge.estimator import DEFAULT_MODE, check_mode, create_estimator
+from bridge.estimator import DEFAULT_MODE, check_mode
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.cell_health import CellHealth
 from bridge.runtime.live_calibration import LiveCalibration
+from bridge.runtime.pipeline import Pipeline
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import HEAD_ROOT_OFFSET_M
 from bridge.sinks.locomotion import LocomotionParams
@@ -82,10 +83,11 @@ class Service:
                 "'slipper-bridge calibrate'").format(source=source.describe()))
         self.source = source
         self.sinks = list(sinks)
-        self.calibration = calibration
-        self.mode = mode
-        self.params = params
-        self.param_overrides = dict(param_overrides or {})   # for defaults_for (the config)
+        # baseline -> cell health -> estimator, the same path a replay takes (runtime/pipeline)
+        self.pipeline = Pipeline(
+            calibration, mode=mode, params=params, height_m=height_m,
+            param_overrides=param_overrides,
+            baseline_s=None if self.needs_calibration else baseline_s)
         self.height_m = height_m
         self.pose_sources = list(pose_sources)
         # Where the slippers' origin stands in the room, facing which way (a recentre sets it).
@@ -110,22 +112,32 @@ class Service:
         # called at the end of every tick, in the tick thread (the tray's status snapshot)
         self.observers: list[Callable[[Service], None]] = []
         self.stats = ServiceStats()
-        self.cell_health = CellHealth()
         self._t_offset = 0.0                 # added to source time after a jump back
         self._t_last: float | None = None
         self._clock = clock
         self._arrivals: deque[float] = deque()
         self._stop = False
-        self.baseline = (StandingBaseline(baseline_s)
-                         if calibration is None and not self.needs_calibration else None)
-        self.estimator: PaperEstimator | None = (
-            self._build_estimator(calibration) if calibration is not None else None)
-        check_mode(mode)  # now, not after the baseline
 
-    def _build_estimator(self, cal: Calibration) -> PaperEstimator:
-        params = self.params or EstimatorParams.defaults_for(cal.standing_kg, self.height_m,
-                                                             **self.param_overrides)
-        return create_estimator(cal, self.mode, params)
+    # what the pipeline holds, read by the status and the dashboard
+    @property
+    def calibration(self) -> Calibration | None:
+        return self.pipeline.calibration
+
+    @property
+    def estimator(self) -> PaperEstimator | None:
+        return self.pipeline.estimator
+
+    @property
+    def baseline(self) -> StandingBaseline | None:
+        return self.pipeline.baseline if not self.pipeline.ready else None
+
+    @property
+    def cell_health(self) -> CellHealth:
+        return self.pipeline.health
+
+    @property
+    def mode(self) -> str:
+        return self.pipeline.mode
 
     # -- control ------------------------------------------------------------------------------
     def stop(self) -> None:
@@ -138,7 +150,7 @@ class Service:
 
     @property
     def ready(self) -> bool:
-        return self.estimator is not None
+        return self.pipeline.ready
 
     def retune(self, mode: str, param_overrides: dict,
                locomotion: LocomotionParams | None = None, estimator: bool = True) -> None:
@@ -149,10 +161,7 @@ class Service:
         check_mode(mode)
 
         def apply() -> None:
-            self.mode = mode
-            self.param_overrides = dict(param_overrides)
-            if estimator and self.calibration is not None and self.estimator is not None:
-                self.estimator = self._build_estimator(self.calibration)
+            self.pipeline.retune(mode, param_overrides, rebuild=estimator)
             if locomotion is not None:
                 for s in self.sinks:
                     s.set_locomotion(locomotion)
@@ -206,10 +215,8 @@ class Service:
         if cal is None:
             return
         live = self.calibrating
-        self.calibration = cal
+        self.pipeline.set_calibration(cal)
         self.needs_calibration = False
-        self.baseline = None
-        self.estimator = self._build_estimator(cal)
         for s in self.sinks:
             s.on_calibration(cal.to_json_dict())
         kg = sum(cal.standing_kg)
@@ -284,12 +291,7 @@ class Service:
             self.stats.ticks += 1
             self._notify()
             return True
-        rig = None
         self.stats.last_loads = tuple(loads)
-        # a dead or saturated cell is estimated from its foot's other cells (runtime/cell_health)
-        est_loads = self.cell_health.checked(
-            loads, frame.status, self.calibration.standing_kg
-            if self.calibration is not None and self.estimator is not None else None)
         self.room_poses = self._poll_poses(frame.poses, now)
         if self.room_poses.head is not None:
             if self.auto_recenter and (self._head_last_seen is None
@@ -299,24 +301,13 @@ class Service:
         if self.recenter_at is not None and now >= self.recenter_at:
             self._do_recenter()
         poses = self._to_slippers(self.room_poses)
+        rig = None
         if self.calibrating is not None:
-            pass      # the user is stepping off and twisting on request: no estimate
-        elif self.estimator is None:
-            assert self.baseline is not None
-            cal = self.baseline.feed(loads, frame.t_s)
-            if cal is not None:
-                self.calibration = cal
-                self.estimator = self._build_estimator(cal)
-                # Run the estimator over the baseline window too, so its state (moving average,
-                # contacts) is what a replay of the recording computes: live == replay.
-                for t, held in self.baseline.held:
-                    rig = self.estimator.step(held, t, poses)
-                self.stats.last_rig = rig
-                log.info("standing baseline taken: %.1f kg in all", sum(cal.standing_kg))
-                for s in self.sinks:
-                    s.on_calibration(cal.to_json_dict())
+            # the user is stepping off and twisting on request: no estimate, but the cells'
+            # health goes on
+            self.pipeline.health.update(frame.status)
         else:
-            rig = self._estimate(est_loads, frame.t_s, poses)
+            rig = self._estimate(loads, frame.t_s, frame.status, poses)
         # sinks (the recorder) get the poses in the slippers' frame, after any recentre, so a
         # replay of a recording needs no anchor to reproduce the live run
         tick = Tick(t_s=frame.t_s, frame=frame, loads_kg=tuple(loads), rig=rig, wall_s=now,
@@ -345,24 +336,33 @@ class Service:
         self._t_last = t
         return frame if t == frame.t_s else dataclasses.replace(frame, t_s=t)
 
-    def _estimate(self, loads: Sequence[float], t_s: float, poses: TrackedPoses
-                  ) -> RigFrame | None:
-        """One estimator step. A failure is a bug, but it must not stop the bridge beside a
+    def _estimate(self, loads: Sequence[float], t_s: float, status: int,
+                  poses: TrackedPoses) -> RigFrame | None:
+        """One pipeline step. A failure is a bug, but it must not stop the bridge beside a
         running game: it is logged with its traceback (throttled), counted, and the estimator
         starts afresh from the calibration; the sinks hold their last poses meanwhile."""
-        assert self.estimator is not None
+        was_ready = self.pipeline.ready
         try:
-            rig = self.estimator.step(loads, t_s, poses)
+            rigs = self.pipeline.step(loads, t_s, status, poses)
         except Exception as e:
             self.stats.estimator_errors += 1
             # a stable first argument: the log's throttle holds back the repeats
             log.exception("the estimator failed (%s); restarting it (%d failures so far)",
                           type(e).__name__, self.stats.estimator_errors)
-            if self.calibration is not None:
-                self.estimator = self._build_estimator(self.calibration)
+            self.pipeline.restart()
+            rigs = ()
+        if not was_ready and self.pipeline.ready:
+            # the standing baseline was taken: the pipeline estimated the rows it held, so the
+            # estimator's state (moving average, contacts) is what a replay computes
+            cal = self.pipeline.calibration
+            assert cal is not None
+            log.info("standing baseline taken: %.1f kg in all", sum(cal.standing_kg))
+            for s in self.sinks:
+                s.on_calibration(cal.to_json_dict())
+        if not rigs:
             return None
-        self.stats.last_rig = rig
-        return rig
+        self.stats.last_rig = rigs[-1]
+        return rigs[-1]
 
     def _notify(self) -> None:
         for fn in self.observers:

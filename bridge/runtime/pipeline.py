@@ -1,0 +1,136 @@
+"""The one path from loads to an estimate: standing baseline -> cell health -> estimator.
+
+The live ``Service`` feeds it one frame per tick; ``replay``, ``evaluate`` and the benchmarks
+feed it the rows of a recording (``bridge.offline.replay.estimate_rows``). Both go through this
+class, so a replay of a recording reproduces the live run by construction. It is pure: no
+clock, no I/O, no threads, and no error policy (the service restarts a failed estimator with
+``restart``; offline a failure is a bug that stops the run). The body poses the sinks take are
+computed from each step's rig once per tick (``bridge.sinks.base.Tick.body``).
+
+Without a calibration the first ``baseline_s`` of rows are held back until the standing baseline
+(their mean) is known, then estimated like the rest: each row is estimated once, in order, with
+its own poses and its own cell-health mask. Live (``require_still``) a window that was not still
+is taken again, and the rows before the new window stay unestimated.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from bridge.calibration.baseline import BASELINE_S, StandingBaseline
+from bridge.core.calibration import Calibration
+from bridge.core.frames import RigFrame, TrackedPoses
+from bridge.estimator import DEFAULT_MODE, check_mode, create_estimator
+from bridge.estimator.paper import PaperEstimator
+from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
+from bridge.runtime.cell_health import CellHealth
+
+# builds the estimator instead of the mode's (tools that look inside one)
+Factory = Callable[[Calibration, EstimatorParams], PaperEstimator]
+# a row held back for the baseline: t_s, loads (kg), the cells not to trust, poses
+_Held = tuple[float, Sequence[float], int, TrackedPoses | None]
+
+
+class Pipeline:
+    """Loads in, RigFrames out. ``step`` returns the rigs its row completed: none while the
+    baseline holds rows back, all of them when it is taken, one per row after that."""
+
+    def __init__(self, calibration: Calibration | None = None, *, mode: str = DEFAULT_MODE,
+                 params: EstimatorParams | None = None, height_m: float = DEFAULT_HEIGHT_M,
+                 param_overrides: dict | None = None,
+                 baseline_s: float | None = BASELINE_S, require_still: bool = True,
+                 factory: Factory | None = None) -> None:
+        """``baseline_s`` None: no standing baseline, the pipeline waits for ``set_calibration``
+        (raw HX711 codes need a tare first). ``params`` fixes the estimator's parameters;
+        otherwise they are the defaults for the user's standing loads, ``height_m`` and the
+        config's ``param_overrides``."""
+        check_mode(mode)
+        self.mode = mode
+        self.params = params
+        self.height_m = height_m
+        self.param_overrides = dict(param_overrides or {})
+        self.factory = factory
+        self.health = CellHealth()
+        self.calibration: Calibration | None = None
+        self.estimator: PaperEstimator | None = None
+        self.baseline = (StandingBaseline(baseline_s, require_still)
+                         if calibration is None and baseline_s is not None else None)
+        self._held: list[_Held] = []
+        if calibration is not None:
+            self.set_calibration(calibration)
+
+    @property
+    def ready(self) -> bool:
+        """An estimator runs (a calibration was given, or the baseline was taken)."""
+        return self.estimator is not None
+
+    def params_for(self, calibration: Calibration) -> EstimatorParams:
+        return self.params or EstimatorParams.defaults_for(
+            calibration.standing_kg, self.height_m, **self.param_overrides)
+
+    def _build(self, calibration: Calibration) -> PaperEstimator:
+        params = self.params_for(calibration)
+        if self.factory is not None:
+            return self.factory(calibration, params)
+        return create_estimator(calibration, self.mode, params)
+
+    # -- changes from outside (the service applies them in its tick) ---------------------------
+    def set_calibration(self, calibration: Calibration) -> None:
+        """Estimate from ``calibration`` on (a new one, captured live): the estimator restarts
+        with the feet at rest, and a baseline still being taken is dropped."""
+        self.calibration = calibration
+        self.estimator = self._build(calibration)
+        self.baseline = None
+        self._held.clear()
+
+    def restart(self) -> None:
+        """A fresh estimator from the calibration in use (after a failure)."""
+        if self.calibration is not None:
+            self.estimator = self._build(self.calibration)
+
+    def retune(self, mode: str, param_overrides: dict, rebuild: bool = True) -> None:
+        """A new mode and gains (the config's [estimator] keys); with ``rebuild`` a running
+        estimator restarts with them now, otherwise they apply from the next calibration."""
+        check_mode(mode)
+        self.mode = mode
+        self.param_overrides = dict(param_overrides)
+        if rebuild and self.estimator is not None:
+            self.restart()
+
+    # -- the step -----------------------------------------------------------------------------
+    def step(self, loads_kg: Sequence[float], t_s: float, status: int = 0,
+             poses: TrackedPoses | None = None) -> tuple[RigFrame, ...]:
+        """One row: its cells' health, then the estimate (or the baseline's wait)."""
+        bad = self.health.update(status)
+        if self.estimator is not None:
+            return (self._estimate(loads_kg, t_s, bad, poses),)
+        if self.baseline is None:
+            return ()                 # waiting for a calibration
+        self._held.append((t_s, loads_kg, bad, poses))
+        calibration = self.baseline.feed(loads_kg, t_s)
+        if calibration is None:
+            # a live window that was not still starts again: keep only the rows it holds now
+            del self._held[:len(self._held) - len(self.baseline.held)]
+            return ()
+        return self._took(calibration)
+
+    def finish(self) -> tuple[RigFrame, ...]:
+        """At the end of a recording shorter than the baseline's window: the baseline from the
+        rows so far (raises CalibrationError offline when they are not a plausible person)."""
+        if self.estimator is not None or self.baseline is None:
+            return ()
+        calibration = self.baseline.finish()
+        return self._took(calibration) if calibration is not None else ()
+
+    def _took(self, calibration: Calibration) -> tuple[RigFrame, ...]:
+        self.calibration = calibration
+        self.estimator = self._build(calibration)
+        held, self._held = self._held, []
+        return tuple(self._estimate(loads, t, bad, poses) for t, loads, bad, poses in held)
+
+    def _estimate(self, loads_kg: Sequence[float], t_s: float, bad: int,
+                  poses: TrackedPoses | None) -> RigFrame:
+        assert self.estimator is not None and self.calibration is not None
+        if bad:   # a dead or saturated cell, from its foot's other cells (runtime/cell_health)
+            loads_kg = self.health.fill(loads_kg, self.calibration.standing_kg, bad)
+        return self.estimator.step(loads_kg, t_s, poses)
