@@ -15,7 +15,7 @@ from bridge.core.calibration import Calibration
 from bridge.core.frames import RigFrame
 from bridge.estimator.params import EstimatorParams
 from bridge.offline.replay import estimate_rows
-from bridge.sources.sim import SimSource
+from bridge.sources.sim import DEFAULT_RATE_HZ, SimSource, scenario_script, script_duration
 
 
 def sim_frames(scenario: str, seconds: float | None = None, **kw: object) -> list:
@@ -24,6 +24,24 @@ def sim_frames(scenario: str, seconds: float | None = None, **kw: object) -> lis
     while (f := src.read()) is not None:
         out.append(f)
     return out
+
+
+def sim_frame_count(scenario: str, seconds: float | None = None,
+                    rate_hz: float = DEFAULT_RATE_HZ) -> int:
+    """How many frames ``sim://SCENARIO?seconds=S`` gives: its script (a single activity has
+    the stand-still lead-in first) at its rate."""
+    duration = script_duration(scenario_script(scenario, seconds))
+    assert duration is not None, "a scenario that lasts for ever has no frame count"
+    return round(duration * rate_hz)
+
+
+def baseline_ticks(rate_hz: float = DEFAULT_RATE_HZ) -> int:
+    """The ticks of a run without a calibration that carry no estimate: the standing
+    baseline's window but its last frame, whose tick carries the rows it held back
+    (bridge/runtime/pipeline.py)."""
+    from bridge.calibration.baseline import BASELINE_S
+
+    return round(BASELINE_S * rate_hz)
 
 
 def run_sim(scenario: str, seconds: float | None = 8.0, calibration: Calibration | None = None,

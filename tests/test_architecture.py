@@ -139,3 +139,46 @@ def test_adding_an_estimator_mode_is_a_subclass_and_one_entry(monkeypatch):
     assert abs(paper[-1].heading_deg) > 20.0           # the paper's mode turns with the user ...
     assert mine[-1].heading_deg == 0.0                 # ... the new mode, by its hook, does not
     assert max(r.waist.position[1] for r in mine) > 0.5   # and estimates everything else
+
+
+def test_adding_a_sink_is_its_module_and_one_registry_entry(tmp_path, monkeypatch):
+    """tests/example_sink.py is a new output: its module (the sink, its [sinks.example] keys
+    and its factory) and one SINK_KINDS entry. The config then reads, checks and writes its
+    keys, the session builds it from the file, and the service feeds it; the shared sink suite
+    runs it too (tests/test_sink_suite.py::TestExampleSink)."""
+    from bridge.config import SINK_KINDS, load_config, resolve, to_toml
+    from bridge.core.errors import ConfigError
+    from bridge.runtime.app import build_session
+    from tests import example_sink
+    from tests.helpers import baseline_ticks, sim_frame_count
+    from tests.osc_capture import OscCapture
+
+    monkeypatch.setitem(SINK_KINDS, "example", example_sink.ENTRY)          # the one entry
+    with OscCapture() as cap:
+        path = tmp_path / "config.toml"
+        path.write_text(
+            'version = 3\n[source]\nurl = "sim://walk_forward?seconds=4&speed=4"\n'
+            '[sinks.vrchat]\nenabled = false\n[oscquery]\nenabled = false\n'
+            '[poses]\nvrchat = false\nopenvr = "off"\n'
+            f'[sinks.example]\nenabled = true\nport = {cap.port}\n', encoding="utf-8")
+        cfg = resolve(path, environ={})
+        session = build_session(cfg)
+        assert f"example -> 127.0.0.1:{cap.port}" in session.notes
+        session.run()
+        cap.settle()
+    hips = cap.values("/example/hip")
+    frames = session.service.stats.frames
+    assert frames == sim_frame_count("walk_forward", 4)
+    # one bundle per estimated tick (paced at 4x, so none is lost on loopback)
+    assert frames - baseline_ticks() >= len(hips) >= 0.95 * (frames - baseline_ticks())
+    assert sorted(h[1] for h in hips)[len(hips) // 2] == pytest.approx(0.90, abs=0.05)
+    # its keys are the config's like any other's: checked in the file and the environment,
+    # written by config show
+    bad = tmp_path / "bad.toml"
+    bad.write_text("version = 3\n[sinks.example]\nport = 70000\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"sinks\.example\.port"):
+        load_config(bad)
+    env = resolve(path, environ={"SLIPPER_BRIDGE_SINKS_EXAMPLE_PORT": "9123"})
+    assert env.section("example").port == 9123
+    assert "[sinks.example]" in to_toml(cfg)
+

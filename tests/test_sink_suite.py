@@ -1,5 +1,6 @@
 """One behaviour suite for every sink, over real UDP on loopback: addresses and types, units,
-rates, shutdown and NaN handling. Each subclass says what its sink should look like."""
+rates, shutdown and NaN handling. Each subclass says what its sink should look like, and names
+its SINK_KINDS entry: an output without a suite fails ``test_every_output_runs_the_suite``."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from bridge.estimator import create_estimator
 from bridge.runtime.service import Service
 from bridge.sinks.base import Tick
 from bridge.sources.sim import SimSource
+from tests.helpers import baseline_ticks, sim_frame_count
 from tests.osc_capture import OscCapture
 
 SECONDS = 2.0        # of walking, after the 2.5 s lead-in
@@ -23,7 +25,10 @@ SPEED = 4.0          # paced, 4x real time: fast, and no burst overflows the rec
 
 
 class SinkSuite:
-    """Subclasses set ``make`` (a sink sending to 127.0.0.1:port) and the expectations."""
+    """Subclasses set ``kind`` (the output's SINK_KINDS name), ``make`` (a sink sending to
+    127.0.0.1:port) and the expectations."""
+
+    kind: ClassVar[str] = ""
 
     expected: ClassVar[dict[str, str]] = {}   # address -> OSC type tag (no comma)
     rate_hz: float | None = None         # None: one bundle per estimated tick
@@ -78,7 +83,8 @@ class SinkSuite:
     def test_rate(self, run):
         _, sink, svc, _ = run
         frames = svc.stats.frames                        # 100 Hz of source time
-        estimated = frames - 201                         # the baseline takes 2 s
+        assert frames == sim_frame_count("walk_forward", SECONDS)
+        estimated = frames - baseline_ticks()            # the baseline takes 2 s
         if self.rate_hz is None:                         # every tick
             assert sink.written == frames
             expected_bundles = estimated
@@ -117,13 +123,14 @@ class SinkSuite:
         sink = self.make(closed_udp_port())
         svc = Service(SimSource("walk_forward", seconds=2.0, paced=False), [sink])
         svc.run()                                   # closing (shutdown messages) included
-        assert svc.stats.frames == 450              # every frame went through the tick
+        assert svc.stats.frames == sim_frame_count("walk_forward", 2.0)   # every frame ticked
         # nobody listening is where a user starts, not an error: counted apart, said once
         assert sink.refused > 0 and sink.errors == 0 and sink.last_error_refused
         assert sink.health() == HEALTH_NO_RECEIVER
 
 
 class TestVRChatSink(SinkSuite):
+    kind = "vrchat"
     expected = {"/tracking/trackers/1/position": "fff", "/tracking/trackers/1/rotation": "fff",
                 "/tracking/trackers/2/position": "fff", "/tracking/trackers/3/position": "fff",
                 "/tracking/trackers/head/position": "fff", "/input/Vertical": "f"}
@@ -142,6 +149,7 @@ class TestVRChatSink(SinkSuite):
 
 
 class TestVMTSink(SinkSuite):
+    kind = "vmt"
     expected = {"/VMT/Room/Unity": "iiffffffff"}   # index, enable, timeoffset, xyz, quaternion
 
     def make(self, port):
@@ -160,6 +168,7 @@ class TestVMTSink(SinkSuite):
 
 
 class TestVMCPerformerSink(SinkSuite):
+    kind = "vmc"
     expected = {"/VMC/Ext/Tra/Pos": "sfffffff", "/VMC/Ext/T": "f"}
     rate_hz = 60.0
 
@@ -173,6 +182,7 @@ class TestVMCPerformerSink(SinkSuite):
 
 
 class TestVMCMarionetteSink(SinkSuite):
+    kind = "vmc"
     in_place = True     # the hips are local to the root, which carries the travel
     expected = {"/VMC/Ext/Root/Pos": "sfffffff", "/VMC/Ext/Bone/Pos": "sfffffff",
                 "/VMC/Ext/OK": "i", "/VMC/Ext/T": "f"}
@@ -188,6 +198,7 @@ class TestVMCMarionetteSink(SinkSuite):
 
 
 class TestOscEndpointSink(SinkSuite):
+    kind = "endpoint"
     expected = {"/avatar/parameters/HipY": "f", "/avatar/parameters/LeftFootDown": "T",
                 "/input/Vertical": "f"}
     rate_hz = 30.0
@@ -216,6 +227,30 @@ class TestOscEndpointSink(SinkSuite):
         assert tags <= {"T", "F"} and tags          # a bool is OSC True/False
         assert {m[2] for m in cap.messages if m[1] == "/avatar/parameters/HipY"} == {"f"}
         assert max(v[0] for v in cap.values("/input/Vertical")) > 0.1
+
+
+class TestExampleSink(SinkSuite):
+    """The worked example of docs/architecture.md (tests/example_sink.py), registered only by
+    tests/test_architecture.py: a new output runs this suite like the others."""
+
+    kind = "example"
+    expected = {"/example/hip": "fff", "/example/left_foot": "fff", "/example/right_foot": "fff"}
+
+    def make(self, port):
+        from tests.example_sink import ExampleSink
+
+        return ExampleSink("127.0.0.1", port)
+
+    def hip_position(self, cap):
+        return cap.values("/example/hip")
+
+
+def test_every_output_runs_the_suite():
+    from bridge.config import SINK_KINDS
+
+    covered = {cls.kind for cls in SinkSuite.__subclasses__()}
+    missing = set(SINK_KINDS) - covered
+    assert not missing, f"outputs without a SinkSuite subclass here: {sorted(missing)}"
 
 
 def test_a_sink_nobody_watches_keeps_its_memory_bounded():

@@ -6,7 +6,8 @@ evaluated. Unknown keys are errors, not silently ignored. The file carries ``ver
 versions are migrated on load (``MIGRATIONS``), newer ones are refused with a clear message.
 
 The package's modules, one job each: ``schema`` (the sections, keys, defaults and docs),
-``checks`` (what a value must be), ``migrate`` (older versions), ``load`` (file, environment,
+``checks`` (what a value must be), ``outputs`` (each output's keys and factory, by name),
+``migrate`` (older versions), ``load`` (file, environment,
 flags) and ``edit`` (writing a file, editing the user's in place). This module is its public
 interface.
 """
@@ -24,8 +25,8 @@ from bridge.config.load import (
     with_overrides,
 )
 from bridge.config.migrate import CONFIG_VERSION, MIGRATIONS, migrate
+from bridge.config.outputs import ENDPOINT, SINK_KINDS, SinkContext, SinkKind
 from bridge.config.schema import (
-    SINKS,
     SINKS_TABLE,
     BodyConfig,
     Config,
@@ -41,12 +42,43 @@ from bridge.config.schema import (
     VRChatConfig,
     defaults,
     section_key,
+    section_types,
 )
 
-__all__ = ["CONFIG_FILE", "CONFIG_VERSION", "ENV_PREFIX", "MIGRATIONS", "SINKS", "SINKS_TABLE",
-           "BodyConfig", "Config", "DashboardConfig", "EstimatorConfig", "LocomotionConfig",
-           "OscQueryConfig", "PosesConfig", "SourceConfig", "UiConfig", "VMCConfig", "VMTConfig",
-           "VRChatConfig",
-           "backup_path", "defaults", "env_name", "env_overrides", "load_config", "migrate",
-           "resolve", "save_values", "section_key", "set_values", "to_toml", "upgraded_text",
-           "with_overrides"]
+__all__ = [
+    "CONFIG_FILE",
+    "CONFIG_VERSION",
+    "ENDPOINT",
+    "ENV_PREFIX",
+    "MIGRATIONS",
+    "SINKS_TABLE",
+    "SINK_KINDS",
+    "BodyConfig",
+    "Config",
+    "DashboardConfig",
+    "EstimatorConfig",
+    "LocomotionConfig",
+    "OscQueryConfig",
+    "PosesConfig",
+    "SinkContext",
+    "SinkKind",
+    "SourceConfig",
+    "UiConfig",
+    "VMCConfig",
+    "VMTConfig",
+    "VRChatConfig",
+    "backup_path",
+    "defaults",
+    "env_name",
+    "env_overrides",
+    "load_config",
+    "migrate",
+    "resolve",
+    "save_values",
+    "section_key",
+    "section_types",
+    "set_values",
+    "to_toml",
+    "upgraded_text",
+    "with_overrides",
+]

@@ -4,11 +4,19 @@ its type and its check and names the key in the one-line error."""
 from __future__ import annotations
 
 import math
-from dataclasses import MISSING, Field
+from dataclasses import MISSING, Field, field
 from typing import Any
 
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import N_, _
+
+
+def opt(default: Any, check: Any = None, doc: str = "") -> Any:
+    """A config key: its default, a check returning a problem (or None), a line of doc."""
+    meta = {"check": check, "doc": doc}
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata=meta)
+    return field(default=default, metadata=meta)
 
 
 def field_default(f: Field[Any]) -> Any:

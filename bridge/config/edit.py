@@ -10,7 +10,14 @@ from typing import Any
 
 from bridge.config.load import backup_path, from_tables, load_config, set_values
 from bridge.config.migrate import CONFIG_VERSION, migrate, move_to_body
-from bridge.config.schema import ENDPOINT, SECTION_TYPES, SINKS_TABLE, Config, defaults, section_key
+from bridge.config.schema import (
+    ENDPOINT,
+    SINKS_TABLE,
+    Config,
+    defaults,
+    section_key,
+    section_types,
+)
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
 
@@ -20,10 +27,10 @@ def to_toml(cfg: Config) -> str:
     one-line doc as a comment."""
     lines = ["# " + _("slipper-bridge configuration (docs/configuration.md)"),
              f"version = {CONFIG_VERSION}"]
-    for name in SECTION_TYPES:
+    for name in section_types():
         lines.append("")
         lines.append(f"[{section_key(name)}]")
-        section = getattr(cfg, name)
+        section = cfg.section(name)
         for f in fields(section):
             value = getattr(section, f.name)
             doc = f.metadata.get("doc", "")
@@ -68,7 +75,7 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | 
     base = load_config(p) if exists else defaults()
     new = set_values(base, changes)
     text = p.read_text(encoding="utf-8") if exists else to_toml(base)
-    text = _edited(p, text, {section_key(name): {key: getattr(getattr(new, name), key)
+    text = _edited(p, text, {section_key(name): {key: getattr(new.section(name), key)
                                                 for key in values}
                              for name, values in changes.items()})
     try:
@@ -78,7 +85,7 @@ def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | 
                                        "changed").format(reason=e)) from None
     for name, values in changes.items():
         for key in values:
-            if getattr(getattr(check, name), key) != getattr(getattr(new, name), key):
+            if getattr(check.section(name), key) != getattr(new.section(name), key):
                 raise ConfigError(f"{p}: " + _("{key} could not be written in place; it was not "
                                                "changed").format(key=f"{section_key(name)}.{key}"))
     backup = backup_path(p)

@@ -10,16 +10,16 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.checks import check_value, field_default
-from bridge.config.migrate import BODY_KEYS_V2, migrate
+from bridge.config.migrate import BODY_KEYS_V2, V1_SINKS, migrate
+from bridge.config.outputs import SINK_KINDS
 from bridge.config.schema import (
-    ENDPOINT,
-    SECTION_TYPES,
-    SINKS,
     SINKS_TABLE,
+    TOP_SECTIONS,
     Config,
     build_section,
     defaults,
     section_key,
+    section_types,
 )
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
@@ -76,29 +76,32 @@ def load_config(path: str | Path) -> Config:
 
 
 def from_tables(data: dict[str, Any], src: str) -> Config:
-    top = [n for n in SECTION_TYPES if n not in SINKS]
     for name in data:
-        if name not in top and name != SINKS_TABLE:
+        if name not in TOP_SECTIONS and name != SINKS_TABLE:
             raise ConfigError(_("{file}: [{section}]: unknown section (known: {known})").format(
                 file=src, section=name,
-                known=", ".join([*top, *(f"{SINKS_TABLE}.{s}" for s in SINKS),
-                                 f"[[{SINKS_TABLE}.{ENDPOINT}]]"])))
-    sinks = data.get(SINKS_TABLE, {})
-    if not isinstance(sinks, dict):
+                known=", ".join([*TOP_SECTIONS, *(
+                    f"{SINKS_TABLE}.{s}" if k.section is not None else f"[[{SINKS_TABLE}.{s}]]"
+                    for s, k in SINK_KINDS.items())])))
+    tables = data.get(SINKS_TABLE, {})
+    if not isinstance(tables, dict):
         raise ConfigError(_("{file}: [{section}] must be a table").format(file=src,
                                                                           section=SINKS_TABLE))
-    for name in sinks:
-        if name not in (*SINKS, ENDPOINT):
+    for name in tables:
+        if name not in SINK_KINDS:
             raise ConfigError(_("{file}: {key}: unknown sink (known: {known})").format(
-                file=src, key=f"{SINKS_TABLE}.{name}", known=", ".join([*SINKS, ENDPOINT])))
-    parts = {name: build_section(name, cls, (sinks if name in SINKS else data).get(name, {}), src)
-             for name, cls in SECTION_TYPES.items()}
-    endpoints: tuple = ()
-    if ENDPOINT in sinks:
-        from bridge.sinks.osc_endpoints import parse_endpoints
-
-        endpoints = parse_endpoints(sinks[ENDPOINT], src, key=f"{SINKS_TABLE}.{ENDPOINT}")
-    return Config(**parts, endpoints=endpoints, path=src)
+                file=src, key=f"{SINKS_TABLE}.{name}", known=", ".join(SINK_KINDS)))
+    parts = {name: build_section(name, cls, data.get(name, {}), src)
+             for name, cls in TOP_SECTIONS.items()}
+    sinks: dict[str, Any] = {}
+    for name, kind in SINK_KINDS.items():
+        if kind.section is not None:
+            sinks[name] = build_section(name, kind.section, tables.get(name, {}), src)
+        else:
+            assert kind.parse_list is not None
+            sinks[name] = (kind.parse_list(tables[name], src, f"{SINKS_TABLE}.{name}")
+                           if name in tables else ())
+    return Config(**parts, sinks=sinks, path=src)
 
 
 NOT_KEYS = ("CONFIG_DIR", "LOG_DIR", "GAITPDB")   # SLIPPER_BRIDGE_* that are not config keys
@@ -113,7 +116,7 @@ def env_overrides(environ: dict[str, str] | None = None) -> dict[str, dict[str, 
 
     env = os.environ if environ is None else environ
     known: dict[str, tuple[str, Field]] = {}
-    for name, cls in SECTION_TYPES.items():
+    for name, cls in section_types().items():
         for f in fields(cls):
             known[env_name(name, f.name)] = (name, f)
     out: dict[str, dict[str, Any]] = {}
@@ -157,7 +160,7 @@ def _unknown_env(var: str, known: dict[str, tuple[str, Field]]) -> str:
                 return (f"{var}: moved to [body] in configuration version 3; use "
                         f"{env_name('body', key)}")
     rest = var[len(ENV_PREFIX):]
-    for sink in SINKS:      # version 1 spelled the sinks without SINKS_
+    for sink in V1_SINKS:      # version 1 spelled the sinks without SINKS_
         moved = f"{ENV_PREFIX}{SINKS_TABLE}_{rest}".upper()
         if rest.startswith(f"{sink.upper()}_") and moved in known:
             return f"{var}: renamed in configuration version 2; use {moved}"
@@ -184,7 +187,7 @@ def resolve(file: str | Path | None, flags: dict[str, dict[str, Any]] | None = N
         file = default if default.exists() else None
     cfg = load_config(file) if file is not None else defaults()
     for name, values in env_overrides(environ).items():     # checked there, named by variable
-        cfg = replace(cfg, **{name: replace(getattr(cfg, name), **values)})
+        cfg = cfg.with_section(name, replace(cfg.section(name), **values))
     return with_overrides(cfg, **(flags or {}))
 
 
@@ -195,11 +198,11 @@ def with_overrides(cfg: Config, **sections: dict[str, Any]) -> Config:
         given = {k: v for k, v in values.items() if v is not None}
         if not given:
             continue
-        cls = SECTION_TYPES[name]
+        cls = section_types()[name]
         known = {f.name: f for f in fields(cls)}
         checked = {k: check_value(f"--{name}-{k}".replace("_", "-"), known[k], v)
                    for k, v in given.items()}
-        out = replace(out, **{name: replace(getattr(out, name), **checked)})
+        out = out.with_section(name, replace(out.section(name), **checked))
     return out
 
 
@@ -208,7 +211,7 @@ def set_values(cfg: Config, changes: dict[str, dict[str, Any]]) -> Config:
     named ``section.key`` in an error (the dashboard's settings)."""
     out = cfg
     for name, values in changes.items():
-        cls = SECTION_TYPES.get(name)
+        cls = section_types().get(name)
         if cls is None or not isinstance(values, dict):
             raise ConfigError(f"{name}: " + _("unknown section"))
         known = {f.name: f for f in fields(cls)}
@@ -217,5 +220,5 @@ def set_values(cfg: Config, changes: dict[str, dict[str, Any]]) -> Config:
             if key not in known:
                 raise ConfigError(f"{section_key(name)}.{key}: " + _("unknown key"))
             checked[key] = check_value(f"{section_key(name)}.{key}", known[key], value)
-        out = replace(out, **{name: replace(getattr(out, name), **checked)})
+        out = out.with_section(name, replace(out.section(name), **checked))
     return out

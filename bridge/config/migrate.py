@@ -7,11 +7,14 @@ import copy
 from collections.abc import Callable
 from typing import Any
 
-from bridge.config.schema import ENDPOINT, SINKS, SINKS_TABLE
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
 
 CONFIG_VERSION = 3
+SINKS_TABLE = "sinks"
+# the outputs of version 1, at the top level then: [vrchat], [vmt], [vmc], [[endpoint]]
+V1_SINKS = ("vrchat", "vmt", "vmc")
+V1_ENDPOINT = "endpoint"
 
 
 def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
@@ -19,7 +22,7 @@ def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
     [sinks.vrchat], [sinks.vmt], [sinks.vmc] and [[endpoint]] became [[sinks.endpoint]]."""
     out = dict(data)
     sinks = {}
-    for name in (*SINKS, ENDPOINT):
+    for name in (*V1_SINKS, V1_ENDPOINT):
         if name in out:
             sinks[name] = out.pop(name)
     if sinks:

@@ -3,7 +3,7 @@ where each section lives in the file (``[sinks.NAME]`` for an output)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import TYPE_CHECKING, Any
 
 from bridge.config.checks import (
@@ -14,34 +14,25 @@ from bridge.config.checks import (
     _non_negative,
     _one_of,
     _port,
-    _port_or_default,
     _port_or_zero,
     _positive,
-    _tracker_ids,
     _vector3,
-    _vmt_indices,
     _within,
     check_value,
     field_default,
+    opt,
 )
+from bridge.config.migrate import SINKS_TABLE
+from bridge.config.outputs import ENDPOINT, SINK_KINDS, VMCConfig, VMTConfig, VRChatConfig
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import AUTO, LANGUAGES, N_, _
 from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.estimator.params import DEFAULT_HEIGHT_M
 from bridge.net.port_owner import DASHBOARD_PORT
-from bridge.protocols import vmc, vmt, vrchat
 from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HEAD_ROOT_OFFSET_M
 
 if TYPE_CHECKING:
     from bridge.sinks.locomotion import LocomotionParams
-
-
-def opt(default: Any, check: Any = None, doc: str = "") -> Any:
-    """A config key: its default, a check returning a problem (or None), a line of doc."""
-    meta = {"check": check, "doc": doc}
-    if isinstance(default, list):
-        return field(default_factory=lambda: list(default), metadata=meta)
-    return field(default=default, metadata=meta)
 
 
 @dataclass(frozen=True)
@@ -86,51 +77,6 @@ class BodyConfig:
                                        N_("a foot tracker's height above the sole"))
     head_offset_m: list = opt(list(HEAD_ROOT_OFFSET_M), _vector3,  # noqa: RUF009
                               N_("headset -> head-bone root"))
-
-
-@dataclass(frozen=True)
-class VRChatConfig:
-    enabled: bool = opt(True)
-    trackers: bool = opt(True, doc=N_("send OSC trackers (false: locomotion input only, e.g. "
-                                      "with SteamVR trackers through VMT)"))
-    host: str = opt("", doc=N_("empty: find VRChat with OSCQuery, else 127.0.0.1"))
-    port: int = opt(0, _port_or_default, N_(
-        "0: 9000, or the port OSCQuery finds VRChat on; another port is kept even then (VRChat "
-        "advertises 9000 after --osc moved it)"))
-    mode: str = opt(vrchat.MODE_INPUT, _one_of(*vrchat.MODES))
-    rate_hz: float = opt(0.0, _non_negative, N_("0: every frame"))
-    head_yaw: str = opt(vrchat.HEAD_YAW_SNAP, _one_of(*vrchat.HEAD_YAW_POLICIES))
-    tracker_ids: list = opt([vrchat.TRACKER_HIP, vrchat.TRACKER_LEFT_FOOT,  # noqa: RUF009
-                             vrchat.TRACKER_RIGHT_FOOT], _tracker_ids,
-                            N_("hip, left foot, right foot"))
-
-
-@dataclass(frozen=True)
-class VMTConfig:
-    enabled: bool = opt(False, doc=N_("SteamVR trackers through Virtual Motion Tracker"))
-    host: str = opt("127.0.0.1")
-    port: int = opt(vmt.DRIVER_PORT, _port)
-    indices: list = opt(list(vmt.DEFAULT_INDICES), _vmt_indices,  # noqa: RUF009
-                        N_("hip, left foot, right foot"))
-    enable: int = opt(vmt.ENABLE_TRACKER,
-                      lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
-                      N_("1 tracker, 7 VIVE-tracker compatible, 2/3/5/6 controllers"))
-    frame: str = opt("unity", _one_of("unity", "driver"), N_("/VMT/Room/Unity or /VMT/Room/Driver"))
-    listen_port: int = opt(0, _port_or_zero, N_("0: do not listen (VMT Manager needs 39571, "
-                                                 "where the driver reports); a port: read the "
-                                                 "driver's status there"))
-    rate_hz: float = opt(0.0, _non_negative, N_("0: every frame"))
-
-
-@dataclass(frozen=True)
-class VMCConfig:
-    enabled: bool = opt(False, doc=N_("VMC protocol for VTuber and avatar tools"))
-    host: str = opt("127.0.0.1")
-    port: int = opt(0, _port_or_zero, N_("0: 39540 for a performer, 39539 for a marionette"))
-    target: str = opt(vmc.TARGET_PERFORMER, _one_of(*vmc.TARGETS))
-    rate_hz: float = opt(vmc.DEFAULT_RATE_HZ, _non_negative)
-    feet_bones: bool = opt(False, doc=N_("marionette: also send the feet's rotations (legs not "
-                                         "solved, see docs/platforms.md)"))
 
 
 @dataclass(frozen=True)
@@ -184,35 +130,83 @@ class UiConfig:
                            "en or ja"))
 
 
+def _default_sinks() -> dict[str, Any]:
+    return {name: kind.section() if kind.section is not None else ()
+            for name, kind in SINK_KINDS.items()}
+
+
 @dataclass(frozen=True)
 class Config:
     source: SourceConfig = field(default_factory=SourceConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     body: BodyConfig = field(default_factory=BodyConfig)
-    vrchat: VRChatConfig = field(default_factory=VRChatConfig)
-    vmt: VMTConfig = field(default_factory=VMTConfig)
-    vmc: VMCConfig = field(default_factory=VMCConfig)
     locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
     poses: PosesConfig = field(default_factory=PosesConfig)
     oscquery: OscQueryConfig = field(default_factory=OscQueryConfig)
     dashboard: DashboardConfig = field(default_factory=DashboardConfig)
     ui: UiConfig = field(default_factory=UiConfig)
-    endpoints: tuple = ()
+    # each output's section by its name in SINK_KINDS: [sinks.NAME] (a dataclass), or the
+    # [[sinks.NAME]] tables (a tuple)
+    sinks: dict[str, Any] = field(default_factory=_default_sinks)
     path: str = ""
 
+    # the outputs every entry point knows by name (a new one is read with ``section``)
+    @property
+    def vrchat(self) -> VRChatConfig:
+        return self.sinks["vrchat"]
 
-SECTION_TYPES = {"source": SourceConfig, "estimator": EstimatorConfig, "body": BodyConfig,
-                  "vrchat": VRChatConfig, "vmt": VMTConfig, "vmc": VMCConfig,
-                  "locomotion": LocomotionConfig, "poses": PosesConfig,
-                  "oscquery": OscQueryConfig, "dashboard": DashboardConfig, "ui": UiConfig}
-SINKS = ("vrchat", "vmt", "vmc")      # [sinks.NAME] in the file, cfg.NAME in code
-SINKS_TABLE = "sinks"
-ENDPOINT = "endpoint"                 # [[sinks.endpoint]]
+    @property
+    def vmt(self) -> VMTConfig:
+        return self.sinks["vmt"]
+
+    @property
+    def vmc(self) -> VMCConfig:
+        return self.sinks["vmc"]
+
+    @property
+    def endpoints(self) -> tuple:
+        return self.sinks[ENDPOINT]
+
+    def section(self, name: str) -> Any:
+        """Section ``name``: a top-level one (``body``) or an output's (``vrchat``)."""
+        return self.sinks[name] if name in SINK_KINDS else getattr(self, name)
+
+    def without_outputs(self, keep: tuple[str, ...] = ()) -> Config:
+        """This configuration with every output off but those in ``keep`` (``record``): a
+        [sinks.NAME] section gets ``enabled = false``, a list of [[sinks.NAME]] goes."""
+        sinks = {name: value if name in keep else (
+            replace(value, enabled=False) if SINK_KINDS[name].section is not None else ())
+            for name, value in self.sinks.items()}
+        return replace(self, sinks=sinks)
+
+    def with_section(self, name: str, value: Any) -> Config:
+        """This configuration with section ``name`` replaced by ``value``."""
+        if name in SINK_KINDS:
+            return replace(self, sinks={**self.sinks, name: value})
+        return replace(self, **{name: value})
+
+
+TOP_SECTIONS = {"source": SourceConfig, "estimator": EstimatorConfig, "body": BodyConfig,
+                "locomotion": LocomotionConfig, "poses": PosesConfig,
+                "oscquery": OscQueryConfig, "dashboard": DashboardConfig, "ui": UiConfig}
+
+
+def section_types() -> dict[str, type]:
+    """Every section with keys, by name, in the file's order: the user's and the estimator's,
+    each output's [sinks.NAME] (read from SINK_KINDS when asked, so a new entry needs nothing
+    here), then the rest."""
+    out: dict[str, type] = {}
+    for name, cls in TOP_SECTIONS.items():
+        out[name] = cls
+        if name == "body":
+            out.update({sink: kind.section for sink, kind in SINK_KINDS.items()
+                        if kind.section is not None})
+    return out
 
 
 def section_key(name: str) -> str:
     """Where section ``name`` lives in the file: ``sinks.vrchat`` for a sink."""
-    return f"{SINKS_TABLE}.{name}" if name in SINKS else name
+    return f"{SINKS_TABLE}.{name}" if name in SINK_KINDS else name
 
 
 def build_section(name: str, cls: type, table: Any, src: str) -> Any:
@@ -232,5 +226,4 @@ def build_section(name: str, cls: type, table: Any, src: str) -> Any:
 
 
 def defaults() -> Config:
-    return Config(**{name: build_section(name, cls, {}, "defaults")
-                     for name, cls in SECTION_TYPES.items()})
+    return Config()

@@ -12,9 +12,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
-from bridge.config import Config
+from bridge.config import SINK_KINDS, Config, SinkContext
 from bridge.core.calibration import Calibration
-from bridge.core.i18n import N_, _, ngettext, warning_line
+from bridge.core.i18n import N_, _, warning_line
 from bridge.protocols.vrchat import (
     DEFAULT_HOST,
     DEFAULT_RECEIVE_PORT,
@@ -24,12 +24,12 @@ from bridge.protocols.vrchat import (
 )
 from bridge.runtime.service import Service
 from bridge.sinks.base import Sink
-from bridge.sinks.vrchat_osc import TrackerIds, VRChatSink
+from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources import open_source
 
 if TYPE_CHECKING:
     from bridge.net.osc_receiver import OscReceiver
-    from bridge.net.oscquery import Mdns, OscQueryAdvertiser
+    from bridge.net.oscquery import Mdns, OscQueryAdvertiser, VRChatBrowser
 
 log = logging.getLogger(__name__)
 
@@ -177,36 +177,14 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             adv = _advertise(receiver, mdns, lan, closers, notes)
         pose_sources = _pose_sources(cfg, receiver, closers, notes)
 
-        sinks: list[Sink] = list(extra_sinks or [])
-        vrchat = None
+        found: tuple[str, int, str] | None = None
         if cfg.vrchat.enabled:
-            host, port, note = _vrchat_target(cfg, vrchat_target, vrchat_note)
-            if browser is not None:
-                if progress is not None and cfg.oscquery.discovery_wait_s > 0:
-                    progress(_("looking for VRChat with OSCQuery (up to {seconds:g} s)...")
-                             .format(seconds=cfg.oscquery.discovery_wait_s))
-                found = browser.wait(cfg.oscquery.discovery_wait_s)
-                if found is not None:
-                    host, note = found[0], oscquery_note(found[2], keep_port)
-                    if keep_port is None:
-                        port = found[1]
-            if host is None:
-                host, note = DEFAULT_HOST, N_("default")
-            vrchat = VRChatSink(
-                host, port, mode=cfg.vrchat.mode, rate_hz=cfg.vrchat.rate_hz or None,
-                height_m=cfg.body.height_m, head_yaw=cfg.vrchat.head_yaw,
-                trackers=TrackerIds(*cfg.vrchat.tracker_ids),
-                locomotion=cfg.locomotion.params(),
-                foot_tracker_height_m=cfg.body.foot_tracker_height_m,
-                head_offset_m=tuple(cfg.body.head_offset_m),
-                send_trackers=cfg.vrchat.trackers, target_note=note)
-            closers.append(vrchat.close)
-            sinks.append(vrchat)
-            notes.append((_("VRChat OSC -> {target} ({note}), {mode} mode")
-                          if cfg.vrchat.trackers else
-                          _("VRChat OSC -> {target} ({note}), {mode} mode, locomotion only"))
-                         .format(target=f"{host}:{port}", note=_(note), mode=cfg.vrchat.mode))
-        sinks += _more_sinks(cfg, closers, notes)
+            found = _find_vrchat(cfg, _vrchat_target(cfg, vrchat_target, vrchat_note), browser,
+                                 keep_port, progress)
+        sinks: list[Sink] = list(extra_sinks or [])
+        built = _build_sinks(cfg, found, closers, notes)
+        sinks += built
+        vrchat = next((s for s in built if isinstance(s, VRChatSink)), None)
         service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
                           height_m=cfg.body.height_m, pose_sources=pose_sources,
                           head_offset_m=tuple(cfg.body.head_offset_m),
@@ -250,42 +228,38 @@ def duplicate_tracker_warning(cfg: Config) -> str | None:
     return None
 
 
-def _more_sinks(cfg: Config, closers: list[Callable[[], None]], notes: list[str]) -> list[Sink]:
+def _find_vrchat(cfg: Config, given: tuple[str | None, int, str],
+                 browser: VRChatBrowser | None, keep_port: int | None,
+                 progress: Callable[[str], None] | None) -> tuple[str, int, str]:
+    """Where VRChat's OSC input is, and how we know: the flags or the config, else OSCQuery
+    (waiting up to discovery_wait_s), else the default host."""
+    host, port, note = given
+    if browser is not None:
+        if progress is not None and cfg.oscquery.discovery_wait_s > 0:
+            progress(_("looking for VRChat with OSCQuery (up to {seconds:g} s)...")
+                     .format(seconds=cfg.oscquery.discovery_wait_s))
+        found = browser.wait(cfg.oscquery.discovery_wait_s)
+        if found is not None:
+            host, note = found[0], oscquery_note(found[2], keep_port)
+            if keep_port is None:
+                port = found[1]
+    if host is None:
+        host, note = DEFAULT_HOST, N_("default")
+    return host, port, note
+
+
+def _build_sinks(cfg: Config, vrchat_target: tuple[str, int, str] | None,
+                 closers: list[Callable[[], None]], notes: list[str]) -> list[Sink]:
+    """Every output the config turns on, built by its SINK_KINDS entry, in the registry's
+    order."""
+    ctx = SinkContext(cfg.body, cfg.locomotion.params(), notes=notes)
+    if vrchat_target is not None:
+        ctx.vrchat_target = vrchat_target
     sinks: list[Sink] = []
-    if cfg.vmt.enabled:
-        from bridge.sinks.steamvr_driver_shim import VMTSink
-
-        vmt = VMTSink(cfg.vmt.host, cfg.vmt.port, indices=tuple(cfg.vmt.indices),
-                      enable=cfg.vmt.enable, driver_frame=cfg.vmt.frame == "driver",
-                      listen_port=cfg.vmt.listen_port or None,
-                      rate_hz=cfg.vmt.rate_hz or None,
-                      foot_tracker_height_m=cfg.body.foot_tracker_height_m)
-        closers.append(vmt.close)
-        sinks.append(vmt)
-        notes.append(_("SteamVR trackers through VMT -> {target}, indices {indices}").format(
-            target=vmt.target, indices=cfg.vmt.indices))
-    if cfg.vmc.enabled:
-        from bridge.sinks.vmc import VMCSink
-
-        vmc = VMCSink(cfg.vmc.host, cfg.vmc.port or None, target=cfg.vmc.target,
-                      rate_hz=cfg.vmc.rate_hz or None,
-                      foot_tracker_height_m=cfg.body.foot_tracker_height_m,
-                      feet_bones=cfg.vmc.feet_bones)
-        closers.append(vmc.close)
-        sinks.append(vmc)
-        notes.append(_("VMC -> {target} ({kind})").format(target=vmc.target,
-                                                          kind=cfg.vmc.target))
-    if cfg.endpoints:
-        from bridge.sinks.osc_endpoints import OscEndpointSink
-
-        for spec in cfg.endpoints:
-            ep = OscEndpointSink(spec, cfg.locomotion.params())
-            closers.append(ep.close)
-            sinks.append(ep)
-            notes.append(ngettext("OSC endpoint {name} -> {target} ({count} value)",
-                                  "OSC endpoint {name} -> {target} ({count} values)",
-                                  len(spec.values)).format(name=spec.name, target=ep.target,
-                                                           count=len(spec.values)))
+    for name, kind in SINK_KINDS.items():
+        for sink in kind.build(cfg.section(name), ctx):
+            closers.append(sink.close)
+            sinks.append(sink)
     warning = duplicate_tracker_warning(cfg)
     if warning:
         notes.append(warning)

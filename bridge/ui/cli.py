@@ -10,7 +10,6 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import NoReturn
 
@@ -444,10 +443,9 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
 
     cfg = _config(args)
     if only_record:
-        cfg = with_overrides(cfg, vmt={"enabled": False}, vmc={"enabled": False},
+        # VRChat follows --vrchat (cmd_record); every other output is off
+        cfg = with_overrides(cfg.without_outputs(keep=("vrchat",)),
                              dashboard={"enabled": bool(args.dashboard)})
-        if cfg.endpoints:
-            cfg = replace(cfg, endpoints=())
     if record_to and cfg.source.url.startswith("replay://") and _same_file(
             cfg.source.url[len("replay://"):].split("?")[0], record_to):
         raise ConfigError(_("{file}: recording over the file being replayed would destroy it; "

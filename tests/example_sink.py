@@ -1,0 +1,70 @@
+"""The worked example of docs/architecture.md, "Adding things: a sink": a whole new output in
+one module, registered with one ``SINK_KINDS`` entry (``ENTRY``), and run through the shared
+sink suite (tests/test_architecture.py).
+
+It sends the in-place hip and feet as three OSC messages, ``/example/hip``, ``/example/left_foot``
+and ``/example/right_foot`` (x y z, metres, Unity axes), one bundle per estimated tick: the shape
+of a bridge for an app that takes plain OSC positions.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from bridge.config import SinkContext, SinkKind
+from bridge.config.checks import _port, opt
+from bridge.net.udp import UdpSender
+from bridge.protocols.osc import encode_bundle, encode_message
+from bridge.sinks.base import Sink, Tick
+from bridge.sinks.common import sendable
+
+DEFAULT_PORT = 9100
+
+
+class ExampleSink(Sink):
+    name = "example"
+    receiver_hint = "is the example receiver running?"
+
+    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT,
+                 rate_hz: float | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__(rate_hz, clock)
+        self._sender = UdpSender(host, port)
+
+    @property
+    def target(self) -> str:
+        return str(self._sender)
+
+    def _write(self, tick: Tick) -> None:
+        body = tick.body                     # computed once per tick, shared by the sinks
+        if body is None:
+            return
+        poses = {"hip": body.hip, "left_foot": body.left_foot, "right_foot": body.right_foot}
+        msgs = [encode_message(f"/example/{role}", list(p.position))
+                for role, p in poses.items() if sendable(p)]
+        if msgs:
+            self._sender.send(encode_bundle(msgs))
+
+    def close(self) -> None:
+        self._sender.close()
+
+
+@dataclass(frozen=True)
+class ExampleConfig:                         # [sinks.example]
+    enabled: bool = opt(False, doc="the worked example's OSC positions")
+    host: str = opt("127.0.0.1")
+    port: int = opt(DEFAULT_PORT, _port)
+    rate_hz: float = opt(0.0, doc="0: every frame")
+
+
+def build(section: ExampleConfig, ctx: SinkContext) -> list[Sink]:
+    if not section.enabled:
+        return []
+    sink = ExampleSink(section.host, section.port, rate_hz=section.rate_hz or None)
+    ctx.notes.append(f"example -> {sink.target}")
+    return [sink]
+
+
+ENTRY = SinkKind(build, ExampleConfig, doc="docs/architecture.md")
