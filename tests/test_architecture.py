@@ -182,3 +182,58 @@ def test_adding_a_sink_is_its_module_and_one_registry_entry(tmp_path, monkeypatc
     assert env.section("example").port == 9123
     assert "[sinks.example]" in to_toml(cfg)
 
+
+
+# What the ui and health may ask of the running service: its controls, and the status snapshot
+# (runtime/status.py) for everything they show.
+SERVICE_SURFACE = {"status", "observers", "stop", "recenter", "toggle_pause", "calibrate",
+                   "retry_calibration", "cancel_calibration", "retune", "call_soon"}
+
+
+def _service_attributes(path: Path) -> list[tuple[int, str]]:
+    """(line, attribute) for every ``service.X`` / ``self.service.X`` / ``session.service.X``."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if not isinstance(node, ast.Attribute):
+            continue
+        base = node.value
+        named = (isinstance(base, ast.Name) and base.id == "service") or (
+            isinstance(base, ast.Attribute) and base.attr == "service")
+        if named:
+            out.append((node.lineno, node.attr))
+    return out
+
+
+def test_the_ui_and_health_read_the_service_only_through_its_status():
+    """The terminal line, the tray, the dashboard and health show what the tick's frozen
+    snapshot says (Service.status()), and act through the service's controls; none reaches
+    into its stats, sinks, source or pipeline."""
+    files = [*sorted((PACKAGE / "ui").rglob("*.py")), PACKAGE / "runtime" / "health.py"]
+    found = {(f.relative_to(ROOT).as_posix(), line, attr) for f in files
+             for line, attr in _service_attributes(f)}
+    assert {attr for _f, _l, attr in found} >= {"status", "observers"}   # the check sees them
+    inside = sorted((f, line, attr) for f, line, attr in found if attr not in SERVICE_SURFACE)
+    assert not inside, "reaches into the service: " + ", ".join(
+        f"{f}:{line} service.{attr}" for f, line, attr in inside)
+
+
+def test_one_status_snapshot_per_tick_shared_by_its_readers():
+    from bridge.runtime.service import Service
+    from bridge.sources.sim import SimSource
+
+    svc = Service(SimSource("walk_forward", seconds=1.0, paced=False))
+    seen: list[list] = [[], []]
+    svc.observers.append(lambda status: seen[0].append(status()))
+    svc.observers.append(lambda status: seen[1].append(status()))
+    for _ in range(300):
+        svc.tick()
+    a, b = seen
+    assert len(a) == len(b) == 300
+    assert all(x is y for x, y in zip(a, b, strict=True))       # one object per tick ...
+    assert len({id(x) for x in a}) == len(a)                     # ... a new one each tick
+    assert a[-1].ready and a[-1].rig is not None and not a[0].ready
+    assert a[-1].frames == svc.status().frames == 300
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a[-1].frames = 0   # type: ignore[misc]

@@ -161,7 +161,7 @@ def test_a_saturated_channel_is_named_and_estimated(make_device):
         end = time.monotonic() + 1.5
         while time.monotonic() < end:
             svc.tick()
-        status = format_status(svc)
+        status = format_status(svc.status())
     finally:
         svc.close()
     assert src.channel_saturations[2] > 50
@@ -224,7 +224,7 @@ def test_a_dead_cell_degrades_the_estimate_instead_of_breaking_it(cell):
     assert onsets([getattr(r, foot) for r in dead]) >= 0.8 * steps_ok
     assert travel(dead[-1]) > 0.8 * travel(ok[-1])
     assert abs(dead[-1].heading_deg) < 15.0
-    assert "estimating L" in format_status(svc)
+    assert "estimating L" in format_status(svc.status())
     # without the device's flag (the held value taken at its word) the same walk goes wrong:
     # this is what the cell check is for
     naive, _ = walk("walk_forward", cell, flagged=False)

@@ -30,6 +30,7 @@ from bridge.sources import open_source
 if TYPE_CHECKING:
     from bridge.net.osc_receiver import OscReceiver
     from bridge.net.oscquery import Mdns, OscQueryAdvertiser, VRChatBrowser
+    from bridge.sinks.recorder import RecorderSink
 
 log = logging.getLogger(__name__)
 
@@ -60,6 +61,7 @@ class Session:
     receiver: OscReceiver | None = None
     advertiser: OscQueryAdvertiser | None = None
     dashboard: ServedPage | None = None   # once the ui served the dashboard
+    recorder: RecorderSink | None = None  # the recording asked for (record_to)
     notes: list[str] = field(default_factory=list)
     _closers: list[Callable[[], None]] = field(default_factory=list)
 
@@ -141,7 +143,6 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
     Order: the source, the network services (ports may be taken), the sinks, the service, and
     the recording file last, so a failed start never truncates an existing recording.
     """
-    from bridge.sinks.recorder import RecorderSink
 
     closers: list[Callable[[], None]] = []
     notes: list[str] = []
@@ -190,7 +191,10 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                           head_offset_m=tuple(cfg.body.head_offset_m),
                           allow_uncalibrated=allow_uncalibrated,
                           param_overrides=cfg.estimator.param_overrides())
+        rec = None
         if record_to:
+            from bridge.sinks.recorder import RecorderSink
+
             rec = RecorderSink(record_to, source_url=cfg.source.url, rate_hz=source.rate_hz,
                                raw=source.unit == "counts",
                                calibration=calibration.to_json_dict() if calibration else None)
@@ -198,7 +202,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             service.sinks.append(rec)
         if vrchat is not None:
             discovered.attach(service, vrchat)
-        return Session(service, vrchat, receiver, adv, notes=notes, _closers=closers)
+        return Session(service, vrchat, receiver, adv, recorder=rec, notes=notes,
+                       _closers=closers)
     except BaseException:
         while closers:
             try:

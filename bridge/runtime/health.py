@@ -1,20 +1,17 @@
-"""The service's health in one word and a few lines, for the tray (and later the dashboard).
+"""The service's health in one word and a few lines, for the tray and the dashboard.
 
-``assess`` runs in the tick thread (a Service observer) and returns an immutable Health, so the
-tray's thread only ever reads a finished snapshot, never the service's live counters.
+``assess`` reads one tick's status snapshot (runtime/status.py) and returns an immutable
+Health; it never sees the service itself.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 from bridge.core.i18n import N_, _
+from bridge.runtime.status import Status
 from bridge.sinks.base import HEALTH_ERROR, HEALTH_NO_RECEIVER
-
-if TYPE_CHECKING:
-    from bridge.runtime.service import Service
 
 STATE_RUNNING = "running"
 STATE_NO_DEVICE = "no device"
@@ -42,34 +39,32 @@ class Health:
             state=_(STATE_NAMES.get(self.state, self.state)), summary=self.summary)
 
 
-def assess(service: Service, now: float) -> Health:
-    src = service.source
-    last_frame_wall_s = service.stats.last_frame_wall_s
-    lines = [_device_line(service, now, last_frame_wall_s)]
-    stats = service.stats
+def assess(status: Status, now: float) -> Health:
+    """The state, the tooltip and the menu's lines, from one tick's snapshot."""
+    last_frame_wall_s = status.last_frame_wall_s
+    lines = [_device_line(status, now, last_frame_wall_s)]
     lines.append(_("Rate: {rate:.0f} Hz in, {dropped} dropped, {bad} bad frames").format(
-        rate=stats.rate_in_hz, dropped=src.dropped_frames, bad=src.bad_frames))
-    est = _estimate_line(service)
+        rate=status.rate_in_hz, dropped=status.dropped_frames, bad=status.bad_frames))
+    est = _estimate_line(status)
     if est:
         lines.append(est)
-    sinks = [s for s in service.sinks if s.is_output]
-    for s in sinks:
-        lines.append(s.name + ": " + (_("paused") if s.paused else s.state()))
-    if service.last_calibration:
-        lines.append(service.last_calibration)
+    for o in status.outputs:
+        lines.append(o.name + ": " + (_("paused") if o.paused else o.state))
+    if status.last_calibration:
+        lines.append(status.last_calibration)
 
     silent = last_frame_wall_s is None or now - last_frame_wall_s > NO_FRAMES_AFTER_S
-    health = {s.name: s.health() for s in sinks}
-    if service.calibrating is not None:
-        return Health(STATE_CALIBRATING, service.calibrating.line(),
-                      (service.calibrating.line(), *lines))
-    if service.needs_calibration:
+    health = {o.name: o.health for o in status.outputs}
+    if status.calibrating is not None:
+        return Health(STATE_CALIBRATING, status.calibrating.line(),
+                      (status.calibrating.line(), *lines))
+    if status.needs_calibration:
         return Health(STATE_ERROR, _("no calibration: choose Calibrate in this menu"),
                       (_("No calibration: choose Calibrate"), *lines))
-    if service.paused:
+    if status.paused:
         return Health(STATE_PAUSED, _("the avatar stands still"), tuple(lines))
-    if src.finished or not src.device_ok or silent:
-        why = src.state_reason or (_("ended") if src.finished else _("no frames"))
+    if status.finished or not status.device_ok or silent:
+        why = status.state_reason or (_("ended") if status.finished else _("no frames"))
         return Health(STATE_NO_DEVICE, _("no slippers ({why})").format(why=why), tuple(lines))
     broken = [n for n, h in health.items() if h == HEALTH_ERROR]
     if broken:
@@ -79,7 +74,7 @@ def assess(service: Service, now: float) -> Health:
     if missing:
         return Health(STATE_NO_RECEIVER, _("nobody receives {outputs}").format(
             outputs=", ".join(missing)), tuple(lines))
-    if not service.ready:
+    if not status.ready:
         return Health(STATE_RUNNING, _("stand still on both slippers (baseline)"),
                       tuple(lines))
     # the summary (the tooltip) holds no live figures: each change of it is an icon update,
@@ -87,24 +82,22 @@ def assess(service: Service, now: float) -> Health:
     return Health(STATE_RUNNING, _("tracking and walking"), tuple(lines))
 
 
-def _device_line(service: Service, now: float, last_frame_wall_s: float | None) -> str:
-    src = service.source
-    link = src.status()
-    if link:
-        return _("Device: {device} ({status})").format(device=src.describe(), status=link)
+def _device_line(status: Status, now: float, last_frame_wall_s: float | None) -> str:
+    if status.link:
+        return _("Device: {device} ({status})").format(device=status.device, status=status.link)
     if last_frame_wall_s is None or now - last_frame_wall_s > NO_FRAMES_AFTER_S:
-        return _("Device: {device} (no frames)").format(device=src.describe())
-    return _("Device: {device}").format(device=src.describe())
+        return _("Device: {device} (no frames)").format(device=status.device)
+    return _("Device: {device}").format(device=status.device)
 
 
-def _estimate_line(service: Service) -> str:
-    if not service.ready:
-        b = service.baseline
+def _estimate_line(status: Status) -> str:
+    if not status.ready:
+        b = status.baseline
         if b is None:
             return ""
         return _("Baseline: stand still {done:.1f}/{seconds:.1f} s").format(
             done=b.progress * b.seconds, seconds=b.seconds)
-    rig = service.stats.last_rig
+    rig = status.rig
     if rig is None:
         return ""
     travel = math.hypot(rig.travel.position[0], rig.travel.position[2])

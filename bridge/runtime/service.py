@@ -13,8 +13,11 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 from bridge.calibration.baseline import BASELINE_S, StandingBaseline
+from bridge.calibration.capture import PHASE_DONE
+from bridge.core import i18n
 from bridge.core.calibration import Calibration
 from bridge.core.errors import CalibrationError
 from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
@@ -26,6 +29,7 @@ from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.cell_health import CellHealth
 from bridge.runtime.live_calibration import LiveCalibration
 from bridge.runtime.pipeline import Pipeline
+from bridge.runtime.status import BaselineStatus, CalibrationRun, OutputStatus, Status
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import HEAD_ROOT_OFFSET_M
 from bridge.sinks.locomotion import LocomotionParams
@@ -40,6 +44,7 @@ RATE_WINDOW_S = 1.0
 CMD_STOP = "stop"
 CMD_PAUSE = "pause"
 CMD_RESUME = "resume"
+CMD_TOGGLE_PAUSE = "toggle pause"
 CMD_RECENTER = "recenter"
 RECENTER_COUNTDOWN_S = 3.0
 # A headset that appears (first pose, or back after this long) recentres at once: the slippers'
@@ -109,8 +114,12 @@ class Service:
         self.calibrating: LiveCalibration | None = None
         self.last_calibration = ""      # how the last live calibration ended, for the status
         self.last_calibration_ok = False    # ... and whether it ended with a calibration
-        # called at the end of every tick, in the tick thread (the tray's status snapshot)
-        self.observers: list[Callable[[Service], None]] = []
+        # called at the end of every tick, in the tick thread, with ``status``: the tray, the
+        # dashboard (each takes the snapshot when it wants one)
+        self.observers: list[Callable[[Callable[[], Status]], None]] = []
+        self._tick_no = 0
+        self._status: dict[str, Status] = {}     # this tick's snapshot, by language
+        self._status_tick = -1
         self.stats = ServiceStats()
         self._t_offset = 0.0                 # added to source time after a jump back
         self._t_last: float | None = None
@@ -168,7 +177,19 @@ class Service:
             log.info("retuned: %s mode", mode)
         self.call_soon(apply)
 
+    def toggle_pause(self) -> None:
+        """Pause the outputs if they run, else resume them (thread-safe: decided in the tick,
+        from the service's own state)."""
+        self.commands.put(CMD_TOGGLE_PAUSE)
+
     # -- live calibration (thread-safe) ---------------------------------------------------------
+    def calibrate(self, save_to: Path | None, countdown_s: float = 3.0,
+                  walk: bool = False) -> None:
+        """Start a guided calibration on this service's own source (the tray's and the
+        dashboard's Calibrate), saved to ``save_to`` (None: not saved, simulated slippers)."""
+        self.start_calibration(LiveCalibration(self.source, save_to, countdown_s=countdown_s,
+                                               walk=walk))
+
     def start_calibration(self, live: LiveCalibration) -> None:
         """Capture a calibration from the running frames; outputs pause until it ends."""
         def start() -> None:
@@ -245,23 +266,27 @@ class Service:
                     log.error("command %r failed: %s", cmd, e)
             elif cmd == CMD_STOP:
                 self._stop = True
-            elif cmd == CMD_PAUSE:
-                self.paused = True
-                for s in self.sinks:
-                    s.pause()
-            elif cmd == CMD_RESUME:
-                self.paused = False
-                if self.calibrating is None:     # a capture keeps them paused till it ends
-                    for s in self.sinks:
-                        s.resume()
+            elif cmd in (CMD_PAUSE, CMD_RESUME, CMD_TOGGLE_PAUSE):
+                self._set_paused(cmd == CMD_PAUSE or (cmd == CMD_TOGGLE_PAUSE
+                                                      and not self.paused))
             elif cmd == CMD_RECENTER:
                 self.recenter_at = self._clock() + RECENTER_COUNTDOWN_S
             else:
                 log.warning("unknown command %r ignored", cmd)
 
+    def _set_paused(self, paused: bool) -> None:
+        self.paused = paused
+        if paused:
+            for s in self.sinks:
+                s.pause()
+        elif self.calibrating is None:     # a capture keeps them paused till it ends
+            for s in self.sinks:
+                s.resume()
+
     # -- the tick -----------------------------------------------------------------------------
     def tick(self) -> bool:
         """Run one tick. Returns False when the service should stop."""
+        self._tick_no += 1
         self._drain_commands()
         if self._stop:
             return False
@@ -367,9 +392,58 @@ class Service:
     def _notify(self) -> None:
         for fn in self.observers:
             try:
-                fn(self)
+                fn(self.status)
             except Exception as e:   # an observer must never take the tick down
                 log.error("status observer failed: %s", e)
+
+    # -- the status snapshot --------------------------------------------------------------------
+    def status(self) -> Status:
+        """The state after the last tick (runtime/status.py), taken when first asked in a
+        tick, once per language. Call it in the tick thread (an observer, a sink) or after
+        the run; other threads read a snapshot an observer kept."""
+        if self._status_tick != self._tick_no:
+            self._status.clear()
+            self._status_tick = self._tick_no
+        lang = i18n.language()
+        snap = self._status.get(lang)
+        if snap is None:
+            snap = self._status[lang] = self._take_status()
+        return snap
+
+    def _take_status(self) -> Status:
+        src, stats, now = self.source, self.stats, self._clock()
+        b = self.baseline
+        cal = self.calibration
+        live = self.calibrating
+        run = None
+        if live is not None:
+            st = live.status
+            if st.phase != PHASE_DONE:   # said in this snapshot's language
+                st = dataclasses.replace(st, instruction=live.capture.instruction(st.step))
+            run = CalibrationRun(st, tuple(live.capture.steps), live.failed)
+        poses = []
+        for ps in self.pose_sources:
+            text = ps.status()
+            if text:
+                poses.append((ps.name, text))
+        return Status(
+            tick=self._tick_no, wall_s=now, device=src.describe(),
+            activity=src.current_activity, link=src.status(), state_reason=src.state_reason,
+            device_ok=src.device_ok, finished=src.finished, error=src.error,
+            dropped_frames=src.dropped_frames, bad_frames=src.bad_frames,
+            crc_errors=src.crc_errors, frames=stats.frames, rate_in_hz=stats.rate_in_hz,
+            last_frame_wall_s=stats.last_frame_wall_s, loads_kg=stats.last_loads,
+            rig=stats.last_rig, mode=self.mode, ready=self.ready,
+            needs_calibration=self.needs_calibration,
+            standing_kg=tuple(cal.standing_kg) if cal is not None else None,
+            baseline=BaselineStatus(b.progress, b.seconds, b.problem) if b is not None else None,
+            cells=self.pipeline.health.describe(), paused=self.paused,
+            recenter_in_s=(max(0.0, self.recenter_at - now) if self.recenter_at is not None
+                           else None),
+            calibrating=run, last_calibration=self.last_calibration,
+            last_calibration_ok=self.last_calibration_ok, poses=tuple(poses),
+            outputs=tuple(OutputStatus(s.name, s.state(), s.health(), s.paused, s.axes)
+                          for s in self.sinks if s.is_output))
 
     def recenter(self, countdown_s: float = RECENTER_COUNTDOWN_S) -> None:
         """Align the slippers' heading and origin with the headset after a countdown (the user

@@ -87,6 +87,16 @@ class Sink:
         self._out_times: deque[float] = deque()
 
     @property
+    def target(self) -> str:
+        """Where it sends, "host:port" ("" for a sink that sends nowhere)."""
+        return ""
+
+    @property
+    def held(self) -> int:
+        """Values replaced by the last valid one because they could not be sent (NaN)."""
+        return 0
+
+    @property
     def rate_out_hz(self) -> float:
         """Successful writes per second over the last second of wall time."""
         self._trim(self._clock())
@@ -139,7 +149,7 @@ class Sink:
             now = self._clock()
             if self.refused_t is None or now - self.refused_t > HEALTH_WINDOW_S:
                 log.info("%s: nothing listens on %s%s", self.name,
-                         getattr(self, "target", "its target"),
+                         self.target or "its target",
                          f" ({self.receiver_hint})" if self.receiver_hint else "")
             self.refused += 1
             self.refused_t = now
@@ -197,7 +207,7 @@ class Sink:
         """"nothing listens on HOST:PORT (hint)" while sends are refused, else ""."""
         if not self.refused_lately():
             return ""
-        target = getattr(self, "target", None) or _("its target")
+        target = self.target or _("its target")
         if self.receiver_hint:
             return _("nothing listens on {target} ({hint})").format(target=target,
                                                                      hint=_(self.receiver_hint))
@@ -205,7 +215,7 @@ class Sink:
 
     def counts_note(self) -> str:
         """", N errors, M held" for the status line (empty when all is well)."""
-        held = getattr(self, "held", 0)
+        held = self.held
         missing = self.no_receiver()
         return ((", " + _("{count} errors").format(count=self.errors) if self.errors else "")
                 + (", " + _("{count} held").format(count=held) if held else "")

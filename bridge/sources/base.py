@@ -75,6 +75,11 @@ class Source:
         return 0
 
     @property
+    def crc_errors(self) -> int:
+        """Frames the device sent that failed their checksum (a device with a wire format)."""
+        return 0
+
+    @property
     def device_ok(self) -> bool:
         """False while a device source has no working link (unplugged, silent)."""
         return not self.finished

@@ -297,6 +297,10 @@ class SlipperSerialSource(Source):
         return self.sample_clock.dropped + self.queue_drops
 
     @property
+    def crc_errors(self) -> int:
+        return self.decoder.stats.crc_errors
+
+    @property
     def device_ok(self) -> bool:
         return self.state == STATE_STREAMING
 

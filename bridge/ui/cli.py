@@ -438,7 +438,6 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
             only_record: bool = False) -> int:
     from bridge.net.udp import parse_host_port
     from bridge.runtime.app import build_session
-    from bridge.sinks.recorder import RecorderSink
     from bridge.ui.status_line import StatusLine, format_status, status_lines
 
     cfg = _config(args)
@@ -459,7 +458,7 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
     session = build_session(cfg, calibration=calibration, record_to=record_to,
                             vrchat_target=target, extra_sinks=[status], progress=_note)
     service = session.service
-    status.bind(service)
+    status.bind(service.status)
     # from here on a signal stops the service (its first tick sees it), which closes the
     # session: the axes go to 0 and the trackers off whenever it comes
     with _stop_on_signals(service.stop):
@@ -476,35 +475,34 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
         started = time.monotonic()
         session.run(seconds=args.seconds)
     elapsed = time.monotonic() - started
+    end = service.status()
     head = _("stopped after {seconds:.1f} s, {frames} frames").format(
-        seconds=elapsed, frames=service.stats.frames)
+        seconds=elapsed, frames=end.frames)
     if sys.stdout.isatty():
         # the panel's lines, folded to the terminal's width at word boundaries (a one-line
         # summary of 250 characters is a block the terminal wraps anywhere at 80-120 columns)
         import shutil
 
         width = max(40, shutil.get_terminal_size().columns - 1)
-        lines = status_lines(service)
+        lines = status_lines(end)
         print(head)
         for line in ["  " + lines[0].split(" | ", 1)[1], *lines[1:]]:
             print(fill_cells(line, width, subsequent_indent="      ", break_on_hyphens=False))
     else:
-        print(f"{head} | " + format_status(service).split(" | ", 1)[1])
-    recording_failed = False
-    for sink in service.sinks:
-        if isinstance(sink, RecorderSink) and sink.stopped:     # a write failed (a full disk)
-            recording_failed = True
-            print(warning_line(_("the recording {file} {why}; the rows before that are kept")
-                               .format(file=sink.path, why=sink.stopped)), file=sys.stderr)
-    if not service.ready:
-        b = service.baseline
+        print(f"{head} | " + format_status(end).split(" | ", 1)[1])
+    rec = session.recorder
+    recording_failed = rec is not None and bool(rec.stopped)    # a write failed (a full disk)
+    if rec is not None and rec.stopped:
+        print(warning_line(_("the recording {file} {why}; the rows before that are kept")
+                           .format(file=rec.path, why=rec.stopped)), file=sys.stderr)
+    if not end.ready:
+        b = end.baseline
         assert b is not None        # without a calibration the service takes a baseline
         text = _("no estimate was made: the standing baseline needs {seconds:g} s of standing "
                  "still on both slippers").format(seconds=b.seconds)
         print(warning_line(f"{text} ({b.problem})" if b.problem else text), file=sys.stderr)
-    err = service.source.error
-    if err is not None:
-        raise err
+    if end.error is not None:
+        raise end.error
     # the bridge ran on, but the recording asked for is incomplete: a script must notice
     return EXIT_RECORDING_STOPPED if recording_failed else 0
 
@@ -540,7 +538,7 @@ def cmd_tray(args: argparse.Namespace) -> int:
     target = parse_host_port(args.vrchat, vrchat.DEFAULT_SEND_PORT) if args.vrchat else None
     session = build_session(cfg, calibration=calibration, vrchat_target=target,
                             extra_sinks=[status], allow_uncalibrated=True)
-    status.bind(session.service)
+    status.bind(session.service.status)
     try:                            # till the tray runs (and closes it), a signal closes it here
         _start_dashboard(session, cfg, args, calibration_path=cal_path)
         for line in session.notes:  # no terminal to print them on: they go to the log file
@@ -558,7 +556,7 @@ def cmd_tray(args: argparse.Namespace) -> int:
     started = time.monotonic()
     rc = run_tray(app, seconds=args.seconds)
     print(_("stopped after {seconds:.1f} s, {frames} frames").format(
-        seconds=time.monotonic() - started, frames=session.service.stats.frames))
+        seconds=time.monotonic() - started, frames=session.service.status().frames))
     if app.service_error:
         print(_("slipper-bridge: error: {message}").format(message=app.service_error),
               file=sys.stderr)
@@ -616,7 +614,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
                     self._next = now + self.period_s
                     view.draw(_("What VRChat would receive (a mock VRChat on {address}):")
                               .format(address=f"127.0.0.1:{mock.port}")
-                              + f"\n{mock.table()}\n\n" + "\n".join(status_lines(service)))
+                              + f"\n{mock.table()}\n\n"
+                              + "\n".join(status_lines(service.status())))
 
             def state(self) -> str:
                 return ""
@@ -652,7 +651,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     width = max(40, shutil.get_terminal_size().columns - 1)
     print(_("demo: {seconds:.1f} s of {source}, {frames} frames").format(
-        seconds=time.monotonic() - started, source=args.source, frames=service.stats.frames))
+        seconds=time.monotonic() - started, source=args.source,
+        frames=service.status().frames))
     print(fill_cells(mock.summary(), width, initial_indent="  ", subsequent_indent="    "))
     for axis in ("/input/Vertical", "/input/Horizontal", "/input/LookHorizontal"):
         vals = [v[0] for v in mock.values(axis)]

@@ -9,43 +9,38 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, TextIO
+from typing import TextIO
 
 from bridge.core.i18n import _
+from bridge.runtime.status import Status
 from bridge.sinks.base import Sink, Tick
 from bridge.ui.liveview import LiveBlock
-
-if TYPE_CHECKING:
-    from bridge.runtime.service import Service
 
 STATUS_PERIOD_S = 0.2
 
 
-def format_status(service: Service) -> str:
+def format_status(status: Status) -> str:
     """One line: source, rate in, contacts, heading, waist, travel, bad frames, sinks."""
-    return " | ".join(_parts(service, flat=True))
+    return " | ".join(_parts(status, flat=True))
 
 
-def status_lines(service: Service) -> list[str]:
+def status_lines(status: Status) -> list[str]:
     """The live panel: the estimate's line, then one line per pose source and output."""
-    return _parts(service, flat=False)
+    return _parts(status, flat=False)
 
 
-def _parts(service: Service, flat: bool) -> list[str]:
-    src = service.source
-    parts = [src.describe()]
-    if src.current_activity:
-        parts[0] += f" [{src.current_activity}]"
-    parts.append(_("in {rate:5.1f} Hz").format(rate=service.stats.rate_in_hz))
-    link = src.status()
-    if link:
-        parts.append(link)
-    cells = service.cell_health.describe()
-    if cells:
-        parts.append(cells)
-    rig = service.stats.last_rig
-    if not service.ready:
-        b = service.baseline
+def _parts(status: Status, flat: bool) -> list[str]:
+    parts = [status.device]
+    if status.activity:
+        parts[0] += f" [{status.activity}]"
+    parts.append(_("in {rate:5.1f} Hz").format(rate=status.rate_in_hz))
+    if status.link:
+        parts.append(status.link)
+    if status.cells:
+        parts.append(status.cells)
+    rig = status.rig
+    if not status.ready:
+        b = status.baseline
         if b is not None and b.problem and b.progress == 0.0:
             parts.append(_("waiting: stand on both slippers"))
         elif b is not None:
@@ -60,26 +55,24 @@ def _parts(service: Service, flat: bool) -> list[str]:
         parts.append(_("heading {heading:+7.1f} deg").format(heading=rig.heading_deg))
         parts.append(_("waist x{x:+6.2f} z{z:+6.2f} m").format(x=w[0], z=w[2]))
         parts.append(_("travel {travel:5.2f} m").format(travel=travel))
-    parts.append(_("bad {count}").format(count=src.bad_frames))
+    parts.append(_("bad {count}").format(count=status.bad_frames))
     more = []
-    if service.recenter_at is not None:
-        left = max(0.0, service.recenter_at - service._clock())
-        more.append(_("recentre in {seconds:.0f} s: look straight ahead").format(seconds=left))
-    for ps in service.pose_sources:
-        st = ps.status()
-        if st:
-            more.append(f"{ps.name}: {st}")
-    for s in service.sinks:
-        state = s.state() if s.is_output else ""
-        if state:
-            more.append(f"{s.name}: {state}")
+    if status.recenter_in_s is not None:
+        more.append(_("recentre in {seconds:.0f} s: look straight ahead").format(
+            seconds=status.recenter_in_s))
+    for name, text in status.poses:
+        more.append(f"{name}: {text}")
+    for o in status.outputs:
+        if o.state:
+            more.append(f"{o.name}: {o.state}")
     if flat:
         return parts + more
     return [" | ".join(parts)] + ["  " + m for m in more]
 
 
 class StatusLine(Sink):
-    """Rewrites one terminal line a few times a second. Bind it to the service before running."""
+    """Rewrites one terminal line a few times a second. ``bind`` it to the service's
+    ``status`` before running."""
 
     name = "status"
     is_output = False
@@ -91,11 +84,12 @@ class StatusLine(Sink):
         self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
         self._clock = clock
         self._next = 0.0
-        self._service: Service | None = None
+        self._status: Callable[[], Status] | None = None
         self._view = LiveBlock(self.stream, force=force) if self.enabled else None
 
-    def bind(self, service: Service) -> None:
-        self._service = service
+    def bind(self, status: Callable[[], Status]) -> None:
+        """Read the status from ``status`` (``Service.status``)."""
+        self._status = status
 
     def _idle(self) -> None:
         self._redraw()       # a stalled device must show as such, not freeze the old line
@@ -104,7 +98,7 @@ class StatusLine(Sink):
         self._redraw()
 
     def _redraw(self) -> None:
-        if not self.enabled or self._service is None:
+        if not self.enabled or self._status is None:
             return
         now = self._clock()
         if now < self._next:
@@ -112,7 +106,7 @@ class StatusLine(Sink):
         self._next = now + STATUS_PERIOD_S
         if self._view is None:
             self._view = LiveBlock(self.stream, force=True)
-        self._view.draw("\n".join(status_lines(self._service)))
+        self._view.draw("\n".join(status_lines(self._status())))
 
     def close(self) -> None:
         if self._view is not None:

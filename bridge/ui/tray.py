@@ -23,7 +23,8 @@ from typing import TYPE_CHECKING, Any
 from bridge.core.errors import BridgeError, ConfigError
 from bridge.core.i18n import N_, _
 from bridge.runtime.health import STATE_ERROR, STATE_NO_DEVICE, Health, assess
-from bridge.runtime.service import CMD_PAUSE, CMD_RESUME, RECENTER_COUNTDOWN_S
+from bridge.runtime.service import RECENTER_COUNTDOWN_S
+from bridge.runtime.status import Status
 
 if TYPE_CHECKING:
     from bridge.runtime.app import Session
@@ -85,18 +86,21 @@ class TrayApp:
         self.quit_asked = False
         self.has_menu = True                   # False: the backend only runs the default entry
         self.service_error: str | None = None
+        self.status: Status | None = None      # the last tick's, kept by _observe
         self._next_snapshot = 0.0
         self._thread: threading.Thread | None = None
         self.service.observers.append(self._observe)
 
     # -- status -------------------------------------------------------------------------------
-    def _observe(self, service: Any) -> None:
-        """In the tick thread: refresh the snapshot a few times a second."""
+    def _observe(self, status: Callable[[], Status]) -> None:
+        """In the tick thread: keep the tick's status a few times a second."""
         now = self._clock()
         if now < self._next_snapshot:
             return
         self._next_snapshot = now + SNAPSHOT_PERIOD_S
-        h = assess(service, now)
+        st = status()
+        h = assess(st, now)
+        self.status = st
         if h != self.health:
             self.health = h
             self.changed.set()
@@ -119,11 +123,12 @@ class TrayApp:
         if self.notice:
             out.append(MenuEntry(self.notice))
         out.append(SEPARATOR)
-        live = self.service.calibrating
+        st = self.status
+        live = st.calibrating if st is not None else None
         if live is None:
             # the click action only where there is no menu (xorg): on Windows a left click on
             # the icon, to look at it, must not stop the avatar
-            out.append(MenuEntry(_("Resume") if self.service.paused else _("Pause"),
+            out.append(MenuEntry(_("Resume") if st is not None and st.paused else _("Pause"),
                                  self.toggle_pause, default=not self.has_menu))
         out.append(MenuEntry(_("Recentre (look straight ahead)"), self.recenter))
         if live is None:
@@ -141,16 +146,13 @@ class TrayApp:
 
     # -- actions (any thread) -----------------------------------------------------------------
     def toggle_pause(self) -> None:
-        self.service.commands.put(CMD_RESUME if self.service.paused else CMD_PAUSE)
+        self.service.toggle_pause()
 
     def recenter(self) -> None:
         self.service.recenter(self.recenter_countdown_s)
 
     def calibrate(self) -> None:
-        from bridge.runtime.live_calibration import LiveCalibration
-
-        self.service.start_calibration(LiveCalibration(
-            self.service.source, self.calibration_path, countdown_s=self.countdown_s))
+        self.service.calibrate(self.calibration_path, countdown_s=self.countdown_s)
 
     def retry_calibration(self) -> None:
         self.service.retry_calibration()
@@ -207,8 +209,9 @@ class TrayApp:
     def structure(self) -> tuple:
         """What changes the menu's entries (not its status lines, which change all the time:
         rebuilding a win32 menu while it is open closes it)."""
-        live = self.service.calibrating
-        return (self.current_health().state, self.notice, self.service.paused,
+        st = self.status
+        live = st.calibrating if st is not None else None
+        return (self.current_health().state, self.notice, st is not None and st.paused,
                 None if live is None else live.failed)
 
     # -- the service thread -------------------------------------------------------------------
@@ -230,7 +233,7 @@ class TrayApp:
             self.service_error = str(e) or type(e).__name__
             log.exception("the bridge stopped")
         finally:
-            err = self.service.source.error
+            err = self.service.status().error     # the run has ended: no tick runs
             if err is not None and self.service_error is None:
                 self.service_error = str(err)
             self.changed.set()

@@ -1,9 +1,9 @@
 """What the dashboard shows, as one JSON snapshot per published tick.
 
-``DashboardFeed`` is a Service observer: it runs in the tick thread, reads the service's live
-state there, and publishes an immutable snapshot (already encoded) at most ``rate_hz`` times a
-second. The HTTP threads only ever read finished snapshots, and wait for the next one on a
-condition, so a slow browser never slows the tick.
+``DashboardFeed`` is a Service observer: it runs in the tick thread, reads the tick's status
+snapshot there (runtime/status.py), and publishes it as JSON (already encoded) at most
+``rate_hz`` times a second. The HTTP threads only ever read finished snapshots, and wait for
+the next one on a condition, so a slow browser never slows the tick.
 
 A snapshot's words (the state, the health lines, the outputs' states, the calibration's
 instructions) are in the language of the page that reads it: one snapshot per language that
@@ -18,13 +18,12 @@ import math
 import threading
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
-from bridge.calibration.capture import PHASE_DONE
 from bridge.core import i18n
 from bridge.estimator.stance import centre_of_pressure
 from bridge.runtime.health import NO_FRAMES_AFTER_S, assess
+from bridge.runtime.status import Status
 
 if TYPE_CHECKING:
     from bridge.runtime.service import Service
@@ -55,7 +54,7 @@ class DashboardFeed:
         service.observers.append(self.observe)
 
     # -- tick thread ------------------------------------------------------------------------------
-    def observe(self, service: Service) -> None:
+    def observe(self, status: Callable[[], Status]) -> None:
         now = self._clock()
         if now < self._next or not self.wanted():
             return
@@ -66,7 +65,7 @@ class DashboardFeed:
         for lang in sorted(set(self.languages())):
             # the user's own language needs no switching (``_`` then costs what it did)
             with (contextlib.nullcontext() if lang == i18n.language() else i18n.speaking(lang)):
-                data[lang] = json.dumps(snapshot(service, now), separators=(",", ":")).encode()
+                data[lang] = json.dumps(snapshot(status(), now), separators=(",", ":")).encode()
         with self._cond:
             self._seq += 1
             self._data = data
@@ -114,30 +113,28 @@ class DashboardFeed:
             self.service.observers.remove(self.observe)
 
 
-def snapshot(service: Service, now: float) -> dict[str, Any]:
-    """Everything the page draws, from the service's state at the end of a tick."""
-    src = service.source
-    health = assess(service, now)
-    last = service.stats.last_frame_wall_s
+def snapshot(status: Status, now: float) -> dict[str, Any]:
+    """Everything the page draws, from one tick's status."""
+    health = assess(status, now)
+    last = status.last_frame_wall_s
     # a device gone quiet shows no loads, rather than its last ones as if they were live
     silent = last is None or now - last > NO_FRAMES_AFTER_S
-    loads = None if silent else service.stats.last_loads
-    cal = service.calibration
+    loads = None if silent else status.loads_kg
+    standing = status.standing_kg
     out: dict[str, Any] = {
         "t": _r(now, 3),
         "state": health.state, "summary": health.summary, "lines": list(health.lines),
-        "mode": service.mode, "paused": service.paused,
-        "device": {"name": src.describe(), "rate_hz": _r(service.stats.rate_in_hz, 1),
-                   "frames": service.stats.frames, "dropped": src.dropped_frames,
-                   "bad": src.bad_frames, "crc": _crc_errors(src),
-                   "status": src.status()},
+        "mode": status.mode, "paused": status.paused,
+        "device": {"name": status.device, "rate_hz": _r(status.rate_in_hz, 1),
+                   "frames": status.frames, "dropped": status.dropped_frames,
+                   "bad": status.bad_frames, "crc": status.crc_errors,
+                   "status": status.link},
         "loads": [_r(v, 3) for v in loads] if loads is not None else None,
-        "standing": [_r(v, 3) for v in cal.standing_kg] if cal is not None else None,
+        "standing": [_r(v, 3) for v in standing] if standing is not None else None,
         "cop": None, "rig": None, "axes": None,
-        "sinks": [{"name": s.name, "state": "paused" if s.paused else s.state(),
-                   "health": s.health()}
-                  for s in service.sinks if s.is_output],
-        "calibration": _calibration(service),
+        "sinks": [{"name": o.name, "state": "paused" if o.paused else o.state,
+                   "health": o.health} for o in status.outputs],
+        "calibration": _calibration(status),
     }
     if loads is not None:
         cop = []
@@ -145,7 +142,7 @@ def snapshot(service: Service, now: float) -> dict[str, Any]:
             c = centre_of_pressure(cells)
             cop.append(None if c is None or sum(cells) < 1.0 else [_r(c[0]), _r(c[1])])
         out["cop"] = {"r": cop[0], "l": cop[1]}
-    rig = service.stats.last_rig
+    rig = status.rig
     if rig is not None:
         def pose(p: Any, yaw: float) -> list[float | None]:
             x, y, z = p.position
@@ -161,34 +158,23 @@ def snapshot(service: Service, now: float) -> dict[str, Any]:
             "travel": [_r(rig.travel.position[0]), _r(rig.travel.position[2])],
             "cog": [_r(v) for v in rig.cog_all],
         }
-    for s in service.sinks:
-        axes = s.axes
-        if axes is not None:
-            out["axes"] = {"vertical": _r(axes.vertical), "horizontal": _r(axes.horizontal),
-                           "look_horizontal": _r(axes.look_horizontal), "sink": s.name}
-            break
+    walking = status.axes()
+    if walking is not None:
+        name, axes = walking
+        out["axes"] = {"vertical": _r(axes.vertical), "horizontal": _r(axes.horizontal),
+                       "look_horizontal": _r(axes.look_horizontal), "sink": name}
     return out
 
 
-def _crc_errors(src: Any) -> int:
-    decoder = getattr(src, "decoder", None)
-    stats = getattr(decoder, "stats", None)
-    return int(getattr(stats, "crc_errors", 0) or 0)
-
-
-def _calibration(service: Service) -> dict[str, Any]:
-    live = service.calibrating
-    if live is None:
-        return {"active": False, "last": service.last_calibration,
-                "complete": service.last_calibration_ok, "needed": service.needs_calibration}
-    st = live.status
-    if st.phase != PHASE_DONE:
-        # said again here, in the language this snapshot speaks (the status was made in the
-        # bridge's own)
-        st = replace(st, instruction=live.capture.instruction(st.step))
-    return {"active": True, "steps": list(live.capture.steps), "step": st.step,
+def _calibration(status: Status) -> dict[str, Any]:
+    run = status.calibrating
+    if run is None:
+        return {"active": False, "last": status.last_calibration,
+                "complete": status.last_calibration_ok, "needed": status.needs_calibration}
+    st = run.status
+    return {"active": True, "steps": list(run.steps), "step": st.step,
             "index": st.step_index, "count": st.step_count,
             "phase": st.phase, "instruction": st.instruction,
             "seconds_left": _r(st.seconds_left, 2), "progress": _r(st.progress, 3),
-            "message": st.message, "line": st.line(), "failed": live.failed,
-            "last": service.last_calibration, "needed": service.needs_calibration}
+            "message": st.message, "line": st.line(), "failed": run.failed,
+            "last": status.last_calibration, "needed": status.needs_calibration}

@@ -177,11 +177,7 @@ class Dashboard:
 
     # -- actions ----------------------------------------------------------------------------------
     def start_calibration(self, walk: bool) -> None:
-        from bridge.runtime.live_calibration import LiveCalibration
-
-        self.service.start_calibration(LiveCalibration(
-            self.service.source, self.calibration_path, countdown_s=self.countdown_s,
-            walk=walk))
+        self.service.calibrate(self.calibration_path, countdown_s=self.countdown_s, walk=walk)
 
 
 def _read_asset(name: str) -> bytes:

@@ -1,0 +1,96 @@
+"""The bridge's state after a tick, as one frozen snapshot: what the terminal's status line,
+the tray, health and the dashboard read.
+
+The service takes it (``Service.status()``) at most once per tick and language, when a reader
+first asks in that tick, so a tick that nobody reads costs nothing, and every reader of the
+same tick shares it. Its words (the outputs' states, the calibration's instruction) are in the
+language current when it was taken: the dashboard asks once per language its pages speak.
+A snapshot holds values and finished texts only, never a live part of the service, so a
+reader in another thread (the tray's menu, the dashboard's HTTP threads) sees one consistent
+tick, and no reader needs to know how the service is built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from bridge.calibration.capture import CaptureStatus
+from bridge.core.frames import RigFrame
+from bridge.sinks.locomotion import Axes
+
+
+@dataclass(frozen=True)
+class OutputStatus:
+    """One output (the sinks that are one: ``Sink.is_output``)."""
+
+    name: str
+    state: str                 # a few words: "1234 out, 2 errors"
+    health: str                # sinks.base.HEALTH_*
+    paused: bool
+    axes: Axes | None = None   # the /input axes it sent last (an output that walks the avatar)
+
+
+@dataclass(frozen=True)
+class BaselineStatus:
+    """The standing baseline while it is being taken."""
+
+    progress: float            # 0..1 of its window
+    seconds: float             # the window
+    problem: str | None        # why a window was dropped ("stand still"), or None
+
+
+@dataclass(frozen=True)
+class CalibrationRun:
+    """A guided calibration running live (the tray's and the dashboard's Calibrate)."""
+
+    status: CaptureStatus      # its instruction in the snapshot's language
+    steps: tuple[str, ...]
+    failed: bool
+
+    def line(self) -> str:
+        return self.status.line()
+
+
+@dataclass(frozen=True)
+class Status:
+    tick: int                          # the service's tick count when taken
+    wall_s: float                      # the service's clock when taken
+    # the source
+    device: str                        # Source.describe()
+    activity: str | None               # what a simulated user is doing
+    link: str                          # the device link's state in a few words ("" if none)
+    state_reason: str                  # why the link is in that state ("unplugged")
+    device_ok: bool
+    finished: bool
+    error: Exception | None            # why a finite source ended early
+    dropped_frames: int
+    bad_frames: int
+    crc_errors: int
+    # the ticks
+    frames: int
+    rate_in_hz: float
+    last_frame_wall_s: float | None
+    loads_kg: tuple[float, ...] | None     # the last frame's
+    rig: RigFrame | None                   # the last estimate
+    # the estimate
+    mode: str
+    ready: bool                        # an estimator runs
+    needs_calibration: bool            # raw codes and no tare: Calibrate first
+    standing_kg: tuple[float, ...] | None
+    baseline: BaselineStatus | None    # while it is being taken
+    cells: str                         # which cells are estimated from the others ("" if none)
+    paused: bool
+    recenter_in_s: float | None        # a recentre counting down
+    calibrating: CalibrationRun | None
+    last_calibration: str              # how the last live calibration ended
+    last_calibration_ok: bool
+    # the other parts
+    poses: tuple[tuple[str, str], ...]     # (pose source, its state) for those with one
+    outputs: tuple[OutputStatus, ...]
+
+    def axes(self) -> tuple[str, Axes] | None:
+        """The first output's /input axes, and its name (None: no output walks the avatar)."""
+        for o in self.outputs:
+            if o.axes is not None:
+                return o.name, o.axes
+        return None
