@@ -15,7 +15,7 @@ import time
 import pytest
 
 from bridge.protocols.csv_formats import INPUT_COLUMNS, OUTPUT_COLUMNS
-from tests.helpers import free_udp_port, wait_for
+from tests.helpers import free_udp_port, sim_frame_count, wait_for
 
 BRIDGE = [sys.executable, "-m", "bridge"]
 QUIET = ["--no-vrchat", "--no-oscquery"]     # runs that test something else than the outputs
@@ -37,19 +37,20 @@ def test_record_then_replay(tmp_path):
     rec = tmp_path / "walk.csv"
     r = run("record", "--source", "sim://walk_forward?seconds=5&paced=0", *QUIET, str(rec))
     assert r.returncode == 0, r.stderr
+    n = sim_frame_count("walk_forward", 5)
     rows = list(csv.reader(rec.open()))
-    assert tuple(rows[0][:9]) == INPUT_COLUMNS and len(rows) == 1 + 750
+    assert tuple(rows[0][:9]) == INPUT_COLUMNS and len(rows) == 1 + n
     meta = json.loads((tmp_path / "walk.csv.meta.json").read_text())
-    assert meta["complete"] and meta["frames"] == 750 and meta["calibration"]["standing_kg"]
+    assert meta["complete"] and meta["frames"] == n and meta["calibration"]["standing_kg"]
 
     out = tmp_path / "est.csv"
     r = run("replay", str(rec), "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert "750 rows" in r.stdout and "frames/s" in r.stdout
+    assert f"{n} rows" in r.stdout and "frames/s" in r.stdout
     assert "calibration: walk.csv.meta.json" in r.stdout   # the live run's baseline is reused
     est = list(csv.DictReader(out.open()))
     assert tuple(next(csv.reader(out.open()))[:16]) == OUTPUT_COLUMNS
-    assert len(est) == 750
+    assert len(est) == n
     assert float(est[-1]["waist_z"]) > 1.5 > float(est[0]["waist_z"])
     assert {e["contact_r"] for e in est} == {"0", "1"}
 

@@ -189,37 +189,41 @@ def test_a_disk_that_fills_mid_recording_stops_the_recording_not_the_bridge(tmp_
     disk fills). The recording stops with one logged, counted error naming the file; the
     service goes on ticking and VRChat goes on receiving; the rows written are whole and
     replay, and the sidecar says how many there are and why it stopped."""
+    from tests.helpers import baseline_ticks
+
     rec_path = tmp_path / "walk.csv"
+    before_full, after_full = 300, 200         # frames recorded, then ticks with the disk full
+    assert baseline_ticks() < before_full      # the estimate runs before the disk fills
     with MockVRChat("127.0.0.1", 0) as mock:
         rec = RecorderSink(rec_path, source_url="sim://walk_forward")
         vrchat = VRChatSink("127.0.0.1", mock.port)
         svc = Service(SimSource("walk_forward", paced=False), [vrchat, rec])
         try:
-            while rec.written < 300:
+            while rec.written < before_full:
                 assert svc.tick()
-            assert svc.ready, "the baseline (200 frames) should be taken by now"
+            assert svc.ready, f"the baseline ({baseline_ticks()} frames) should be taken by now"
             full = os.open("/dev/full", os.O_WRONLY)
             os.dup2(full, rec._f.fileno())
             os.close(full)
             time.sleep(0.3)          # let what was sent land: how much is in flight is unknown
             received = mock.packets
             with caplog.at_level(logging.ERROR):
-                for _ in range(200):
+                for _ in range(after_full):
                     assert svc.tick()
-            assert svc.stats.frames == 500 and vrchat.errors == 0
+            assert svc.stats.frames == before_full + after_full and vrchat.errors == 0
             wait_for(lambda: mock.packets >= received + 100, 10, "VRChat to go on receiving")
         finally:
             svc.close()
-    assert rec.written == 300 and rec.errors == 1 and rec.stopped
+    assert rec.written == before_full and rec.errors == 1 and rec.stopped
     errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
     assert len(errors) == 1, errors
     assert str(rec_path) in errors[0] and "No space left on device" in errors[0]
-    assert "recording stopped after 300 frames" in errors[0]
+    assert f"recording stopped after {before_full} frames" in errors[0]
     assert "No space left on device" in rec.state()
     rows = list(read_load_csv(rec_path))
-    assert len(rows) == 300
+    assert len(rows) == before_full
     meta = json.loads(meta_path(rec_path).read_text())
-    assert meta["frames"] == 300 and meta["complete"] is False
+    assert meta["frames"] == before_full and meta["complete"] is False
     assert meta["stopped"] == "No space left on device" and meta["calibration"]
 
 

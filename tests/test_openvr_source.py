@@ -139,7 +139,9 @@ def test_the_service_keeps_running_without_steamvr(vr):
     svc = Service(SimSource("walk_forward", seconds=3, paced=False), [sink],
                   pose_sources=[OpenVRPoses(fake_openvr)])
     svc.run()
-    assert sink.written == 550 and svc.stats.last_rig is not None
+    from tests.helpers import sim_frame_count
+
+    assert sink.written == sim_frame_count("walk_forward", 3) and svc.stats.last_rig is not None
     assert svc.stats.last_rig.measured.head is None
 
 

@@ -70,18 +70,23 @@ def test_no_baseline_until_someone_stands_on_the_slippers():
 
 
 def test_bad_frames_are_counted_and_skipped():
+    n = 300
+    nan_at = {i for i in range(n) if i % 50 == 7}       # a NaN cell
+    short_at = {i for i in range(n) if i % 60 == 9}     # five values instead of eight
+
     def frames():
-        for i in range(300):
+        for i in range(n):
             v = [8.75] * 8
-            if i % 50 == 7:
+            if i in nan_at:
                 v[2] = math.nan
-            yield LoadFrame(i * 0.01, tuple(v if i % 60 != 9 else v[:5]), seq=i)
+            yield LoadFrame(i * 0.01, tuple(v if i not in short_at else v[:5]), seq=i)
 
     src = IteratorSource("test://", frames(), paced=False)
     sink = Collect()
     Service(src, [sink]).run()
-    assert src.bad_frames == 6 + 5
-    assert len(sink.ticks) == 300 - 11
+    bad = len(nan_at | short_at)
+    assert bad == 11 and src.bad_frames == bad
+    assert len(sink.ticks) == n - bad
 
 
 def test_sink_rate_limit_follows_source_time():

@@ -23,6 +23,7 @@ from bridge.runtime.service import CMD_PAUSE, Service
 from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources.base import IteratorSource
 from bridge.sources.sim import SimSource
+from tests.helpers import baseline_ticks, sim_frame_count
 
 AXES = ("/input/Vertical", "/input/Horizontal", "/input/LookHorizontal")
 TRACKER_ADDRESSES = {f"/tracking/trackers/{i}/{p}" for i in (1, 2, 3)
@@ -86,7 +87,7 @@ def test_every_message_is_valid_vrchat_osc(walk):
     for addr in AXES:
         assert mock.stats[addr].typetag == "f"
     # one bundle per tick once the estimate runs (the first 2 s take the baseline)
-    ticks_with_rig = svc.stats.frames - 200
+    ticks_with_rig = svc.stats.frames - baseline_ticks()
     assert mock.bundles == mock.packets
     assert ticks_with_rig - 2 <= mock.bundles - 3 <= ticks_with_rig   # + 3 final zero bundles
 
@@ -198,7 +199,7 @@ def test_a_receiver_that_is_down_never_stops_the_service():
     sink = VRChatSink("127.0.0.1", port)
     svc = Service(SimSource("walk_forward", seconds=2.0, paced=False), [sink])
     svc.run()
-    assert svc.stats.frames == 450               # every frame went through the tick
+    assert svc.stats.frames == sim_frame_count("walk_forward", 2.0)   # every frame ticked
     # issue 18: no receiver is not an error; the status says where nothing listens, and why
     assert sink.refused > 10 and sink.errors == 0
     assert sink.written > 0                      # the sends in between still went out
@@ -284,7 +285,8 @@ def test_with_a_headset_the_head_is_its_pose_every_tick_and_the_yaw_only_at_star
         est = create_estimator(Calibration.from_standing([8.75] * 8))
         hmd = Pose((0.2, 1.62, 0.1), yaw_quat(30.0))
         frame = LoadFrame(0.0, (8.75,) * 8)
-        for i in range(1100):                 # 11 s
+        ticks = 1100                          # 11 s
+        for i in range(ticks):
             clock[0] = i * 0.01
             rig = est.step([8.75] * 8, i * 0.01, TrackedPoses(head=hmd))
             sink.write(Tick(i * 0.01, frame, frame.values, rig))
@@ -295,7 +297,7 @@ def test_with_a_headset_the_head_is_its_pose_every_tick_and_the_yaw_only_at_star
         # the head turns would lock in the pose's latency (SlimeVR sends it on reset only)
         assert len(rots) == 3
         assert rots[0] == pytest.approx((0.0, 30.0, 0.0), abs=1e-4)
-        assert mock.stats["/tracking/trackers/head/position"].count == 1100
+        assert mock.stats["/tracking/trackers/head/position"].count == ticks
         # the head-bone root: 10 cm below and 8 cm behind the headset, in its own frame
         off = quat_rotate(yaw_quat(30.0), (0.0, -0.10, -0.08))
         want = (0.2 + off[0], 1.62 + off[1], 0.1 + off[2])
