@@ -272,3 +272,24 @@ def test_a_sink_nobody_watches_keeps_its_memory_bounded():
     assert sink.written == 20000
     assert len(sink._out_times) <= RATE_WINDOW_S / 0.01 + 1
     assert sink.rate_out_hz == pytest.approx(100.0, abs=1.0)
+
+
+def test_a_tick_computes_each_body_form_once_and_keeps_them_apart():
+    """Tick.body, trackers and room_trackers are computed once per tick and shared by the
+    sinks; a foot tracker height of 0.0 or 1.0 m (0.0 == False, 1.0 == True as keys) is never
+    taken for another form."""
+    from bridge.sinks.common import BodyPoses
+
+    est = create_estimator(Calibration.from_standing([8.75] * 8))
+    rig = est.step([8.75] * 8, 0.0)
+    frame = LoadFrame(0.0, (8.75,) * 8)
+    tick = Tick(0.0, frame, frame.values, rig, anchor=Pose((1.0, 0.0, 2.0)))
+    low, high = tick.trackers(0.0), tick.room_trackers(1.0)
+    assert isinstance(tick.body, BodyPoses) and isinstance(tick.travelled_body, BodyPoses)
+    assert tick.trackers(0.0) is low and tick.room_trackers(1.0) is high     # computed once
+    assert low is not None and high is not None
+    assert low["left_foot"].position[1] == pytest.approx(tick.body.left_foot.position[1])
+    assert high["left_foot"].position[1] == pytest.approx(low["left_foot"].position[1] + 1.0)
+    assert high["hip"].position[0] == pytest.approx(low["hip"].position[0] + 1.0)  # the anchor
+    none = Tick(0.0, frame, frame.values, None)
+    assert none.body is None and none.trackers(0.08) is None and none.room_trackers(0.08) is None

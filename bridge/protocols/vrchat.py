@@ -73,6 +73,8 @@ class TrackerEncoder:
 
     def __init__(self) -> None:
         self._addr: dict[str, bytes] = {}
+        # (tracker, part) -> its encoded address: the string is not even formatted per message
+        self._tracker: dict[tuple[int | str, str], bytes] = {}
 
     def _a(self, address: str) -> bytes:
         b = self._addr.get(address)
@@ -80,11 +82,17 @@ class TrackerEncoder:
             b = self._addr[address] = osc_string(address)
         return b
 
+    def _t(self, tracker: int | str, part: str) -> bytes:
+        b = self._tracker.get((tracker, part))
+        if b is None:
+            b = self._tracker[(tracker, part)] = self._a(tracker_address(tracker, part))
+        return b
+
     def pose_messages(self, tracker: int | str, pose: Pose,
                       with_rotation: bool = True) -> list[bytes]:
-        out = [encode_floats(self._a(tracker_address(tracker, "position")), pose.position)]
+        out = [encode_floats(self._t(tracker, "position"), pose.position)]
         if with_rotation:
-            out.append(encode_floats(self._a(tracker_address(tracker, "rotation")),
+            out.append(encode_floats(self._t(tracker, "rotation"),
                                      quat_to_unity_euler(pose.rotation)))
         return out
 

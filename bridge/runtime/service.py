@@ -366,7 +366,7 @@ class Service:
         """One pipeline step. A failure is a bug, but it must not stop the bridge beside a
         running game: it is logged with its traceback (throttled), counted, and the estimator
         starts afresh from the calibration; the sinks hold their last poses meanwhile."""
-        was_ready = self.pipeline.ready
+        was_ready = self.pipeline.estimator is not None
         try:
             rigs = self.pipeline.step(loads, t_s, status, poses)
         except Exception as e:
@@ -376,7 +376,7 @@ class Service:
                           type(e).__name__, self.stats.estimator_errors)
             self.pipeline.restart()
             rigs = ()
-        if not was_ready and self.pipeline.ready:
+        if not was_ready and self.pipeline.estimator is not None:
             # the standing baseline was taken: the pipeline estimated the rows it held, so the
             # estimator's state (moving average, contacts) is what a replay computes
             cal = self.pipeline.calibration

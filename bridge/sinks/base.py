@@ -10,13 +10,12 @@ import logging
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
-from functools import cached_property
+from dataclasses import dataclass, field
 
 from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
 from bridge.core.geometry import Pose
 from bridge.core.i18n import _
-from bridge.sinks.common import BodyPoses, grounded_body
+from bridge.sinks.common import BodyPoses, grounded_body, lift, to_room
 from bridge.sinks.locomotion import Axes, LocomotionParams
 
 log = logging.getLogger(__name__)
@@ -31,12 +30,18 @@ HEALTH_NO_RECEIVER = "no receiver"
 HEALTH_ERROR = "error"
 
 
-@dataclass(frozen=True)
+# Tick's memo keys: the bodies by name, the trackers by (height, travelled), the room's by
+# (_ROOM, height); distinct types, so no height can equal another key (0.0 == False)
+_IN_PLACE, _TRAVELLED, _ROOM = "body", "travelled body", "room"
+
+
+@dataclass(frozen=True, slots=True)
 class Tick:
     """Everything one tick produced. ``rig`` is None while the estimator is not ready yet.
 
-    ``body`` and ``travelled_body`` are the estimate's hip and feet in place and travelled,
-    computed once, when a sink first asks, and shared by every sink of the tick."""
+    ``body``, ``travelled_body``, ``trackers`` and ``room_trackers`` are the estimate's hip and
+    feet in the forms the sinks send, each computed once, when a sink first asks, and shared by
+    every sink of the tick (treat what they return as read-only)."""
 
     t_s: float
     frame: LoadFrame
@@ -45,16 +50,62 @@ class Tick:
     wall_s: float = 0.0          # monotonic wall time the frame was read
     poses: TrackedPoses | None = None   # headset/controllers as measured, slipper frame
     anchor: Pose | None = None          # where the slippers' frame stands in the room
+    # what the sinks asked for so far (a plain dict, not functools.cached_property: on Python
+    # 3.11 that takes a lock, which measured as a few per cent of the tick with three tracker
+    # sinks; docs/performance.md)
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
-    @cached_property
+    @property
     def body(self) -> BodyPoses | None:
         """The hip and the feet with the travel taken out (the user's real place)."""
-        return grounded_body(self.rig, in_place=True) if self.rig is not None else None
+        return self._body(False)
 
-    @cached_property
+    @property
     def travelled_body(self) -> BodyPoses | None:
         """The hip and the feet where the avatar has walked."""
-        return grounded_body(self.rig, in_place=False) if self.rig is not None else None
+        return self._body(True)
+
+    def _body(self, travelled: bool) -> BodyPoses | None:
+        rig = self.rig
+        if rig is None:
+            return None
+        key = _TRAVELLED if travelled else _IN_PLACE
+        out = self._memo.get(key)
+        if out is None:
+            out = self._memo[key] = grounded_body(rig, in_place=not travelled)
+        return out
+
+    def trackers(self, foot_height_m: float, travelled: bool = False
+                 ) -> dict[str, Pose] | None:
+        """By role, the hip and the feet lifted to a foot tracker's height, in place (or
+        travelled)."""
+        memo = self._memo
+        key = (foot_height_m, travelled)
+        out = memo.get(key)
+        if out is None:
+            rig = self.rig
+            if rig is None:
+                return None
+            body_key = _TRAVELLED if travelled else _IN_PLACE
+            body = memo.get(body_key)
+            if body is None:
+                body = memo[body_key] = grounded_body(rig, in_place=not travelled)
+            out = memo[key] = {"hip": body.hip, "left_foot": lift(body.left_foot, foot_height_m),
+                               "right_foot": lift(body.right_foot, foot_height_m)}
+        return out
+
+    def room_trackers(self, foot_height_m: float) -> dict[str, Pose] | None:
+        """The in-place trackers in the room (``anchor`` applied): what the SteamVR and VMC
+        trackers send."""
+        memo = self._memo
+        key = (_ROOM, foot_height_m)
+        out = memo.get(key)
+        if out is None:
+            trackers = self.trackers(foot_height_m)
+            if trackers is None:
+                return None
+            out = memo[key] = to_room(self.anchor, trackers)
+        return out
 
 
 class Sink:

@@ -3,7 +3,7 @@ the check-and-hold of values before they are encoded."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from bridge.core.frames import RigFrame
 from bridge.core.geometry import Pose, within
@@ -20,9 +20,9 @@ def lift(p: Pose, dy: float) -> Pose:
     return Pose((p.position[0], p.position[1] + dy, p.position[2]), p.rotation)
 
 
-@dataclass(frozen=True, slots=True)
-class BodyPoses:
-    """The hip and the feet (on the ground) of one estimate, in one frame."""
+class BodyPoses(NamedTuple):
+    """The hip and the feet (on the ground) of one estimate, in one frame. (A NamedTuple: it
+    is made for every estimated tick, and a frozen dataclass's __init__ measured slower.)"""
 
     hip: Pose
     left_foot: Pose
@@ -76,7 +76,8 @@ class HoldLastValid:
         self.held = 0
 
     def check(self, role: str, pose: Pose | None) -> Pose | None:
-        if pose is not None and sendable(pose):
+        # ``sendable``, inlined: about 13 poses a tick go through here with three tracker sinks
+        if pose is not None and within(pose, MAX_ABS_VALUE, MIN_QUAT_NORM2):
             self._last[role] = pose
             return pose
         if pose is not None:

@@ -28,7 +28,7 @@ from bridge.net.udp import UdpSender
 from bridge.protocols import vmt
 from bridge.protocols.osc import encode_bundle
 from bridge.sinks.base import Sink, Tick
-from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, to_room
+from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid
 
 log = logging.getLogger(__name__)
 
@@ -141,8 +141,8 @@ class VMTSink(Sink):
         if rig is None:
             return
         # in place, and in the room: VMT's space is SteamVR's standing space, where the user is
-        assert tick.body is not None
-        body = to_room(tick.anchor, tick.body.lifted(self.foot_tracker_height_m))
+        body = tick.room_trackers(self.foot_tracker_height_m)
+        assert body is not None
         msgs = []
         for role in ROLES:
             pose = self._hold.check(role, body[role])

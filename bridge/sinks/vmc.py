@@ -84,8 +84,9 @@ class VMCSink(Sink):
         into the room by the anchor."""
         msgs = []
         rig, anchor = tick.rig, tick.anchor
-        assert rig is not None and tick.body is not None
-        body = to_room(anchor, tick.body.lifted(self.foot_tracker_height_m))
+        assert rig is not None
+        body = tick.room_trackers(self.foot_tracker_height_m)
+        assert body is not None
         for role, serial in SERIALS.items():
             pose = self._hold.check(role, body[role])
             if pose is not None:

@@ -139,9 +139,8 @@ class VRChatSink(Sink):
         space by pulling the sent head onto the real headset, so a travelled head would cancel
         the travel of every tracker.
         """
-        rig, grounded = tick.rig, tick.body
-        assert rig is not None and grounded is not None
-        body = grounded.lifted(self.foot_tracker_height_m)
+        rig, body = tick.rig, tick.trackers(self.foot_tracker_height_m)
+        assert rig is not None and body is not None
         waist, lf, rf = body["hip"], body["left_foot"], body["right_foot"]
         measured = rig.measured.head if rig.measured is not None else None
         if measured is not None:
@@ -157,8 +156,9 @@ class VRChatSink(Sink):
             # No headset pose: the head-bone root above the waist, facing the user's forward.
             head = Pose((waist.position[0], self.head_height_m, waist.position[2]), yaw_quat(0.0))
         if self.mode == MODE_TRAVEL:
-            assert tick.travelled_body is not None    # only this mode asks for it
-            travelled = tick.travelled_body.lifted(self.foot_tracker_height_m)
+            # only this mode asks for it
+            travelled = tick.trackers(self.foot_tracker_height_m, travelled=True)
+            assert travelled is not None
             waist, lf, rf = travelled["hip"], travelled["left_foot"], travelled["right_foot"]
         return {"hip": waist, "left_foot": lf, "right_foot": rf, "head": head}
 
