@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from bridge.config import SinkContext, SinkKind
-from bridge.config.checks import _port, opt
+from bridge.config.checks import opt, port_number
 from bridge.net.udp import UdpSender
 from bridge.protocols.osc import encode_bundle, encode_message
 from bridge.sinks.base import Sink, Tick
@@ -55,7 +55,7 @@ class ExampleSink(Sink):
 class ExampleConfig:                         # [sinks.example]
     enabled: bool = opt(False, doc="the worked example's OSC positions")
     host: str = opt("127.0.0.1")
-    port: int = opt(DEFAULT_PORT, _port)
+    port: int = opt(DEFAULT_PORT, port_number)
     rate_hz: float = opt(0.0, doc="0: every frame")
 
 

@@ -218,22 +218,94 @@ def test_the_ui_and_health_read_the_service_only_through_its_status():
 
 
 def test_one_status_snapshot_per_tick_shared_by_its_readers():
+    import dataclasses
+
     from bridge.runtime.service import Service
     from bridge.sources.sim import SimSource
+    from tests.helpers import baseline_ticks, sim_frame_count
 
     svc = Service(SimSource("walk_forward", seconds=1.0, paced=False))
     seen: list[list] = [[], []]
     svc.observers.append(lambda status: seen[0].append(status()))
     svc.observers.append(lambda status: seen[1].append(status()))
-    for _ in range(300):
-        svc.tick()
+    while svc.tick():
+        pass
     a, b = seen
-    assert len(a) == len(b) == 300
+    frames = sim_frame_count("walk_forward", 1.0)
+    # one call per tick and observer: a tick per frame, and the last finds the source ended
+    assert len(a) == len(b) == frames + 1
     assert all(x is y for x, y in zip(a, b, strict=True))       # one object per tick ...
     assert len({id(x) for x in a}) == len(a)                     # ... a new one each tick
-    assert a[-1].ready and a[-1].rig is not None and not a[0].ready
-    assert a[-1].frames == svc.status().frames == 300
-    import dataclasses
-
+    assert not a[baseline_ticks() - 1].ready and a[baseline_ticks()].ready
+    assert a[-1].rig is not None and a[-1].frames == frames and a[-1].finished
     with pytest.raises(dataclasses.FrozenInstanceError):
         a[-1].frames = 0   # type: ignore[misc]
+
+
+class _Out:
+    """An output that counts its writes (its state is the base's: "N out", translated)."""
+
+    @staticmethod
+    def make():
+        from bridge.sinks.base import Sink
+
+        class Out(Sink):
+            name = "out"
+
+            def _write(self, tick) -> None:
+                pass
+
+        return Out()
+
+
+def test_the_observers_see_the_finished_tick_even_after_a_sink_looked_mid_tick():
+    """The terminal's status line is a sink, first in the list: what it reads is taken before
+    the outputs after it wrote. The tray and the dashboard, observers at the tick's end, get
+    a snapshot of the finished tick, with this tick's writes counted."""
+    from bridge.runtime.service import Service
+    from bridge.sinks.base import Sink
+    from bridge.sources.sim import SimSource
+
+    class Peek(Sink):          # reads the status during the tick, as the status line does
+        name = "peek"
+        is_output = False
+
+        def _write(self, tick) -> None:
+            self.mid = svc.status()
+
+    peek, out = Peek(), _Out.make()
+    svc = Service(SimSource("stand", seconds=0.5, paced=False), [peek, out])
+    ends: list = []
+    svc.observers.append(lambda status: ends.append(status()))
+    for _ in range(5):
+        svc.tick()
+    assert peek.mid.outputs[0].state.startswith(f"{out.written - 1} ")   # before out wrote
+    assert ends[-1].outputs[0].state.startswith(f"{out.written} ")       # after it did
+    assert ends[-1] is svc.status()                   # and that is the tick's snapshot
+
+
+@pytest.mark.parametrize("japanese_first", [True, False])
+def test_each_reader_of_a_tick_gets_the_status_in_its_own_language(japanese_first):
+    """The dashboard builds its pages' snapshots inside i18n.speaking(lang); the tray reads in
+    the user's language. In one tick each gets its own words, whichever asks first."""
+    from bridge.core import i18n
+    from bridge.runtime.service import Service
+    from bridge.sources.sim import SimSource
+
+    assert i18n.language() == "en"
+    svc = Service(SimSource("stand", seconds=0.5, paced=False), [_Out.make()])
+    got: dict[str, list] = {"en": [], "ja": []}
+
+    def english(status) -> None:
+        got["en"].append(status())
+
+    def japanese(status) -> None:
+        with i18n.speaking("ja"):
+            got["ja"].append(status())
+
+    svc.observers += [japanese, english] if japanese_first else [english, japanese]
+    for _ in range(3):
+        svc.tick()
+    assert got["en"][-1].outputs[0].state == "3 out"
+    assert got["ja"][-1].outputs[0].state != "3 out" and "3" in got["ja"][-1].outputs[0].state
+    assert got["en"][-1] is not got["ja"][-1]

@@ -245,12 +245,20 @@ class TestExampleSink(SinkSuite):
         return cap.values("/example/hip")
 
 
-def test_every_output_runs_the_suite():
+def test_every_output_runs_the_suite_and_has_its_docs_page():
+    from pathlib import Path
+
     from bridge.config import SINK_KINDS
 
     covered = {cls.kind for cls in SinkSuite.__subclasses__()}
     missing = set(SINK_KINDS) - covered
     assert not missing, f"outputs without a SinkSuite subclass here: {sorted(missing)}"
+    root = Path(__file__).resolve().parents[1]
+    for name, kind in SINK_KINDS.items():
+        page = root / kind.doc
+        assert kind.doc and page.is_file(), f"{name}: no docs page"
+        assert f"sinks.{name}" in page.read_text(encoding="utf-8"), (
+            f"{kind.doc} does not name [sinks.{name}]")
 
 
 def test_a_sink_nobody_watches_keeps_its_memory_bounded():

@@ -307,7 +307,9 @@ def test_a_failing_sink_shows_as_error(tmp_path: Path) -> None:
             h = app.current_health()
             assert "broken failing" in h.summary
             assert any(line.startswith("broken: ") and "errors" in line for line in h.lines)
-            assert assess(app.service.status(), time.monotonic()).state == STATE_ERROR
+            # the tray's own snapshot of a tick (taken in the tick thread) says so too
+            assert app.status is not None
+            assert assess(app.status, time.monotonic()).state == STATE_ERROR
         finally:
             app.quit()
             app.join()

@@ -27,16 +27,16 @@ def field_default(f: Field[Any]) -> Any:
     return f.default_factory()
 
 
-def _port(v: int) -> str | None:
+def port_number(v: int) -> str | None:
     return None if 1 <= v <= 65535 else _("{value} is not a port (1-65535)").format(value=v)
 
 
-def _port_or_zero(v: int) -> str | None:
+def port_or_zero(v: int) -> str | None:
     return None if 0 <= v <= 65535 else _(
         "{value} is not a port (0-65535, 0 = any free port)").format(value=v)
 
 
-def _ipv4_or_empty(v: str) -> str | None:
+def ipv4_or_empty(v: str) -> str | None:
     import ipaddress
 
     if not v:
@@ -49,36 +49,36 @@ def _ipv4_or_empty(v: str) -> str | None:
     return None
 
 
-def _port_or_default(v: int) -> str | None:
+def port_or_default(v: int) -> str | None:
     return None if 0 <= v <= 65535 else _(
         "{value} is not a port (1-65535, or 0 for the default)").format(value=v)
 
 
-def _positive(v: float) -> str | None:
+def positive(v: float) -> str | None:
     return None if v > 0 else _("{value} must be greater than 0").format(value=v)
 
 
-def _non_negative(v: float) -> str | None:
+def non_negative(v: float) -> str | None:
     return None if v >= 0 else _("{value} must not be negative").format(value=v)
 
 
-def _fraction(v: float) -> str | None:
+def fraction(v: float) -> str | None:
     return None if 0 <= v < 1 else _("{value} must be within [0, 1)").format(value=v)
 
 
-def _height(v: float) -> str | None:
+def height(v: float) -> str | None:
     return None if 0.8 <= v <= 2.5 else _(
         "{value} m is not a plausible body height (0.8-2.5 m)").format(value=v)
 
 
-def _one_of(*choices: str):
+def one_of(*choices: str):
     def check(v: str) -> str | None:
         return None if v in choices else _("{value!r}; choose one of {choices}").format(
             value=v, choices=", ".join(choices))
     return check
 
 
-def _tracker_ids(v: list) -> str | None:
+def tracker_ids(v: list) -> str | None:
     if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
         return _("expected three whole numbers [hip, left foot, right foot]")
     if any(not 1 <= i <= 8 for i in v) or len(set(v)) != 3:
@@ -86,7 +86,7 @@ def _tracker_ids(v: list) -> str | None:
     return None
 
 
-def _vector3(v: list) -> str | None:
+def vector3(v: list) -> str | None:
     if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                               and math.isfinite(x) and abs(x) < 1.0 for x in v):
         return _("expected three numbers in metres (x right, y up, z forward), each within "
@@ -94,20 +94,20 @@ def _vector3(v: list) -> str | None:
     return None
 
 
-def _gains3(v: list) -> str | None:
+def gains3(v: list) -> str | None:
     if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                               and math.isfinite(x) and 0 <= x <= 100 for x in v):
         return _("expected three gains [x, y, z], each from 0 to 100")
     return None
 
 
-def _within(lo: float, hi: float, unit: str = ""):
+def within(lo: float, hi: float, unit: str = ""):
     def check(v: float) -> str | None:
         return None if lo <= v <= hi else f"{v}{unit} is outside {lo:g}-{hi:g}{unit}"
     return check
 
 
-def _vmt_indices(v: list) -> str | None:
+def vmt_indices(v: list) -> str | None:
     if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
         return _("expected three whole numbers [hip, left foot, right foot]")
     if any(not 0 <= i <= 57 for i in v) or len(set(v)) != 3:

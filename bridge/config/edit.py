@@ -11,13 +11,14 @@ from typing import Any
 from bridge.config.load import backup_path, from_tables, load_config, set_values
 from bridge.config.migrate import CONFIG_VERSION, migrate, move_to_body
 from bridge.config.schema import (
-    ENDPOINT,
+    SINK_KINDS,
     SINKS_TABLE,
     Config,
     defaults,
     section_key,
     section_types,
 )
+from bridge.config.toml_text import toml_value as _toml_value
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
 
@@ -35,30 +36,10 @@ def to_toml(cfg: Config) -> str:
             value = getattr(section, f.name)
             doc = f.metadata.get("doc", "")
             lines.append(f"{f.name} = {_toml_value(value)}" + (f"    # {_(doc)}" if doc else ""))
-    for e in cfg.endpoints:
-        lines += ["", f"[[{SINKS_TABLE}.{ENDPOINT}]]", f"name = {_toml_value(e.name)}",
-                  f"host = {_toml_value(e.host)}", f"port = {e.port}",
-                  f"rate_hz = {e.rate_hz!r}", f"frame = {_toml_value(e.frame)}"]
-        for v in e.values:
-            lines += [f"[[{SINKS_TABLE}.{ENDPOINT}.value]]", f"address = {_toml_value(v.address)}",
-                      f"source = {_toml_value(v.source)}", f"type = {_toml_value(v.type)}",
-                      f"scale = {v.scale!r}", f"offset = {v.offset!r}"]
-            lines += [f"{k} = {getattr(v, k)!r}" for k in ("min", "max", "rest")
-                      if getattr(v, k) is not None]
+    for name, kind in SINK_KINDS.items():       # the outputs kept as [[sinks.NAME]] tables
+        if kind.write_list is not None:
+            lines += kind.write_list(cfg.section(name), f"{SINKS_TABLE}.{name}")
     return "\n".join(lines) + "\n"
-
-
-def _toml_value(v: Any) -> str:
-    import json
-
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    # a TOML basic string: JSON's escapes are TOML's, but not its surrogate pairs
-    return json.dumps(str(v), ensure_ascii=False)
 
 
 def save_values(path: str | Path, changes: dict[str, dict[str, Any]]) -> Path | None:

@@ -16,15 +16,16 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from bridge.config.checks import (
-    _non_negative,
-    _one_of,
-    _port,
-    _port_or_default,
-    _port_or_zero,
-    _tracker_ids,
-    _vmt_indices,
+    non_negative,
+    one_of,
     opt,
+    port_number,
+    port_or_default,
+    port_or_zero,
+    tracker_ids,
+    vmt_indices,
 )
+from bridge.config.toml_text import toml_value
 from bridge.core.i18n import N_, _, ngettext
 from bridge.protocols import vmc, vmt, vrchat
 
@@ -40,14 +41,14 @@ class VRChatConfig:
     trackers: bool = opt(True, doc=N_("send OSC trackers (false: locomotion input only, e.g. "
                                       "with SteamVR trackers through VMT)"))
     host: str = opt("", doc=N_("empty: find VRChat with OSCQuery, else 127.0.0.1"))
-    port: int = opt(0, _port_or_default, N_(
+    port: int = opt(0, port_or_default, N_(
         "0: 9000, or the port OSCQuery finds VRChat on; another port is kept even then (VRChat "
         "advertises 9000 after --osc moved it)"))
-    mode: str = opt(vrchat.MODE_INPUT, _one_of(*vrchat.MODES))
-    rate_hz: float = opt(0.0, _non_negative, N_("0: every frame"))
-    head_yaw: str = opt(vrchat.HEAD_YAW_SNAP, _one_of(*vrchat.HEAD_YAW_POLICIES))
+    mode: str = opt(vrchat.MODE_INPUT, one_of(*vrchat.MODES))
+    rate_hz: float = opt(0.0, non_negative, N_("0: every frame"))
+    head_yaw: str = opt(vrchat.HEAD_YAW_SNAP, one_of(*vrchat.HEAD_YAW_POLICIES))
     tracker_ids: list = opt([vrchat.TRACKER_HIP, vrchat.TRACKER_LEFT_FOOT,  # noqa: RUF009
-                             vrchat.TRACKER_RIGHT_FOOT], _tracker_ids,
+                             vrchat.TRACKER_RIGHT_FOOT], tracker_ids,
                             N_("hip, left foot, right foot"))
 
 
@@ -55,26 +56,26 @@ class VRChatConfig:
 class VMTConfig:
     enabled: bool = opt(False, doc=N_("SteamVR trackers through Virtual Motion Tracker"))
     host: str = opt("127.0.0.1")
-    port: int = opt(vmt.DRIVER_PORT, _port)
-    indices: list = opt(list(vmt.DEFAULT_INDICES), _vmt_indices,  # noqa: RUF009
+    port: int = opt(vmt.DRIVER_PORT, port_number)
+    indices: list = opt(list(vmt.DEFAULT_INDICES), vmt_indices,  # noqa: RUF009
                         N_("hip, left foot, right foot"))
     enable: int = opt(vmt.ENABLE_TRACKER,
                       lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
                       N_("1 tracker, 7 VIVE-tracker compatible, 2/3/5/6 controllers"))
-    frame: str = opt("unity", _one_of("unity", "driver"), N_("/VMT/Room/Unity or /VMT/Room/Driver"))
-    listen_port: int = opt(0, _port_or_zero, N_("0: do not listen (VMT Manager needs 39571, "
+    frame: str = opt("unity", one_of("unity", "driver"), N_("/VMT/Room/Unity or /VMT/Room/Driver"))
+    listen_port: int = opt(0, port_or_zero, N_("0: do not listen (VMT Manager needs 39571, "
                                                  "where the driver reports); a port: read the "
                                                  "driver's status there"))
-    rate_hz: float = opt(0.0, _non_negative, N_("0: every frame"))
+    rate_hz: float = opt(0.0, non_negative, N_("0: every frame"))
 
 
 @dataclass(frozen=True)
 class VMCConfig:
     enabled: bool = opt(False, doc=N_("VMC protocol for VTuber and avatar tools"))
     host: str = opt("127.0.0.1")
-    port: int = opt(0, _port_or_zero, N_("0: 39540 for a performer, 39539 for a marionette"))
-    target: str = opt(vmc.TARGET_PERFORMER, _one_of(*vmc.TARGETS))
-    rate_hz: float = opt(vmc.DEFAULT_RATE_HZ, _non_negative)
+    port: int = opt(0, port_or_zero, N_("0: 39540 for a performer, 39539 for a marionette"))
+    target: str = opt(vmc.TARGET_PERFORMER, one_of(*vmc.TARGETS))
+    rate_hz: float = opt(vmc.DEFAULT_RATE_HZ, non_negative)
     feet_bones: bool = opt(False, doc=N_("marionette: also send the feet's rotations (legs not "
                                          "solved, see docs/platforms.md)"))
 
@@ -96,12 +97,14 @@ class SinkContext:
 class SinkKind:
     """One output: ``build(section, context)`` opens its sinks. Its keys are a ``section``
     dataclass (``[sinks.NAME]``), or a list of ``[[sinks.NAME]]`` tables that ``parse_list(items,
-    file, key)`` checks."""
+    file, key)`` checks and ``write_list`` writes."""
 
     build: Callable[[Any, SinkContext], list[Sink]]
     section: type | None = None
     parse_list: Callable[[Any, str, str], tuple] | None = None
-    doc: str = ""            # its page in docs/
+    # and, for such a list, ``write_list(items, key)``: its TOML lines (``config show``)
+    write_list: Callable[[Any, str], list[str]] | None = None
+    doc: str = ""            # its page in docs/, which names its keys (a test checks)
 
 
 def _vrchat(s: VRChatConfig, ctx: SinkContext) -> list[Sink]:
@@ -169,11 +172,27 @@ def _parse_endpoints(items: Any, src: str, key: str) -> tuple:
     return parse_endpoints(items, src, key=key)
 
 
+def _write_endpoints(specs: tuple, key: str) -> list[str]:
+    lines: list[str] = []
+    for e in specs:
+        lines += ["", f"[[{key}]]", f"name = {toml_value(e.name)}",
+                  f"host = {toml_value(e.host)}", f"port = {e.port}",
+                  f"rate_hz = {e.rate_hz!r}", f"frame = {toml_value(e.frame)}"]
+        for v in e.values:
+            lines += [f"[[{key}.value]]", f"address = {toml_value(v.address)}",
+                      f"source = {toml_value(v.source)}", f"type = {toml_value(v.type)}",
+                      f"scale = {v.scale!r}", f"offset = {v.offset!r}"]
+            lines += [f"{k} = {getattr(v, k)!r}" for k in ("min", "max", "rest")
+                      if getattr(v, k) is not None]
+    return lines
+
+
 ENDPOINT = "endpoint"                 # [[sinks.endpoint]]
 # name -> its keys and its factory, built in this order (the status lists them so)
 SINK_KINDS: dict[str, SinkKind] = {
     "vrchat": SinkKind(_vrchat, VRChatConfig, doc="docs/vrchat.md"),
     "vmt": SinkKind(_vmt, VMTConfig, doc="docs/platforms.md"),
     "vmc": SinkKind(_vmc, VMCConfig, doc="docs/platforms.md"),
-    ENDPOINT: SinkKind(_endpoints, parse_list=_parse_endpoints, doc="docs/platforms.md"),
+    ENDPOINT: SinkKind(_endpoints, parse_list=_parse_endpoints, write_list=_write_endpoints,
+                       doc="docs/platforms.md"),
 }

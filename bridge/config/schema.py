@@ -7,20 +7,20 @@ from dataclasses import dataclass, field, fields, replace
 from typing import TYPE_CHECKING, Any
 
 from bridge.config.checks import (
-    _fraction,
-    _gains3,
-    _height,
-    _ipv4_or_empty,
-    _non_negative,
-    _one_of,
-    _port,
-    _port_or_zero,
-    _positive,
-    _vector3,
-    _within,
     check_value,
     field_default,
+    fraction,
+    gains3,
+    height,
+    ipv4_or_empty,
+    non_negative,
+    one_of,
     opt,
+    port_number,
+    port_or_zero,
+    positive,
+    vector3,
+    within,
 )
 from bridge.config.migrate import SINKS_TABLE
 from bridge.config.outputs import ENDPOINT, SINK_KINDS, VMCConfig, VMTConfig, VRChatConfig
@@ -44,18 +44,18 @@ class SourceConfig:
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    mode: str = opt(DEFAULT_MODE, _one_of(*MODES),
+    mode: str = opt(DEFAULT_MODE, one_of(*MODES),
                     N_("paper (the paper's method as written) or improved (docs/algorithm.md)"))
     # the COG gains (eqs 1-6) as metres per one cell's standing load, so they suit any weight
-    cog_xz_m_per_cell: float = opt(0.05, _within(0.001, 1.0, " m"),
+    cog_xz_m_per_cell: float = opt(0.05, within(0.001, 1.0, " m"),
                                    N_("COG x/z (AllG, G) per one cell's standing load"))
-    cog_y_m_per_cell: float = opt(0.10, _within(0.001, 1.0, " m"), N_("COG y, likewise"))
-    waist_gain: list = opt([1.0, 1.0, 1.0], _gains3, N_("WG, eq 7"))  # noqa: RUF009
-    foot_step_gain: list = opt([10.0, 1.0, 10.0], _gains3, N_("FG, eqs 8-11"))  # noqa: RUF009
-    ma_window_frames: int = opt(100, _within(1, 1000), N_("eq 7's moving average, frames"))
-    theta_max_deg: float = opt(90.0, _within(1, 180, " deg"), N_("eq 16's largest turn"))
-    stance_width_m: float = opt(0.20, _within(0.05, 0.6, " m"), N_("between the feet at rest"))
-    max_foot_lift_m: float = opt(0.25, _within(0.0, 1.0, " m"))
+    cog_y_m_per_cell: float = opt(0.10, within(0.001, 1.0, " m"), N_("COG y, likewise"))
+    waist_gain: list = opt([1.0, 1.0, 1.0], gains3, N_("WG, eq 7"))  # noqa: RUF009
+    foot_step_gain: list = opt([10.0, 1.0, 10.0], gains3, N_("FG, eqs 8-11"))  # noqa: RUF009
+    ma_window_frames: int = opt(100, within(1, 1000), N_("eq 7's moving average, frames"))
+    theta_max_deg: float = opt(90.0, within(1, 180, " deg"), N_("eq 16's largest turn"))
+    stance_width_m: float = opt(0.20, within(0.05, 0.6, " m"), N_("between the feet at rest"))
+    max_foot_lift_m: float = opt(0.25, within(0.0, 1.0, " m"))
 
     def param_overrides(self) -> dict[str, Any]:
         """The EstimatorParams.defaults_for keywords these keys stand for."""
@@ -72,20 +72,20 @@ class EstimatorConfig:
 class BodyConfig:
     """What the outputs share about the user's body."""
 
-    height_m: float = opt(DEFAULT_HEIGHT_M, _height, N_("your standing height"))
-    foot_tracker_height_m: float = opt(FOOT_TRACKER_HEIGHT_M, _non_negative,
+    height_m: float = opt(DEFAULT_HEIGHT_M, height, N_("your standing height"))
+    foot_tracker_height_m: float = opt(FOOT_TRACKER_HEIGHT_M, non_negative,
                                        N_("a foot tracker's height above the sole"))
-    head_offset_m: list = opt(list(HEAD_ROOT_OFFSET_M), _vector3,  # noqa: RUF009
+    head_offset_m: list = opt(list(HEAD_ROOT_OFFSET_M), vector3,  # noqa: RUF009
                               N_("headset -> head-bone root"))
 
 
 @dataclass(frozen=True)
 class LocomotionConfig:
-    walk_speed_mps: float = opt(1.0, _positive)
-    turn_speed_dps: float = opt(90.0, _positive)
-    dead_zone: float = opt(0.1, _fraction)
-    window_s: float = opt(0.5, _positive)
-    smoothing_s: float = opt(0.15, _non_negative)
+    walk_speed_mps: float = opt(1.0, positive)
+    turn_speed_dps: float = opt(90.0, positive)
+    dead_zone: float = opt(0.1, fraction)
+    window_s: float = opt(0.5, positive)
+    smoothing_s: float = opt(0.15, non_negative)
 
     def params(self) -> LocomotionParams:
         """The LocomotionParams these keys stand for."""
@@ -97,35 +97,35 @@ class LocomotionConfig:
 
 @dataclass(frozen=True)
 class PosesConfig:
-    openvr: str = opt("auto", _one_of("auto", "on", "off"),
+    openvr: str = opt("auto", one_of("auto", "on", "off"),
                       N_("SteamVR headset/controllers: auto = when the openvr package is there"))
     vrchat: bool = opt(True, doc=N_("VRChat's own pose output (/tracking/vrsystem)"))
-    stale_s: float = opt(0.5, _positive, N_("a pose older than this is dropped"))
+    stale_s: float = opt(0.5, positive, N_("a pose older than this is dropped"))
 
 
 @dataclass(frozen=True)
 class OscQueryConfig:
     enabled: bool = opt(True)
-    interfaces: str = opt("all", _one_of("loopback", "all"),
+    interfaces: str = opt("all", one_of("loopback", "all"),
                           N_("all: announce on this PC's networks too, with its local-network "
                              "address (VRChat's mDNS does not hear loopback); loopback: only here"))
-    address: str = opt("", _ipv4_or_empty, N_("the local-network address to announce; empty: "
+    address: str = opt("", ipv4_or_empty, N_("the local-network address to announce; empty: "
                                               "the default route's"))
-    receive_port: int = opt(0, _port_or_zero, N_("0: any free port with OSCQuery, 9001 without"))
+    receive_port: int = opt(0, port_or_zero, N_("0: any free port with OSCQuery, 9001 without"))
     receive_host: str = opt("127.0.0.1", doc=N_("where our OSC port listens; a Quest running "
                                                 "VRChat on its own needs this PC's LAN address"))
-    discovery_wait_s: float = opt(1.0, _non_negative)
+    discovery_wait_s: float = opt(1.0, non_negative)
 
 
 @dataclass(frozen=True)
 class DashboardConfig:
     enabled: bool = opt(True, doc=N_("serve the live dashboard on 127.0.0.1 (only this machine)"))
-    port: int = opt(DASHBOARD_PORT, _port)
+    port: int = opt(DASHBOARD_PORT, port_number)
 
 
 @dataclass(frozen=True)
 class UiConfig:
-    language: str = opt(AUTO, _one_of(AUTO, *LANGUAGES),
+    language: str = opt(AUTO, one_of(AUTO, *LANGUAGES),
                         N_("auto: the system's (Windows' display language, LANG elsewhere); "
                            "en or ja"))
 

@@ -121,6 +121,14 @@ def set_language(setting: str = AUTO) -> str:
 
 
 def language() -> str:
+    """The user's language (the bridge's own, set by ``set_language``)."""
+    return _language
+
+
+def current() -> str:
+    """The language this thread speaks now: a ``speaking`` block's, else the user's."""
+    if _speaking:
+        return getattr(_local, "language", None) or _language
     return _language
 
 
@@ -130,13 +138,16 @@ def speaking(lang: str) -> Iterator[None]:
     ``LANGUAGES``); other threads and the rest of the program keep the user's language."""
     global _speaking
     before = getattr(_local, "translations", None)
+    before_lang = getattr(_local, "language", None)
     _local.translations = translations(lang)
+    _local.language = lang
     with _speaking_lock:
         _speaking += 1
     try:
         yield
     finally:
         _local.translations = before
+        _local.language = before_lang
         with _speaking_lock:
             _speaking -= 1
 

@@ -10,7 +10,7 @@ import logging
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, cast
 
 from bridge.config import SINK_KINDS, Config, SinkContext
 from bridge.core.calibration import Calibration
@@ -24,13 +24,13 @@ from bridge.protocols.vrchat import (
 )
 from bridge.runtime.service import Service
 from bridge.sinks.base import Sink
-from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources import open_source
 
 if TYPE_CHECKING:
     from bridge.net.osc_receiver import OscReceiver
     from bridge.net.oscquery import Mdns, OscQueryAdvertiser, VRChatBrowser
     from bridge.sinks.recorder import RecorderSink
+    from bridge.sinks.vrchat_osc import VRChatSink
 
 log = logging.getLogger(__name__)
 
@@ -184,8 +184,10 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                                  keep_port, progress)
         sinks: list[Sink] = list(extra_sinks or [])
         built = _build_sinks(cfg, found, closers, notes)
-        sinks += built
-        vrchat = next((s for s in built if isinstance(s, VRChatSink)), None)
+        for outputs in built.values():
+            sinks += outputs
+        # OSCQuery may find VRChat later: the discovery retargets the sink its entry built
+        vrchat = cast("VRChatSink", built["vrchat"][0]) if built.get("vrchat") else None
         service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
                           height_m=cfg.body.height_m, pose_sources=pose_sources,
                           head_offset_m=tuple(cfg.body.head_offset_m),
@@ -254,21 +256,21 @@ def _find_vrchat(cfg: Config, given: tuple[str | None, int, str],
 
 
 def _build_sinks(cfg: Config, vrchat_target: tuple[str, int, str] | None,
-                 closers: list[Callable[[], None]], notes: list[str]) -> list[Sink]:
-    """Every output the config turns on, built by its SINK_KINDS entry, in the registry's
-    order."""
+                 closers: list[Callable[[], None]], notes: list[str]) -> dict[str, list[Sink]]:
+    """Every output the config turns on, built by its SINK_KINDS entry in the registry's
+    order: by name, the sinks each entry opened."""
     ctx = SinkContext(cfg.body, cfg.locomotion.params(), notes=notes)
     if vrchat_target is not None:
         ctx.vrchat_target = vrchat_target
-    sinks: list[Sink] = []
+    built: dict[str, list[Sink]] = {}
     for name, kind in SINK_KINDS.items():
         for sink in kind.build(cfg.section(name), ctx):
             closers.append(sink.close)
-            sinks.append(sink)
+            built.setdefault(name, []).append(sink)
     warning = duplicate_tracker_warning(cfg)
     if warning:
         notes.append(warning)
-    return sinks
+    return built
 
 
 @dataclass(frozen=True)

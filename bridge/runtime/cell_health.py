@@ -64,15 +64,6 @@ class CellHealth:
         self.saturated = (status >> SATURATED_SHIFT) & 0xFF
         return self.dead | self.saturated
 
-    def checked(self, loads: Sequence[float], status: int,
-                standing_kg: Sequence[float] | None) -> Sequence[float]:
-        """One frame: ``update`` with its status, then ``loads`` with the bad cells filled in
-        (as they are while there is no standing calibration to fill them from)."""
-        bad = self.update(status)
-        if bad and standing_kg is not None:
-            return self.fill(loads, standing_kg, bad)
-        return loads
-
     def describe(self) -> str:
         """A few words for the status line, or "" when every cell is fine."""
         bad = self.bad

@@ -36,9 +36,6 @@ class LiveCalibration:
     def failed(self) -> bool:
         return self.capture.failed
 
-    def line(self) -> str:
-        return self.status.line()
-
     def retry(self) -> None:
         self.capture.retry()
         self.status = self.capture.status

@@ -26,7 +26,6 @@ from bridge.core.i18n import _
 from bridge.estimator import DEFAULT_MODE, check_mode
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
-from bridge.runtime.cell_health import CellHealth
 from bridge.runtime.live_calibration import LiveCalibration
 from bridge.runtime.pipeline import Pipeline
 from bridge.runtime.status import BaselineStatus, CalibrationRun, OutputStatus, Status
@@ -93,7 +92,6 @@ class Service:
             calibration, mode=mode, params=params, height_m=height_m,
             param_overrides=param_overrides,
             baseline_s=None if self.needs_calibration else baseline_s)
-        self.height_m = height_m
         self.pose_sources = list(pose_sources)
         # Where the slippers' origin stands in the room, facing which way (a recentre sets it).
         self.anchor = Pose()
@@ -127,7 +125,7 @@ class Service:
         self._arrivals: deque[float] = deque()
         self._stop = False
 
-    # what the pipeline holds, read by the status and the dashboard
+    # what the pipeline holds (the status snapshot reads them)
     @property
     def calibration(self) -> Calibration | None:
         return self.pipeline.calibration
@@ -139,10 +137,6 @@ class Service:
     @property
     def baseline(self) -> StandingBaseline | None:
         return self.pipeline.baseline if not self.pipeline.ready else None
-
-    @property
-    def cell_health(self) -> CellHealth:
-        return self.pipeline.health
 
     @property
     def mode(self) -> str:
@@ -390,6 +384,9 @@ class Service:
         return rigs[-1]
 
     def _notify(self) -> None:
+        # a snapshot a sink took during the tick (the status line) was taken before the
+        # outputs after it wrote: the observers get one of the finished tick
+        self._status_tick = -1
         for fn in self.observers:
             try:
                 fn(self.status)
@@ -404,7 +401,7 @@ class Service:
         if self._status_tick != self._tick_no:
             self._status.clear()
             self._status_tick = self._tick_no
-        lang = i18n.language()
+        lang = i18n.current()      # a dashboard page's, inside i18n.speaking
         snap = self._status.get(lang)
         if snap is None:
             snap = self._status[lang] = self._take_status()
@@ -509,6 +506,7 @@ class Service:
             self.close()
 
     def close(self) -> None:
+        self._status_tick = -1         # a status asked for after this says how it all ended
         for sink in self.sinks:
             try:
                 sink.close()

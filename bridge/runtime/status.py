@@ -1,10 +1,12 @@
 """The bridge's state after a tick, as one frozen snapshot: what the terminal's status line,
 the tray, health and the dashboard read.
 
-The service takes it (``Service.status()``) at most once per tick and language, when a reader
-first asks in that tick, so a tick that nobody reads costs nothing, and every reader of the
-same tick shares it. Its words (the outputs' states, the calibration's instruction) are in the
-language current when it was taken: the dashboard asks once per language its pages speak.
+The service takes it (``Service.status()``) when a reader first asks, once per tick and
+language, so a tick that nobody reads costs nothing, and every reader of the same tick shares
+it. Its words (the outputs' states, the calibration's instruction) are in the language the
+asking thread speaks (``i18n.current()``): the dashboard builds each page's inside
+``i18n.speaking``. The observers at the tick's end get the finished tick's; a sink that asks
+during the tick (the terminal's status line) sees it before the outputs after it wrote.
 A snapshot holds values and finished texts only, never a live part of the service, so a
 reader in another thread (the tray's menu, the dashboard's HTTP threads) sees one consistent
 tick, and no reader needs to know how the service is built.

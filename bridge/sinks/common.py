@@ -28,11 +28,6 @@ class BodyPoses(NamedTuple):
     left_foot: Pose
     right_foot: Pose
 
-    def lifted(self, foot_height_m: float) -> dict[str, Pose]:
-        """By role, the feet raised to where a foot tracker sits. Treat it as read-only."""
-        return {"hip": self.hip, "left_foot": lift(self.left_foot, foot_height_m),
-                "right_foot": lift(self.right_foot, foot_height_m)}
-
 
 def grounded_body(rig: RigFrame, in_place: bool = True) -> BodyPoses:
     """Hip and feet: with the travel taken out (the user's real place, for SteamVR and VRChat's

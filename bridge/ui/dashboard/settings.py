@@ -47,7 +47,7 @@ class Settings:
             cfg, unsaved = self.cfg, {s: dict(v) for s, v in self.unsaved.items()}
         values: dict[str, dict[str, Any]] = {}
         for section, key in TUNABLE:
-            values.setdefault(section, {})[key] = getattr(getattr(cfg, section), key)
+            values.setdefault(section, {})[key] = getattr(cfg.section(section), key)
         return {"values": values, "unsaved": unsaved, "config_path": str(self.config_path)}
 
     def apply(self, changes: Any) -> dict[str, Any]:
