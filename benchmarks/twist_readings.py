@@ -1,4 +1,4 @@
-"""Benchmark (not a test): three readings of a twist that issue 16 measured and did not adopt.
+"""Benchmark (not a test): four readings of a twist that issue 16 measured and did not adopt.
 
     python benchmarks/twist_readings.py [--data ../shared/data] [--users 40] [--hold 1.0]
 
@@ -18,6 +18,14 @@
    (``twist_reading``), held with one sign for ``--hold`` s: the largest level so held on the
    real walks and on the population's cases without a twist, and when the twists from the
    first step on are first held above the largest of those.
+
+4. **The support foot against its own gait, phase by phase.** A foot's roll-over repeats from
+   stance to stance; a twist is an offset on top of it. Each foot's instantaneous pairs (both
+   carrying at least 15 % of the foot) against the mean of its last 3 stances at the same
+   fraction of a stance (20 bins of the previous stance's duration), as a pair twist, in
+   single support, averaged over 0.1 s: the 99.5th percentile and the largest on the real
+   walks, the largest on the population's cases without a twist, and the largest in the
+   first second of a twist while stepping, the way of the twist.
 
 A reading can start a turn only where the cases without a twist stay below what the twists
 show. docs/algorithm.md ("Turning", what it costs) quotes the figures.
@@ -110,17 +118,87 @@ def held(t: np.ndarray, e: np.ndarray, hold_s: float) -> np.ndarray:
     return out
 
 
+PHASE_BINS, PHASE_STANCES, PHASE_MIN_PAIR, PHASE_MEAN_S = 20, 3, 0.15, 0.1
+
+
+def _phase_foot(t: np.ndarray, cells: np.ndarray, mass_kg: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Reading 4 for one foot: (its phase-matched pair twist per frame, nan where none; down)."""
+    tr, hr, hl, tl = cells.T
+    total = cells.sum(1)
+    down = total > CONTACT_FRACTION * mass_kg
+    toe, heel = tr + tl, hr + hl
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xt, xh = (tr - tl) / toe, (hr - hl) / heel
+    ok = (toe >= PHASE_MIN_PAIR * total) & (heel >= PHASE_MIN_PAIR * total)
+    out = np.full(len(t), np.nan)
+    stances: list[tuple[float, np.ndarray, np.ndarray]] = []
+    i, n = 0, len(t)
+    while i < n:
+        if not down[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and down[j]:
+            j += 1
+        if len(stances) >= PHASE_STANCES:
+            last = stances[-PHASE_STANCES:]
+            with np.errstate(invalid="ignore"):
+                tt = np.nanmean([s[1] for s in last], axis=0)
+                th = np.nanmean([s[2] for s in last], axis=0)
+            for k in range(i, j):
+                b = min(PHASE_BINS - 1, int((t[k] - t[i]) / stances[-1][0] * PHASE_BINS))
+                if ok[k] and np.isfinite(tt[b]) and np.isfinite(th[b]):
+                    out[k] = pair_twist(xt[k] - tt[b], xh[k] - th[b])
+        dur = t[j - 1] - t[i] + 0.01
+        bins = ((t[i:j] - t[i]) / dur * PHASE_BINS).astype(int).clip(0, PHASE_BINS - 1)
+        bt, bh = np.full(PHASE_BINS, np.nan), np.full(PHASE_BINS, np.nan)
+        for b in range(PHASE_BINS):
+            sel = (bins == b) & ok[i:j]
+            if sel.any():
+                bt[b], bh[b] = xt[i:j][sel].mean(), xh[i:j][sel].mean()
+        if dur > 0.25:              # a stance, not a brush of the floor
+            stances.append((dur, bt, bh))
+        i = j
+    return out, down
+
+
+def phase_reading(rows: Rows, mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
+    """(t, reading 4 in single support averaged over PHASE_MEAN_S, nan where none)."""
+    import warnings
+
+    t = np.array([r[0] for r in rows])
+    loads = np.array([r[1] for r in rows])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # a bin no stance filled
+        r_r, down_r = _phase_foot(t, loads[:, 0:4], mass_kg)
+        r_l, down_l = _phase_foot(t, loads[:, 4:8], mass_kg)
+    r = np.where(down_r & ~down_l, r_r, np.where(down_l & ~down_r, r_l, np.nan))
+    w = round(PHASE_MEAN_S * 100)
+    out = np.full(len(r), np.nan)
+    for i in range(w, len(r)):
+        seg = r[i - w + 1:i + 1]
+        f = seg[np.isfinite(seg)]
+        if len(f) >= max(1, w // 2):
+            out[i] = f.mean()
+    return t, out
+
+
 def _population_user(args: tuple[int, float, float]
-                     ) -> tuple[int, float, float, float, float, tuple[np.ndarray, np.ndarray]]:
+                     ) -> tuple[int, float, float, float, float, tuple[np.ndarray, np.ndarray],
+                                float, float]:
     seed, window_s, hold_s = args
     case = user_cases(seed)
     sign = math.copysign(1.0, case.twist)
-    quiet = quiet_held = 0.0
+    quiet = quiet_held = quiet_phase = 0.0
     for name, (script, dist) in case.runs.items():
         rows = LoadGenerator(case.user, dist).run(script)
+        t4, r4 = phase_reading(rows, case.user.mass_kg)
         if name == "twist":
             first, _, _ = readings(rows, STAND_S + 2.0, STAND_S + 3.0)
             one_foot = max((sign * c for c in first), default=0.0)
+            sel = (t4 >= STAND_S + 2.0) & (t4 <= STAND_S + 3.0) & np.isfinite(r4)
+            phase_twist = float((sign * r4[sel]).max()) if sel.any() else 0.0
         elif name == "twist from start":
             at_lift = sign * liftoff_twist(rows, case.user.mass_kg, window_s)
             _, t, e = readings(rows)
@@ -129,16 +207,24 @@ def _population_user(args: tuple[int, float, float]
             quiet = max(quiet, abs(liftoff_twist(rows, case.user.mass_kg, window_s)))
             _, t, e = readings(rows)
             quiet_held = max(quiet_held, float(np.abs(held(t, e, hold_s)[t > STAND_S]).max()))
-    return seed, one_foot, at_lift, quiet, quiet_held, from_start
+            if name != "start":       # a lean from standing: not a stance-to-stance walk
+                sel = (t4 > STAND_S + 1.0) & np.isfinite(r4)
+                if sel.any():
+                    quiet_phase = max(quiet_phase, float(np.abs(r4[sel]).max()))
+    return seed, one_foot, at_lift, quiet, quiet_held, from_start, phase_twist, quiet_phase
 
 
-def _real(args: tuple[Path, float]) -> tuple[str, float, float, float]:
+def _real(args: tuple[Path, float]) -> tuple[str, float, float, float, float, float]:
     path, hold_s = args
     rows = load_record(path).rows()
     changes, t, e = readings(rows)
     v = np.abs(changes)
-    return path.stem, float(np.percentile(v, 99.5)), float(v.max()), float(
-        np.abs(held(t, e, hold_s)).max())
+    mass_kg = float(np.mean([sum(x) for _, x in rows]))
+    r4 = np.abs(phase_reading(rows, mass_kg)[1])
+    r4 = r4[np.isfinite(r4)]
+    return (path.stem, float(np.percentile(v, 99.5)), float(v.max()),
+            float(np.abs(held(t, e, hold_s)).max()), float(np.percentile(r4, 99.5)),
+            float(r4.max()))
 
 
 def main() -> None:
@@ -150,17 +236,20 @@ def main() -> None:
     a = ap.parse_args()
     folds = records(a.data or shared_data())
     real_held: dict[str, tuple[str, float]] = {}
+    real_phase: dict[str, tuple[str, float, float]] = {}
     with Pool(2) as pool:
         print("1. the support foot alone: its change from its recent stances, no twist")
         for fold, paths in folds.items():
             got = pool.map(_real, [(p, a.hold) for p in paths])
-            for name, p995, top, _ in got:
+            for name, p995, top, *_ in got:
                 print(f"  {fold:6s} {name}: 99.5th percentile {p995:.4f}, largest {top:.4f}")
             if got:
                 worst = max(got, key=lambda g: g[1])
                 print(f"  {fold}: worst 99.5th percentile {worst[1]:.4f} ({worst[0]})")
                 top_held = max(got, key=lambda g: g[3])
                 real_held[fold] = (top_held[0], top_held[3])
+                top_phase = max(got, key=lambda g: g[4])
+                real_phase[fold] = (top_phase[0], top_phase[4], max(g[5] for g in got))
         pop = pool.map(_population_user,
                        [(s, a.window, a.hold) for s in range(1, a.users + 1)])
     print("   the population twisting while stepping, first second, the way of the twist:")
@@ -188,6 +277,17 @@ def main() -> None:
                      if not math.isinf(f)))
     print(f"   never within the case: {len(never)} of {len(firsts)} (seeds "
           + ", ".join(map(str, never)) + ")")
+    print("4. the support foot against its own gait, phase by phase (single support, "
+          f"{PHASE_MEAN_S:g} s mean)")
+    for fold, (name, p995, top) in real_phase.items():
+        print(f"   real walks, {fold}: worst 99.5th percentile {p995:.4f} ({name}), "
+              f"largest {top:.4f}")
+    worst_quiet = max(pop, key=lambda p: p[7])
+    print(f"   population without a twist: largest {worst_quiet[7]:.4f} (seed {worst_quiet[0]})")
+    shown = sorted(p[6] for p in pop)
+    print(f"   twists while stepping, first second, the way of the twist: "
+          f"{sum(1 for v in shown if v <= 0.0)} of {len(shown)} show nothing, the others "
+          f"{min(v for v in shown if v > 0.0):.4f}-{shown[-1]:.4f}")
 
 
 if __name__ == "__main__":
