@@ -155,8 +155,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         keep_port = (vrchat_target[1] if vrchat_target is not None
                      else cfg.vrchat.port or None)
         discovered = _Discovered(keep_port)
-        want_discovery = (cfg.vrchat.enabled and cfg.oscquery.enabled
-                          and _vrchat_target(cfg, vrchat_target, vrchat_note)[0] is None)
+        given = _vrchat_target(cfg, vrchat_target, vrchat_note)   # host None: not given
+        want_discovery = cfg.vrchat.enabled and cfg.oscquery.enabled and given[0] is None
         lan = _lan_plan(cfg) if cfg.oscquery.enabled else _LanPlan(None, False)
         if cfg.oscquery.enabled:
             from bridge.net.oscquery import Mdns
@@ -180,8 +180,7 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
 
         found: tuple[str, int, str] | None = None
         if cfg.vrchat.enabled:
-            found = _find_vrchat(cfg, _vrchat_target(cfg, vrchat_target, vrchat_note), browser,
-                                 keep_port, progress)
+            found = _find_vrchat(cfg, given, browser, keep_port, progress)
         sinks: list[Sink] = list(extra_sinks or [])
         built = _build_sinks(cfg, found, closers, notes)
         for outputs in built.values():

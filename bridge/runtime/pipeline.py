@@ -102,12 +102,8 @@ class Pipeline:
              poses: TrackedPoses | None = None) -> tuple[RigFrame, ...]:
         """One row: its cells' health, then the estimate (or the baseline's wait)."""
         bad = self.health.update(status)
-        est = self.estimator
-        if est is not None:      # the path of every frame after the baseline: kept flat
-            if bad:
-                assert self.calibration is not None
-                loads_kg = self.health.fill(loads_kg, self.calibration.standing_kg, bad)
-            return (est.step(loads_kg, t_s, poses),)
+        if self.estimator is not None:
+            return (self._estimate(loads_kg, t_s, bad, poses),)
         if self.baseline is None:
             return ()                 # waiting for a calibration
         self._held.append((t_s, loads_kg, bad, poses))

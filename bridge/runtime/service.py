@@ -116,8 +116,9 @@ class Service:
         # dashboard (each takes the snapshot when it wants one)
         self.observers: list[Callable[[Callable[[], Status]], None]] = []
         self._tick_no = 0
-        self._status: dict[str, Status] = {}     # this tick's snapshot, by language
-        self._status_tick = -1
+        # this tick's snapshot, by language: emptied when a tick starts, when it ends (the
+        # observers get the finished tick's) and when the service closes
+        self._status: dict[str, Status] = {}
         self.stats = ServiceStats()
         self._t_offset = 0.0                 # added to source time after a jump back
         self._t_last: float | None = None
@@ -281,6 +282,7 @@ class Service:
     def tick(self) -> bool:
         """Run one tick. Returns False when the service should stop."""
         self._tick_no += 1
+        self._status.clear()
         self._drain_commands()
         if self._stop:
             return False
@@ -386,7 +388,7 @@ class Service:
     def _notify(self) -> None:
         # a snapshot a sink took during the tick (the status line) was taken before the
         # outputs after it wrote: the observers get one of the finished tick
-        self._status_tick = -1
+        self._status.clear()
         for fn in self.observers:
             try:
                 fn(self.status)
@@ -398,9 +400,6 @@ class Service:
         """The state after the last tick (runtime/status.py), taken when first asked in a
         tick, once per language. Call it in the tick thread (an observer, a sink) or after
         the run; other threads read a snapshot an observer kept."""
-        if self._status_tick != self._tick_no:
-            self._status.clear()
-            self._status_tick = self._tick_no
         lang = i18n.current()      # a dashboard page's, inside i18n.speaking
         snap = self._status.get(lang)
         if snap is None:
@@ -506,7 +505,7 @@ class Service:
             self.close()
 
     def close(self) -> None:
-        self._status_tick = -1         # a status asked for after this says how it all ended
+        self._status.clear()           # a status asked for after this says how it all ended
         for sink in self.sinks:
             try:
                 sink.close()

@@ -83,13 +83,9 @@ class Tick:
         key = (foot_height_m, travelled)
         out = memo.get(key)
         if out is None:
-            rig = self.rig
-            if rig is None:
-                return None
-            body_key = _TRAVELLED if travelled else _IN_PLACE
-            body = memo.get(body_key)
+            body = self._body(travelled)
             if body is None:
-                body = memo[body_key] = grounded_body(rig, in_place=not travelled)
+                return None
             out = memo[key] = {"hip": body.hip, "left_foot": lift(body.left_foot, foot_height_m),
                                "right_foot": lift(body.right_foot, foot_height_m)}
         return out

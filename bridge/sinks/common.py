@@ -71,8 +71,7 @@ class HoldLastValid:
         self.held = 0
 
     def check(self, role: str, pose: Pose | None) -> Pose | None:
-        # ``sendable``, inlined: about 13 poses a tick go through here with three tracker sinks
-        if pose is not None and within(pose, MAX_ABS_VALUE, MIN_QUAT_NORM2):
+        if pose is not None and sendable(pose):
             self._last[role] = pose
             return pose
         if pose is not None:
