@@ -1,4 +1,4 @@
-"""Benchmark (not a test): four readings of a twist that issue 16 measured and did not adopt.
+"""Benchmark (not a test): five readings of a twist that issue 16 measured and did not adopt.
 
     python benchmarks/twist_readings.py [--data ../shared/data] [--users 40] [--hold 1.0]
 
@@ -26,6 +26,15 @@
    single support, averaged over 0.1 s: the 99.5th percentile and the largest on the real
    walks, the largest on the population's cases without a twist, and the largest in the
    first second of a twist while stepping, the way of the twist.
+
+5. **The stance so far against the same phases of the last stances, both feet agreeing.**
+   Reading 4 frame by frame was noisy; this one accumulates. Each foot's stance so far, pair
+   by pair, is read as its load-weighted difference from the same phases (20 bins) of its
+   last 1-3 stances (``sum(tr - tl - toe * template) / sum(toe)``, the same for the heel),
+   once each pair carried 30 % of its load in the last stance, as a pair twist; it is held
+   between stances, and the two feet's must agree (minmod). The level is the largest the
+   tune fold's walks reach; the table gives the report fold's, the population's without a
+   twist, and when the twists while stepping first pass the level.
 
 A reading can start a turn only where the cases without a twist stay below what the twists
 show. docs/algorithm.md ("Turning", what it costs) quotes the figures.
@@ -184,16 +193,88 @@ def phase_reading(rows: Rows, mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
     return t, out
 
 
+def _cumulative_foot(t: np.ndarray, cells: np.ndarray, other: np.ndarray, mass_kg: float
+                     ) -> np.ndarray:
+    """Reading 5 for one foot, held between stances (nan before its first). A foot that stood
+    before its first step has its stance start when the other foot lifts: the standing is not a
+    step's stance, and the first step's is the only straight one a slow stepper has before a
+    twist 2 s in."""
+    tr, hr, hl, tl = cells.T
+    down = cells.sum(1) > CONTACT_FRACTION * mass_kg
+    other_down = other.sum(1) > CONTACT_FRACTION * mass_kg
+    toe, heel, d_toe, d_heel = tr + tl, hr + hl, tr - tl, hr - hl
+    out = np.full(len(t), np.nan)
+    stances: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    held_value, i, n = math.nan, 0, len(t)
+    while i < n:
+        if not down[i]:
+            out[i] = held_value
+            i += 1
+            continue
+        j = i
+        while j < n and down[j]:
+            j += 1
+        if t[j - 1] - t[i] >= 2.0:
+            lifts = np.flatnonzero(other_down[i:j - 1] & ~other_down[i + 1:j])
+            if len(lifts):
+                out[i:i + lifts[-1] + 1] = held_value
+                i += int(lifts[-1]) + 1
+        if stances:
+            last = stances[-PHASE_STANCES:]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                rt = np.nan_to_num(sum(s[2] for s in last) / sum(s[1] for s in last))
+                rh = np.nan_to_num(sum(s[4] for s in last) / sum(s[3] for s in last))
+            need_toe, need_heel = 0.3 * last[-1][1].sum(), 0.3 * last[-1][3].sum()
+            st = sh = lt = lh = 0.0
+            for k in range(i, j):
+                b = min(PHASE_BINS - 1, int((t[k] - t[i]) / stances[-1][0] * PHASE_BINS))
+                st += d_toe[k] - toe[k] * rt[b]
+                lt += toe[k]
+                sh += d_heel[k] - heel[k] * rh[b]
+                lh += heel[k]
+                if lt >= need_toe and lh >= need_heel:
+                    held_value = pair_twist(st / lt, sh / lh)
+                out[k] = held_value
+        else:
+            out[i:j] = held_value
+        dur = t[j - 1] - t[i] + 0.01
+        if 0.25 < dur < 2.0:        # a step's stance: not a brush of the floor, not standing
+            bins = ((t[i:j] - t[i]) / dur * PHASE_BINS).astype(int).clip(0, PHASE_BINS - 1)
+            stances.append((dur, *(np.bincount(bins, w, PHASE_BINS)
+                                   for w in (toe[i:j], d_toe[i:j], heel[i:j], d_heel[i:j]))))
+        i = j
+    return out
+
+
+def cumulative_reading(rows: Rows, mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
+    """(t, reading 5: the two feet's agreed, 0 until both have one)."""
+    t = np.array([r[0] for r in rows])
+    loads = np.array([r[1] for r in rows])
+    r = _cumulative_foot(t, loads[:, 0:4], loads[:, 4:8], mass_kg)
+    lf = _cumulative_foot(t, loads[:, 4:8], loads[:, 0:4], mass_kg)
+    ok = np.isfinite(r) & np.isfinite(lf)
+    e = np.where(ok & (np.sign(r) == np.sign(lf)),
+                 np.sign(r) * np.minimum(np.abs(r), np.abs(lf)), 0.0)
+    return t, np.nan_to_num(e)
+
+
 def _population_user(args: tuple[int, float, float]
                      ) -> tuple[int, float, float, float, float, tuple[np.ndarray, np.ndarray],
                                 float, float]:
     seed, window_s, hold_s = args
     case = user_cases(seed)
     sign = math.copysign(1.0, case.twist)
-    quiet = quiet_held = quiet_phase = 0.0
+    quiet = quiet_held = quiet_phase = quiet_cum = 0.0
     for name, (script, dist) in case.runs.items():
         rows = LoadGenerator(case.user, dist).run(script)
         t4, r4 = phase_reading(rows, case.user.mass_kg)
+        t5, r5 = cumulative_reading(rows, case.user.mass_kg)
+        if name == "twist":
+            onset = t5 >= STAND_S + 2.0
+            twist_cum = (t5[onset] - STAND_S - 2.0, sign * r5[onset])
+            quiet_cum = max(quiet_cum, float(np.abs(r5[(t5 > STAND_S + 1.0) & ~onset]).max()))
+        elif name not in ("start", "twist from start"):
+            quiet_cum = max(quiet_cum, float(np.abs(r5[t5 > STAND_S + 1.0]).max()))
         if name == "twist":
             first, _, _ = readings(rows, STAND_S + 2.0, STAND_S + 3.0)
             one_foot = max((sign * c for c in first), default=0.0)
@@ -211,10 +292,12 @@ def _population_user(args: tuple[int, float, float]
                 sel = (t4 > STAND_S + 1.0) & np.isfinite(r4)
                 if sel.any():
                     quiet_phase = max(quiet_phase, float(np.abs(r4[sel]).max()))
-    return seed, one_foot, at_lift, quiet, quiet_held, from_start, phase_twist, quiet_phase
+    return (seed, one_foot, at_lift, quiet, quiet_held, from_start, phase_twist, quiet_phase,
+            twist_cum, quiet_cum)
 
 
-def _real(args: tuple[Path, float]) -> tuple[str, float, float, float, float, float]:
+def _real(args: tuple[Path, float]
+          ) -> tuple[str, float, float, float, float, float, float, float]:
     path, hold_s = args
     rows = load_record(path).rows()
     changes, t, e = readings(rows)
@@ -222,9 +305,10 @@ def _real(args: tuple[Path, float]) -> tuple[str, float, float, float, float, fl
     mass_kg = float(np.mean([sum(x) for _, x in rows]))
     r4 = np.abs(phase_reading(rows, mass_kg)[1])
     r4 = r4[np.isfinite(r4)]
+    r5 = np.abs(cumulative_reading(rows, mass_kg)[1])
     return (path.stem, float(np.percentile(v, 99.5)), float(v.max()),
             float(np.abs(held(t, e, hold_s)).max()), float(np.percentile(r4, 99.5)),
-            float(r4.max()))
+            float(r4.max()), float(np.percentile(r5, 99.5)), float(r5.max()))
 
 
 def main() -> None:
@@ -237,6 +321,7 @@ def main() -> None:
     folds = records(a.data or shared_data())
     real_held: dict[str, tuple[str, float]] = {}
     real_phase: dict[str, tuple[str, float, float]] = {}
+    real_cum: dict[str, tuple[str, float, str, float]] = {}
     with Pool(2) as pool:
         print("1. the support foot alone: its change from its recent stances, no twist")
         for fold, paths in folds.items():
@@ -250,6 +335,8 @@ def main() -> None:
                 real_held[fold] = (top_held[0], top_held[3])
                 top_phase = max(got, key=lambda g: g[4])
                 real_phase[fold] = (top_phase[0], top_phase[4], max(g[5] for g in got))
+                p5, m5 = max(got, key=lambda g: g[6]), max(got, key=lambda g: g[7])
+                real_cum[fold] = (p5[0], p5[6], m5[0], m5[7])
         pop = pool.map(_population_user,
                        [(s, a.window, a.hold) for s in range(1, a.users + 1)])
     print("   the population twisting while stepping, first second, the way of the twist:")
@@ -288,6 +375,26 @@ def main() -> None:
     print(f"   twists while stepping, first second, the way of the twist: "
           f"{sum(1 for v in shown if v <= 0.0)} of {len(shown)} show nothing, the others "
           f"{min(v for v in shown if v > 0.0):.4f}-{shown[-1]:.4f}")
+    print("5. the stance so far against the same phases of the last stances, both feet")
+    for fold, (n99, p995, nmax, top) in real_cum.items():
+        print(f"   real walks, {fold}: worst 99.5th percentile {p995:.4f} ({n99}), "
+              f"largest {top:.4f} ({nmax})")
+    worst_quiet = max(pop, key=lambda p: p[9])
+    print(f"   population without a twist: largest {worst_quiet[9]:.4f} "
+          f"(seed {worst_quiet[0]})")
+    tune = real_cum.get("tune", ("", worst_quiet[9], "", worst_quiet[9]))
+    for what, level in (("largest", tune[3]), ("99.5th percentile", tune[1])):
+        seen = []
+        for p in pop:
+            t, r = p[8]
+            past = np.flatnonzero(r > level)
+            seen.append((float(t[past[0]]) if len(past) else math.inf, p[0]))
+        late = sorted(s for s in seen if s[0] > 1.0)
+        worst = max(seen)
+        print(f"   twists while stepping, first past the tune fold's {what} ({level:.4f}): "
+              f"median {np.median([s[0] for s in seen]):.2f} s, worst {worst[0]:.2f} s "
+              f"(seed {worst[1]}); {len(late)} of {len(seen)} after 1 s, "
+              f"{sum(math.isinf(s[0]) for s in late)} never")
 
 
 if __name__ == "__main__":
