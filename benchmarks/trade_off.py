@@ -13,17 +13,18 @@ unmet row of ``slipper-bridge evaluate``:
    the false turns on the disturbances that are not a twist, and the real walks' worst drift
    on each fold.
 2. **Sideways travel** (``side_on``/``side_off``): a higher level keeps the real walks' sideways
-   press from moving the user, and delays or loses a real lean. Each factor scales both; the
-   table gives the real walks' worst sideways / forward travel on each fold and the
-   population's worst start of walking after the first lift-off (a lean of 0.25-0.45 half-foot
-   in a drawn direction) and its sideways travel on the backward walk.
-
-3. **How soon both feet can show a twist at all** (no estimator: the loads alone). A turn that
-   must be seen on both feet, each with both its pairs loaded, cannot start before each foot
-   has carried the twist. Per user of the twist while stepping, two bounds from the onset:
-   each foot 30 % into a stance that began under the twist (a whole-stance reading, as the
-   improved mode's change is), and each foot having carried over half the body weight for
-   0.1 s (any reading at all of a stance in progress). The first 10 deg come after that.
+   press from moving the user, and delays or loses a real lean. Each factor scales both, in
+   two ways: for every reading (``both``), and for walking only (``walking``: the first step
+   from standing keeps the prior's ellipse, so the start is untouched). The table gives the
+   real walks' worst sideways / forward travel on each fold and their largest sideways
+   travel in metres, the population's worst start of walking after the first lift-off (a lean
+   of 0.25-0.45 half-foot in a drawn direction), how far its walking then strays from the
+   lean's direction (sideways over along-track travel of the whole case: worst, and users past
+   0.15), and its sideways travel on the backward walk.
+3. **How soon both feet can carry a twist at all** (no estimator: the loads alone). A turn
+   that must be seen on both feet cannot start before each foot has been down under the twist:
+   per user of the twist while stepping, the time from the onset until each foot is down (at
+   once if it already is). A reading could use no less.
 
 The population and the folds are ``evaluate``'s (``heldout.user_cases``, ``folds.records``),
 with the same worst-case rule. A row can be met by a level only where the other rows of its
@@ -63,6 +64,20 @@ TWIST_CASES = ("twist", "twist from start", "common", "own", "toe")
 SIDE_CASES = ("start", "common")
 
 
+class _WalkingSide(ImprovedEstimator):
+    """The sideways levels scaled while walking only: the first step from standing reads the
+    standing lean against the prior's ellipse."""
+
+    factor = 1.0
+
+    def _update_lean(self, rr, rl):  # type: ignore[no-untyped-def]
+        fr, fl = self._feet["r"], self._feet["l"]
+        standing = self._stood and fr.stance.last is None and fl.stance.last is None
+        prior, f = population_prior(), 1.0 if standing else self.factor
+        self._side = (prior.side_on * f, prior.side_off * f)
+        super()._update_lean(rr, rl)
+
+
 def _params(kind: str, factor: float) -> ImprovedParams:
     p = population_prior()
     if kind == "twist":
@@ -73,6 +88,12 @@ def _params(kind: str, factor: float) -> ImprovedParams:
 
 
 def _frames(rows, kind: str, factor: float):  # type: ignore[no-untyped-def]
+    if kind == "walking":
+        def walking(cal, params):  # type: ignore[no-untyped-def]
+            e = _WalkingSide(cal, params)
+            e.factor = factor
+            return e
+        return list(estimate_rows(rows, factory=walking))
     improved = _params(kind, factor)
     return list(estimate_rows(
         rows, factory=lambda cal, params: ImprovedEstimator(cal, params, improved)))
@@ -107,46 +128,33 @@ def _user(args: tuple[int, str, float]) -> dict[str, float]:
         else:
             lift = first_liftoff_s(rows, STAND_S, user.mass_kg)
             out["start"] = _never(start_lag_s(fr, STAND_S, case.direction)) - lift
+            out["astray"] = travel_ratio(fr, STAND_S, case.direction)
     return out
 
 
-def _real(args: tuple[Path, str, float]) -> float:
+def _real(args: tuple[Path, str, float]) -> tuple[float, float]:
+    """(the row's value, sideways metres) of one real walk."""
     path, kind, factor = args
     rec = load_record(path)
     fr = _frames(rec.rows(), kind, factor)
     if kind == "twist":
-        return max_turn_deg(fr, fr[0].t_s) / ((fr[-1].t_s - fr[0].t_s) / 60.0)
-    return travel_ratio(fr, fr[0].t_s, (0.0, 1.0), signed=False)
+        return max_turn_deg(fr, fr[0].t_s) / ((fr[-1].t_s - fr[0].t_s) / 60.0), 0.0
+    side_m = abs(fr[-1].travel.position[0] - fr[0].travel.position[0])
+    return travel_ratio(fr, fr[0].t_s, (0.0, 1.0), signed=False), side_m
 
 
-def _timing(seed: int) -> tuple[int, float, float, float]:
-    """(seed, strides/s, whole-stance bound s, any-load bound s) for the twist while stepping."""
+def _timing(seed: int) -> tuple[int, float, float]:
+    """(seed, strides/s, s from the onset until each foot has been down under the twist)."""
     case = user_cases(seed)
     script, dist = case.runs["twist"]
     rows = LoadGenerator(case.user, dist).run(script)
     onset = STAND_S + 2.0
     lim = CONTACT_FRACTION * case.user.mass_kg
-    whole, carried = [], []
+    down = []
     for cells in (slice(0, 4), slice(4, 8)):
-        loads = [(t, sum(v[cells])) for t, v in rows if t >= onset]
-        start = end = None
-        for (t, kg), (_, was) in zip(loads[1:], loads, strict=False):
-            if kg > lim >= was and start is None:
-                start = t
-            elif kg <= lim < was and start is not None:
-                end = t
-                break
-        whole.append(start + 0.3 * (end - start) - onset
-                     if start is not None and end is not None else math.inf)
-        frames = 0
-        for t, kg in loads:
-            frames += kg > 0.5 * case.user.mass_kg
-            if frames >= 10:
-                carried.append(t - onset)
-                break
-        else:
-            carried.append(math.inf)
-    return seed, case.user.stride_hz, max(whole), max(carried)
+        down.append(next((t - onset for t, v in rows if t >= onset and sum(v[cells]) > lim),
+                         math.inf))
+    return seed, case.user.stride_hz, max(down)
 
 
 def _s(v: float) -> str:
@@ -177,8 +185,8 @@ def main() -> int:
                   f"{'false deg':>9s} {'drift tune':>10s} {'drift report':>12s}")
             for f in (float(x) for x in args.factors.split(",")):
                 users = pool.map(_user, [(s, "twist", f) for s in seeds])
-                drift = {k: max(pool.map(_real, [(p, "twist", f) for p in paths]))
-                         for k, paths in folds.items()}
+                drift = {k: max(g[0] for g in pool.map(_real, [(p, "twist", f) for p in paths]))
+                         for k, paths in folds.items() if paths}
                 fs = [u["from_start"] for u in users]
                 print(f"{f:6.2f} {prior.twist_on * f:8.4f} {prior.change_on * f:9.4f} "
                       f"{_s(max(u['twist_first'] for u in users)):>10s} {_s(max(fs)):>12s} "
@@ -189,29 +197,35 @@ def main() -> int:
                       f"{drift.get('report', math.nan):12.1f}", flush=True)
             print("targets: 1 s, 1 s, -, 3 deg, 3 deg, 5 deg/min, 5 deg/min")
         if args.only in (None, "side"):
-            print(f"\n2. sideways: the prior's side_on ({prior.side_on}) times a factor")
-            print(f"{'factor':>6s} {'side_on':>7s} {'real tune':>9s} {'real report':>11s} "
-                  f"{'start s':>7s} {'wobble side':>11s}")
+            print(f"\n2. sideways: the prior's side_on ({prior.side_on}) times a factor, "
+                  "for every reading or while walking only")
+            print(f"{'factor':>6s} {'level':>7s} {'side_on':>7s} {'real tune':>9s} "
+                  f"{'real report':>11s} {'real m':>6s} {'start s':>7s} {'astray':>6s} "
+                  f"{'>0.15':>5s} {'wobble side':>11s}")
             for f in (float(x) for x in args.side_factors.split(",")):
-                users = pool.map(_user, [(s, "side", f) for s in seeds])
-                side = {k: max(pool.map(_real, [(p, "side", f) for p in paths]))
-                        for k, paths in folds.items()}
-                print(f"{f:6.2f} {prior.side_on * f:7.3f} {side.get('tune', math.nan):9.3f} "
-                      f"{side.get('report', math.nan):11.3f} "
-                      f"{_s(max(u['start'] for u in users)):>7s} "
-                      f"{max(u['wobble_side'] for u in users):11.3f}", flush=True)
-            print("targets: 0.2, 0.2, 0.06 s, 0.15")
+                for kind in ("side", "walking"):
+                    if kind == "walking" and f == 1.0:
+                        continue        # the same estimator
+                    users = pool.map(_user, [(s, kind, f) for s in seeds])
+                    got = {k: pool.map(_real, [(p, kind, f) for p in paths])
+                           for k, paths in folds.items()}
+                    side = {k: max(g[0] for g in v) for k, v in got.items() if v}
+                    metres = max(g[1] for v in got.values() for g in v)
+                    astray = [u["astray"] for u in users]
+                    print(f"{f:6.2f} {'both' if kind == 'side' else 'walking':>7s} "
+                          f"{prior.side_on * f:7.3f} {side.get('tune', math.nan):9.3f} "
+                          f"{side.get('report', math.nan):11.3f} {metres:6.2f} "
+                          f"{_s(max(u['start'] for u in users)):>7s} {max(astray):6.2f} "
+                          f"{sum(a > 0.15 for a in astray):5d} "
+                          f"{max(u['wobble_side'] for u in users):11.3f}", flush=True)
+            print("targets: 0.2, 0.2, -, 0.06 s, -, -, 0.15")
         if args.only in (None, "timing"):
             got = pool.map(_timing, seeds)
-            print(f"\n3. how soon both feet can show a twist while stepping, population of "
-                  f"{args.users}")
-            for col, label in ((2, "each foot 30 % into a stance begun under the twist"),
-                               (3, "each foot over half the body for 0.1 s")):
-                late = sorted((g[col], g[0], g[1]) for g in got if g[col] > 1.0)
-                worst = max(got, key=lambda g: g[col])
-                print(f"   {label}: worst {_s(worst[col])} s (seed {worst[0]}, "
-                      f"{worst[1]:.2f} strides/s); after 1 s for {len(late)} of {len(got)}"
-                      + (": " + " ".join(f"{s}:{v:.2f}" for v, s, _ in late) if late else ""))
+            worst = max(got, key=lambda g: g[2])
+            print(f"\n3. how soon both feet carry a twist while stepping, population of "
+                  f"{args.users}: each foot down under it after {_s(worst[2])} s at worst "
+                  f"(seed {worst[0]}, {worst[1]:.2f} strides/s); past 1 s for "
+                  f"{sum(g[2] > 1.0 for g in got)} of {len(got)}")
     print(f"\n({time.monotonic() - t0:.0f} s)")
     return 0
 

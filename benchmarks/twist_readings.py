@@ -392,7 +392,8 @@ def main() -> None:
         late = sorted(s for s in seen if s[0] > 1.0)
         worst = max(seen)
         print(f"   twists while stepping, first past the tune fold's {what} ({level:.4f}): "
-              f"median {np.median([s[0] for s in seen]):.2f} s, worst {worst[0]:.2f} s "
+              f"median {np.median([s[0] for s in seen]):.2f} s, worst "
+              f"{'never' if math.isinf(worst[0]) else f'{worst[0]:.2f} s'} "
               f"(seed {worst[1]}); {len(late)} of {len(seen)} after 1 s, "
               f"{sum(math.isinf(s[0]) for s in late)} never")
 
