@@ -143,6 +143,13 @@ def _real(args: tuple[Path, str, float]) -> tuple[float, float]:
     return travel_ratio(fr, fr[0].t_s, (0.0, 1.0), signed=False), side_m
 
 
+def _real_folds(pool, folds: dict[str, list[Path]], kind: str,  # type: ignore[no-untyped-def]
+                factor: float) -> dict[str, list[tuple[float, float]]]:
+    """``_real`` over every walk of each fold that has any."""
+    return {k: pool.map(_real, [(p, kind, factor) for p in paths])
+            for k, paths in folds.items() if paths}
+
+
 def _timing(seed: int) -> tuple[int, float, float]:
     """(seed, strides/s, s from the onset until each foot has been down under the twist)."""
     case = user_cases(seed)
@@ -185,8 +192,8 @@ def main() -> int:
                   f"{'false deg':>9s} {'drift tune':>10s} {'drift report':>12s}")
             for f in (float(x) for x in args.factors.split(",")):
                 users = pool.map(_user, [(s, "twist", f) for s in seeds])
-                drift = {k: max(g[0] for g in pool.map(_real, [(p, "twist", f) for p in paths]))
-                         for k, paths in folds.items() if paths}
+                drift = {k: max(g[0] for g in v)
+                         for k, v in _real_folds(pool, folds, "twist", f).items()}
                 fs = [u["from_start"] for u in users]
                 print(f"{f:6.2f} {prior.twist_on * f:8.4f} {prior.change_on * f:9.4f} "
                       f"{_s(max(u['twist_first'] for u in users)):>10s} {_s(max(fs)):>12s} "
@@ -207,9 +214,8 @@ def main() -> int:
                     if kind == "walking" and f == 1.0:
                         continue        # the same estimator
                     users = pool.map(_user, [(s, kind, f) for s in seeds])
-                    got = {k: pool.map(_real, [(p, kind, f) for p in paths])
-                           for k, paths in folds.items()}
-                    side = {k: max(g[0] for g in v) for k, v in got.items() if v}
+                    got = _real_folds(pool, folds, kind, f)
+                    side = {k: max(g[0] for g in v) for k, v in got.items()}
                     metres = max(g[1] for v in got.values() for g in v)
                     astray = [u["astray"] for u in users]
                     print(f"{f:6.2f} {'both' if kind == 'side' else 'walking':>7s} "

@@ -130,6 +130,17 @@ def held(t: np.ndarray, e: np.ndarray, hold_s: float) -> np.ndarray:
 PHASE_BINS, PHASE_STANCES, PHASE_MIN_PAIR, PHASE_MEAN_S = 20, 3, 0.15, 0.1
 
 
+def _down_runs(down: np.ndarray) -> list[tuple[int, int]]:
+    """Each run of frames a foot is down, as (first, past the last)."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], down.astype(np.int8), [0]))))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def _phase_bins(t: np.ndarray, i: int, j: int, duration_s: float) -> np.ndarray:
+    """The phase bin of each frame from ``i`` to ``j``, for a stance of ``duration_s``."""
+    return ((t[i:j] - t[i]) / duration_s * PHASE_BINS).astype(int).clip(0, PHASE_BINS - 1)
+
+
 def _phase_foot(t: np.ndarray, cells: np.ndarray, mass_kg: float
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Reading 4 for one foot: (its phase-matched pair twist per frame, nan where none; down)."""
@@ -142,25 +153,17 @@ def _phase_foot(t: np.ndarray, cells: np.ndarray, mass_kg: float
     ok = (toe >= PHASE_MIN_PAIR * total) & (heel >= PHASE_MIN_PAIR * total)
     out = np.full(len(t), np.nan)
     stances: list[tuple[float, np.ndarray, np.ndarray]] = []
-    i, n = 0, len(t)
-    while i < n:
-        if not down[i]:
-            i += 1
-            continue
-        j = i
-        while j < n and down[j]:
-            j += 1
+    for i, j in _down_runs(down):
         if len(stances) >= PHASE_STANCES:
             last = stances[-PHASE_STANCES:]
             with np.errstate(invalid="ignore"):
                 tt = np.nanmean([s[1] for s in last], axis=0)
                 th = np.nanmean([s[2] for s in last], axis=0)
-            for k in range(i, j):
-                b = min(PHASE_BINS - 1, int((t[k] - t[i]) / stances[-1][0] * PHASE_BINS))
+            for k, b in enumerate(_phase_bins(t, i, j, stances[-1][0]), start=i):
                 if ok[k] and np.isfinite(tt[b]) and np.isfinite(th[b]):
                     out[k] = pair_twist(xt[k] - tt[b], xh[k] - th[b])
         dur = t[j - 1] - t[i] + 0.01
-        bins = ((t[i:j] - t[i]) / dur * PHASE_BINS).astype(int).clip(0, PHASE_BINS - 1)
+        bins = _phase_bins(t, i, j, dur)
         bt, bh = np.full(PHASE_BINS, np.nan), np.full(PHASE_BINS, np.nan)
         for b in range(PHASE_BINS):
             sel = (bins == b) & ok[i:j]
@@ -168,7 +171,6 @@ def _phase_foot(t: np.ndarray, cells: np.ndarray, mass_kg: float
                 bt[b], bh[b] = xt[i:j][sel].mean(), xh[i:j][sel].mean()
         if dur > 0.25:              # a stance, not a brush of the floor
             stances.append((dur, bt, bh))
-        i = j
     return out, down
 
 
@@ -205,15 +207,10 @@ def _cumulative_foot(t: np.ndarray, cells: np.ndarray, other: np.ndarray, mass_k
     toe, heel, d_toe, d_heel = tr + tl, hr + hl, tr - tl, hr - hl
     out = np.full(len(t), np.nan)
     stances: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-    held_value, i, n = math.nan, 0, len(t)
-    while i < n:
-        if not down[i]:
-            out[i] = held_value
-            i += 1
-            continue
-        j = i
-        while j < n and down[j]:
-            j += 1
+    held_value, since = math.nan, 0
+    for i, j in _down_runs(down):
+        out[since:i] = held_value           # in the air: the last stance's reading
+        since = j
         if t[j - 1] - t[i] >= 2.0:
             lifts = np.flatnonzero(other_down[i:j - 1] & ~other_down[i + 1:j])
             if len(lifts):
@@ -226,8 +223,7 @@ def _cumulative_foot(t: np.ndarray, cells: np.ndarray, other: np.ndarray, mass_k
                 rh = np.nan_to_num(sum(s[4] for s in last) / sum(s[3] for s in last))
             need_toe, need_heel = 0.3 * last[-1][1].sum(), 0.3 * last[-1][3].sum()
             st = sh = lt = lh = 0.0
-            for k in range(i, j):
-                b = min(PHASE_BINS - 1, int((t[k] - t[i]) / stances[-1][0] * PHASE_BINS))
+            for k, b in enumerate(_phase_bins(t, i, j, stances[-1][0]), start=i):
                 st += d_toe[k] - toe[k] * rt[b]
                 lt += toe[k]
                 sh += d_heel[k] - heel[k] * rh[b]
@@ -239,10 +235,10 @@ def _cumulative_foot(t: np.ndarray, cells: np.ndarray, other: np.ndarray, mass_k
             out[i:j] = held_value
         dur = t[j - 1] - t[i] + 0.01
         if 0.25 < dur < 2.0:        # a step's stance: not a brush of the floor, not standing
-            bins = ((t[i:j] - t[i]) / dur * PHASE_BINS).astype(int).clip(0, PHASE_BINS - 1)
+            bins = _phase_bins(t, i, j, dur)
             stances.append((dur, *(np.bincount(bins, w, PHASE_BINS)
                                    for w in (toe[i:j], d_toe[i:j], heel[i:j], d_heel[i:j]))))
-        i = j
+    out[since:] = held_value
     return out
 
 
