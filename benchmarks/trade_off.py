@@ -50,6 +50,7 @@ from bridge.offline.evaluation.heldout import (
     LET_GO_SETTLE_S,
     STAND_S,
     TWIST_S,
+    _or_never,
     first_liftoff_s,
     max_turn_deg,
     travel_ratio,
@@ -99,10 +100,6 @@ def _frames(rows, kind: str, factor: float):  # type: ignore[no-untyped-def]
         rows, factory=lambda cal, params: ImprovedEstimator(cal, params, improved)))
 
 
-def _never(s: float | None) -> float:
-    return math.inf if s is None else s
-
-
 def _user(args: tuple[int, str, float]) -> dict[str, float]:
     seed, kind, factor = args
     case = user_cases(seed)
@@ -113,10 +110,10 @@ def _user(args: tuple[int, str, float]) -> dict[str, float]:
         rows = LoadGenerator(user, dist).run(script)
         fr = _frames(rows, kind, factor)
         if name == "twist":
-            out["twist_first"] = _never(turn_first_s(fr, STAND_S + 2.0, sign))
+            out["twist_first"] = _or_never(turn_first_s(fr, STAND_S + 2.0, sign))
             out["let_go"] = max_turn_deg(fr, STAND_S + 2.0 + TWIST_S + LET_GO_SETTLE_S)
         elif name == "twist from start":
-            out["from_start"] = _never(turn_first_s(fr, STAND_S, sign))
+            out["from_start"] = _or_never(turn_first_s(fr, STAND_S, sign))
             out["let_go"] = max(out["let_go"],
                                 max_turn_deg(fr, STAND_S + TWIST_S + LET_GO_SETTLE_S))
         elif name == "common" and kind == "twist":
@@ -127,7 +124,7 @@ def _user(args: tuple[int, str, float]) -> dict[str, float]:
             out["false"] = max(out["false"], max_turn_deg(fr, STAND_S))
         else:
             lift = first_liftoff_s(rows, STAND_S, user.mass_kg)
-            out["start"] = _never(start_lag_s(fr, STAND_S, case.direction)) - lift
+            out["start"] = _or_never(start_lag_s(fr, STAND_S, case.direction)) - lift
             out["astray"] = travel_ratio(fr, STAND_S, case.direction)
     return out
 
