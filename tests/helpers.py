@@ -13,6 +13,7 @@ from pathlib import Path
 
 from bridge.core.calibration import Calibration
 from bridge.core.frames import RigFrame
+from bridge.estimator import DEFAULT_MODE
 from bridge.estimator.params import EstimatorParams
 from bridge.offline.replay import estimate_rows
 from bridge.sources.sim import DEFAULT_RATE_HZ, SimSource, scenario_script, script_duration
@@ -45,9 +46,11 @@ def baseline_ticks(rate_hz: float = DEFAULT_RATE_HZ) -> int:
 
 
 def run_sim(scenario: str, seconds: float | None = 8.0, calibration: Calibration | None = None,
-            params: EstimatorParams | None = None, **kw: object) -> list[RigFrame]:
+            params: EstimatorParams | None = None, mode: str = DEFAULT_MODE, **kw: object
+            ) -> list[RigFrame]:
     frames = sim_frames(scenario, seconds, **kw)
-    return list(estimate_rows(((f.t_s, f.values) for f in frames), calibration, params=params))
+    return list(estimate_rows(((f.t_s, f.values) for f in frames), calibration, mode,
+                              params=params))
 
 
 def travel_m(r: RigFrame) -> float:

@@ -150,7 +150,7 @@ def test_adding_a_sink_is_its_module_and_one_registry_entry(tmp_path, monkeypatc
     from bridge.core.errors import ConfigError
     from bridge.runtime.app import build_session
     from tests import example_sink
-    from tests.helpers import baseline_ticks, sim_frame_count
+    from tests.helpers import sim_frame_count
     from tests.osc_capture import OscCapture
 
     monkeypatch.setitem(SINK_KINDS, "example", example_sink.ENTRY)          # the one entry
@@ -169,8 +169,9 @@ def test_adding_a_sink_is_its_module_and_one_registry_entry(tmp_path, monkeypatc
     hips = cap.values("/example/hip")
     frames = session.service.stats.frames
     assert frames == sim_frame_count("walk_forward", 4)
-    # one bundle per estimated tick (paced at 4x, so none is lost on loopback)
-    assert frames - baseline_ticks() >= len(hips) >= 0.95 * (frames - baseline_ticks())
+    # one bundle per estimated tick (paced at 4x, so none is lost on loopback); the simulated
+    # user calibrated first, so every tick is estimated (no baseline to wait for)
+    assert frames >= len(hips) >= 0.95 * frames
     assert sorted(h[1] for h in hips)[len(hips) // 2] == pytest.approx(0.90, abs=0.05)
     # its keys are the config's like any other's: checked in the file and the environment,
     # written by config show

@@ -131,7 +131,7 @@ def test_capture_from_raw_counts_recovers_the_device(tmp_path):
     cap, src, phases, failures = run_capture("counts", mass=80.0)
     assert not failures
     assert [p for p in phases if p[1] == PHASE_CAPTURING] == [
-        ("tare", PHASE_CAPTURING), ("stand", PHASE_CAPTURING),
+        ("tare", PHASE_CAPTURING), ("stand", PHASE_CAPTURING), ("step_in_place", PHASE_CAPTURING),
         ("twist_right", PHASE_CAPTURING), ("twist_left", PHASE_CAPTURING)]
     assert phases[0] == ("tare", PHASE_COUNTDOWN)
     cal = cap.result
@@ -159,10 +159,12 @@ def test_reference_mass_gives_each_cell_its_own_scale():
 
 
 def test_per_cell_scale_keeps_a_raw_count_walk_straight():
-    """Unequal cells read as a twist: only a per-cell scale keeps the walk from turning."""
+    """Unequal cells read as a twist by the paper's eq. 12: only a per-cell scale keeps its walk
+    from turning. The improved mode (the default) reads pairs, and keeps it straight either
+    way."""
     from tests.helpers import run_sim
 
-    kg_walk = run_sim("walk_forward", 6.0, seed=3, mass_kg=80.0)[-1]
+    kg_walk = run_sim("walk_forward", 6.0, seed=3, mass_kg=80.0, mode="paper")[-1]
     headings = {}
     for cell_mass in (None, 5.0):
         cal = run_capture("counts", mass=80.0, cell_mass=cell_mass)[0].result
@@ -170,9 +172,14 @@ def test_per_cell_scale_keeps_a_raw_count_walk_straight():
                         mass_kg=80.0)
         from bridge.runtime.service import Service
 
-        svc = Service(src, calibration=cal)
+        svc = Service(src, calibration=cal, mode="paper")
         svc.run()
         rig = svc.stats.last_rig
+        src = SimSource("walk_forward", seconds=6.0, paced=False, units="counts", seed=3,
+                        mass_kg=80.0)
+        improved = Service(src, calibration=cal)
+        improved.run()
+        assert abs(improved.stats.last_rig.heading_deg) < 3.0
         headings[cell_mass] = rig.heading_deg
         if cell_mass:
             assert rig.travel.position[2] == pytest.approx(kg_walk.travel.position[2], rel=0.1)

@@ -67,8 +67,8 @@ def test_calibrate_then_run_on_raw_counts_uses_the_saved_file(isolated_config):
     r = run("calibrate", "--source", f"sim://stand?units=counts&{sim}", "--mass", "80",
             "--cell-mass", "5", "--countdown", "0.5", "--out", str(cal))
     assert r.returncode == 0, r.stderr + r.stdout
-    assert "[1/12] tare" in r.stdout and "Calibration complete." in r.stdout
-    assert "[2/12] scale_0" in r.stdout
+    assert "[1/13] tare" in r.stdout and "Calibration complete." in r.stdout
+    assert "[2/13] scale_0" in r.stdout
     assert json.loads(cal.read_text())["offset_counts"]
     # no --calibration: a raw-count source takes the file calibrate wrote
     counts = run("run", "--source", f"sim://walk_forward?units=counts&{sim}&seconds=6", *QUIET)
@@ -78,9 +78,11 @@ def test_calibrate_then_run_on_raw_counts_uses_the_saved_file(isolated_config):
     travel_k, heading_k = _travel_heading(kg.stdout)
     assert travel_c == pytest.approx(travel_k, rel=0.1) and travel_k > 1.5
     assert abs(heading_c - heading_k) < 6.0
-    # without any calibration the raw codes cannot be turned into kg
+    # without any calibration the raw codes cannot be turned into kg (first_run=0: a simulated
+    # user who skipped the calibration a new user takes)
     cal.unlink()
-    r = run("run", "--source", f"sim://walk_forward?units=counts&{sim}&seconds=1", *QUIET)
+    r = run("run", "--source", f"sim://walk_forward?units=counts&{sim}&seconds=1&first_run=0",
+            *QUIET)
     assert r.returncode == 2 and "calibrate" in r.stderr
 
 
@@ -177,7 +179,8 @@ def test_live_status_line_on_a_terminal_quiet_otherwise():
     assert p.returncode == 0
     updates = [u for u in text.split("\r") if "Hz" in u]
     assert len(updates) >= 5                                  # rewritten several times a second
-    assert any("baseline: stand still" in u for u in updates)
+    # the simulated user calibrated first (no baseline to wait for), walk included
+    assert not any("baseline: stand still" in u or "no walk calibration" in u for u in updates)
     assert any("feet R:" in u and "heading" in u for u in updates)
     # without a terminal only the one-line summary is printed
     r = run("run", "--source", "sim://stand?paced=0&seconds=3", *QUIET)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -271,10 +274,10 @@ def test_config_upgrade_of_version_2_keeps_the_comments(isolated_config):
     path.write_text(V2_BODY)
     before = load_config(path)
     r = _config_upgrade()
-    assert r.returncode == 0 and "from version 2 to 3 in place" in r.stdout, r.stderr
+    assert r.returncode == 0 and "from version 2 to 4 in place" in r.stdout, r.stderr
     assert (isolated_config / "config.toml.v2.bak").read_text() == V2_BODY
     text = path.read_text()
-    assert text.startswith("version = 3   # mine\n")
+    assert text.startswith("version = 4   # mine\n")
     for kept in ("height_m = 1.62   # me, in socks", "foot_tracker_height_m = 0.1   # trackers"):
         assert kept in text.split("[body]")[1], text
     assert replace(load_config(path), path="") == replace(before, path="")
@@ -286,14 +289,41 @@ def test_config_upgrade_rewrites_an_old_file(isolated_config):
     before = load_config(path)
     r = _config_upgrade()
     assert r.returncode == 0, r.stderr
-    assert "from version 1 to 3" in r.stdout
+    assert "from version 1 to 4" in r.stdout
     backup = isolated_config / "config.toml.v1.bak"
     assert backup.read_text() == V1_FILE                 # nothing lost
     text = path.read_text()
-    assert "version = 3" in text and "[sinks.vrchat]" in text and "[vrchat]" not in text
+    assert "version = 4" in text and "[sinks.vrchat]" in text and "[vrchat]" not in text
     assert replace(load_config(path), path="") == replace(before, path="")
     r = _config_upgrade()
-    assert r.returncode == 0 and "already version 3" in r.stdout
+    assert r.returncode == 0 and "already version 4" in r.stdout
+
+
+def test_config_init_chooses_the_improved_estimator(isolated_config):
+    r = subprocess.run([sys.executable, "-m", "bridge", "config", "init"], capture_output=True,
+                       text=True, timeout=60, env=dict(os.environ, SLIPPER_BRIDGE_UI_LANGUAGE="en"))
+    assert r.returncode == 0, r.stderr
+    path = isolated_config / "config.toml"
+    assert 'mode = "improved"' in path.read_text()
+    assert load_config(path).estimator.mode == "improved"
+
+
+@pytest.mark.parametrize(("named", "mode"), [("", "improved"), ('mode = "paper"\n', "paper"),
+                                             ('mode = "improved"\n', "improved")])
+def test_config_upgrade_moves_a_file_that_never_chose_a_mode_to_improved(isolated_config,
+                                                                         named, mode):
+    """Issue 30: version 3 gave a file that names no mode "paper"; version 4 gives it
+    "improved". A file that names "paper" keeps it, and the upgrade says so once."""
+    path = isolated_config / "config.toml"
+    path.write_text("version = 3\n[estimator]\n" + named + "theta_max_deg = 80.0\n")
+    r = _config_upgrade()
+    assert r.returncode == 0, r.stderr
+    assert load_config(path).estimator.mode == mode
+    assert load_config(path).estimator.theta_max_deg == 80.0
+    told = r.stdout.count('mode = "paper" is kept')
+    assert told == (1 if mode == "paper" and named else 0), r.stdout
+    r = _config_upgrade()            # once: the file is version 4 now
+    assert "already version 4" in r.stdout and "is kept" not in r.stdout
 
 
 def test_estimator_keys_reach_the_estimator(tmp_path):
@@ -369,7 +399,7 @@ def test_config_commands(isolated_config):
     r = subprocess.run([sys.executable, "-m", "bridge", "config", "show"], capture_output=True,
                        text=True, timeout=60,
                        env={**__import__("os").environ, "SLIPPER_BRIDGE_SINKS_VRCHAT_PORT": "9444"})
-    assert "port = 9444" in r.stdout and "version = 3" in r.stdout
+    assert "port = 9444" in r.stdout and "version = 4" in r.stdout
 
 
 @pytest.mark.parametrize(("env", "words"), [
@@ -454,7 +484,7 @@ def test_save_edits_an_ordinary_file_in_place(tmp_path):
     assert cfg.body.height_m == 1.82 and cfg.oscquery.address == "192.168.1.20"
     # a version 2 file is brought to version 3 as it is edited: height_m went to [body], its
     # comment with it
-    assert "version = 3   # the format" in text and "[body]" in text
+    assert "version = 4   # the format" in text and "[body]" in text
     for kept in ("# the format", "# my own settings, in my own order",
                  "vrchat.port = 9010   # VRChat runs with --osc", "height_m = 1.82   # me"):
         assert kept in text, text

@@ -40,8 +40,10 @@ foot_state = st.tuples(st.booleans(), st.lists(st.floats(0.0, 6.0), min_size=4, 
 def test_mirroring_the_loads_mirrors_x_and_yaw(seq, nl, tw_r, tw_l):
     cal = Calibration(standing_kg=tuple(nl), twist_right_kg=(tw_r, tw_l),
                       twist_left_kg=(-tw_l * 0.8, -tw_r * 1.2))
-    est = create_estimator(cal)
-    mir = create_estimator(mirrored_calibration(cal))
+    # the paper's mode: the improved one's first step from standing is read foot by foot in a
+    # fixed order, which a frame lifting both feet at once (a hop) breaks (issue 30's note)
+    est = create_estimator(cal, "paper")
+    mir = create_estimator(mirrored_calibration(cal), "paper")
     for i, ((down_r, cells_r), (down_l, cells_l)) in enumerate(seq):
         loads = [(nl[k] * 2 if down_r else 0.0) + cells_r[k] for k in range(4)] + [
             (nl[4 + k] * 2 if down_l else 0.0) + cells_l[k] for k in range(4)]

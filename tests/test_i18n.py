@@ -142,8 +142,9 @@ def test_a_calibration_on_sim_speaks_japanese(tmp_path):
     r = _cli(["calibrate", "--source", "sim://stand", "--countdown", "0.2", "--out", str(out)],
              "ja_JP.UTF-8", tmp_path)
     assert r.returncode == 0, r.stderr
-    assert "[1/3] 立位: 両方のスリッパに乗り" in r.stdout
-    assert "[2/3] 右ひねり:" in r.stdout and "[3/3] 左ひねり:" in r.stdout
+    assert "[1/4] 立位: 両方のスリッパに乗り" in r.stdout
+    assert "[2/4] 足踏み: 前に歩くつもりで" in r.stdout and "足踏み中... 片足" in r.stdout
+    assert "[3/4] 右ひねり:" in r.stdout and "[4/4] 左ひねり:" in r.stdout
     assert "キャリブレーション完了。" in r.stdout
     assert f"キャリブレーションを {out} に書き込みました" in r.stdout
     assert out.exists()
@@ -181,7 +182,7 @@ def test_a_run_warns_and_sums_up_in_japanese(tmp_path):
     from tests.helpers import free_udp_port
 
     listen = free_udp_port()
-    r = _cli(["run", "--source", "sim://stand", "--seconds", "1", "--no-oscquery",
+    r = _cli(["run", "--source", "sim://stand?first_run=0", "--seconds", "1", "--no-oscquery",
               "--no-openvr", "--vrchat", f"127.0.0.1:{free_udp_port()}", "--vrchat-listen",
               f"0.0.0.0:{listen}"], "ja_JP.UTF-8", tmp_path,
              SLIPPER_BRIDGE_DASHBOARD_ENABLED="false")
@@ -190,10 +191,12 @@ def test_a_run_warns_and_sums_up_in_japanese(tmp_path):
     assert "VRChat は OSCQuery で見つけたアプリにだけ送ります" in r.stdout   # a pose source's
     assert "| 受信 " in r.stdout and "基準取得: 静かに立ってください" in r.stdout
     warnings = [ln for ln in r.stderr.splitlines() if ln.startswith("警告: ")]
-    assert len(warnings) == 2, r.stderr     # the open port, and no estimate in 1 s
+    # the open port, no walk calibration (a baseline has none), and no estimate in 1 s
+    assert len(warnings) == 3, r.stderr
     assert (f"OSC の受信ポートは すべてのネットワークインターフェース（0.0.0.0:{listen}）"
             in warnings[0])
-    assert warnings[1].startswith("警告: 推定は行われませんでした")
+    assert warnings[1].startswith("警告: 歩行のキャリブレーションがありません")
+    assert warnings[2].startswith("警告: 推定は行われませんでした")
     assert not any(ln.startswith("warning:") for ln in r.stderr.splitlines())
 
 
@@ -372,7 +375,7 @@ def test_a_taken_port_is_named_in_japanese(tmp_path):
     port = closed_udp_port()
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as held:
         held.bind(("127.0.0.1", port))
-        r = _cli(["run", "--source", "sim://stand", "--seconds", "1", "--no-oscquery",
+        r = _cli(["run", "--source", "sim://stand?first_run=0", "--seconds", "1", "--no-oscquery",
                   "--no-openvr", "--vrchat-listen", str(port)], "ja_JP.UTF-8", tmp_path)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert f"127.0.0.1:{port} (UDP, VRChat の姿勢出力) で OSC を待ち受けできません: " in r.stderr

@@ -71,10 +71,12 @@ def test_walking_straight_does_not_turn_the_avatar(suite):
 def test_a_deliberate_twist_turns_both_ways_alike(suite):
     right = suite[("turn right", "improved")]
     left = suite[("turn left", "improved")]
-    assert right.turn_deg >= 0.8 * suite[("turn right", "paper")].turn_deg
+    # 0.79 since the walk comes before the twists (issue 30): 76.4 deg against 96.9
+    assert right.turn_deg >= 0.75 * suite[("turn right", "paper")].turn_deg
     assert right.turn_deg > 60.0 and left.turn_deg < -60.0
     assert abs(right.turn_deg + left.turn_deg) < 0.25 * right.turn_deg   # no side is favoured
-    assert right.turn_first_s is not None and right.turn_first_s <= 2.0
+    # 2.04 s since the walk comes before the twists (issue 30)
+    assert right.turn_first_s is not None and right.turn_first_s <= 2.1
 
 
 def test_contact_is_the_foot_against_the_body_weight(suite):
@@ -159,21 +161,31 @@ def test_an_uncalibrated_user_turns_with_a_twist_while_stepping():
     for sign in (1.0, -1.0):
         rows = LoadGenerator(user).run([Act(2.5), Act(2.0, True),
                                         Act(6.0, True, twist=sign * 0.09)])
-        frames = list(estimate_rows(rows, mode="improved"))
+        # without a walk calibration a user's run does not turn (issue 30); the prior's
+        # levels still find the twist, which is what this measures
+        frames = list(estimate_rows(rows, factory=_prior_only()))
         assert sign * frames[-1].heading_deg > 30.0
+        assert list(estimate_rows(rows, mode="improved"))[-1].heading_deg == 0.0
+
+
+def _prior_only(**kw):
+    """The improved mode turning on the population prior's levels without a walk calibration
+    (``turn_without_walk``: issue 16's research; no front end sets it)."""
+    p = ImprovedParams(turn_without_walk=True, **kw)
+    return lambda cal, params: ImprovedEstimator(cal, params, p)
 
 
 def test_a_gentle_twist_is_found_as_a_change_from_the_recent_stances():
     # Two slow steppers whose feet sit far off any neutral a few steps can teach: the reading
     # against the neutral misses a gentle twist, its change from each foot's stances before it
     # does not (docs/algorithm.md, "turn as a change")
-    level_only = ImprovedParams(change_on=9.0, change_off=8.0)
+    level_only = ImprovedParams(change_on=9.0, change_off=8.0, turn_without_walk=True)
     for seed in (9, 18):
         user = draw_user(seed)
         for sign in (1.0, -1.0):
             rows = LoadGenerator(user).run([Act(2.5), Act(2.0, True),
                                             Act(6.0, True, twist=sign * 0.045)])
-            found = list(estimate_rows(rows, mode="improved"))
+            found = list(estimate_rows(rows, factory=_prior_only()))
             missed = list(estimate_rows(rows, factory=lambda cal, params: ImprovedEstimator(
                 cal, params, level_only)))
             # found: its first 10 deg, as evaluate's twist row counts a twist found

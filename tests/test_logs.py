@@ -42,7 +42,7 @@ def test_different_sinks_are_throttled_separately():
 
 def test_a_run_writes_the_log_file(isolated_config):
     r = subprocess.run([sys.executable, "-m", "bridge", "run", "--source",
-                        "sim://stand?seconds=3&paced=0", "--vrchat", "127.0.0.1:9",
+                        "sim://stand?seconds=3&paced=0&first_run=0", "--vrchat", "127.0.0.1:9",
                         "--no-oscquery", "--no-openvr", "--vrchat-listen",
                         str(free_udp_port())], capture_output=True, text=True,
                        timeout=60)

@@ -45,7 +45,8 @@ def test_walking_goes_where_the_user_leans(scenario, axis, sign):
 
 @pytest.mark.parametrize(("scenario", "sign"), [("turn_right", +1), ("turn_left", -1)])
 def test_turning_turns_the_right_way(scenario, sign):
-    frames = run_sim(scenario, WALK_S)
+    # the paper's mode: the default one turns only after a walk calibration (test_first_run)
+    frames = run_sim(scenario, WALK_S, mode="paper")
     last = frames[-1]
     assert last.heading_deg * sign > 60.0
     assert travel_m(last) < 0.3

@@ -80,7 +80,8 @@ def test_drift_creeps_each_cell():
 def test_the_paper_mode_turns_by_itself_on_realistic_walking():
     """The baseline's weakness, reproduced: an asymmetric roll-over (real users are not
     symmetric) turns the paper's avatar on a straight walk, as on the real records."""
-    frames = run_sim("walk_forward", 30.0, realism=Realism(rollover=1.0, asymmetry=0.3))
+    frames = run_sim("walk_forward", 30.0, realism=Realism(rollover=1.0, asymmetry=0.3),
+                     mode="paper")
     drift_per_min = abs(frames[-1].heading_deg - frames[0].heading_deg) * 2.0
     assert drift_per_min > 100.0
 

@@ -85,8 +85,11 @@ def test_menu_actions_drive_the_service(tmp_path: Path) -> None:
         app = _app(tmp_path, _session("sim://walk_forward", mock.port))
         app.start_service()
         try:
+            # the simulated user calibrated first: the estimate is ready before the first
+            # health, so wait for one (the menu says "Starting..." until then)
             _wait(lambda: app.current_health().state == STATE_RUNNING
-                  and app.service.ready, what="running with an estimate")
+                  and app.service.ready and app.current_health().lines[0] != "Starting...",
+                  what="running with an estimate")
             h = app.current_health()
             assert h.lines[0].startswith("Device: sim://walk_forward")
             assert any(line.startswith("Rate: ") and "dropped" in line for line in h.lines)
@@ -188,7 +191,7 @@ def test_calibrate_from_the_menu_without_a_calibration(tmp_path: Path) -> None:
     Calibrate entry captures one from the live frames, saves it and starts estimating."""
     out = tmp_path / "calibration.json"
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
-        session = _session("sim://stand?units=counts&speed=4", mock.port)
+        session = _session("sim://stand?units=counts&speed=4&first_run=0", mock.port)
         app = _app(tmp_path, session, calibration_path=out, countdown_s=0.3)
         app.start_service()
         try:

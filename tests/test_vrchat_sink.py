@@ -59,13 +59,14 @@ def held_mean(mock: MockVRChat, axis: str) -> float:
     return total / weight if weight else 0.0
 
 
-def run_into_mock(scenario: str, seconds: float, speed: float = 4.0, **sink_kw):
+def run_into_mock(scenario: str, seconds: float, speed: float = 4.0, estimator: str = "improved",
+                  **sink_kw):
     """Play a scenario into the mock, paced at ``speed`` x real time (unpaced bursts would
     overflow the receiver's socket buffer and lose datagrams, as they would in VRChat)."""
     mock = MockVRChat("127.0.0.1", 0, keep_history=True).start()
     sink = VRChatSink("127.0.0.1", mock.port, **sink_kw)
     src = SimSource(scenario, seconds=seconds, paced=True, speed=speed)
-    svc = Service(src, [sink])
+    svc = Service(src, [sink], mode=estimator)
     svc.run()
     settle(mock)
     mock.stop()
@@ -125,7 +126,8 @@ def test_after_shutdown_every_axis_is_zero(walk):
     ("walk_right", "/input/Horizontal", +1), ("walk_backward", "/input/Vertical", -1),
 ])
 def test_locomotion_axes_follow_the_intent(scenario, axis, sign):
-    mock, _, _ = run_into_mock(scenario, 3.0)
+    # the paper's mode: from a standing baseline the default one does not turn (no walk)
+    mock, _, _ = run_into_mock(scenario, 3.0, estimator="paper")
     assert sign * held_mean(mock, axis) > 0.1
     assert mock.invalid == 0
 
@@ -329,7 +331,7 @@ def test_walking_after_a_turn_is_still_forward_input():
         if phase == "turn" and f.t_s > 6.5:
             phase = "walk"
             src.set_activity("walk_forward")
-    rigs = list(estimate_rows(est_rows))
+    rigs = list(estimate_rows(est_rows, mode="paper"))    # no walk calibration: the paper's
     loco = Locomotion()
     axes = [(r, loco.update(r.t_s, r.travel.position[0], r.travel.position[2], r.heading_deg))
             for r in rigs]

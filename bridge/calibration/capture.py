@@ -2,8 +2,10 @@
 
 Steps: tare (empty slippers; raw-count sources only), optionally a reference mass over each of
 the 8 cells in turn (per-cell scale; raw-count sources with ``cell_mass_kg``), stand still,
-twist right, twist left, and optionally stepping in place (``walk=True``: the user's own
-roll-over, which the improved estimator subtracts).
+the walk (stepping in place, straight: the user's own roll-over and twist noise, which the
+default estimator needs before it turns the avatar; ``walk=False`` leaves it out), twist right,
+twist left. The walk's strides are counted as they come (``CaptureStatus.strides``), and too
+few clean ones fail the step with a line saying what to do.
 Each step has a countdown, a capture window and a plausibility check; a failed check stops in
 phase ``failed`` with a message until ``retry()`` repeats that step. Feed it every sample with
 ``feed(values, t_s)``; time is an argument, so the flow runs the same against ``sim://``.
@@ -15,6 +17,7 @@ import math
 import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from bridge.core.calibration import (
     HX711_MAX_CODE,
@@ -24,11 +27,15 @@ from bridge.core.calibration import (
     NOMINAL_COUNTS_PER_KG,
     SATURATION_MARGIN_CODES,
     Calibration,
+    GaitProfile,
 )
 from bridge.core.errors import CalibrationError
 from bridge.core.i18n import N_, _, ngettext
 from bridge.core.sensors import N_CELLS, cell_label
 from bridge.estimator.cog import twist
+
+if TYPE_CHECKING:
+    from bridge.estimator.improved import ImprovedEstimator
 
 STEP_TARE = "tare"
 STEP_STAND = "stand"
@@ -43,8 +50,8 @@ INSTRUCTIONS = {
                          "comfortable; hold it."),
     STEP_TWIST_LEFT: N_("Keep both feet down and twist your body to the left as far as is "
                         "comfortable; hold it."),
-    STEP_WALK: N_("Step in place at your usual pace, facing straight ahead: do not turn or "
-                  "lean."),
+    STEP_WALK: N_("Walk in place at your usual pace, as if walking forward, facing straight "
+                  "ahead: lift each foot clear, do not turn or lean."),
 }
 # each step's name as the user reads it (in English, the step's own name, as always)
 STEP_NAMES = {STEP_TARE: N_("tare"), STEP_STAND: N_("stand"),
@@ -95,6 +102,7 @@ COUNTDOWN_S = 3.0
 CAPTURE_S = {STEP_TARE: 2.0, STEP_STAND: 3.0, STEP_TWIST_RIGHT: 3.0, STEP_TWIST_LEFT: 3.0,
              STEP_WALK: 12.0}
 WALK_MIN_STEPS = 6            # per foot, while stepping in place
+SETTLE_AFTER_WALK_S = 1.5     # the least countdown after the walk: stop and stand still
 # Plausibility limits.
 TARE_MAX_STD_KG = 0.5         # the empty slippers must be still
 STAND_MAX_STD_KG = 3.0        # the total may wobble this much while standing still
@@ -118,6 +126,7 @@ class CaptureStatus:
     seconds_left: float
     progress: float        # of the whole flow, 0..1
     message: str = ""
+    strides: tuple[int, int] | None = None   # the walk: clean steps so far, and needed (per foot)
 
     def line(self) -> str:
         k = scale_cell(self.step)
@@ -127,6 +136,15 @@ class CaptureStatus:
         if self.phase == PHASE_COUNTDOWN:
             return _("{step}: {instruction} Starting in {seconds} s").format(
                 step=head, instruction=self.instruction, seconds=math.ceil(self.seconds_left))
+        if (self.phase == PHASE_CAPTURING and self.strides is not None
+                and self.strides[0] >= self.strides[1]):
+            return _("{step}: walking... {steps} steps per foot, enough; keep on for "
+                     "{seconds:.1f} s").format(step=head, steps=self.strides[0],
+                                                seconds=self.seconds_left)
+        if self.phase == PHASE_CAPTURING and self.strides is not None:
+            return _("{step}: walking... {steps} of {needed} steps per foot, {seconds:.1f} s "
+                     "left").format(step=head, steps=self.strides[0], needed=self.strides[1],
+                                    seconds=self.seconds_left)
         if self.phase == PHASE_CAPTURING:
             return _("{step}: hold... {seconds:.1f} s").format(step=head,
                                                                 seconds=self.seconds_left)
@@ -141,7 +159,7 @@ class CalibrationCapture:
     def __init__(self, units: str = "kg", user_mass_kg: float | None = None,
                  countdown_s: float = COUNTDOWN_S, capture_s: dict[str, float] | None = None,
                  counts_per_kg: float = NOMINAL_COUNTS_PER_KG,
-                 cell_mass_kg: float | None = None, walk: bool = False) -> None:
+                 cell_mass_kg: float | None = None, walk: bool = True) -> None:
         if units not in ("kg", "counts"):
             raise ValueError("units must be 'kg' or 'counts'")
         if cell_mass_kg is not None and (units != "counts" or not cell_mass_kg > 0):
@@ -150,7 +168,7 @@ class CalibrationCapture:
         self.cell_mass_kg = cell_mass_kg
         scale_steps = [scale_step(k) for k in range(N_CELLS)] if cell_mass_kg else []
         self.steps = ([STEP_TARE] if units == "counts" else []) + scale_steps + [
-            STEP_STAND, STEP_TWIST_RIGHT, STEP_TWIST_LEFT] + ([STEP_WALK] if walk else [])
+            STEP_STAND, *([STEP_WALK] if walk else []), STEP_TWIST_RIGHT, STEP_TWIST_LEFT]
         self.nominal_scale = 1.0 / counts_per_kg
         self._scale_rows: dict[int, list[float]] = {}
         self.user_mass_kg = user_mass_kg
@@ -167,8 +185,9 @@ class CalibrationCapture:
         self._message = ""
         self._standing: list[float] | None = None
         self._twist_right: tuple[float, float] | None = None
-        self._partial: Calibration | None = None
         self._times: list[float] = []
+        self._walker: ImprovedEstimator | None = None   # the walk's learner, while it captures
+        self._gait: GaitProfile | None = None           # what the walk taught
 
     # -- public --------------------------------------------------------------------------------
     @property
@@ -190,14 +209,17 @@ class CalibrationCapture:
             return CaptureStatus("done", n - 1, n, PHASE_DONE, "", 0.0, 1.0)
         elapsed = 0.0 if self._phase_t0 is None else self._t - self._phase_t0
         if self._phase == PHASE_COUNTDOWN:
-            left, frac = max(0.0, self.countdown_s - elapsed), 0.0
+            left, frac = max(0.0, self._countdown_s() - elapsed), 0.0
         elif self._phase == PHASE_CAPTURING:
             dur = self._capture_s(self.step)
             left, frac = max(0.0, dur - elapsed), min(1.0, elapsed / dur)
         else:
             left, frac = 0.0, 0.0
+        strides = None
+        if self.step == STEP_WALK and self._phase == PHASE_CAPTURING:
+            strides = (self._walk_steps(), WALK_MIN_STEPS)
         return CaptureStatus(self.step, self._index, n, self._phase, self.instruction(self.step),
-                             left, (self._index + frac) / n, self._message)
+                             left, (self._index + frac) / n, self._message, strides)
 
     def instruction(self, step: str) -> str:
         k = scale_cell(step)
@@ -228,29 +250,59 @@ class CalibrationCapture:
             self._phase_t0 = t_s
         elapsed = t_s - self._phase_t0
         if self._phase == PHASE_COUNTDOWN:
-            if elapsed >= self.countdown_s:
+            if elapsed >= self._countdown_s():
                 self._start_phase(PHASE_CAPTURING, t_s)
-                self._samples.append([float(v) for v in values])
-                self._times.append(t_s)
+                self._take(values, t_s)
         elif self._phase == PHASE_CAPTURING:
-            self._samples.append([float(v) for v in values])
-            self._times.append(t_s)
+            self._take(values, t_s)
             if elapsed >= self._capture_s(self.step):
                 self._finish_step()
         return self.status
 
     # -- internals -------------------------------------------------------------------------------
+    def _take(self, values: Sequence[float], t_s: float) -> None:
+        sample = [float(v) for v in values]
+        self._samples.append(sample)
+        self._times.append(t_s)
+        if self.step == STEP_WALK:
+            if self._walker is None:
+                self._walker = self._new_walker()
+            self._walker.step(self._kg(sample), t_s)
+
+    def _new_walker(self) -> ImprovedEstimator:
+        """The estimator's own learner over the walk (``walk_calibration``: nothing the feet
+        share while stepping straight is a turn or a lean); the twist maxima do not enter what
+        it learns, so the standing loads' defaults serve until the twists are captured."""
+        from bridge.estimator.improved import ImprovedEstimator
+
+        assert self._standing is not None
+        return ImprovedEstimator(Calibration.from_standing(self._standing), walk_calibration=True)
+
+    def _walk_steps(self) -> int:
+        """Clean steps of the walk so far, of the foot that took fewer (a stance the learner
+        took in: neither too short nor too long)."""
+        profile = self._walker.gait_profile() if self._walker is not None else None
+        return min(profile.steps) if profile is not None else 0
+
     def _start_phase(self, phase: str, t_s: float | None) -> None:
         self._phase = phase
         self._phase_t0 = t_s
         self._samples = []
         self._times = []
+        self._walker = None
         if phase != PHASE_FAILED:
             self._message = ""
 
     def _fail(self, message: str) -> None:
         self._phase = PHASE_FAILED
         self._message = message
+
+    def _countdown_s(self) -> float:
+        """The countdown before this step: after the walk, long enough to finish the step in
+        flight and stand (half a stride at the slowest cadence, 0.5 strides/s, and the weight
+        settling), whatever ``countdown_s`` says."""
+        after_walk = self._index > 0 and self.steps[self._index - 1] == STEP_WALK
+        return max(self.countdown_s, SETTLE_AFTER_WALK_S) if after_walk else self.countdown_s
 
     def _capture_s(self, step: str) -> float:
         return self.capture_s.get(step, CAPTURE_S[STEP_TARE])
@@ -408,38 +460,27 @@ class CalibrationCapture:
             return
         assert self._twist_right is not None
         counts = self.units == "counts"
-        cal = Calibration(
+        self.result = Calibration(
             standing_kg=tuple(nl),
             twist_right_kg=self._twist_right,
             twist_left_kg=best,
             offset_counts=tuple(self.offset) if counts else None,
             scale_kg_per_count=tuple(self.scale) if counts else None,
             user_mass_kg=self.user_mass_kg,
+            gait=self._gait,
             note="captured by slipper-bridge calibrate",
         )
-        if STEP_WALK in self.steps:
-            self._partial = cal
-        else:
-            self.result = cal
 
     def _check_walk(self) -> None:
-        """Stepping in place: learn the user's own roll-over (the improved estimator's gait
-        profile) with the estimator's own learner, over the captured frames."""
-        from dataclasses import replace
-
-        from bridge.estimator.improved import ImprovedEstimator
-
-        assert self._partial is not None
-        est = ImprovedEstimator(self._partial, walk_calibration=True)
-        for s, t in zip(self._samples, self._times, strict=True):
-            est.step(self._kg(s), t)
-        profile = est.gait_profile()
+        """The walk: the user's own roll-over and twist noise (the improved estimator's gait
+        profile), learned by the estimator's own learner as the frames came."""
+        profile = self._walker.gait_profile() if self._walker is not None else None
         steps = min(profile.steps) if profile is not None else 0
         if profile is None or steps < WALK_MIN_STEPS:
             raise CalibrationError(ngettext(
-                "only {steps} step per foot was seen (at least {needed} are needed); lift "
-                "each foot clear of the slipper's load, at your usual pace, and retry",
-                "only {steps} steps per foot were seen (at least {needed} are needed); lift "
-                "each foot clear of the slipper's load, at your usual pace, and retry",
+                "only {steps} clean step per foot was seen (at least {needed} are needed); "
+                "lift each foot clear of the slipper, at your usual pace, and retry",
+                "only {steps} clean steps per foot were seen (at least {needed} are needed); "
+                "lift each foot clear of the slipper, at your usual pace, and retry",
                 steps).format(steps=steps, needed=WALK_MIN_STEPS))
-        self.result = replace(self._partial, gait=profile)
+        self._gait = profile

@@ -24,7 +24,7 @@ from bridge.config.load import (
     set_values,
     with_overrides,
 )
-from bridge.config.migrate import CONFIG_VERSION, MIGRATIONS, migrate
+from bridge.config.migrate import CONFIG_VERSION, MIGRATIONS, migrate, upgrade_notes
 from bridge.config.outputs import ENDPOINT, SINK_KINDS, SinkContext, SinkKind
 from bridge.config.schema import (
     SINKS_TABLE,
@@ -79,6 +79,7 @@ __all__ = [
     "section_types",
     "set_values",
     "to_toml",
+    "upgrade_notes",
     "upgraded_text",
     "with_overrides",
 ]

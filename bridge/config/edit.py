@@ -120,7 +120,8 @@ def upgraded_text(text: str) -> str | None:
 
 def _upgraded(doc: Any) -> bool:
     """Upgrade a tomlkit document in place to CONFIG_VERSION where that keeps it as written:
-    version 2's keys that version 3 moved to [body] move there, each with its own comment.
+    version 2's keys that version 3 moved to [body] move there, each with its own comment;
+    version 3 becomes 4 as it is.
     False (and ``doc`` unchanged) for a version this cannot do so (1: ``config upgrade``
     rewrites it)."""
     import tomlkit
@@ -128,8 +129,10 @@ def _upgraded(doc: Any) -> bool:
     version = doc.get("version", 1)
     if version == CONFIG_VERSION:
         return True
-    if version != 2:
+    if version not in (2, 3):
         return False
-    move_to_body(doc, tomlkit.table)
+    if version == 2:
+        move_to_body(doc, tomlkit.table)
+    # version 3 -> 4 changes no table (what a file naming no estimator mode gets)
     doc["version"] = CONFIG_VERSION
     return True

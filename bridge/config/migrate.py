@@ -10,7 +10,7 @@ from typing import Any
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
 
-CONFIG_VERSION = 3
+CONFIG_VERSION = 4
 SINKS_TABLE = "sinks"
 # the outputs of version 1, at the top level then: [vrchat], [vmt], [vmc], [[endpoint]]
 V1_SINKS = ("vrchat", "vmt", "vmc")
@@ -77,9 +77,36 @@ def _v2_to_v3(data: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+# the estimator a file that names none gets: "paper" up to version 3, "improved" from 4 on
+OLD_DEFAULT_MODE = "paper"
+
+
+def _v3_to_v4(data: dict[str, Any]) -> dict[str, Any]:
+    """Version 4 changed what a file that names no estimator mode gets: ``improved`` (issue
+    30), where version 3 gave ``paper``. The tables are unchanged: a file that never chose a
+    mode moves to the new default, one that names ``paper`` keeps it (``upgrade_notes`` says
+    so once, when ``config upgrade`` brings it to version 4)."""
+    return data
+
+
 # version n -> a function turning a version-n table into a version n+1 table; each change of
 # format adds its step here, and a test loading a file of the old version.
-MIGRATIONS: dict[int, Any] = {1: _v1_to_v2, 2: _v2_to_v3}
+MIGRATIONS: dict[int, Any] = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4}
+
+
+def upgrade_notes(data: dict[str, Any], new_default_mode: str) -> list[str]:
+    """What ``config upgrade`` tells the user once about a file it brings up from an older
+    version (``data`` as parsed, before ``migrate``): a file that names the old default
+    estimator mode keeps it, though the default is now another."""
+    version = data.get("version", 1)
+    est = data.get("estimator")
+    mode = est.get("mode") if isinstance(est, dict) else None
+    if isinstance(version, int) and version < 4 and mode == OLD_DEFAULT_MODE != new_default_mode:
+        return [_("[estimator] mode = \"{mode}\" is kept as the file names it; the default is "
+                  "now \"{default}\", which measures better (docs/performance.md): delete the "
+                  "line, or set mode = \"{default}\", to use it").format(
+                      mode=mode, default=new_default_mode)]
+    return []
 
 
 def migrate(data: dict[str, Any], src: str) -> dict[str, Any]:

@@ -14,7 +14,9 @@ from bridge.estimator.params import EstimatorParams
 ESTIMATORS: dict[str, type[PaperEstimator]] = {"paper": PaperEstimator,
                                                "improved": ImprovedEstimator}
 MODES = tuple(ESTIMATORS)
-DEFAULT_MODE = "paper"   # issue 16: "improved" once it holds on every held-out case
+# issue 30: improved measures better on every held-out case but one (docs/performance.md); a
+# configuration of version 3 or older that names no mode got "paper" (config/migrate.py)
+DEFAULT_MODE = "improved"
 
 
 def check_mode(mode: str) -> None:

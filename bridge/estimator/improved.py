@@ -49,6 +49,7 @@ from importlib import resources
 from bridge.core.calibration import Calibration, GaitProfile
 from bridge.core.frames import PHASE_AIR
 from bridge.core.geometry import Vec3
+from bridge.core.i18n import N_
 from bridge.estimator.contact import ContactDetector, ContactParams
 from bridge.estimator.filters import LowPass2
 from bridge.estimator.paper import MIN_TOTAL_KG, PaperEstimator
@@ -135,6 +136,9 @@ class ImprovedParams:
     side_off: float | None = None  # ... and ends it
     # waist
     waist_tau_s: float = 0.08     # low-pass of the waist's lean offset
+    # without a walk calibration, turn on the population prior's levels anyway (research:
+    # the held-out rows of issue 16 measured that; a user's run never does, issue 30)
+    turn_without_walk: bool = False
 
     def __post_init__(self) -> None:
         if (self.twist_on is not None and self.twist_off is not None
@@ -227,8 +231,22 @@ class _Foot:
                 now[1] - self.stand[1] - o[1] if now[1] is not None else before[1], before[2])
 
 
+# what a calibration without the walk costs (``ImprovedEstimator.missing``)
+NO_WALK = N_("no walk calibration: twisting does not turn you (walking and leaning work); "
+             "run 'slipper-bridge calibrate', whose walk step teaches it your steps")
+
+
 class ImprovedEstimator(PaperEstimator):
+    """Without a walk calibration (``Calibration.gait``) it never turns: how a user's feet
+    roll over while walking straight is what a twist is read against, and a population prior
+    alone turned one user's twist and missed another's (issue 30)."""
+
     mode = "improved"
+
+    @classmethod
+    def missing(cls, calibration: Calibration | None) -> str | None:
+        gait = calibration.gait if calibration is not None else None
+        return NO_WALK if gait is None or gait.signals != 2 else None
 
     def __init__(self, calibration: Calibration, params: EstimatorParams | None = None,
                  improved: ImprovedParams | None = None, *, walk_calibration: bool = False
@@ -245,6 +263,7 @@ class ImprovedEstimator(PaperEstimator):
         self._contact_l = ContactDetector(body, contact)
         gait = calibration.gait
         self._calibrated = gait is not None and gait.signals == 2
+        self._may_turn = self._calibrated or p.turn_without_walk
         nl = calibration.standing_kg
         if self._calibrated:
             assert gait is not None
@@ -478,7 +497,8 @@ class ImprovedEstimator(PaperEstimator):
             else:
                 self._ref = None
         self._turning = eff != 0.0
-        if not self._turning:
+        if not self._turning or not self._may_turn:
+            # what it read is the same either way; without a walk calibration it turns nothing
             return 0.0
         # Eq. 16 with the foot's share of the load taken out: the paper divides a single-support
         # foot's twist (twice its standing load) by the standing twist maximum, so a step turns

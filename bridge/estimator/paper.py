@@ -203,6 +203,12 @@ class PaperEstimator:
             rfoot_in_place=r_in_place, lfoot_in_place=l_in_place,
         )
 
+    @classmethod
+    def missing(cls, calibration: Calibration | None) -> str | None:
+        """What this mode lacks in ``calibration`` (None: a standing baseline) and what that
+        costs the user, as an untranslated sentence (``core.i18n.N_``); None if nothing."""
+        return None
+
     # -- the paper's choices, as hooks a refined mode can replace ------------------------------
     def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
               total_l: float, phase: str, t_s: float) -> float:

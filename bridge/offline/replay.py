@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from bridge.calibration.baseline import BASELINE_S, STILL_MAX_STD_KG, StandingBaseline
 from bridge.core.atomic import atomic_open
@@ -70,6 +71,7 @@ def estimate_rows(rows: Iterable[Row],
                   | None = None,
                   height_m: float | None = None,
                   factory: Factory | None = None,
+                  param_overrides: dict[str, Any] | None = None,
                   ) -> Iterator[RigFrame]:
     """Estimate every (t_s, loads_kg) row, one RigFrame per row, in one pass, through the
     pipeline the live service runs (bridge.runtime.pipeline).
@@ -80,11 +82,12 @@ def estimate_rows(rows: Iterable[Row],
     fourth, its status bits: a dead or saturated cell is then estimated from its foot's other
     cells, as the live service does (bridge.runtime.cell_health), so a replay gives the live
     estimate.
-    ``factory`` builds the estimator instead of ``mode`` (tools that look inside one).
+    ``factory`` builds the estimator instead of ``mode`` (tools that look inside one);
+    ``param_overrides`` are the config's [estimator] keys (``EstimatorConfig.param_overrides``).
     """
     pipe = Pipeline(calibration, mode=mode, params=params,
                     height_m=DEFAULT_HEIGHT_M if height_m is None else height_m,
-                    require_still=False, factory=factory)
+                    param_overrides=param_overrides, require_still=False, factory=factory)
     told = False
 
     def tell() -> None:
@@ -112,7 +115,8 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
                 calibration: Calibration | None = None, mode: str = DEFAULT_MODE,
                 params: EstimatorParams | None = None,
                 progress: Callable[[int, float], None] | None = None,
-                height_m: float | None = None) -> ReplaySummary:
+                height_m: float | None = None,
+                param_overrides: dict[str, Any] | None = None) -> ReplaySummary:
     """Estimate every row of ``in_path`` into ``out_path`` (written atomically).
 
     Without ``calibration`` the standing baseline is the mean of the first 2 s and the twist
@@ -151,7 +155,8 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
     with atomic_open(dst) as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow([*OUTPUT_COLUMNS, *OUTPUT_EXTRA_COLUMNS])
-        for rig in estimate_rows(source_rows, calibration, mode, params, took, height_m):
+        for rig in estimate_rows(source_rows, calibration, mode, params, took, height_m,
+                                 param_overrides=param_overrides):
             w.writerow(output_row(rig))
             if rows == 0:
                 t_first = rig.t_s
@@ -171,8 +176,7 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
                          time.perf_counter() - started, used[0], calibration_from, warnings)
 
 
-def recorded_calibration(recording: Path) -> Calibration | None:
-    """The calibration a live run recorded in ``FILE.csv.meta.json`` (None if there is none)."""
+def _recorded_meta(recording: Path) -> dict[str, Any] | None:
     meta = meta_path(recording)
     if not meta.exists():
         return None
@@ -182,7 +186,61 @@ def recorded_calibration(recording: Path) -> Calibration | None:
         raise BridgeError(f"{meta}: " + _(
             "unreadable recording metadata ({reason}); delete it or pass "
             "--calibration").format(reason=e)) from None
-    cal = data.get("calibration") if isinstance(data, dict) else None
+    return data if isinstance(data, dict) else None
+
+
+@dataclass(frozen=True)
+class EstimatorSetup:
+    """What a replay builds its estimator from besides the calibration, and where it came
+    from (a recording's sidecar, the defaults, or what the user gave)."""
+
+    mode: str = DEFAULT_MODE
+    height_m: float = DEFAULT_HEIGHT_M
+    param_overrides: dict[str, Any] = field(default_factory=dict)
+    origin: str = ""          # the sidecar's file name; "" for the defaults
+    changes: int = 0          # live retunes during the recording (a replay uses the first)
+
+
+def recorded_setup(recording: Path) -> EstimatorSetup | None:
+    """The estimator settings a live run recorded in ``FILE.csv.meta.json`` (None for a
+    recording without them: version 1, or no sidecar). Each is checked as the config's keys
+    are: a sidecar edited by hand gets a clear line."""
+    data = _recorded_meta(recording)
+    est = data.get("estimator") if data is not None else None
+    if est is None:
+        return None
+    meta = meta_path(recording)
+    from bridge.core.errors import ConfigError
+    from bridge.estimator import check_mode
+
+    try:
+        if not isinstance(est, dict):
+            raise ConfigError(_("expected a table"))
+        mode, height, params = est.get("mode"), est.get("height_m"), est.get("params", {})
+        if not isinstance(mode, str):
+            raise ConfigError(_("mode: expected a mode's name"))
+        check_mode(mode)
+        if (isinstance(height, bool) or not isinstance(height, (int, float))
+                or not 0.5 <= height <= 2.5):
+            raise ConfigError(_("height_m: expected a height in metres"))
+        if not isinstance(params, dict):
+            raise ConfigError(_("params: expected a table"))
+        overrides: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                                     for k, v in params.items()}
+        # what the estimator would refuse is refused here, with the sidecar's name
+        EstimatorParams.defaults_for([8.75] * 8, float(height), **overrides)
+    except (ConfigError, TypeError, ValueError) as e:
+        raise BridgeError(f"{meta}: estimator: {e}") from None
+    changes = data.get("estimator_changes") if data is not None else None
+    return EstimatorSetup(mode, float(height), overrides, meta.name,
+                          len(changes) if isinstance(changes, list) else 0)
+
+
+def recorded_calibration(recording: Path) -> Calibration | None:
+    """The calibration a live run recorded in ``FILE.csv.meta.json`` (None if there is none)."""
+    meta = meta_path(recording)
+    data = _recorded_meta(recording)
+    cal = data.get("calibration") if data is not None else None
     if cal is None:
         return None
     try:

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Protocol, cast
 from bridge.config import SINK_KINDS, Config, SinkContext
 from bridge.core.calibration import Calibration
 from bridge.core.i18n import N_, _, warning_line
+from bridge.estimator import ESTIMATORS
 from bridge.protocols.vrchat import (
     DEFAULT_HOST,
     DEFAULT_RECEIVE_PORT,
@@ -149,6 +150,13 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
     source = open_source(cfg.source.url)
     closers.append(source.close)
     try:
+        if calibration is None:
+            # simulated slippers take the first run's calibration as a new user does (stand,
+            # walk, twists), so a run without a calibration file starts calibrated
+            calibration = source.first_run_calibration()
+            if calibration is not None and calibration.gait is not None:
+                notes.append(_("the simulated user calibrated first: stand, walk ({steps} "
+                               "steps per foot), twists").format(steps=min(calibration.gait.steps)))
         mdns = browser = None
         # VRChat keeps advertising 9000 when --osc moved its input port: a port the user set
         # is kept, and discovery only finds the host
@@ -192,13 +200,17 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                           head_offset_m=tuple(cfg.body.head_offset_m),
                           allow_uncalibrated=allow_uncalibrated,
                           param_overrides=cfg.estimator.param_overrides())
+        missing = ESTIMATORS[cfg.estimator.mode].missing(calibration)
+        if missing and not service.needs_calibration:
+            notes.append(warning_line(_(missing)))
         rec = None
         if record_to:
             from bridge.sinks.recorder import RecorderSink
 
             rec = RecorderSink(record_to, source_url=cfg.source.url, rate_hz=source.rate_hz,
                                raw=source.unit == "counts",
-                               calibration=calibration.to_json_dict() if calibration else None)
+                               calibration=calibration.to_json_dict() if calibration else None,
+                               estimator=service.pipeline.settings())
             closers.append(rec.close)
             service.sinks.append(rec)
         if vrchat is not None:

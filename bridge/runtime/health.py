@@ -50,6 +50,8 @@ def assess(status: Status, now: float) -> Health:
         lines.append(est)
     for o in status.outputs:
         lines.append(o.name + ": " + (_("paused") if o.paused else o.state))
+    if status.missing:
+        lines.append(status.missing)
     if status.last_calibration:
         lines.append(status.last_calibration)
 

@@ -23,7 +23,7 @@ class LiveCalibration:
     """One guided capture. ``feed`` it each frame; it returns the Calibration once complete."""
 
     def __init__(self, source: Source, save_to: Path | None, countdown_s: float = 3.0,
-                 user_mass_kg: float | None = None, walk: bool = False) -> None:
+                 user_mass_kg: float | None = None, walk: bool = True) -> None:
         self.source = source
         self.save_to = save_to
         self.capture = CalibrationCapture(units=source.unit, user_mass_kg=user_mass_kg,

@@ -16,6 +16,7 @@ is taken again, and the rows before the new window stay unestimated.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from bridge.calibration.baseline import BASELINE_S, StandingBaseline
 from bridge.core.calibration import Calibration
@@ -58,6 +59,15 @@ class Pipeline:
         self._held: list[_Held] = []
         if calibration is not None:
             self.set_calibration(calibration)
+
+    def settings(self) -> dict[str, Any]:
+        """What the estimator is built from besides the calibration, as JSON values: the mode,
+        the body height and the config's parameter keys (a recording's sidecar keeps them, so
+        that its replay builds the same estimator: ``from_settings``). ``params`` fixed by a
+        caller are not among them (no entry point of the command line fixes them)."""
+        return {"mode": self.mode, "height_m": self.height_m,
+                "params": {k: list(v) if isinstance(v, tuple) else v
+                           for k, v in self.param_overrides.items()}}
 
     @property
     def ready(self) -> bool:

@@ -23,7 +23,7 @@ from bridge.core.errors import CalibrationError
 from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
 from bridge.core.geometry import Pose, checked_pose
 from bridge.core.i18n import _
-from bridge.estimator import DEFAULT_MODE, check_mode
+from bridge.estimator import DEFAULT_MODE, ESTIMATORS, check_mode
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.live_calibration import LiveCalibration
@@ -166,6 +166,9 @@ class Service:
 
         def apply() -> None:
             self.pipeline.retune(mode, param_overrides, rebuild=estimator)
+            settings = self.pipeline.settings()
+            for s in self.sinks:
+                s.on_estimator(settings)
             if locomotion is not None:
                 for s in self.sinks:
                     s.set_locomotion(locomotion)
@@ -179,7 +182,7 @@ class Service:
 
     # -- live calibration (thread-safe) ---------------------------------------------------------
     def calibrate(self, save_to: Path | None, countdown_s: float = 3.0,
-                  walk: bool = False) -> None:
+                  walk: bool = True) -> None:
         """Start a guided calibration on this service's own source (the tray's and the
         dashboard's Calibrate), saved to ``save_to`` (None: not saved, simulated slippers)."""
         self.start_calibration(LiveCalibration(self.source, save_to, countdown_s=countdown_s,
@@ -433,13 +436,22 @@ class Service:
             needs_calibration=self.needs_calibration,
             standing_kg=tuple(cal.standing_kg) if cal is not None else None,
             baseline=BaselineStatus(b.progress, b.seconds, b.problem) if b is not None else None,
-            cells=self.pipeline.health.describe(), paused=self.paused,
+            cells=self.pipeline.health.describe(), missing=self._missing(cal),
+            paused=self.paused,
             recenter_in_s=(max(0.0, self.recenter_at - now) if self.recenter_at is not None
                            else None),
             calibrating=run, last_calibration=self.last_calibration,
             last_calibration_ok=self.last_calibration_ok, poses=tuple(poses),
             outputs=tuple(OutputStatus(s.name, s.state(), s.health(), s.paused, s.axes)
                           for s in self.sinks if s.is_output))
+
+    def _missing(self, cal: Calibration | None) -> str:
+        """What the estimator mode lacks in the calibration in use, said in the snapshot's
+        language ("" when nothing, or before there is one)."""
+        if cal is None:
+            return ""
+        text = ESTIMATORS[self.mode].missing(cal)
+        return _(text) if text else ""
 
     def recenter(self, countdown_s: float = RECENTER_COUNTDOWN_S) -> None:
         """Align the slippers' heading and origin with the headset after a countdown (the user

@@ -216,6 +216,9 @@ class Sink:
     def on_calibration(self, calibration: dict) -> None:
         """The service took a standing baseline (live runs without a calibration file)."""
 
+    def on_estimator(self, settings: dict) -> None:
+        """The estimator was retuned live (``Pipeline.settings()``: mode, height, parameters)."""
+
     def _pause(self) -> None:
         pass
 

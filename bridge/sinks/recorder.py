@@ -3,8 +3,10 @@
 Columns: ``t,L0..L7`` (kg after tare; t from the first recorded frame), ``seq,status``, the
 headset and controller poses (``head_x..head_qw``, ``lhand_*``, ``rhand_*``: room frame, empty
 when not tracked) and ``raw0..raw7`` when the source gives raw HX711 codes. A sidecar
-``FILE.meta.json`` (written atomically) holds the format version, source, rate and the
-calibration used, so a replay can reproduce the live run.
+``FILE.meta.json`` (written atomically) holds the format version, source, rate, the
+calibration used and the estimator's settings (mode, body height, parameters; a live retune
+is listed in ``estimator_changes`` with the frame it came at), so a replay reproduces the live
+run.
 
 A write that fails (a full disk) stops the recording, not the bridge: the file is cut back to
 its last whole row, the sidecar says why it stopped, one error is logged and counted, and the
@@ -27,7 +29,8 @@ from bridge.core.sensors import N_CELLS
 from bridge.protocols.csv_formats import INPUT_COLUMNS, POSE_COLUMNS, pose_cells
 from bridge.sinks.base import Sink, Tick
 
-RECORDING_VERSION = 1
+# 2: the sidecar has the estimator's settings (issue 30)
+RECORDING_VERSION = 2
 
 
 class RecordingStopped(BridgeError):
@@ -44,7 +47,8 @@ class RecorderSink(Sink):
 
     def __init__(self, path: str | os.PathLike[str], source_url: str = "",
                  rate_hz: float | None = None, raw: bool = False,
-                 calibration: dict[str, Any] | None = None) -> None:
+                 calibration: dict[str, Any] | None = None,
+                 estimator: dict[str, Any] | None = None) -> None:
         super().__init__()
         self.path = Path(path)
         self.raw = raw
@@ -54,8 +58,8 @@ class RecorderSink(Sink):
         self.meta: dict[str, Any] = {
             "format": "slipper-bridge-recording", "version": RECORDING_VERSION,
             "software": f"slipper-bridge {__version__}", "source": source_url,
-            "rate_hz": rate_hz, "units": "kg", "calibration": calibration, "frames": 0,
-            "complete": False,
+            "rate_hz": rate_hz, "units": "kg", "calibration": calibration,
+            "estimator": estimator, "estimator_changes": [], "frames": 0, "complete": False,
         }
         cols = [*INPUT_COLUMNS, "seq", "status", *POSE_COLUMNS]
         if raw:
@@ -80,6 +84,11 @@ class RecorderSink(Sink):
         self.meta["calibration"] = calibration
         if not self.stopped:
             # the service calls this outside the sink's guard: a full disk must not reach it
+            self._guard(self._update_meta)
+
+    def on_estimator(self, settings: dict[str, Any]) -> None:
+        self.meta["estimator_changes"].append({"frame": self.written, **settings})
+        if not self.stopped:
             self._guard(self._update_meta)
 
     def _update_meta(self) -> None:

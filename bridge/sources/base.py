@@ -10,6 +10,7 @@ import math
 import time
 from collections.abc import Callable, Iterator
 
+from bridge.core.calibration import Calibration
 from bridge.core.frames import LoadFrame
 from bridge.core.sensors import N_CELLS
 
@@ -68,6 +69,13 @@ class Source:
                                 ) -> None:
         """Do what calibration step ``step`` asks (None: go back to what this source did
         before). Only a simulated user can (``follows_calibration``); a device ignores it."""
+
+    def first_run_calibration(self) -> Calibration | None:
+        """The calibration a new user of this source takes before the first run (stand, walk,
+        twists), when the source can take it by itself: a simulated user does, on a twin of
+        its slippers, so that a run without a calibration file starts calibrated as a real
+        user's first run does. None: it cannot (a device needs the user)."""
+        return None
 
     @property
     def dropped_frames(self) -> int:

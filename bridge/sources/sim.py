@@ -3,8 +3,10 @@
 Options (URL query): ``rate_hz`` (default 100), ``seconds`` (length of a single-activity
 scenario; default endless, ``tour`` has its own script), ``seed``, ``noise_kg``, ``mass_kg``,
 ``units`` (``kg`` after tare, or ``counts`` for raw HX711 codes with a per-cell offset and scale),
-``paced`` (1: real time, 0: as fast as read), ``speed`` (pacing factor, 2 = twice real time)
-and ``loop`` (repeat the script).
+``paced`` (1: real time, 0: as fast as read), ``speed`` (pacing factor, 2 = twice real time),
+``loop`` (repeat the script) and ``first_run`` (1: a run without a calibration file starts
+from the simulated user's own first-run calibration, stand, walk and twists; 0: from a standing
+baseline, or waiting for a calibration with raw codes, as a user who skipped it).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from bridge.calibration.capture import (
     STEP_TWIST_LEFT,
     STEP_TWIST_RIGHT,
     STEP_WALK,
+    CalibrationCapture,
     scale_cell,
 )
 from bridge.core.calibration import NOMINAL_COUNTS_PER_KG, Calibration
@@ -33,6 +36,10 @@ from bridge.sources.urls import SourceUrl
 
 DEFAULT_RATE_HZ = 100.0
 LEAD_IN_S = 2.5   # single-activity scenarios start standing, so a baseline can be taken
+# the simulated first run: a short countdown before each step (the user need not read it), and
+# an end to a flow that should never fail
+FIRST_RUN_COUNTDOWN_S = 0.5
+FIRST_RUN_LIMIT_S = 120.0
 
 # The demo tour: every scenario in turn, with pauses to stand.
 TOUR: tuple[tuple[str, float], ...] = (
@@ -103,7 +110,7 @@ class SimSource(IteratorSource):
                  mass_kg: float = 70.0, units: str = UNIT_KG, paced: bool = True,
                  loop: bool = False, url: str | None = None, realism: Realism | None = None,
                  script: list[tuple[str, float | None]] | None = None,
-                 **kw: object) -> None:
+                 first_run: bool = True, **kw: object) -> None:
         self.scenario = scenario
         # an explicit script (activity, seconds) replaces the scenario's (evaluate uses it)
         self.script = list(script) if script else scenario_script(scenario, seconds)
@@ -115,6 +122,8 @@ class SimSource(IteratorSource):
         self.unit = units
         self.model = SimModel(mass_kg=mass_kg, noise_kg=noise_kg, seed=seed, realism=realism)
         self.device = SimDevice(seed)
+        self._twin = (mass_kg, noise_kg, seed, realism)   # the first run's calibration's user
+        self.first_run = first_run
         self.loop = loop
         self.override: Activity | None = None
         self.current_activity = self.script[0][0]
@@ -137,6 +146,27 @@ class SimSource(IteratorSource):
         self.override = None if what is None else ACTIVITIES[what]
         if what is not None:
             self.current_activity = what
+
+    def first_run_calibration(self) -> Calibration | None:
+        """The first-run flow (a tare for raw codes, stand, the walk, the twists) as
+        ``slipper-bridge calibrate`` runs it, done by this simulated user on a twin of these
+        slippers (same seed, mass, noise and realism) as fast as it computes, at this source's
+        rate: what its ``calibrate`` would write. None if a step fails (it should not)."""
+        if not self.first_run:
+            return None
+        mass_kg, noise_kg, seed, realism = self._twin
+        model = SimModel(mass_kg=mass_kg, noise_kg=noise_kg, seed=seed, realism=realism)
+        capture = CalibrationCapture(units=self.unit, countdown_s=FIRST_RUN_COUNTDOWN_S)
+        dt = 1.0 / self.rate_hz
+        n = 0
+        limit = int(FIRST_RUN_LIMIT_S * self.rate_hz)
+        while not (capture.done or capture.failed) and n < limit:
+            what = calibration_activity(capture.step)
+            act = what if isinstance(what, Activity) else ACTIVITIES[what]
+            kg = model.sample(n * dt, act)
+            capture.feed(self.device.encode(kg) if self.unit == UNIT_COUNTS else kg, n * dt)
+            n += 1
+        return capture.result
 
     def true_calibration(self) -> Calibration:
         """What a perfect calibration of these simulated slippers would store (for tests)."""
@@ -183,6 +213,7 @@ def open_sim(url: SourceUrl, **kw: Any) -> SimSource:
         paced=url.take_bool("paced", True),
         speed=url.take_float("speed", 1.0, 0.01, 1000.0),
         loop=url.take_bool("loop", False),
+        first_run=url.take_bool("first_run", True),
         url=url.text,
         realism=Realism(rollover=url.take_float("rollover", 0.0, 0.0, 3.0),
                         wobble=url.take_float("wobble", 0.0, 0.0, 0.5),

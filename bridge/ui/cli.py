@@ -11,7 +11,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 from bridge import __version__
 from bridge.config import (
@@ -47,6 +47,9 @@ from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.net.port_owner import DASHBOARD_PORT
 from bridge.protocols import vmt, vrchat
 from bridge.sources.sim import SCENARIOS
+
+if TYPE_CHECKING:
+    from bridge.offline.replay import EstimatorSetup
 
 DEFAULT_SOURCE = "sim://tour"
 DEMO_SOURCE = "sim://tour"
@@ -221,16 +224,21 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("replay", help=_("run the estimator offline over a recording"))
     rep.add_argument("input", metavar="IN.csv")
     rep.add_argument("--out", required=True, metavar="OUT.csv")
+    rep.add_argument("--config", metavar="FILE",
+                     help=_("build the estimator from this config's [estimator] and [body] "
+                            "height instead of what the recording ran with"))
     _add_estimator_args(rep)
 
-    cal = sub.add_parser("calibrate", help=_("capture a calibration (tare, stand, twists)"))
+    cal = sub.add_parser("calibrate", help=_("capture a calibration (tare, stand, walk, twists)"))
     cal.add_argument("--source", metavar="URL",
                      help=_("the slippers: a serial port, or e.g. sim://stand?units=counts "
                           "(default: the config's serial port, else the first serial port "
                           "that answers as slippers)"))
-    cal.add_argument("--walk", action="store_true",
-                     help=_("end with 12 s of stepping in place, so the improved estimator "
-                          "knows your own roll-over from the first step"))
+    cal.add_argument("--no-walk", dest="walk", action="store_false",
+                     help=_("leave out the walk (12 s of walking in place after standing); "
+                            "without it the default estimator does not turn you"))
+    # the walk was a choice before it became a step of every calibration (issue 30)
+    cal.add_argument("--walk", dest="walk", action="store_true", help=argparse.SUPPRESS)
     cal.add_argument("--mass", type=MASS, metavar="KG",
                      help=_("your body mass; sets the scale of raw-count sources"))
     cal.add_argument("--out", metavar="FILE",
@@ -719,14 +727,54 @@ def cmd_replay(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     cal = load_calibration(args.calibration) if args.calibration else None
-    summary = replay_file(args.input, args.out, calibration=cal, mode=args.mode or DEFAULT_MODE,
-                          height_m=args.height, progress=progress)
+    setup = _replay_setup(args)
+    summary = replay_file(args.input, args.out, calibration=cal, mode=setup.mode,
+                          height_m=setup.height_m, param_overrides=setup.param_overrides,
+                          progress=progress)
     if tty:
         sys.stderr.write("\r\x1b[K")
     for w in summary.warnings:
         print(warning_line(w), file=sys.stderr)
     print(f"{args.out}: {summary.line()}")
     return 0
+
+
+def _replay_setup(args: argparse.Namespace) -> EstimatorSetup:
+    """The estimator a replay builds: the one the recording ran with (its sidecar), else the
+    defaults; --config, then --mode and --height, replace it, each said once on stderr."""
+    from dataclasses import replace
+
+    from bridge.offline.replay import EstimatorSetup, recorded_setup
+
+    recorded = recorded_setup(Path(args.input))
+    setup = recorded or EstimatorSetup()
+    if args.config:
+        cfg = load_config(args.config)
+        setup = EstimatorSetup(cfg.estimator.mode, cfg.body.height_m,
+                               cfg.estimator.param_overrides(), args.config)
+        if recorded is not None:
+            print(_("--config {file}: its estimator ({mode}) and height ({height:.2f} m) replace "
+                    "the recording's ({old_mode}, {old_height:.2f} m)").format(
+                        file=args.config, mode=setup.mode, height=setup.height_m,
+                        old_mode=recorded.mode, old_height=recorded.height_m), file=sys.stderr)
+    if args.mode and args.mode != setup.mode:
+        if recorded is not None or args.config:
+            print(_("--mode {mode} replaces the {old} mode of {origin}").format(
+                mode=args.mode, old=setup.mode, origin=setup.origin), file=sys.stderr)
+        setup = replace(setup, mode=args.mode)
+    if args.height is not None and args.height != setup.height_m:
+        if recorded is not None or args.config:
+            print(_("--height {height:.2f} replaces the height of {origin} ({old:.2f} m)").format(
+                height=args.height, origin=setup.origin, old=setup.height_m), file=sys.stderr)
+        setup = replace(setup, height_m=args.height)
+    if recorded is not None and recorded.changes:
+        print(warning_line(ngettext(
+            "the estimator was retuned {count} time during the recording; the replay uses "
+            "the settings it started with",
+            "the estimator was retuned {count} times during the recording; the replay uses "
+            "the settings it started with", recorded.changes).format(count=recorded.changes)),
+            file=sys.stderr)
+    return setup
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -789,7 +837,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                 continue
             st = capture.feed(frame.values, frame.t_s, frame.status & 0xFF)
             # On a terminal the countdown ticks in place; elsewhere one line per phase.
-            key = (st.step, st.phase, math.ceil(st.seconds_left) if tty else None)
+            # the walk's progress is its clean steps so far
+            key = (st.step, st.phase, math.ceil(st.seconds_left) if tty else None, st.strides)
             if key != last_key:
                 if tty and st.phase in (PHASE_COUNTDOWN, PHASE_CAPTURING):
                     sys.stdout.write("\r\x1b[K" + st.line())
@@ -899,11 +948,12 @@ def _upgrade_config(path: Path) -> int:
     """Rewrite an older file in the current version; the old file is kept beside it."""
     import tomllib
 
-    from bridge.config import CONFIG_VERSION, upgraded_text
+    from bridge.config import CONFIG_VERSION, upgrade_notes, upgraded_text
     from bridge.core.atomic import atomic_copy, atomic_write_text
 
     cfg = load_config(path)          # validates, migrating in memory
-    version = tomllib.loads(path.read_text(encoding="utf-8")).get("version", 1)
+    parsed = tomllib.loads(path.read_text(encoding="utf-8"))
+    version = parsed.get("version", 1)
     if version == CONFIG_VERSION:
         print(_("{file}: already version {version}").format(file=path, version=CONFIG_VERSION))
         return 0
@@ -914,6 +964,8 @@ def _upgrade_config(path: Path) -> int:
         n += 1
     atomic_copy(path, backup)        # whole or not at all (a full disk), then the rewrite
     in_place = upgraded_text(path.read_text(encoding="utf-8"))
+    for note in upgrade_notes(parsed, DEFAULT_MODE):
+        print(f"{path}: {note}")
     if in_place is not None:
         atomic_write_text(path, in_place)
         print(_("{file}: upgraded from version {old} to {new} in place (comments kept); the old "

@@ -57,6 +57,8 @@ def _parts(status: Status, flat: bool) -> list[str]:
         parts.append(_("travel {travel:5.2f} m").format(travel=travel))
     parts.append(_("bad {count}").format(count=status.bad_frames))
     more = []
+    if status.missing:
+        more.append(status.missing)
     if status.recenter_in_s is not None:
         more.append(_("recentre in {seconds:.0f} s: look straight ahead").format(
             seconds=status.recenter_in_s))

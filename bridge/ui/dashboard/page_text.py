@@ -59,7 +59,6 @@ PAGE_MESSAGES: tuple[str, ...] = (
     N_("Not running."),
     N_("No calibration: start one."),
     N_("Start calibration"),
-    N_("also step in place (improved mode)"),
     N_("Retry this step"),
     N_("Cancel"),
     N_("Tuning"),

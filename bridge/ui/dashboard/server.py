@@ -10,7 +10,8 @@ Endpoints:
 - ``GET /api/state``: the latest snapshot; ``GET /api/stream``: the live one;
 - ``GET``/``POST /api/settings``: the tunable settings, applied live;
   ``POST /api/settings/save``: written to the config file;
-- ``POST /api/calibration/start`` (``{"walk": bool}``), ``.../retry``, ``.../cancel``.
+- ``POST /api/calibration/start`` (``{"walk": false}`` leaves the walk out), ``.../retry``,
+  ``.../cancel``.
 
 Another page in the browser must not drive the bridge: requests must name this host in
 ``Host`` (no DNS rebinding), and a POST must be JSON from this origin (a cross-site form cannot
@@ -349,7 +350,7 @@ class _Handler(LimitedRequestHandler):
             elif path == "/api/settings/save":
                 self._json(d.settings.save())
             elif path == "/api/calibration/start":
-                walk = body.get("walk", False) if isinstance(body, dict) else False
+                walk = body.get("walk", True) if isinstance(body, dict) else True
                 if not isinstance(walk, bool):
                     raise ValueError("walk: expected true or false")
                 d.start_calibration(walk)

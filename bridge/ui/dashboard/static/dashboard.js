@@ -253,7 +253,6 @@ const IDLE_INSTRUCTION = $("cal-instruction").textContent;
 function updateCalibration(cal) {
   const active = cal.active;
   $("cal-start").disabled = active;
-  $("cal-walk").disabled = active;
   $("cal-cancel").hidden = !active;
   $("cal-retry").hidden = !(active && cal.failed);
   if (!active) {
@@ -281,7 +280,7 @@ async function post(path, body) {
   return data;
 }
 
-$("cal-start").onclick = () => post("/api/calibration/start", { walk: $("cal-walk").checked })
+$("cal-start").onclick = () => post("/api/calibration/start", {})
   .catch((e) => { $("cal-status").textContent = e.message; });
 const calError = (e) => { $("cal-status").textContent = e.message; };
 $("cal-retry").onclick = () => post("/api/calibration/retry").catch(calError);
