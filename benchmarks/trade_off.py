@@ -71,21 +71,21 @@ class _WalkingSide(ImprovedEstimator):
 
     factor = 1.0
 
-    def _update_lean(self, rr, rl):  # type: ignore[no-untyped-def]
-        fr, fl = self._feet["r"], self._feet["l"]
-        standing = self._stood and fr.stance.last is None and fl.stance.last is None
-        prior, f = population_prior(), 1.0 if standing else self.factor
-        self._side = (prior.side_on * f, prior.side_off * f)
-        super()._update_lean(rr, rl)
+    def side_levels(self, first_step: bool) -> tuple[float, float]:
+        prior, f = population_prior(), 1.0 if first_step else self.factor
+        return (prior.side_on * f, prior.side_off * f)
 
 
 def _params(kind: str, factor: float) -> ImprovedParams:
+    # issue 16's rows were measured without a walk calibration, on the prior's levels: since
+    # issue 30 a user's run turns nothing without one, so these turn anyway (turn_without_walk)
     p = population_prior()
     if kind == "twist":
         return ImprovedParams(twist_on=p.twist_on * factor, twist_off=p.twist_off * factor,
                               change_on=p.change_on * factor,
-                              change_off=p.change_off * factor)
-    return ImprovedParams(side_on=p.side_on * factor, side_off=p.side_off * factor)
+                              change_off=p.change_off * factor, turn_without_walk=True)
+    return ImprovedParams(side_on=p.side_on * factor, side_off=p.side_off * factor,
+                          turn_without_walk=True)
 
 
 def _frames(rows, kind: str, factor: float):  # type: ignore[no-untyped-def]

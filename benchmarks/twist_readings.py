@@ -77,18 +77,14 @@ def readings(rows: Rows, t_from: float = -math.inf, t_to: float = math.inf
 
     changes, t, twist = [], [], []
     for (row_t, _), fr in zip(rows, estimate_rows(rows, factory=factory), strict=True):
-        e = made[0]
+        seen = made[0].observe()       # the estimator's supported hook (estimator/base.py)
         t.append(fr.t_s)
-        twist.append(e.twist_reading)
-        if fr.phase not in ("right", "left") or not t_from <= row_t <= t_to or e._turning:
+        twist.append(seen["twist"])
+        if fr.phase not in ("right", "left") or not t_from <= row_t <= t_to or seen["turning"]:
             continue
-        key = "r" if fr.phase == "right" else "l"
-        f = e._feet[key]
-        if f.recent is None:
-            continue
-        m = e._readings()[0 if key == "r" else 1]
-        ref = f.rel(f.recent)
-        changes.append(pair_twist(m[0] - ref[0], m[1] - ref[1]))
+        change = seen["change_r" if fr.phase == "right" else "change_l"]
+        if change is not None:
+            changes.append(change)
     return changes, np.array(t), np.array(twist)
 
 

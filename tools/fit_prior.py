@@ -57,15 +57,17 @@ def readings(rows: list) -> tuple[np.ndarray, np.ndarray]:
     """|cross-foot twist| and |sideways lean| of every stepping frame of one record."""
     twist, side = [], []
 
-    class Quiet(ImprovedEstimator):
-        def _turn(self, *a):  # type: ignore[no-untyped-def]
-            out = super()._turn(*a)
-            if not self._standing:
-                twist.append(abs(self.twist_reading))
-                side.append(abs(self.lean_reading[0]))
-            return out
+    made: list[ImprovedEstimator] = []
 
-    list(estimate_rows(rows, factory=lambda cal, params: Quiet(cal, params, QUIET)))
+    def factory(cal, params):  # type: ignore[no-untyped-def]
+        made.append(ImprovedEstimator(cal, params, QUIET))
+        return made[-1]
+
+    for _rig in estimate_rows(rows, factory=factory):
+        seen = made[0].observe()       # the estimator's supported hook (estimator/base.py)
+        if not seen["standing"]:
+            twist.append(abs(seen["twist"]))
+            side.append(abs(seen["lean"][0]))
     return np.array(twist), np.array(side)
 
 

@@ -3,8 +3,8 @@ where each section lives in the file (``[sinks.NAME]`` for an output)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, field, fields, make_dataclass, replace
+from typing import Any
 
 from bridge.config.checks import (
     check_value,
@@ -26,13 +26,21 @@ from bridge.config.migrate import SINKS_TABLE
 from bridge.config.outputs import ENDPOINT, SINK_KINDS, VMCConfig, VMTConfig, VRChatConfig
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import AUTO, LANGUAGES, N_, _
-from bridge.estimator import DEFAULT_MODE, MODES
-from bridge.estimator.params import DEFAULT_HEIGHT_M
+from bridge.estimator import DEFAULT_MODE, MODES, ImprovedParams
+from bridge.estimator.params import (
+    COG_XZ_M_PER_CELL,
+    COG_Y_M_PER_CELL,
+    DEFAULT_HEIGHT_M,
+    EstimatorParams,
+)
 from bridge.net.port_owner import DASHBOARD_PORT
 from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HEAD_ROOT_OFFSET_M
+from bridge.sinks.locomotion import LocomotionParams
 
-if TYPE_CHECKING:
-    from bridge.sinks.locomotion import LocomotionParams
+# each default below is the component's own, written once there (tests/test_config.py ties
+# every key to it)
+_EST = EstimatorParams()
+_LOCO = LocomotionParams()
 
 
 @dataclass(frozen=True)
@@ -47,15 +55,20 @@ class EstimatorConfig:
     mode: str = opt(DEFAULT_MODE, one_of(*MODES),
                     N_("paper (the paper's method as written) or improved (docs/algorithm.md)"))
     # the COG gains (eqs 1-6) as metres per one cell's standing load, so they suit any weight
-    cog_xz_m_per_cell: float = opt(0.05, within(0.001, 1.0, " m"),
+    cog_xz_m_per_cell: float = opt(COG_XZ_M_PER_CELL, within(0.001, 1.0, " m"),
                                    N_("COG x/z (AllG, G) per one cell's standing load"))
-    cog_y_m_per_cell: float = opt(0.10, within(0.001, 1.0, " m"), N_("COG y, likewise"))
-    waist_gain: list = opt([1.0, 1.0, 1.0], gains3, N_("WG, eq 7"))  # noqa: RUF009
-    foot_step_gain: list = opt([10.0, 1.0, 10.0], gains3, N_("FG, eqs 8-11"))  # noqa: RUF009
-    ma_window_frames: int = opt(100, within(1, 1000), N_("eq 7's moving average, frames"))
-    theta_max_deg: float = opt(90.0, within(1, 180, " deg"), N_("eq 16's largest turn"))
-    stance_width_m: float = opt(0.20, within(0.05, 0.6, " m"), N_("between the feet at rest"))
-    max_foot_lift_m: float = opt(0.25, within(0.0, 1.0, " m"))
+    cog_y_m_per_cell: float = opt(COG_Y_M_PER_CELL, within(0.001, 1.0, " m"),
+                                  N_("COG y, likewise"))
+    waist_gain: list = opt(list(_EST.waist_gain), gains3, N_("WG, eq 7"))  # noqa: RUF009
+    foot_step_gain: list = opt(list(_EST.foot_step_gain), gains3,  # noqa: RUF009
+                               N_("FG, eqs 8-11"))
+    ma_window_frames: int = opt(_EST.ma_window_frames, within(1, 1000),
+                                N_("eq 7's moving average, frames (paper mode only)"))
+    theta_max_deg: float = opt(_EST.theta_max_deg, within(1, 180, " deg"),
+                               N_("eq 16's largest turn"))
+    stance_width_m: float = opt(_EST.stance_width_m, within(0.05, 0.6, " m"),
+                                N_("between the feet at rest"))
+    max_foot_lift_m: float = opt(_EST.max_foot_lift_m, within(0.0, 1.0, " m"))
 
     def param_overrides(self) -> dict[str, Any]:
         """The EstimatorParams.defaults_for keywords these keys stand for."""
@@ -66,6 +79,44 @@ class EstimatorConfig:
                 "ma_window_frames": self.ma_window_frames,
                 "theta_max_deg": self.theta_max_deg, "stance_width_m": self.stance_width_m,
                 "max_foot_lift_m": self.max_foot_lift_m}
+
+
+# the improved mode's own levels that are None in ImprovedParams (from the walk calibration, else
+# the population prior) are 0 here: TOML has no None
+AUTO_LEVEL = 0.0
+AUTO_LEVEL_DOC = N_("0: the mode's own level (your walk's, else the population prior's)")
+
+
+def _improved_section() -> type:
+    """[improved]: every ImprovedParams field, its default ImprovedParams' own (written once
+    there; docs/algorithm.md says which measurement set each)."""
+    out: list[tuple[str, type, Any]] = []
+    for f in fields(ImprovedParams):
+        d: Any = f.default
+        if d is None:
+            out.append((f.name, float, opt(AUTO_LEVEL, non_negative, AUTO_LEVEL_DOC)))
+        elif isinstance(d, bool):
+            out.append((f.name, bool, opt(d)))
+        elif isinstance(d, int):
+            out.append((f.name, int, opt(d, within(0, 1000))))
+        else:
+            out.append((f.name, float, opt(float(d), non_negative)))
+    return make_dataclass("ImprovedConfig", out, frozen=True)
+
+
+ImprovedConfig = _improved_section()
+
+
+def improved_params(section: Any) -> dict[str, Any]:
+    """The ImprovedParams keywords an [improved] section stands for (0 levels: None)."""
+    auto = {f.name for f in fields(ImprovedParams) if f.default is None}
+    return {f.name: (None if f.name in auto and getattr(section, f.name) == AUTO_LEVEL
+                     else getattr(section, f.name)) for f in fields(section)}
+
+
+def mode_params(cfg: Config) -> dict[str, dict[str, Any]]:
+    """Each estimator mode's own parameters by mode name, as the config gives them."""
+    return {"improved": improved_params(cfg.improved)}
 
 
 @dataclass(frozen=True)
@@ -81,16 +132,14 @@ class BodyConfig:
 
 @dataclass(frozen=True)
 class LocomotionConfig:
-    walk_speed_mps: float = opt(1.0, positive)
-    turn_speed_dps: float = opt(90.0, positive)
-    dead_zone: float = opt(0.1, fraction)
-    window_s: float = opt(0.5, positive)
-    smoothing_s: float = opt(0.15, non_negative)
+    walk_speed_mps: float = opt(_LOCO.walk_speed_mps, positive)
+    turn_speed_dps: float = opt(_LOCO.turn_speed_dps, positive)
+    dead_zone: float = opt(_LOCO.dead_zone, fraction)
+    window_s: float = opt(_LOCO.window_s, positive)
+    smoothing_s: float = opt(_LOCO.smoothing_s, non_negative)
 
     def params(self) -> LocomotionParams:
         """The LocomotionParams these keys stand for."""
-        from bridge.sinks.locomotion import LocomotionParams
-
         return LocomotionParams(self.walk_speed_mps, self.turn_speed_dps, self.dead_zone,
                                 self.window_s, self.smoothing_s)
 
@@ -139,6 +188,7 @@ def _default_sinks() -> dict[str, Any]:
 class Config:
     source: SourceConfig = field(default_factory=SourceConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    improved: Any = field(default_factory=ImprovedConfig)
     body: BodyConfig = field(default_factory=BodyConfig)
     locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
     poses: PosesConfig = field(default_factory=PosesConfig)
@@ -186,7 +236,8 @@ class Config:
         return replace(self, **{name: value})
 
 
-TOP_SECTIONS = {"source": SourceConfig, "estimator": EstimatorConfig, "body": BodyConfig,
+TOP_SECTIONS = {"source": SourceConfig, "estimator": EstimatorConfig,
+                "improved": ImprovedConfig, "body": BodyConfig,
                 "locomotion": LocomotionConfig, "poses": PosesConfig,
                 "oscquery": OscQueryConfig, "dashboard": DashboardConfig, "ui": UiConfig}
 

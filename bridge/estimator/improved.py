@@ -45,6 +45,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
+from typing import Any, ClassVar
 
 from bridge.core.calibration import Calibration, GaitProfile
 from bridge.core.frames import PHASE_AIR
@@ -241,7 +242,10 @@ class ImprovedEstimator(PaperEstimator):
     roll over while walking straight is what a twist is read against, and a population prior
     alone turned one user's twist and missed another's (issue 30)."""
 
-    mode = "improved"
+    mode: ClassVar[str] = "improved"
+    params_type: ClassVar[type | None] = ImprovedParams
+    # eq. 7's moving average: its waist follows the lean through ImprovedParams.waist_tau_s
+    unused_params: ClassVar[tuple[str, ...]] = ("ma_window_frames",)
 
     @classmethod
     def missing(cls, calibration: Calibration | None) -> str | None:
@@ -254,6 +258,11 @@ class ImprovedEstimator(PaperEstimator):
         """``walk_calibration``: the user is stepping in place without turning or leaning on
         purpose (``calibrate --walk``), so what both feet share is learned too."""
         super().__init__(calibration, params)
+        if self.params.contact != ContactParams():
+            # the paper's contact is a share of each foot's standing load with a dwell; this
+            # mode's is a share of the body weight with none (ImprovedParams.contact_on/off)
+            raise ValueError("the improved mode does not use EstimatorParams.contact: set "
+                             "ImprovedParams.contact_on and contact_off")
         self.improved = p = improved or ImprovedParams()
         self._learn_common = walk_calibration
         prior = population_prior()
@@ -316,6 +325,29 @@ class ImprovedEstimator(PaperEstimator):
         self._down = {"r": True, "l": True}
         # metres of COG per unit of lean: the paper's single-support foot COG for the same lean
         self._cog_per_lean = self.params.foot_gain[0] * sum(self._nl) / 2.0
+
+    def observe(self) -> dict[str, Any]:
+        """What the last frame read (bridge.estimator.base), for research and the tools: the
+        cross-foot twist and the lean before their dead zones, the levels in use, whether a
+        turn is under way (read even without a walk calibration, when it turns nothing),
+        standing, and per foot its reading now and its change from its recent stances (None
+        before it has any)."""
+        rr, rl = self._readings()
+        out: dict[str, Any] = {
+            "twist": self.twist_reading, "lean": self.lean_reading,
+            "twist_levels": (self._twist_on, self._twist_off),
+            "change_levels": (self._change_on, self._change_off),
+            "side_levels": self._side, "turning": self._turning, "may_turn": self._may_turn,
+            "standing": self._standing,
+            "first_step": (self._stood and self._feet["r"].stance.last is None
+                           and self._feet["l"].stance.last is None)}
+        for key, m in (("r", rr), ("l", rl)):
+            f = self._feet[key]
+            out[f"reading_{key}"] = m
+            out[f"change_{key}"] = (pair_twist(*(a - b for a, b in zip(m[:2], f.rel(
+                f.recent)[:2], strict=True))) if f.recent is not None else None)
+            out[f"stance_{key}"] = f.in_stance
+        return out
 
     def gait_profile(self) -> GaitProfile | None:
         """The walking neutral learned from the user's own steps so far (None before a step of
@@ -531,7 +563,8 @@ class ImprovedEstimator(PaperEstimator):
             # wander in it: a lean in any direction starts when it leaves the ellipse of the
             # two levels, and then moves both ways.
             was = self._leaning[0] or self._leaning[1]
-            a, b = (self._side[1], p.lean_off) if was else (self._side[0], p.lean_on)
+            side = self.side_levels(first_step=True)
+            a, b = (side[1], p.lean_off) if was else (side[0], p.lean_on)
             lean = math.hypot(u / a, v / b) > 1.0 if a > 0 and b > 0 else False
             self._leaning = [lean, lean]
             self._lean = (u, v) if lean else (0.0, 0.0)
@@ -548,13 +581,19 @@ class ImprovedEstimator(PaperEstimator):
         v = (rr[COP_V] + rl[COP_V]) / 2.0
         self.lean_reading = (u, v)
         out = []
-        for axis, (x, on, off) in enumerate(((u, *self._side),
+        for axis, (x, on, off) in enumerate(((u, *self.side_levels(first_step=False)),
                                              (v, p.lean_on, p.lean_off))):
             self._leaning[axis] = abs(x) > (off if self._leaning[axis] else on)
             # past the dead zone the step follows the whole lean: a first step as long as the
             # lean asks for, not one shortened by the dead zone
             out.append(x if self._leaning[axis] else 0.0)
         self._lean = (out[0], out[1])
+
+    def side_levels(self, first_step: bool) -> tuple[float, float]:
+        """The sideways lean's start and end levels (a hook research scripts may replace:
+        benchmarks/trade_off.py scales them while walking only); ``first_step``: the first
+        step from standing, read on the standing lean."""
+        return self._side
 
     def _swing_drive(self, foot: str, support_cog: Vec3, t_s: float) -> tuple[float, float]:
         g = self.params.foot_step_gain

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any, ClassVar
 
 from bridge.core.calibration import Calibration
 from bridge.core.frames import (
@@ -62,9 +63,17 @@ class PaperEstimator:
     No I/O, threads or globals: identical live, in replay and in tests.
     """
 
-    mode = "paper"
+    mode: ClassVar[str] = "paper"
+    # the class of the mode's own parameters (the config's [improved] for that mode); None: the
+    # paper's EstimatorParams are all there is
+    params_type: ClassVar[type | None] = None
+    # the EstimatorParams (the config's [estimator] keys) this mode does not read
+    unused_params: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, calibration: Calibration, params: EstimatorParams | None = None) -> None:
+    def __init__(self, calibration: Calibration, params: EstimatorParams | None = None,
+                 mode_params: object | None = None) -> None:
+        if mode_params is not None and type(self) is PaperEstimator:
+            raise ValueError("the paper mode has no parameters of its own")
         self.calibration = calibration
         nl = calibration.standing_kg
         self.params = params or EstimatorParams.defaults_for(nl)
@@ -202,6 +211,11 @@ class PaperEstimator:
             head=head, left_hand=lh, right_hand=rh, measured=measured,
             rfoot_in_place=r_in_place, lfoot_in_place=l_in_place,
         )
+
+    def observe(self) -> dict[str, Any]:
+        """What the last frame read besides its RigFrame (bridge.estimator.base): the paper's
+        mode reads nothing more than eq. 16's Final_rot, which the RigFrame has."""
+        return {}
 
     @classmethod
     def missing(cls, calibration: Calibration | None) -> str | None:

@@ -72,6 +72,7 @@ def estimate_rows(rows: Iterable[Row],
                   height_m: float | None = None,
                   factory: Factory | None = None,
                   param_overrides: dict[str, Any] | None = None,
+                  mode_params: dict[str, dict[str, Any]] | None = None,
                   ) -> Iterator[RigFrame]:
     """Estimate every (t_s, loads_kg) row, one RigFrame per row, in one pass, through the
     pipeline the live service runs (bridge.runtime.pipeline).
@@ -87,7 +88,8 @@ def estimate_rows(rows: Iterable[Row],
     """
     pipe = Pipeline(calibration, mode=mode, params=params,
                     height_m=DEFAULT_HEIGHT_M if height_m is None else height_m,
-                    param_overrides=param_overrides, require_still=False, factory=factory)
+                    param_overrides=param_overrides, mode_params=mode_params,
+                    require_still=False, factory=factory)
     told = False
 
     def tell() -> None:
@@ -116,7 +118,8 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
                 params: EstimatorParams | None = None,
                 progress: Callable[[int, float], None] | None = None,
                 height_m: float | None = None,
-                param_overrides: dict[str, Any] | None = None) -> ReplaySummary:
+                param_overrides: dict[str, Any] | None = None,
+                mode_params: dict[str, dict[str, Any]] | None = None) -> ReplaySummary:
     """Estimate every row of ``in_path`` into ``out_path`` (written atomically).
 
     Without ``calibration`` the standing baseline is the mean of the first 2 s and the twist
@@ -156,7 +159,7 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
         w = csv.writer(f, lineterminator="\n")
         w.writerow([*OUTPUT_COLUMNS, *OUTPUT_EXTRA_COLUMNS])
         for rig in estimate_rows(source_rows, calibration, mode, params, took, height_m,
-                                 param_overrides=param_overrides):
+                                 param_overrides=param_overrides, mode_params=mode_params):
             w.writerow(output_row(rig))
             if rows == 0:
                 t_first = rig.t_s
@@ -197,6 +200,7 @@ class EstimatorSetup:
     mode: str = DEFAULT_MODE
     height_m: float = DEFAULT_HEIGHT_M
     param_overrides: dict[str, Any] = field(default_factory=dict)
+    mode_params: dict[str, dict[str, Any]] = field(default_factory=dict)
     origin: str = ""          # the sidecar's file name; "" for the defaults
     changes: int = 0          # live retunes during the recording (a replay uses the first)
 
@@ -229,10 +233,21 @@ def recorded_setup(recording: Path) -> EstimatorSetup | None:
                                      for k, v in params.items()}
         # what the estimator would refuse is refused here, with the sidecar's name
         EstimatorParams.defaults_for([8.75] * 8, float(height), **overrides)
+        own = est.get("mode_params", {})
+        if not isinstance(own, dict) or not all(isinstance(v, dict) for v in own.values()):
+            raise ConfigError(_("mode_params: expected a table of tables"))
+        from bridge.estimator import ESTIMATORS
+
+        for name, values in own.items():
+            check_mode(name)
+            kind = ESTIMATORS[name].params_type
+            if kind is None:
+                raise ConfigError(f"mode_params: {name}")
+            kind(**values)
     except (ConfigError, TypeError, ValueError) as e:
         raise BridgeError(f"{meta}: estimator: {e}") from None
     changes = data.get("estimator_changes") if data is not None else None
-    return EstimatorSetup(mode, float(height), overrides, meta.name,
+    return EstimatorSetup(mode, float(height), overrides, own, meta.name,
                           len(changes) if isinstance(changes, list) else 0)
 
 

@@ -12,7 +12,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, cast
 
-from bridge.config import SINK_KINDS, Config, SinkContext
+from bridge.config import SINK_KINDS, Config, SinkContext, defaults
+from bridge.config.schema import mode_params
 from bridge.core.calibration import Calibration
 from bridge.core.i18n import N_, _, warning_line
 from bridge.estimator import ESTIMATORS
@@ -199,7 +200,13 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                           height_m=cfg.body.height_m, pose_sources=pose_sources,
                           head_offset_m=tuple(cfg.body.head_offset_m),
                           allow_uncalibrated=allow_uncalibrated,
-                          param_overrides=cfg.estimator.param_overrides())
+                          param_overrides=cfg.estimator.param_overrides(),
+                          mode_params=mode_params(cfg))
+        for key in ESTIMATORS[cfg.estimator.mode].unused_params:
+            if getattr(cfg.estimator, key) != getattr(defaults().estimator, key):
+                notes.append(warning_line(_(
+                    "estimator.{key} = {value} is not used by the {mode} mode").format(
+                        key=key, value=getattr(cfg.estimator, key), mode=cfg.estimator.mode)))
         missing = ESTIMATORS[cfg.estimator.mode].missing(calibration)
         if missing and not service.needs_calibration:
             notes.append(warning_line(_(missing)))

@@ -22,12 +22,12 @@ from bridge.calibration.baseline import BASELINE_S, StandingBaseline
 from bridge.core.calibration import Calibration
 from bridge.core.frames import RigFrame, TrackedPoses
 from bridge.estimator import DEFAULT_MODE, check_mode, create_estimator
-from bridge.estimator.paper import PaperEstimator
+from bridge.estimator.base import Estimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.cell_health import CellHealth
 
 # builds the estimator instead of the mode's (tools that look inside one)
-Factory = Callable[[Calibration, EstimatorParams], PaperEstimator]
+Factory = Callable[[Calibration, EstimatorParams], Estimator]
 # a row held back for the baseline: t_s, loads (kg), the cells not to trust, poses
 _Held = tuple[float, Sequence[float], int, TrackedPoses | None]
 
@@ -39,6 +39,7 @@ class Pipeline:
     def __init__(self, calibration: Calibration | None = None, *, mode: str = DEFAULT_MODE,
                  params: EstimatorParams | None = None, height_m: float = DEFAULT_HEIGHT_M,
                  param_overrides: dict | None = None,
+                 mode_params: dict[str, dict[str, Any]] | None = None,
                  baseline_s: float | None = BASELINE_S, require_still: bool = True,
                  factory: Factory | None = None) -> None:
         """``baseline_s`` None: no standing baseline, the pipeline waits for ``set_calibration``
@@ -50,10 +51,12 @@ class Pipeline:
         self.params = params
         self.height_m = height_m
         self.param_overrides = dict(param_overrides or {})
+        # each mode's own parameters by mode name (the config's [improved] for "improved")
+        self.mode_params = dict(mode_params or {})
         self.factory = factory
         self.health = CellHealth()
         self.calibration: Calibration | None = None
-        self.estimator: PaperEstimator | None = None
+        self.estimator: Estimator | None = None
         self.baseline = (StandingBaseline(baseline_s, require_still)
                          if calibration is None and baseline_s is not None else None)
         self._held: list[_Held] = []
@@ -67,7 +70,8 @@ class Pipeline:
         caller are not among them (no entry point of the command line fixes them)."""
         return {"mode": self.mode, "height_m": self.height_m,
                 "params": {k: list(v) if isinstance(v, tuple) else v
-                           for k, v in self.param_overrides.items()}}
+                           for k, v in self.param_overrides.items()},
+                "mode_params": {m: dict(v) for m, v in self.mode_params.items()}}
 
     @property
     def ready(self) -> bool:
@@ -78,11 +82,12 @@ class Pipeline:
         return self.params or EstimatorParams.defaults_for(
             calibration.standing_kg, self.height_m, **self.param_overrides)
 
-    def _build(self, calibration: Calibration) -> PaperEstimator:
+    def _build(self, calibration: Calibration) -> Estimator:
         params = self.params_for(calibration)
         if self.factory is not None:
             return self.factory(calibration, params)
-        return create_estimator(calibration, self.mode, params)
+        return create_estimator(calibration, self.mode, params,
+                                self.mode_params.get(self.mode))
 
     # -- changes from outside (the service applies them in its tick) ---------------------------
     def set_calibration(self, calibration: Calibration) -> None:

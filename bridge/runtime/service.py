@@ -14,6 +14,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from bridge.calibration.baseline import BASELINE_S, StandingBaseline
 from bridge.calibration.capture import PHASE_DONE
@@ -24,7 +25,7 @@ from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
 from bridge.core.geometry import Pose, checked_pose
 from bridge.core.i18n import _
 from bridge.estimator import DEFAULT_MODE, ESTIMATORS, check_mode
-from bridge.estimator.paper import PaperEstimator
+from bridge.estimator.base import Estimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.live_calibration import LiveCalibration
 from bridge.runtime.pipeline import Pipeline
@@ -76,6 +77,7 @@ class Service:
                  head_offset_m: tuple[float, float, float] = HEAD_ROOT_OFFSET_M,
                  allow_uncalibrated: bool = False,
                  param_overrides: dict | None = None,
+                 mode_params: dict[str, dict[str, Any]] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         tared = calibration is not None and calibration.offset_counts is not None
         # Raw HX711 codes mean nothing without a tare. The command line refuses to start; the
@@ -90,7 +92,7 @@ class Service:
         # baseline -> cell health -> estimator, the same path a replay takes (runtime/pipeline)
         self.pipeline = Pipeline(
             calibration, mode=mode, params=params, height_m=height_m,
-            param_overrides=param_overrides,
+            param_overrides=param_overrides, mode_params=mode_params,
             baseline_s=None if self.needs_calibration else baseline_s)
         self.pose_sources = list(pose_sources)
         # Where the slippers' origin stands in the room, facing which way (a recentre sets it).
@@ -132,7 +134,7 @@ class Service:
         return self.pipeline.calibration
 
     @property
-    def estimator(self) -> PaperEstimator | None:
+    def estimator(self) -> Estimator | None:
         return self.pipeline.estimator
 
     @property

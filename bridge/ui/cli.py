@@ -730,7 +730,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     setup = _replay_setup(args)
     summary = replay_file(args.input, args.out, calibration=cal, mode=setup.mode,
                           height_m=setup.height_m, param_overrides=setup.param_overrides,
-                          progress=progress)
+                          mode_params=setup.mode_params, progress=progress)
     if tty:
         sys.stderr.write("\r\x1b[K")
     for w in summary.warnings:
@@ -750,8 +750,10 @@ def _replay_setup(args: argparse.Namespace) -> EstimatorSetup:
     setup = recorded or EstimatorSetup()
     if args.config:
         cfg = load_config(args.config)
+        from bridge.config.schema import mode_params
+
         setup = EstimatorSetup(cfg.estimator.mode, cfg.body.height_m,
-                               cfg.estimator.param_overrides(), args.config)
+                               cfg.estimator.param_overrides(), mode_params(cfg), args.config)
         if recorded is not None:
             print(_("--config {file}: its estimator ({mode}) and height ({height:.2f} m) replace "
                     "the recording's ({old_mode}, {old_height:.2f} m)").format(
