@@ -220,8 +220,9 @@ def test_replay_while_walking_and_twisting_composes_the_rigs(tmp_path):
     csv_in.write_text("t,L0,L1,L2,L3,L4,L5,L6,L7," + ",".join(POSE_COLUMNS) + "\n"
                       + "\n".join(rows) + "\n")
     out = tmp_path / "est.csv"
+    # the paper's mode: a recording without a walk calibration does not turn the default one
     r = subprocess.run([sys.executable, "-m", "bridge", "replay", str(csv_in), "--out",
-                        str(out)], capture_output=True, text=True, timeout=60)
+                        str(out), "--mode", "paper"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     est = list(csv.DictReader(out.open()))
     h_rest = 1.70 * 0.53

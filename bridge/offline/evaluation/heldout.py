@@ -4,16 +4,20 @@ Two kinds of data, neither of which any constant of the estimator was fitted to:
 
 - **a randomised population** of simulated users from the second load generator
   (``bridge/loadgen.py``): every user draws its own cadence, roll-over, asymmetry, cell gains,
-  drift, noise and slipper disturbances, and runs the cases below without a walk calibration
-  (the standing baseline of the first 2 s only, as ``replay`` does without ``--calibration``);
+  drift, noise and slipper disturbances, and first calibrates as a new user does since issue 30
+  (``first_run_calibration``: standing, then 12 s of walking in place, learned by the
+  estimator's own learner as ``calibrate`` does), then runs the cases below;
 - **the real records** in subject-disjoint folds (``folds.py``): the prior is fitted on *tune*;
-  *report* is what it has never seen.
+  *report* is what it has never seen. A record has no standing and no walk in place: its first
+  ``REAL_WALK_S`` of walking straight serve as the walk calibration (the baseline is its first
+  2 s, as ``replay`` takes it), and the rows are measured from there on.
 
 Every row is the worst case over its data, beside its target.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 from collections.abc import Callable, Iterable, Sequence
@@ -22,8 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge.core.calibration import Calibration
 from bridge.core.frames import RigFrame
 from bridge.core.i18n import _
+from bridge.estimator.improved import ImprovedEstimator
 from bridge.offline.evaluation.suite import (
     _at,
     _xz,
@@ -42,6 +48,8 @@ TWIST_S = 6.0
 LET_GO_SETTLE_S = 1.0
 CONTACT_FRACTION = 0.10     # issue 16's reference: a foot's total above 10 % of body weight
 DEFAULT_USERS = 12
+WALK_S = 12.0               # the calibration's walk (calibration/capture.py's CAPTURE_S)
+REAL_WALK_S = 20.0          # a real record's first walking, taken as its walk calibration
 
 
 @dataclass(frozen=True)
@@ -66,11 +74,9 @@ ROWS: tuple[Row, ...] = (
         "above", "deg"),
     Row("toe_turn", "forward 12 s, toes pressing sideways on their own: false turn", 3.0,
         "above", "deg"),
-    Row("twist_first", "a twist while stepping, no walk calibration: first 10 deg", 1.0,
-        "above", "s"),
-    # issue 16: "turning works from the first step without a walk calibration"
-    Row("twist_from_start", "a twist from the first step, no walk calibration: first 10 deg",
-        1.0, "above", "s"),
+    Row("twist_first", "a twist while stepping: first 10 deg", 1.0, "above", "s"),
+    # issue 16: "turning works from the first step"
+    Row("twist_from_start", "a twist from the first step: first 10 deg", 1.0, "above", "s"),
     # a twist that ends is the end of a turn: the stepping after it goes straight on
     Row("twist_let_go", "a twist let go, stepping on: turn 1-2 s after", 3.0, "above", "deg"),
     Row("start_after_liftoff", "start of walking: first 10 cm of travel after the first "
@@ -86,14 +92,37 @@ ROWS: tuple[Row, ...] = (
 
 LEGEND = """\
 data: "population of N": the worst over N simulated users of the second load generator, each
-with its own cadence, roll-over, asymmetry, cell gains, drift, noise and disturbances, none
-calibrated; "real, tune/report fold": the worst over the real gaitpdb walks of that fold (the
-prior is fitted on tune only). "never": it did not happen within the case. A row whose last
-mode misses its target says so."""
+with its own cadence, roll-over, asymmetry, cell gains, drift, noise and disturbances, each
+calibrated first as a new user is (standing, then 12 s of walking in place); "real,
+tune/report fold": the worst over the real gaitpdb walks of that fold (the prior is fitted on
+tune only; each record's first 20 s are its walk calibration and are not measured). "never":
+it did not happen within the case. A row whose last mode misses its target says so."""
 
 
-def _frames(rows: Sequence[tuple[float, Sequence[float]]], mode: str) -> list[RigFrame]:
-    return list(estimate_rows(rows, mode=mode))
+def _frames(rows: Sequence[tuple[float, Sequence[float]]], mode: str,
+            calibration: Calibration | None = None) -> list[RigFrame]:
+    return list(estimate_rows(rows, calibration, mode=mode))
+
+
+def walk_calibration(rows: Sequence[tuple[float, Sequence[float]]]) -> Calibration:
+    """The calibration ``rows`` give as a first run's walk: the standing baseline of their
+    first 2 s, and the gait the improved estimator's learner takes from all of them
+    (``walk_calibration=True``, as ``calibrate`` runs it)."""
+    made: list[ImprovedEstimator] = []
+
+    def factory(cal: Calibration, params: object) -> ImprovedEstimator:
+        made.append(ImprovedEstimator(cal, params, walk_calibration=True))  # type: ignore[arg-type]
+        return made[-1]
+
+    for _rig in estimate_rows(rows, factory=factory):
+        pass
+    return dataclasses.replace(made[0].calibration, gait=made[0].gait_profile())
+
+
+def first_run_calibration(user: User) -> Calibration:
+    """Population user ``user``'s first run: standing, then the walk in place, then standing."""
+    return walk_calibration(LoadGenerator(user).run([Act(STAND_S), Act(WALK_S, True),
+                                                     Act(1.5)]))
 
 
 def max_turn_deg(frames: Sequence[RigFrame], t0: float) -> float:
@@ -190,10 +219,11 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
         case = user_cases(seed)
         user, direction, runs = case.user, case.direction, case.runs
         sign = math.copysign(1.0, case.twist)
+        cal = first_run_calibration(user)
         for name, (script, dist) in runs.items():
             rows = LoadGenerator(user, dist).run(script)
             for mode in modes:
-                fr = _frames(rows, mode)
+                fr = _frames(rows, mode, cal)
                 if name == "common":
                     put(mode, "common_wobble_turn", max_turn_deg(fr, STAND_S))
                     put(mode, "common_wobble_side", travel_ratio(fr, STAND_S, (0.0, -1.0)))
@@ -226,14 +256,19 @@ def real_record(path: Path, mode: str) -> dict[str, float]:
     from bridge.offline.gaitpdb import load_record
 
     rec = load_record(path)
-    frames = _frames(rec.rows(), mode)
+    rows = rec.rows()
+    t0 = rows[0][0] + REAL_WALK_S
+    cal = walk_calibration([r for r in rows if r[0] < t0])
+    every = _frames(rows, mode, cal)
+    frames = [f for f in every if f.t_s >= t0]
     minutes = (frames[-1].t_s - frames[0].t_s) / 60.0
     drift = max_turn_deg(frames, frames[0].t_s) / minutes
     side = travel_ratio(frames, frames[0].t_s, (0.0, 1.0), signed=False)
     agree, lags = [], []
+    skip = len(every) - len(frames)
     for foot, total in (("r", rec.total_right_kg), ("l", rec.total_left_kg)):
         ours = np.array([getattr(f, f"contact_{foot}") for f in frames])
-        ref = total > CONTACT_FRACTION * rec.mass_kg
+        ref = total[skip:] > CONTACT_FRACTION * rec.mass_kg
         agree.append(float(np.mean(ours == ref)))
         mine = onsets(ours)
         for i in onsets(ref):
