@@ -232,3 +232,26 @@ def test_a_twin_calibration_is_the_one_a_visible_calibrate_writes(tmp_path, isol
     twin = SimSource("stand", paced=False, seed=9).first_run_calibration()
     assert written["gait"]["steps"] == list(twin.gait.steps)
     assert written["standing_kg"] == pytest.approx(list(twin.standing_kg), abs=1e-9)
+
+
+@pytest.mark.parametrize("cell", [3, 7])
+def test_a_flagged_dead_cell_mid_walk_does_not_turn_the_avatar(cell):
+    """Issue 30: a cell the device flags dead is filled from its foot's others, which keeps the
+    foot's diagonal, not its pairs: the improved mode then read every step's roll-over as a
+    twist (user 10: 29.5 deg). While a cell is a fill it neither turns nor learns."""
+    from bridge.core.frames import PHASE_AIR
+    from bridge.offline.evaluation.heldout import STAND_S, first_run_calibration, max_turn_deg
+    from bridge.offline.loadgen import Act, LoadGenerator, draw_user
+
+    user = draw_user(10)
+    cal = first_run_calibration(user)
+    walk = LoadGenerator(user).run([Act(STAND_S), Act(16.0, True, (0.0, 0.35)), Act(2.0)])
+    t_fault = STAND_S + 3.0
+    rows = [(t, loads, None, 0) if t < t_fault else
+            (t, [0.0 if k == cell else v for k, v in enumerate(loads)], None, 1 << cell)
+            for t, loads in walk]
+    frames = list(estimate_rows(rows, cal))
+    assert max_turn_deg(frames, t_fault) <= 10.0
+    # it still walks: the lean forward carries the avatar on
+    assert frames[-1].travel.position[2] - frames[int(t_fault * 100)].travel.position[2] > 1.0
+    assert any(f.phase == PHASE_AIR or not f.contact_r for f in frames if f.t_s > t_fault)

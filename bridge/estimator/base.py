@@ -33,6 +33,12 @@ class Estimator(Protocol):
     def step(self, loads_kg: Sequence[float], t_s: float,
              poses: TrackedPoses | None = None) -> RigFrame: ...
 
+    def set_untrusted_cells(self, mask: int) -> None:
+        """Bit k set: cell k's load is not a reading but a fill from its foot's other cells
+        (runtime/cell_health.py). A mode that reads what a fill cannot give back stops using
+        it; the default does nothing."""
+        ...
+
     def observe(self) -> dict[str, Any]:
         """What the mode read in the last frame, for research and the tools (its readings,
         levels, whether it turns): a plain dict of numbers and flags, read-only."""

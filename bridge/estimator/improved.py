@@ -273,6 +273,7 @@ class ImprovedEstimator(PaperEstimator):
         gait = calibration.gait
         self._calibrated = gait is not None and gait.signals == 2
         self._may_turn = self._calibrated or p.turn_without_walk
+        self._untrusted = False     # a cell is a fill from its foot's others (set_untrusted_cells)
         nl = calibration.standing_kg
         if self._calibrated:
             assert gait is not None
@@ -326,6 +327,21 @@ class ImprovedEstimator(PaperEstimator):
         # metres of COG per unit of lean: the paper's single-support foot COG for the same lean
         self._cog_per_lean = self.params.foot_gain[0] * sum(self._nl) / 2.0
 
+    def set_untrusted_cells(self, mask: int) -> None:
+        """A filled cell keeps its foot's load, centre of pressure and standing diagonal
+        (runtime/cell_health.py), not its pair's sideways balance, which this mode reads: the
+        roll-over of every step then reads as a twist of that foot, and learning the feet's
+        difference would put half of it on the healthy foot, where both feet then agree on it
+        (a flagged dead cell turned up to 29.5 deg in benchmarks/user_behaviours.py, issue 30).
+        So while any cell is a fill nothing turns and nothing is learned; when all are back,
+        the stances read under the fill are forgotten."""
+        untrusted = mask != 0
+        if untrusted != self._untrusted and not untrusted:
+            for f in self._feet.values():
+                f.recent = f.pending = None
+            self._ref = None
+        self._untrusted = untrusted
+
     def observe(self) -> dict[str, Any]:
         """What the last frame read (bridge.estimator.base), for research and the tools: the
         cross-foot twist and the lean before their dead zones, the levels in use, whether a
@@ -338,7 +354,7 @@ class ImprovedEstimator(PaperEstimator):
             "twist_levels": (self._twist_on, self._twist_off),
             "change_levels": (self._change_on, self._change_off),
             "side_levels": self._side, "turning": self._turning, "may_turn": self._may_turn,
-            "standing": self._standing,
+            "standing": self._standing, "untrusted": self._untrusted,
             "first_step": (self._stood and self._feet["r"].stance.last is None
                            and self._feet["l"].stance.last is None)}
         for key, m in (("r", rr), ("l", rl)):
@@ -421,6 +437,8 @@ class ImprovedEstimator(PaperEstimator):
         f.in_stance = False
         whole = f.stance.close()
         if not was or whole is None or not p.min_stance_s <= dur <= p.max_stance_s:
+            return
+        if self._untrusted:
             return
         m = f.rel(whole)
         if self._ref is None:
@@ -529,7 +547,7 @@ class ImprovedEstimator(PaperEstimator):
             else:
                 self._ref = None
         self._turning = eff != 0.0
-        if not self._turning or not self._may_turn:
+        if not self._turning or not self._may_turn or self._untrusted:
             # what it read is the same either way; without a walk calibration it turns nothing
             return 0.0
         # Eq. 16 with the foot's share of the load taken out: the paper divides a single-support

@@ -212,6 +212,10 @@ class PaperEstimator:
             rfoot_in_place=r_in_place, lfoot_in_place=l_in_place,
         )
 
+    def set_untrusted_cells(self, mask: int) -> None:
+        """The paper's mode reads what the fill keeps (the load, the centre of pressure and the
+        standing diagonal of a foot): nothing changes."""
+
     def observe(self) -> dict[str, Any]:
         """What the last frame read besides its RigFrame (bridge.estimator.base): the paper's
         mode reads nothing more than eq. 16's Final_rot, which the RigFrame has."""

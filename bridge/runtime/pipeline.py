@@ -55,6 +55,7 @@ class Pipeline:
         self.mode_params = dict(mode_params or {})
         self.factory = factory
         self.health = CellHealth()
+        self._told_bad = 0        # the untrusted cells the estimator was last told of
         self.calibration: Calibration | None = None
         self.estimator: Estimator | None = None
         self.baseline = (StandingBaseline(baseline_s, require_still)
@@ -95,6 +96,7 @@ class Pipeline:
         with the feet at rest, and a baseline still being taken is dropped."""
         self.calibration = calibration
         self.estimator = self._build(calibration)
+        self._told_bad = 0
         self.baseline = None
         self._held.clear()
 
@@ -102,6 +104,7 @@ class Pipeline:
         """A fresh estimator from the calibration in use (after a failure)."""
         if self.calibration is not None:
             self.estimator = self._build(self.calibration)
+            self._told_bad = 0
 
     def retune(self, mode: str, param_overrides: dict, rebuild: bool = True) -> None:
         """A new mode and gains (the config's [estimator] keys); with ``rebuild`` a running
@@ -140,6 +143,7 @@ class Pipeline:
     def _took(self, calibration: Calibration) -> tuple[RigFrame, ...]:
         self.calibration = calibration
         self.estimator = self._build(calibration)
+        self._told_bad = 0
         held, self._held = self._held, []
         return tuple(self._estimate(loads, t, bad, poses) for t, loads, bad, poses in held)
 
@@ -148,4 +152,7 @@ class Pipeline:
         assert self.estimator is not None and self.calibration is not None
         if bad:   # a dead or saturated cell, from its foot's other cells (runtime/cell_health)
             loads_kg = self.health.fill(loads_kg, self.calibration.standing_kg, bad)
+        if bad != self._told_bad:
+            self.estimator.set_untrusted_cells(bad)
+            self._told_bad = bad
         return self.estimator.step(loads_kg, t_s, poses)
