@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 
 
 class MovingAverage3:
@@ -77,4 +78,43 @@ class LowPass2:
 
     @property
     def value(self) -> float:
+        return self._b
+
+
+class LowPass2Bank:
+    """``LowPass2`` filters of one time constant that always take their samples together (a
+    foot's four cells, the waist's three axes): each channel gives exactly what a LowPass2 of
+    its own would, for one ``exp`` per update instead of one per channel."""
+
+    def __init__(self, tau_s: float, channels: int) -> None:
+        if tau_s < 0:
+            raise ValueError("low-pass time constant must be >= 0")
+        self.tau_s = tau_s
+        self._a: list[float] | None = None     # None: the next samples start the filters
+        self._b = [0.0] * channels
+        self._t = 0.0
+
+    def reset(self) -> None:
+        self._a = None
+
+    def update(self, xs: Sequence[float], t_s: float) -> list[float]:
+        """Take one sample per channel; returns the outputs (``values``)."""
+        a = self._a
+        if a is None or self.tau_s == 0:
+            self._a = list(xs)
+            self._b = list(xs)
+            self._t = t_s
+            return self._b
+        dt = max(0.0, t_s - self._t)
+        self._t = t_s
+        k = 1.0 - math.exp(-dt / self.tau_s)
+        b = self._b
+        for i, x in enumerate(xs):
+            ai = a[i] = a[i] + (x - a[i]) * k
+            b[i] += (ai - b[i]) * k
+        return b
+
+    @property
+    def values(self) -> list[float]:
+        """The channels' outputs (the filter's own list: read it, do not change it)."""
         return self._b

@@ -47,10 +47,10 @@ from dataclasses import dataclass
 from importlib import resources
 
 from bridge.core.calibration import Calibration, GaitProfile
-from bridge.core.frames import PHASE_AIR
+from bridge.core.frames import PHASE_AIR, PHASE_DOUBLE, PHASE_LEFT, PHASE_RIGHT
 from bridge.core.geometry import Vec3
 from bridge.estimator.contact import ContactDetector, ContactParams
-from bridge.estimator.filters import LowPass2
+from bridge.estimator.filters import LowPass2Bank
 from bridge.estimator.paper import MIN_TOTAL_KG, PaperEstimator
 from bridge.estimator.params import EstimatorParams
 from bridge.estimator.stance import (
@@ -156,9 +156,14 @@ class ImprovedParams:
 class _Foot:
     """One foot: its neutral, its stance means and its standing reading."""
 
-    def __init__(self, standing: Sequence[float], offset: Triple, steps: int,
+    def __init__(self, key: str, standing: Sequence[float], offset: Triple, steps: int,
                  p: ImprovedParams) -> None:
+        self.key = key                  # "r" or "l"
         self.standing_kg = sum(standing)
+        # what the foot's signals need to count, and a stance's load before any ended (kg s)
+        self.min_load_kg = p.min_load_fraction * self.standing_kg
+        self.touch_kg = TOUCH_FRACTION * self.standing_kg
+        self.first_stance_kg_s = p.first_stance_s * self.standing_kg
         sig = pair_signals(standing)
         # how this foot stood for the baseline: a user standing a little off centre is not
         # leaning, and a foot's pairs rarely balance exactly
@@ -171,14 +176,33 @@ class _Foot:
         self.pending: Triple | None = None  # the last whole stance, not yet among them
         self.in_stance = False
         self.landed_t: float | None = None
-        self.hold = [LowPass2(p.hold_tau_s) for _ in range(4)]
+        self.down = True                # as the last frame had it
+        self.hold = LowPass2Bank(p.hold_tau_s, 4)     # the four cells, standing
         self.held = False
         self.load = 0.0
         self.t: float | None = None
         # the lean's reading on the first step from standing: the cells low-passed as they
         # come, standing and on into the first stance (``hold`` stops at the first lift-off)
-        self.first = [LowPass2(p.first_tau_s) for _ in range(4)]
+        self.first = LowPass2Bank(p.first_tau_s, 4)
         self.first_v: float | None = None   # its fore-aft at the first lift-off
+        # what every frame reads of the stances and the neutral, which change only when a foot
+        # lands or lifts and when the user stands still again (``stances_changed``)
+        self.last_rel: Triple | None = None     # rel(stance.last)
+        self.recent_rel: Triple | None = None   # rel(recent)
+        self.previous_lean: float | None = None
+        self.stances_changed()
+
+    def stances_changed(self) -> None:
+        """Recompute ``last_rel``, ``recent_rel`` and ``previous_lean``: call it after any change
+        of ``stance.last``, ``stance.before``, ``in_stance``, ``recent`` or ``offset``."""
+        last = self.stance.last
+        self.last_rel = self.rel(last) if last is not None else None
+        self.recent_rel = self.rel(self.recent) if self.recent is not None else None
+        # the sideways lean of its stance before the one under way: the last whole one while
+        # it is down, else the one before that
+        before = last if self.in_stance else self.stance.before
+        self.previous_lean = (None if before is None
+                              else pair_lean(*self.rel(before)[:2]))
 
     def rel(self, m: Sequence[float], walking: bool = True) -> Triple:
         """``m`` (x_toe, x_heel, v) relative to how the foot stood, and to its walking neutral
@@ -189,7 +213,7 @@ class _Foot:
 
     def hold_value(self) -> Triple:
         """The low-passed standing reading, relative to how the foot stood."""
-        sig = pair_signals([lp.value for lp in self.hold]) if self.held else None
+        sig = pair_signals(self.hold.values) if self.held else None
         if sig is None or not sig[3]:
             return (0.0, 0.0, 0.0 if sig is None else sig[2] - self.stand[2])
         return self.rel(sig[:3], walking=False)
@@ -198,7 +222,7 @@ class _Foot:
         """The lean on the first step from standing: the pairs as they come (they agree on a
         lean, not on a roll-over), fore-aft as the foot stood at the first lift-off (a stance
         reads its heel first and its toe last)."""
-        sig = pair_signals([lp.value for lp in self.first]) if self.held else None
+        sig = pair_signals(self.first.values) if self.held else None
         if sig is None:
             m = (0.0, 0.0, 0.0)
         else:
@@ -214,8 +238,7 @@ class _Foot:
         stood with."""
         if standing:
             return self.hold_value()
-        before = (self.rel(self.stance.last) if self.stance.last is not None
-                  else self.hold_value())
+        before = self.last_rel if self.last_rel is not None else self.hold_value()
         if not self.in_stance or self.stance.weight < settle_kg_s:
             return before
         # each pair as this stance has it once it carried a share of the settling load (the
@@ -279,8 +302,9 @@ class ImprovedEstimator(PaperEstimator):
         self.twist_reading = 0.0    # the cross-foot pair twist of this frame (d/F, + right)
         self._ref: tuple[Triple, Triple] | None = None   # each foot's stance before a turn
         self.lean_reading = (0.0, 0.0)  # the sideways and fore-aft lean, before the dead zones
-        self._feet = {"r": _Foot(nl[0:4], starts[0], steps[0], p),
-                      "l": _Foot(nl[4:8], starts[1], steps[1], p)}
+        self._feet = {"r": _Foot("r", nl[0:4], starts[0], steps[0], p),
+                      "l": _Foot("l", nl[4:8], starts[1], steps[1], p)}
+        self._fr, self._fl = self._feet["r"], self._feet["l"]
         self._turning = False
         self._level = False          # turning on the reading against the neutral
         self._standing = True
@@ -290,13 +314,13 @@ class ImprovedEstimator(PaperEstimator):
         self._both_down_t: float | None = None   # since when both feet are down
         self._leaning = [False, False]   # sideways, fore-aft
         self._lean = (0.0, 0.0)
-        self._waist_x = LowPass2(p.waist_tau_s)
-        self._waist_z = LowPass2(p.waist_tau_s)
-        self._waist_y = LowPass2(p.waist_tau_s)
+        self._waist = LowPass2Bank(p.waist_tau_s, 3)     # the waist's x, y, z
         self._swing = {"r": (0.0, 0.0), "l": (0.0, 0.0)}
-        self._down = {"r": True, "l": True}
         # metres of COG per unit of lean: the paper's single-support foot COG for the same lean
         self._cog_per_lean = self.params.foot_gain[0] * sum(self._nl) / 2.0
+        # the calibrated full twist each way, as a fraction of the standing foot load
+        self._twist_max_right = self._twist_max(1.0)
+        self._twist_max_left = self._twist_max(-1.0)
 
     def gait_profile(self) -> GaitProfile | None:
         """The walking neutral learned from the user's own steps so far (None before a step of
@@ -321,22 +345,28 @@ class ImprovedEstimator(PaperEstimator):
         return min(1.5, max(0.25, w / (1.2 * f.standing_kg))) if w > 0 else 0.6
 
     # -- per-frame signals, before the paper's turning step ---------------------------------
-    def _observe(self, key: str, cells: Sequence[float], total: float, down: bool,
-                 t_s: float) -> None:
-        f = self._feet[key]
-        p = self.improved
-        other = self._feet["l" if key == "r" else "r"]
-        if down and not self._down[key]:
-            f.stance.restart()
-            f.in_stance, f.landed_t = True, t_s
-        elif not down and self._down[key]:
-            self._lifted(key, t_s)
-            if not other.in_stance:
-                # the first step from standing: the support foot's stance starts now
-                other.stance.restart()
-                other.in_stance, other.landed_t = True, t_s
-        self._down[key] = down
-        dt = 0.0 if f.t is None else min(0.05, max(0.0, t_s - f.t))
+    def _observe(self, f: _Foot, other: _Foot, cells: Sequence[float], total: float,
+                 down: bool, t_s: float) -> None:
+        if down != f.down:
+            if down:
+                f.stance.restart()
+                f.in_stance, f.landed_t = True, t_s
+            else:
+                self._lifted(f, other, t_s)
+                if not other.in_stance:
+                    # the first step from standing: the support foot's stance starts now
+                    other.stance.restart()
+                    other.in_stance, other.landed_t = True, t_s
+            f.down = down
+            f.stances_changed()
+            other.stances_changed()
+        if f.t is None:
+            dt = 0.0
+        else:
+            # min(0.05, max(0.0, t_s - f.t)), without the two calls
+            dt = t_s - f.t
+            dt = dt if dt > 0.0 else 0.0
+            dt = dt if dt < 0.05 else 0.05
         f.t = t_s
         if not down:
             return
@@ -344,27 +374,23 @@ class ImprovedEstimator(PaperEstimator):
             f.stance.add(cells, dt)
         if self._standing or (self._stood and f.in_stance and f.stance.last is None):
             # the lean's reading follows a foot for as long as it is down
-            for lp, c in zip(f.first, cells, strict=True):
-                lp.update(c, t_s)
-        if total < p.min_load_fraction * f.standing_kg:
+            f.first.update(cells, t_s)
+        if total < f.min_load_kg:
             return
         if self._standing:
             # standing still: as it comes, low-passed
-            for lp, c in zip(f.hold, cells, strict=True):
-                lp.update(c, t_s)
+            f.hold.update(cells, t_s)
             f.held = True
 
-    def _lifted(self, key: str, t_s: float) -> None:
+    def _lifted(self, f: _Foot, other: _Foot, t_s: float) -> None:
         """A foot left the ground: learn its stance, only the part in which the feet differ
         (each foot's own roll-over and placement; in a walk calibration, all of it)."""
-        f = self._feet[key]
-        other = self._feet["l" if key == "r" else "r"]
         p = self.improved
         if self._standing:
             for g in self._feet.values():
                 g.first_v = g.first_lean()[2]
         self._standing = False
-        self._swing[key] = (0.0, 0.0)
+        self._swing[f.key] = (0.0, 0.0)
         dur = t_s - f.landed_t if f.landed_t is not None else 0.0
         was = f.in_stance
         f.in_stance = False
@@ -403,7 +429,7 @@ class ImprovedEstimator(PaperEstimator):
         f.steps += 1
 
     def _update_standing(self, t_s: float) -> None:
-        if not (self._down["r"] and self._down["l"]):
+        if not (self._fr.down and self._fl.down):
             self._both_down_t = None
             return
         if self._both_down_t is None:
@@ -419,26 +445,27 @@ class ImprovedEstimator(PaperEstimator):
                 f.stance.forget()
                 f.recent = f.pending = None
                 f.in_stance = False
-                for lp in f.hold + f.first:
-                    lp.reset()
+                f.hold.reset()
+                f.first.reset()
                 f.first_v = None
                 f.held = False
+                f.stances_changed()
 
     def _readings(self) -> tuple[Triple, Triple]:
-        p = self.improved
-        out = []
-        for f in self._feet.values():
-            last = f.stance.last_weight
-            typical = last if last > 0 else p.first_stance_s * f.standing_kg
-            out.append(f.reading(self._standing, p.settle * typical))
-        return out[0], out[1]
+        settle, standing = self.improved.settle, self._standing
+        fr, fl = self._fr, self._fl
+        last_r, last_l = fr.stance.last_weight, fl.stance.last_weight
+        # a stance speaks for the foot once it carried a share of a usual one (the last)
+        return (fr.reading(standing, settle * (last_r if last_r > 0 else fr.first_stance_kg_s)),
+                fl.reading(standing, settle * (last_l if last_l > 0 else fl.first_stance_kg_s)))
 
     # -- the paper's hooks -------------------------------------------------------------------
     def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
               total_l: float, phase: str, t_s: float) -> float:
-        self._feet["r"].load, self._feet["l"].load = total_r, total_l
-        self._observe("r", cells_r, total_r, phase in ("double", "right"), t_s)
-        self._observe("l", cells_l, total_l, phase in ("double", "left"), t_s)
+        fr, fl = self._fr, self._fl
+        fr.load, fl.load = total_r, total_l
+        self._observe(fr, fl, cells_r, total_r, phase in (PHASE_DOUBLE, PHASE_RIGHT), t_s)
+        self._observe(fl, fr, cells_l, total_l, phase in (PHASE_DOUBLE, PHASE_LEFT), t_s)
         self._update_standing(t_s)
         rr, rl = self._readings()
         self._update_lean(rr, rl)
@@ -448,13 +475,12 @@ class ImprovedEstimator(PaperEstimator):
             return 0.0
         # A twist turns both feet the same way, each foot's two pairs in opposite senses;
         # roll-over, a loose heel and a foot of its own only ever show on part of them.
-        e = _cross_twist(rr, rl)
+        e = minmod(pair_twist(rr[X_TOE], rr[X_HEEL]), pair_twist(rl[X_TOE], rl[X_HEEL]))
         self.twist_reading = e
-        if not self._turning and all(f.stance.last is not None for f in self._feet.values()):
+        if not self._turning and fr.stance.last is not None and fl.stance.last is not None:
             self._noise[0] += e * e
             self._noise[1] += 1
         on, off = self._twist_on, self._twist_off
-        fr, fl = self._feet["r"], self._feet["l"]
         # the reading against the neutral, with its own levels
         self._level = abs(e) > (off if self._level else on)
         eff = math.copysign(abs(e) - off, e) if self._level else 0.0
@@ -466,7 +492,9 @@ class ImprovedEstimator(PaperEstimator):
             # to stance than it sits off a neutral learned from a few steps, so a change has
             # levels of its own (the prior's); the turn is then read against those stances
             # until it ends.
-            ec = _change_twist(rr, rl, fr.rel(fr.recent), fl.rel(fl.recent))
+            recent_r, recent_l = fr.recent_rel, fl.recent_rel
+            assert recent_r is not None and recent_l is not None    # they are, with recent
+            ec = _change_twist(rr, rl, recent_r, recent_l)
             if abs(ec) > self._change_on:
                 self._ref = (fr.recent, fl.recent)
         if self._ref is not None:
@@ -483,11 +511,13 @@ class ImprovedEstimator(PaperEstimator):
         # Eq. 16 with the foot's share of the load taken out: the paper divides a single-support
         # foot's twist (twice its standing load) by the standing twist maximum, so a step turns
         # by theta_max * 2 * (d/F) / (d_max/F_standing).
-        k = 2.0 * self.improved.turn_gain * eff / self._twist_max(eff)
+        twist_max = self._twist_max_right if eff >= 0 else self._twist_max_left
+        k = 2.0 * self.improved.turn_gain * eff / twist_max
         return self.params.theta_max_deg * max(-1.0, min(1.0, k))
 
     def _twist_max(self, sign: float) -> float:
-        """The calibrated full twist as a fraction of the standing foot load (mean of the feet)."""
+        """The calibrated full twist as a fraction of the standing foot load (mean of the feet),
+        to the right for a ``sign`` >= 0, else to the left (``__init__`` keeps both)."""
         cal = self.calibration
         fr = [cal.twist_right_kg[k] / f.standing_kg if sign >= 0
               else -cal.twist_left_kg[k] / f.standing_kg
@@ -498,7 +528,7 @@ class ImprovedEstimator(PaperEstimator):
         p = self.improved
         # sideways, what both pairs of both feet agree on: the outward loading of ordinary
         # walking is a mirror image; fore-aft, the mean of the feet
-        fr, fl = self._feet["r"], self._feet["l"]
+        fr, fl = self._fr, self._fl
         if self._stood and fr.stance.last is None and fl.stance.last is None:
             # standing, or the first step from it: no stance has shown how this user walks;
             # the lean is what both feet show, each read for as long as it was down (a foot
@@ -519,22 +549,18 @@ class ImprovedEstimator(PaperEstimator):
         u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
         # ... and so does each foot's stance before that one: a real walk's sideways balance
         # wanders from stance to stance, a lean lasts
-        prev = []
-        for f in (fr, fl):
-            before = f.stance.last if f.in_stance else f.stance.before
-            prev.append(pair_lean(*f.rel(before)[:2]) if before is not None else None)
-        if prev[0] is not None and prev[1] is not None:
-            u = minmod(u, minmod(prev[0], prev[1]))
+        prev_r, prev_l = fr.previous_lean, fl.previous_lean
+        if prev_r is not None and prev_l is not None:
+            u = minmod(u, minmod(prev_r, prev_l))
         v = (rr[COP_V] + rl[COP_V]) / 2.0
         self.lean_reading = (u, v)
-        out = []
-        for axis, (x, on, off) in enumerate(((u, *self._side),
-                                             (v, p.lean_on, p.lean_off))):
-            self._leaning[axis] = abs(x) > (off if self._leaning[axis] else on)
-            # past the dead zone the step follows the whole lean: a first step as long as the
-            # lean asks for, not one shortened by the dead zone
-            out.append(x if self._leaning[axis] else 0.0)
-        self._lean = (out[0], out[1])
+        # each axis through its dead zone; past it the step follows the whole lean: a first
+        # step as long as the lean asks for, not one shortened by the dead zone
+        leaning = self._leaning
+        side_on, side_off = self._side
+        sideways = leaning[0] = abs(u) > (side_off if leaning[0] else side_on)
+        forward = leaning[1] = abs(v) > (p.lean_off if leaning[1] else p.lean_on)
+        self._lean = (u if sideways else 0.0, v if forward else 0.0)
 
     def _swing_drive(self, foot: str, support_cog: Vec3, t_s: float) -> tuple[float, float]:
         g = self.params.foot_step_gain
@@ -542,7 +568,7 @@ class ImprovedEstimator(PaperEstimator):
         want = (g[0] * c * self._lean[0], g[2] * c * self._lean[1])
         have = self._swing[foot]
         f = self._feet[foot]
-        if f.load > TOUCH_FRACTION * f.standing_kg:
+        if f.load > f.touch_kg:
             # the foot is touching down: what the support foot reads now is the landing, not
             # the lean, so the step is where it was
             return have
@@ -555,10 +581,10 @@ class ImprovedEstimator(PaperEstimator):
     def _waist_cog(self, phase: str, cog: Vec3, rcog: Vec3, lcog: Vec3, t_s: float) -> Vec3:
         c = self._cog_per_lean
         if phase == PHASE_AIR:
-            return (self._waist_x.value, self._waist_y.value, self._waist_z.value)
-        return (self._waist_x.update(c * self._lean[0], t_s),
-                self._waist_y.update(cog[1], t_s),
-                self._waist_z.update(c * self._lean[1], t_s))
+            x, y, z = self._waist.values
+        else:
+            x, y, z = self._waist.update((c * self._lean[0], cog[1], c * self._lean[1]), t_s)
+        return (x, y, z)
 
     def _heading(self) -> float:
         return (self._r_yaw + self._l_yaw) / 2.0
@@ -590,7 +616,8 @@ def _change_twist(rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple) -> float
     c = _cross_twist(rr, rl, ref_r, ref_l)
     tr = pair_twist(ref_r[X_TOE], ref_r[X_HEEL])
     tl = pair_twist(ref_l[X_TOE], ref_l[X_HEEL])
-    carried = max(tr, tl, key=abs) if tr * tl > 0.0 else 0.0
+    # max(tr, tl, key=abs), without the key calls
+    carried = (tl if abs(tl) > abs(tr) else tr) if tr * tl > 0.0 else 0.0
     if c * carried < 0.0:
         return math.copysign(max(0.0, abs(c) - abs(carried)), c)
     return c
