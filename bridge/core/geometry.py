@@ -89,18 +89,34 @@ class Pose:
 
     @staticmethod
     def from_yaw(x: float, y: float, z: float, yaw_deg: float) -> Pose:
-        return Pose((x, y, z), yaw_quat(yaw_deg))
+        h = math.radians(yaw_deg) / 2.0     # yaw_quat(yaw_deg), written out
+        return Pose((x, y, z), (0.0, math.sin(h), 0.0, math.cos(h)))
 
     @property
     def yaw_deg(self) -> float:
         return quat_yaw_deg(self.rotation)
 
     def compose(self, other: Pose) -> Pose:
-        """``self * other``: ``other`` given in this pose's frame, returned in the parent frame."""
-        p = quat_rotate(self.rotation, other.position)
+        """``self * other``: ``other`` given in this pose's frame, returned in the parent frame.
+
+        ``quat_rotate(self.rotation, other.position)`` and ``quat_mul(self.rotation,
+        other.rotation)`` written out, operation for operation (the estimator composes four
+        poses a frame, and the calls cost more than the arithmetic)."""
+        x, y, z, w = self.rotation
+        vx, vy, vz = other.position
+        bx, by, bz, bw = other.rotation
+        px, py, pz = self.position
+        tx = 2.0 * (y * vz - z * vy)
+        ty = 2.0 * (z * vx - x * vz)
+        tz = 2.0 * (x * vy - y * vx)
         return Pose(
-            (self.position[0] + p[0], self.position[1] + p[1], self.position[2] + p[2]),
-            quat_mul(self.rotation, other.rotation),
+            (px + (vx + w * tx + (y * tz - z * ty)),
+             py + (vy + w * ty + (z * tx - x * tz)),
+             pz + (vz + w * tz + (x * ty - y * tx))),
+            (w * bx + x * bw + y * bz - z * by,
+             w * by - x * bz + y * bw + z * bx,
+             w * bz + x * by - y * bx + z * bw,
+             w * bw - x * bx - y * by - z * bz),
         )
 
     def inverse(self) -> Pose:

@@ -21,8 +21,10 @@ def all_cog(loads: Sequence[float], nl: Sequence[float], gain: Gain) -> Cog:
     (3) AllCOG_z = AllG_z * (mean(L0,L3,L4,L7) - mean(L1,L2,L5,L6))   toes minus heels
     """
     l0, l1, l2, l3, l4, l5, l6, l7 = loads
+    n0, n1, n2, n3, n4, n5, n6, n7 = nl
     x = gain[0] * ((l0 + l1 + l2 + l3) - (l4 + l5 + l6 + l7)) / 4.0
-    y = -gain[1] * sum(lk - nk for lk, nk in zip(loads, nl, strict=True)) / 8.0
+    y = -gain[1] * sum((l0 - n0, l1 - n1, l2 - n2, l3 - n3, l4 - n4, l5 - n5, l6 - n6,
+                        l7 - n7)) / 8.0
     z = gain[2] * ((l0 + l3 + l4 + l7) - (l1 + l2 + l5 + l6)) / 4.0
     return (x, y, z)
 

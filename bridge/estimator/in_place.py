@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from bridge.core.geometry import Pose, rotate_xz, wrap_deg
+from bridge.core.geometry import Pose, quat_yaw_deg, wrap_deg
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,9 +48,11 @@ class _Foot:
     __slots__ = (
         "down",
         "home_x",
+        "lift_cos",
         "lift_heading",
         "lift_offset",
         "lift_pos",
+        "lift_sin",
         "offset",
         "stood",
     )
@@ -60,9 +62,35 @@ class _Foot:
         self.stood: tuple[float, float] | None = None      # world (x, z) while it carried
         self.lift_pos: tuple[float, float] | None = None   # ... when it last lifted
         self.lift_heading = 0.0
+        # cos and sin of -lift_heading (rotate_xz's, kept for the swing)
+        self.lift_cos, self.lift_sin = 1.0, 0.0
         self.lift_offset = (0.0, 0.0)   # where it was shown when it lifted
         self.offset = (0.0, 0.0)    # body-frame displacement from home
         self.down = True
+
+    def follow(self, x: float, z: float, down: bool, heading_deg: float, ease: float,
+               max_step_m: float) -> None:
+        """One frame of the foot at world (x, z): its body-frame offset from home."""
+        if not down:
+            if self.down or self.lift_pos is None:
+                # it lifts now: its step is measured from where it stood (the estimate
+                # may move it in the frame it lifts), in the heading of now
+                self.lift_pos = self.stood if self.stood is not None else (x, z)
+                self.lift_heading, self.lift_offset = heading_deg, self.offset
+                a = math.radians(-heading_deg)
+                self.lift_cos, self.lift_sin = math.cos(a), math.sin(a)
+            # rotate_xz(-lift_heading, ...) of the step so far, its cos and sin kept
+            c, s = self.lift_cos, self.lift_sin
+            dx, dz = x - self.lift_pos[0], z - self.lift_pos[1]
+            sx, sz = dx * c + dz * s, -dx * s + dz * c
+            # half the step so far, from where the foot was shown when it lifted
+            self.offset = _cap(self.lift_offset[0] + 0.5 * sx, self.lift_offset[1] + 0.5 * sz,
+                               max_step_m)
+        else:
+            self.stood = (x, z)
+            # carrying weight: back home, as a stance foot moves back under the body
+            self.offset = (self.offset[0] * (1.0 - ease), self.offset[1] * (1.0 - ease))
+        self.down = down
 
 
 class InPlaceFeet:
@@ -71,6 +99,7 @@ class InPlaceFeet:
     def __init__(self, half_width_m: float, params: InPlaceParams | None = None) -> None:
         self.params = params or InPlaceParams()
         self._feet = {"r": _Foot(half_width_m), "l": _Foot(-half_width_m)}
+        self._r, self._l = self._feet["r"], self._feet["l"]
         self._t: float | None = None
         self._last: tuple[Pose, Pose] | None = None
 
@@ -79,37 +108,29 @@ class InPlaceFeet:
         """(right, left) foot in the body frame: the sole on or above the floor (y as the
         estimate lifts it), yaw relative to the heading."""
         p = self.params
-        if not all(math.isfinite(v) for v in (t_s, heading_deg, rfoot.position[0],
-                                               rfoot.position[2], lfoot.position[0],
-                                               lfoot.position[2])):
+        r, left = self._r, self._l
+        isfinite = math.isfinite
+        rpos, lpos = rfoot.position, lfoot.position
+        if not (isfinite(t_s) and isfinite(heading_deg) and isfinite(rpos[0])
+                and isfinite(rpos[2]) and isfinite(lpos[0]) and isfinite(lpos[2])):
             # nothing to learn from; the last answer stands (the sinks hold bad poses too)
             if self._last is not None:
                 return self._last
-            rfoot, lfoot = (Pose.from_yaw(self._feet["r"].home_x, 0.0, 0.0, 0.0),
-                            Pose.from_yaw(self._feet["l"].home_x, 0.0, 0.0, 0.0))
+            rfoot, lfoot = (Pose.from_yaw(r.home_x, 0.0, 0.0, 0.0),
+                            Pose.from_yaw(left.home_x, 0.0, 0.0, 0.0))
+            rpos, lpos = rfoot.position, lfoot.position
             heading_deg = 0.0
-        dt = 0.0 if self._t is None else min(0.1, max(0.0, t_s - self._t))
+        if self._t is None:
+            dt = 0.0
+        else:
+            # min(0.1, max(0.0, t_s - self._t)), without the two calls
+            dt = t_s - self._t
+            dt = dt if dt > 0.0 else 0.0
+            dt = dt if dt < 0.1 else 0.1
         self._t = t_s
         ease = 1.0 - math.exp(-dt / p.settle_s) if p.settle_s > 0 else 1.0
-        for f, world, down in ((self._feet["r"], rfoot, down_r),
-                               (self._feet["l"], lfoot, down_l)):
-            x, z = world.position[0], world.position[2]
-            if not down:
-                if f.down or f.lift_pos is None:
-                    # it lifts now: its step is measured from where it stood (the estimate
-                    # may move it in the frame it lifts), in the heading of now
-                    f.lift_pos = f.stood if f.stood is not None else (x, z)
-                    f.lift_heading, f.lift_offset = heading_deg, f.offset
-                sx, sz = rotate_xz(-f.lift_heading, x - f.lift_pos[0], z - f.lift_pos[1])
-                # half the step so far, from where the foot was shown when it lifted
-                f.offset = _cap((f.lift_offset[0] + 0.5 * sx, f.lift_offset[1] + 0.5 * sz),
-                                p.max_step_m)
-            else:
-                f.stood = (x, z)
-                # carrying weight: back home, as a stance foot moves back under the body
-                f.offset = (f.offset[0] * (1.0 - ease), f.offset[1] * (1.0 - ease))
-            f.down = down
-        r, left = self._feet["r"], self._feet["l"]
+        r.follow(rpos[0], rpos[2], down_r, heading_deg, ease, p.max_step_m)
+        left.follow(lpos[0], lpos[2], down_l, heading_deg, ease, p.max_step_m)
         rx, lx = r.home_x + r.offset[0], left.home_x + left.offset[0]
         gap = rx - lx
         if not p.min_gap_m <= gap <= p.max_gap_m:
@@ -124,18 +145,23 @@ class InPlaceFeet:
                 rx, lx = mid + want / 2.0, mid - want / 2.0
             r.offset = (rx - r.home_x, r.offset[1])
             left.offset = (lx - left.home_x, left.offset[1])
-        out = []
-        for f, world in ((r, rfoot), (left, lfoot)):
-            yaw = max(-p.max_yaw_deg, min(p.max_yaw_deg,
-                                          wrap_deg(world.yaw_deg - heading_deg)))
-            out.append(Pose.from_yaw(f.home_x + f.offset[0], world.position[1], f.offset[1],
-                                     yaw))
-        self._last = (out[0], out[1])
+        lim = p.max_yaw_deg
+        # each foot's own twist, max(-lim, min(lim, its yaw relative to the heading))
+        r_yaw = wrap_deg(quat_yaw_deg(rfoot.rotation) - heading_deg)
+        r_yaw = r_yaw if r_yaw < lim else lim
+        r_yaw = r_yaw if r_yaw > -lim else -lim
+        l_yaw = wrap_deg(quat_yaw_deg(lfoot.rotation) - heading_deg)
+        l_yaw = l_yaw if l_yaw < lim else lim
+        l_yaw = l_yaw if l_yaw > -lim else -lim
+        self._last = (Pose.from_yaw(r.home_x + r.offset[0], rpos[1], r.offset[1], r_yaw),
+                      Pose.from_yaw(left.home_x + left.offset[0], lpos[1], left.offset[1],
+                                    l_yaw))
         return self._last
 
 
-def _cap(v: tuple[float, float], limit: float) -> tuple[float, float]:
-    n = math.hypot(*v)
+def _cap(x: float, z: float, limit: float) -> tuple[float, float]:
+    """(x, z) shortened to ``limit`` when longer."""
+    n = math.hypot(x, z)
     if n <= limit or n == 0.0:
-        return v
-    return (v[0] * limit / n, v[1] * limit / n)
+        return (x, z)
+    return (x * limit / n, z * limit / n)

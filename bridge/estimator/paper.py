@@ -103,8 +103,8 @@ class PaperEstimator:
              poses: TrackedPoses | None = None) -> RigFrame:
         if len(loads_kg) != N_CELLS:
             raise ValueError(f"expected {N_CELLS} loads, got {len(loads_kg)}")
-        loads = [float(v) for v in loads_kg]
-        if not all(math.isfinite(v) for v in loads):
+        loads = list(map(float, loads_kg))
+        if not all(map(math.isfinite, loads)):
             # A corrupt sample must not poison the moving average: hold the last good one.
             self.invalid_frames += 1
             loads = self._last_loads if self._last_loads is not None else list(self._nl)
@@ -190,9 +190,13 @@ class PaperEstimator:
         # carried by the waist: the head over the waist, the hands hanging at its sides.
         rig_tf = waist.compose(self._waist_rest_inv)
         measured = _finite(poses)
-        head = compose_rig(rig_tf, measured.head) or rig_tf.compose(self._rest_head)
-        lh = compose_rig(rig_tf, measured.left_hand) or rig_tf.compose(self._rest_left_hand)
-        rh = compose_rig(rig_tf, measured.right_hand) or rig_tf.compose(self._rest_right_hand)
+        m_head, m_lh, m_rh = measured.head, measured.left_hand, measured.right_hand
+        head = (compose_rig(rig_tf, m_head) if m_head is not None
+                else rig_tf.compose(self._rest_head))
+        lh = (compose_rig(rig_tf, m_lh) if m_lh is not None
+              else rig_tf.compose(self._rest_left_hand))
+        rh = (compose_rig(rig_tf, m_rh) if m_rh is not None
+              else rig_tf.compose(self._rest_right_hand))
         return RigFrame(
             t_s=t_s, contact_r=down_r, contact_l=down_l, phase=phase,
             waist=waist, rfoot=rfoot, lfoot=lfoot,
@@ -241,10 +245,14 @@ class PaperEstimator:
         return (self._r_yaw_base + self._l_yaw_base) / 2.0
 
 
+# no headset or controllers (one immutable instance for every frame without them)
+_UNTRACKED = TrackedPoses()
+
+
 def _finite(poses: TrackedPoses | None) -> TrackedPoses:
     """The measured poses with every missing or non-finite part as None."""
     if poses is None:
-        return TrackedPoses()
+        return _UNTRACKED
 
     def ok(p: Pose | None) -> Pose | None:
         return p if p is not None and p.is_finite() else None
