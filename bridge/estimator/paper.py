@@ -253,8 +253,12 @@ def _finite(poses: TrackedPoses | None) -> TrackedPoses:
     """The measured poses with every missing or non-finite part as None."""
     if poses is None:
         return _UNTRACKED
+    head, lh, rh = poses.head, poses.left_hand, poses.right_hand
+    if ((head is None or head.is_finite()) and (lh is None or lh.is_finite())
+            and (rh is None or rh.is_finite())):
+        return poses    # already so (immutable: the frame can hold it as it is)
 
     def ok(p: Pose | None) -> Pose | None:
         return p if p is not None and p.is_finite() else None
 
-    return TrackedPoses(ok(poses.head), ok(poses.left_hand), ok(poses.right_hand))
+    return TrackedPoses(ok(head), ok(lh), ok(rh))
