@@ -590,12 +590,9 @@ class ImprovedEstimator(PaperEstimator):
         return (self._r_yaw + self._l_yaw) / 2.0
 
 
-_ZERO: Triple = (0.0, 0.0, 0.0)
-
-
-def _cross_twist(rr: Triple, rl: Triple, ref_r: Triple = _ZERO, ref_l: Triple = _ZERO
-                 ) -> float:
-    """The pair twist both feet agree on, each foot read against its ``ref``."""
+def _cross_twist(rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple) -> float:
+    """The pair twist both feet agree on, each foot read against its ``ref`` (against none,
+    ``_turn`` reads it as ``minmod`` of the two ``pair_twist`` directly)."""
     return minmod(pair_twist(rr[X_TOE] - ref_r[X_TOE], rr[X_HEEL] - ref_r[X_HEEL]),
                   pair_twist(rl[X_TOE] - ref_l[X_TOE], rl[X_HEEL] - ref_l[X_HEEL]))
 
