@@ -35,7 +35,9 @@ def to_toml(cfg: Config) -> str:
         for f in fields(section):
             value = getattr(section, f.name)
             doc = f.metadata.get("doc", "")
-            lines.append(f"{f.name} = {_toml_value(value)}" + (f"    # {_(doc)}" if doc else ""))
+            # a doc of several sentences ("a|b") is translated sentence by sentence
+            text = "; ".join(_(part) for part in doc.split("|")) if doc else ""
+            lines.append(f"{f.name} = {_toml_value(value)}" + (f"    # {text}" if text else ""))
     for name, kind in SINK_KINDS.items():       # the outputs kept as [[sinks.NAME]] tables
         if kind.write_list is not None:
             lines += kind.write_list(cfg.section(name), f"{SINKS_TABLE}.{name}")

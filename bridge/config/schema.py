@@ -93,14 +93,17 @@ def _improved_section() -> type:
     out: list[tuple[str, type, Any]] = []
     for f in fields(ImprovedParams):
         d: Any = f.default
+        doc = f.metadata.get("doc", "")
         if d is None:
-            out.append((f.name, float, opt(AUTO_LEVEL, non_negative, AUTO_LEVEL_DOC)))
+            # the key's own line, then what 0 means (one sentence each, translated apart)
+            out.append((f.name, float, opt(AUTO_LEVEL, non_negative,
+                                           f"{doc}|{AUTO_LEVEL_DOC}" if doc else AUTO_LEVEL_DOC)))
         elif isinstance(d, bool):
-            out.append((f.name, bool, opt(d)))
+            out.append((f.name, bool, opt(d, doc=doc)))
         elif isinstance(d, int):
-            out.append((f.name, int, opt(d, within(0, 1000))))
+            out.append((f.name, int, opt(d, within(0, 1000), doc)))
         else:
-            out.append((f.name, float, opt(float(d), non_negative)))
+            out.append((f.name, float, opt(float(d), non_negative, doc)))
     return make_dataclass("ImprovedConfig", out, frozen=True)
 
 

@@ -43,7 +43,7 @@ import functools
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any, ClassVar
 
@@ -102,44 +102,62 @@ def _triple(v: Sequence[float]) -> Triple:
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
+def _p(default: Any, doc: str) -> Any:
+    """A field with its one line of doc (the config's comment for the key)."""
+    return field(default=default, metadata={"doc": doc})
+
+
 @dataclass(frozen=True, slots=True)
 class ImprovedParams:
-    """What the improved mode adds to the paper's parameters (docs/algorithm.md)."""
+    """What the improved mode adds to the paper's parameters (docs/algorithm.md). Each field's
+    doc is the config's comment for its [improved] key."""
 
     # contact: the foot's total against shares of the body weight (calibrated standing total)
-    contact_on: float = 0.11
-    contact_off: float = 0.09
+    contact_on: float = _p(0.11, N_("a foot is down above this share of the body weight"))
+    contact_off: float = _p(0.09, N_("... and up again below this share"))
     # readings
-    min_load_fraction: float = 0.25   # a foot's signals count above this share of its standing
-    hold_tau_s: float = 0.05      # low-pass of the reading while standing
-    first_tau_s: float = 0.02     # ... of the lean's, standing and on the first step from it
-    settle: float = 0.3           # a stance's pairs speak for it once it carried this share
-    first_stance_s: float = 0.4   # of the last one's load (before any: this long at standing)
-    standing_s: float = 0.6       # both feet down this long after a lift-off: standing
-    min_stance_s: float = 0.15    # a stance outside these is not a step to learn from
-    max_stance_s: float = 2.5
+    min_load_fraction: float = _p(0.25, N_("a foot's signals count above this share of its "
+                                           "standing load"))
+    hold_tau_s: float = _p(0.05, N_("low-pass of the reading while standing, s"))
+    first_tau_s: float = _p(0.02, N_("low-pass of the lean standing and on the first step, s"))
+    settle: float = _p(0.3, N_("a stance's pairs speak for it once it carried this share of "
+                               "the last one's load"))
+    first_stance_s: float = _p(0.4, N_("before any stance ended: that load, as seconds at "
+                                       "standing"))
+    standing_s: float = _p(0.6, N_("both feet down this long after a lift-off: standing, s"))
+    min_stance_s: float = _p(0.15, N_("a shorter stance is not a step to learn from, s"))
+    max_stance_s: float = _p(2.5, N_("... nor a longer one, s"))
     # learning the walking neutral, per step: what the feet do differently is each foot's own
-    differ_rate: float = 0.4      # (a plain mean of the first steps, then this rate); what
-    prior_steps: int = 1          # they share (a turn, a lean) is never learned
-    recent_rate: float = 0.3      # how fast a foot's recent stances (a turn's start) follow it
+    differ_rate: float = _p(0.4, N_("how fast each foot's walking neutral learns what the "
+                                    "feet do differently (after a plain mean of the first "
+                                    "steps)"))
+    prior_steps: int = _p(1, N_("steps the neutral counts as learned before the first one, "
+                                "without a walk calibration"))
+    recent_rate: float = _p(0.3, N_("how fast a foot's recent stances (what a turn's start is "
+                                    "read against) follow it"))
     # turning: a calibrated walk's own noise, else the prior's levels (None)
-    twist_on: float | None = None     # cross-foot pair twist (d/F) that starts a turn ...
-    twist_off: float | None = None    # ... and below which it ends
-    change_on: float | None = None    # its change from the recent stances that starts one
-    change_off: float | None = None   # ... and below which it ends (None: the prior's)
-    noise_on: float = 4.0         # with a calibrated walk: this many times its twist noise,
-    twist_floor: float = 0.006    # at least this, at most the prior's level
-    turn_gain: float = 1.7        # Final_rot per step relative to the paper's eq. 16
+    twist_on: float | None = _p(None, N_("the twist both feet agree on (d/F) that starts a "
+                                         "turn"))
+    twist_off: float | None = _p(None, N_("... and below which it ends"))
+    change_on: float | None = _p(None, N_("its change from the recent stances that starts "
+                                          "one"))
+    change_off: float | None = _p(None, N_("... and below which it ends"))
+    noise_on: float = _p(4.0, N_("with a walk calibration, twist_on is this many times its "
+                                 "twist noise ..."))
+    twist_floor: float = _p(0.006, N_("... and at least this (at most the prior's level)"))
+    turn_gain: float = _p(1.7, N_("a turn per step, against the paper's eq. 16"))
     # stepping
-    lean_on: float = 0.10         # |fore-aft lean| (half-foot units) that starts travel ...
-    lean_off: float = 0.05        # ... and ends it
-    side_on: float | None = None  # |sideways lean| that starts travel (None: the prior's) ...
-    side_off: float | None = None  # ... and ends it
+    lean_on: float = _p(0.10, N_("fore-aft lean (half-foot units) that starts travel"))
+    lean_off: float = _p(0.05, N_("... and ends it"))
+    side_on: float | None = _p(None, N_("sideways lean that starts travel"))
+    side_off: float | None = _p(None, N_("... and ends it"))
     # waist
-    waist_tau_s: float = 0.08     # low-pass of the waist's lean offset
+    waist_tau_s: float = _p(0.08, N_("low-pass of the waist's lean, s"))
     # without a walk calibration, turn on the population prior's levels anyway (research:
     # the held-out rows of issue 16 measured that; a user's run never does, issue 30)
-    turn_without_walk: bool = False
+    turn_without_walk: bool = _p(False, N_("turn on the population prior's levels without a "
+                                           "walk calibration (research; a twist may then be "
+                                           "missed or start late)"))
 
     def __post_init__(self) -> None:
         if (self.twist_on is not None and self.twist_off is not None
