@@ -24,7 +24,7 @@ from bridge.config import defaults
 from bridge.core.calibration import Calibration
 from bridge.estimator import DEFAULT_MODE
 from bridge.offline.replay import estimate_rows
-from bridge.sources.sim import SimSource, calibration_activity
+from bridge.sources.sim import TOUR, SimSource, calibration_activity
 
 BRIDGE = [sys.executable, "-m", "bridge"]
 QUIET = ["--no-vrchat", "--no-oscquery", "--no-openvr"]
@@ -255,3 +255,20 @@ def test_a_flagged_dead_cell_mid_walk_does_not_turn_the_avatar(cell):
     # it still walks: the lean forward carries the avatar on
     assert frames[-1].travel.position[2] - frames[int(t_fault * 100)].travel.position[2] > 1.0
     assert any(f.phase == PHASE_AIR or not f.contact_r for f in frames if f.t_s > t_fault)
+
+
+def test_the_calibrated_demo_tour_turns_both_ways():
+    """The demo's tour, as `demo` plays it: the simulated user calibrates first (walk
+    included), then walks forward, back, left and right, stands, and twists left then right.
+    Before the twist was read against the walk calibration's neutral, the left twist turned -8
+    deg (the sideways walks had leaked +0.055 into both feet's learned neutral)."""
+    for seed in (1, 3):
+        src, rows = sim_rows("tour", seed=seed)
+        frames = list(estimate_rows(rows, src.first_run_calibration()))
+        t_left = sum(d for name, d in TOUR[:TOUR.index(("turn_left", 4.0))])  # 21 s
+        left = min(f.heading_deg for f in frames if f.t_s >= t_left)
+        right = frames[-1].heading_deg - left
+        assert left < -45.0, f"seed {seed}: the left twist turned {left:+.1f} deg"
+        assert right > 45.0, f"seed {seed}: the right twist turned {right:+.1f} deg"
+        # and nothing turned before the twists
+        assert max(abs(f.heading_deg) for f in frames if f.t_s < t_left) < 3.0

@@ -193,6 +193,8 @@ class _Foot:
         self.stand: Triple = ((sig[0], sig[1], sig[2]) if sig is not None and sig[3]
                               else (0.0, 0.0, sig[2] if sig is not None else 0.0))
         self.offset = list(offset)      # walking neutral minus the standing one
+        self.start_offset = tuple(offset)   # ... as the walk calibration (or prior) gave it
+        self.walk_shift = [0.0, 0.0, 0.0]   # offset - start_offset (``stances_changed``)
         self.steps = steps              # steps learned (the prior's or calibration's count)
         self.stance = StanceMean()
         self.recent: Triple | None = None   # its recent whole stances (absolute means)
@@ -219,6 +221,7 @@ class _Foot:
         """Recompute ``last_rel``, ``recent_rel`` and ``previous_lean``: call it after any change
         of ``stance.last``, ``stance.before``, ``in_stance``, ``recent`` or ``offset``."""
         last = self.stance.last
+        self.walk_shift = [o - s for o, s in zip(self.offset, self.start_offset, strict=True)]
         self.last_rel = self.rel(last) if last is not None else None
         self.recent_rel = self.rel(self.recent) if self.recent is not None else None
         # the sideways lean of its stance before the one under way: the last whole one while
@@ -563,7 +566,19 @@ class ImprovedEstimator(PaperEstimator):
             return 0.0
         # A twist turns both feet the same way, each foot's two pairs in opposite senses;
         # roll-over, a loose heel and a foot of its own only ever show on part of them.
-        e = minmod(pair_twist(rr[X_TOE], rr[X_HEEL]), pair_twist(rl[X_TOE], rl[X_HEEL]))
+        if self._calibrated:
+            # With a walk calibration the twist is read against the neutral the user's own
+            # straight walk gave, not the one learned since: that one follows the walk, and a
+            # lean changing sides leaks into it through the one-stance lag of learning the
+            # feet's difference (after the tour's walk right, +0.055 of each pair on both
+            # feet, as large as a slow twist, which then read nothing: issue 30). The lean
+            # and the travel still read against the learned one.
+            e = minmod(pair_twist(rr[X_TOE] + fr.walk_shift[X_TOE],
+                                  rr[X_HEEL] + fr.walk_shift[X_HEEL]),
+                       pair_twist(rl[X_TOE] + fl.walk_shift[X_TOE],
+                                  rl[X_HEEL] + fl.walk_shift[X_HEEL]))
+        else:
+            e = minmod(pair_twist(rr[X_TOE], rr[X_HEEL]), pair_twist(rl[X_TOE], rl[X_HEEL]))
         self.twist_reading = e
         if not self._turning and fr.stance.last is not None and fl.stance.last is not None:
             self._noise[0] += e * e
