@@ -119,3 +119,14 @@ def test_observe_says_what_the_improved_mode_read():
     assert any(s["turning"] for s in seen) and all(s["may_turn"] for s in seen)
     assert max(s["twist"] for s in seen) > seen[-1]["twist_levels"][0]
     assert any(s["change_r"] is not None for s in seen)
+
+
+def test_an_improved_level_from_the_environment_is_checked_too(isolated_config):
+    """The environment, the flags and the dashboard's settings reach [improved] as a file
+    does: a level off above its on is one line, not a traceback when the estimator starts."""
+    from bridge.config import resolve
+
+    with pytest.raises(ConfigError, match=r"\[improved\]: improved: need 0 <= lean_off"):
+        resolve(None, environ={"SLIPPER_BRIDGE_IMPROVED_LEAN_OFF": "0.5"})
+    cfg = resolve(None, environ={"SLIPPER_BRIDGE_IMPROVED_TURN_GAIN": "1.2"})
+    assert cfg.improved.turn_gain == 1.2

@@ -17,14 +17,13 @@ from bridge.config.schema import (
     TOP_SECTIONS,
     Config,
     build_section,
+    check_improved,
     defaults,
-    improved_params,
     section_key,
     section_types,
 )
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
-from bridge.estimator import ImprovedParams
 
 ENV_PREFIX = "SLIPPER_BRIDGE_"
 CONFIG_FILE = "config.toml"
@@ -95,11 +94,8 @@ def from_tables(data: dict[str, Any], src: str) -> Config:
                 file=src, key=f"{SINKS_TABLE}.{name}", known=", ".join(SINK_KINDS)))
     parts = {name: build_section(name, cls, data.get(name, {}), src)
              for name, cls in TOP_SECTIONS.items()}
-    try:    # what the improved mode's own checks refuse (a level off above its on)
-        ImprovedParams(**improved_params(parts["improved"]))
-    except ValueError as e:
-        raise ConfigError(_("{file}: [improved]: {problem}").format(file=src, problem=e)
-                          ) from None
+    # what the improved mode's own checks refuse (a level off above its on)
+    check_improved(parts["improved"], src)
     sinks: dict[str, Any] = {}
     for name, kind in SINK_KINDS.items():
         if kind.section is not None:

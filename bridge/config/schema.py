@@ -117,6 +117,16 @@ def improved_params(section: Any) -> dict[str, Any]:
                      else getattr(section, f.name)) for f in fields(section)}
 
 
+def check_improved(section: Any, where: str = "") -> None:
+    """Raise ConfigError if ImprovedParams would refuse an [improved] section (a level off above
+    its on), naming ``where`` (a file) when given."""
+    try:
+        ImprovedParams(**improved_params(section))
+    except ValueError as e:
+        raise ConfigError((f"{where}: " if where else "") + _("[improved]: {problem}").format(
+            problem=e)) from None
+
+
 def mode_params(cfg: Config) -> dict[str, dict[str, Any]]:
     """Each estimator mode's own parameters by mode name, as the config gives them."""
     return {"improved": improved_params(cfg.improved)}
@@ -236,6 +246,10 @@ class Config:
         """This configuration with section ``name`` replaced by ``value``."""
         if name in SINK_KINDS:
             return replace(self, sinks={**self.sinks, name: value})
+        if name == "improved":
+            # the environment, the flags and the dashboard's settings come this way: checked
+            # as a file's [improved] is
+            check_improved(value)
         return replace(self, **{name: value})
 
 
