@@ -132,7 +132,10 @@ def test_replay_of_a_spreadsheet_export_with_a_bom(tmp_path):
     src.write_text("\r\n".join(rows) + "\r\n", encoding="utf-8")
     r = run("replay", str(src), "--out", str(tmp_path / "o.csv"))
     assert r.returncode == 0, r.stderr
-    assert "300 rows" in r.stdout and "warning" not in r.stderr
+    # no warning about the file (the one saying it has no walk calibration is the estimator's)
+    assert "300 rows" in r.stdout
+    assert not [ln for ln in r.stderr.splitlines()
+                if "warning" in ln and "no walk calibration" not in ln], r.stderr
 
 
 def test_replay_warns_when_the_baseline_window_is_not_still(tmp_path, gaitpdb_dir):

@@ -90,7 +90,7 @@ def test_an_improved_level_off_above_its_on_is_one_line(tmp_path):
 def test_no_setting_is_silently_ignored(tmp_path):
     # the paper's contact (a share of each foot's standing load, with a dwell) is not the
     # improved mode's: given to it, it says so
-    with pytest.raises(ValueError, match="contact_on"):
+    with pytest.raises(ConfigError, match="contact_on"):
         create_estimator(CAL, "improved", EstimatorParams.defaults_for(
             CAL.standing_kg, contact=ContactParams(0.5, 0.3, 0.05)))
     # the paper's mode has no parameters of its own

@@ -83,7 +83,8 @@ def test_the_walk_counts_its_steps_as_they_come_and_stores_the_gait():
     # the progress counts up while the user walks, past the steps needed
     assert seen[0] == 0 and max(seen) >= WALK_MIN_STEPS
     assert all(b >= a for a, b in itertools.pairwise(seen))
-    assert min(cap.result.gait.steps) == max(seen)
+    # the gait counts the steps it learned from, the one the learner starts with included
+    assert min(cap.result.gait.steps) == max(seen) + 1
     # the twists after the walk are the user's, not the defaults
     assert cap.result.twist_right_kg[0] > 0 > cap.result.twist_left_kg[0]
 
@@ -272,3 +273,49 @@ def test_the_calibrated_demo_tour_turns_both_ways():
         assert right > 45.0, f"seed {seed}: the right twist turned {right:+.1f} deg"
         # and nothing turned before the twists
         assert max(abs(f.heading_deg) for f in frames if f.t_s < t_left) < 3.0
+
+
+def test_a_one_sided_improved_level_is_one_line_when_the_run_starts(tmp_path, isolated_config):
+    """A level set on one side only is checked against the other side's (the walk's or the
+    prior's) when the run starts: one line, not a traceback from the tick."""
+    (isolated_config / "config.toml").write_text("version = 4\n[improved]\ntwist_off = 0.5\n")
+    for source in ("sim://walk_forward?seconds=2&paced=0",
+                   "sim://walk_forward?seconds=2&paced=0&first_run=0"):
+        r = run("run", "--source", source, *QUIET)
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert "[improved]: improved: need 0 <= twist_off < twist_on" in r.stderr
+
+
+def test_a_version_1_recording_says_which_estimator_replays_it(tmp_path):
+    rec = tmp_path / "old.csv"
+    r = run("record", "--source", "sim://walk_forward?seconds=2&paced=0", *QUIET[:2], str(rec))
+    assert r.returncode == 0, r.stderr
+    meta = tmp_path / "old.csv.meta.json"
+    data = json.loads(meta.read_text())
+    data["version"] = 1
+    del data["estimator"], data["estimator_changes"]
+    meta.write_text(json.dumps(data))
+    r = run("replay", str(rec), "--out", str(tmp_path / "o.csv"))
+    assert r.returncode == 0 and "when the default was paper" in r.stderr, r.stderr
+    # an unreadable sidecar with --mode given: a warning, and the replay goes on
+    meta.write_text("{not json")
+    r = run("replay", str(rec), "--out", str(tmp_path / "p.csv"), "--mode", "paper")
+    assert r.returncode == 0 and "replaying with what you gave" in r.stderr, r.stderr
+    r = run("replay", str(rec), "--out", str(tmp_path / "q.csv"))
+    assert r.returncode == 2 and "or pass --config FILE or --mode" in r.stderr
+
+
+def test_a_locomotion_change_alone_is_no_estimator_retune(tmp_path):
+    from bridge.runtime.service import Service
+    from bridge.sinks.locomotion import LocomotionParams
+    from bridge.sinks.recorder import RecorderSink
+
+    with SimSource("step", seconds=2, paced=False) as src:
+        rec = RecorderSink(tmp_path / "r.csv")
+        svc = Service(src, [rec], calibration=src.first_run_calibration())
+        svc.retune("improved", {}, LocomotionParams(walk_speed_mps=1.5), estimator=False)
+        svc.retune("paper", {})
+        svc.run()
+        rec.close()
+    changes = json.loads((tmp_path / "r.csv.meta.json").read_text())["estimator_changes"]
+    assert [c["mode"] for c in changes] == ["paper"]

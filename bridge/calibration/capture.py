@@ -281,8 +281,7 @@ class CalibrationCapture:
     def _walk_steps(self) -> int:
         """Clean steps of the walk so far, of the foot that took fewer (a stance the learner
         took in: neither too short nor too long)."""
-        profile = self._walker.gait_profile() if self._walker is not None else None
-        return min(profile.steps) if profile is not None else 0
+        return min(self._walker.own_steps()) if self._walker is not None else 0
 
     def _start_phase(self, phase: str, t_s: float | None) -> None:
         self._phase = phase
@@ -475,7 +474,7 @@ class CalibrationCapture:
         """The walk: the user's own roll-over and twist noise (the improved estimator's gait
         profile), learned by the estimator's own learner as the frames came."""
         profile = self._walker.gait_profile() if self._walker is not None else None
-        steps = min(profile.steps) if profile is not None else 0
+        steps = self._walk_steps()
         if profile is None or steps < WALK_MIN_STEPS:
             raise CalibrationError(ngettext(
                 "only {steps} clean step per foot was seen (at least {needed} are needed); "

@@ -3,13 +3,14 @@ user's own file edited in place with tomlkit (``save_values``), atomically, with
 
 from __future__ import annotations
 
+import logging
 import tomllib
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 from bridge.config.load import backup_path, from_tables, load_config, set_values
-from bridge.config.migrate import CONFIG_VERSION, migrate, move_to_body
+from bridge.config.migrate import CONFIG_VERSION, migrate, move_to_body, upgrade_notes
 from bridge.config.schema import (
     SINK_KINDS,
     SINKS_TABLE,
@@ -21,6 +22,8 @@ from bridge.config.schema import (
 from bridge.config.toml_text import toml_value as _toml_value
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
+
+log = logging.getLogger(__name__)
 
 
 def to_toml(cfg: Config) -> str:
@@ -95,6 +98,12 @@ def _edited(p: Path, text: str, changes: dict[str, dict[str, Any]]) -> str:
         raise ConfigError(f"{p}: " + _("cannot edit in place ({reason}); it was not changed")
                           .format(reason=e)) from None
     version = doc.get("version", 1)
+    if version != CONFIG_VERSION:
+        # what `config upgrade` would say once, said once here (the log and the console)
+        from bridge.estimator import DEFAULT_MODE
+
+        for note in upgrade_notes(doc.unwrap(), DEFAULT_MODE):
+            log.warning("%s: %s", p, note)
     if version != CONFIG_VERSION and not _upgraded(doc):
         raise ConfigError(_("{file} is configuration version {version}: `slipper-bridge config "
                             "upgrade` rewrites it as version {current} (the old file is kept); "

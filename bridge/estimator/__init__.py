@@ -39,11 +39,15 @@ def create_estimator(calibration: Calibration, mode: str = DEFAULT_MODE,
     config's [improved] keys for that mode); a mode without one refuses them."""
     check_mode(mode)
     cls = ESTIMATORS[mode]
-    if not mode_params:
-        return cls(calibration, params)
-    if cls.params_type is None:
+    if mode_params and cls.params_type is None:
         raise ConfigError(_("the {mode} mode has no parameters of its own").format(mode=mode))
-    return cls(calibration, params, cls.params_type(**mode_params))
+    try:
+        if not mode_params:
+            return cls(calibration, params)
+        return cls(calibration, params, cls.params_type(**mode_params))  # type: ignore[misc]
+    except ValueError as e:
+        # a level set on one side only, against the other side's from the walk or the prior
+        raise ConfigError(_("[{section}]: {problem}").format(section=mode, problem=e)) from None
 
 
 __all__ = ["DEFAULT_MODE", "ESTIMATORS", "MODES", "Estimator", "EstimatorMode",

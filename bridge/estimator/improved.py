@@ -292,9 +292,17 @@ class ImprovedEstimator(PaperEstimator):
     unused_params: ClassVar[tuple[str, ...]] = ("ma_window_frames",)
 
     @classmethod
-    def missing(cls, calibration: Calibration | None) -> str | None:
+    def missing(cls, calibration: Calibration | None,
+                mode_params: dict[str, Any] | None = None) -> str | None:
+        if mode_params and mode_params.get("turn_without_walk"):
+            return None             # it turns on the prior's levels, as asked
         gait = calibration.gait if calibration is not None else None
         return NO_WALK if gait is None or gait.signals != 2 else None
+
+    def own_steps(self) -> tuple[int, int]:
+        """The steps each foot learned from the user's own walking (not the prior's or the
+        calibration's count): what the calibration's walk counts."""
+        return (self._fr.steps - self._own_from[0], self._fl.steps - self._own_from[1])
 
     def __init__(self, calibration: Calibration, params: EstimatorParams | None = None,
                  improved: ImprovedParams | None = None, *, walk_calibration: bool = False

@@ -226,9 +226,11 @@ class PaperEstimator:
         return {}
 
     @classmethod
-    def missing(cls, calibration: Calibration | None) -> str | None:
-        """What this mode lacks in ``calibration`` (None: a standing baseline) and what that
-        costs the user, as an untranslated sentence (``core.i18n.N_``); None if nothing."""
+    def missing(cls, calibration: Calibration | None,
+                mode_params: dict[str, Any] | None = None) -> str | None:
+        """What this mode lacks in ``calibration`` (None: a standing baseline), with its own
+        parameters ``mode_params``, and what that costs the user, as an untranslated sentence
+        (``core.i18n.N_``); None if nothing."""
         return None
 
     # -- the paper's choices, as hooks a refined mode can replace ------------------------------

@@ -119,11 +119,13 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
                 progress: Callable[[int, float], None] | None = None,
                 height_m: float | None = None,
                 param_overrides: dict[str, Any] | None = None,
-                mode_params: dict[str, dict[str, Any]] | None = None) -> ReplaySummary:
+                mode_params: dict[str, dict[str, Any]] | None = None,
+                sidecar: bool = True) -> ReplaySummary:
     """Estimate every row of ``in_path`` into ``out_path`` (written atomically).
 
-    Without ``calibration`` the standing baseline is the mean of the first 2 s and the twist
-    maxima take their defaults. ``progress(rows, t_s)`` is called about once a second.
+    Without ``calibration`` the one the recording's sidecar keeps (unless ``sidecar`` is
+    False), else the standing baseline is the mean of the first 2 s and the twist maxima take
+    their defaults. ``progress(rows, t_s)`` is called about once a second.
     """
     started = time.perf_counter()
     src, dst = Path(in_path), Path(out_path)
@@ -134,7 +136,7 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
         raise CsvFormatError(f"{src}: " + _("has a header but no rows"))
     warnings: list[str] = []
     calibration_from = "--calibration" if calibration is not None else "baseline"
-    if calibration is None:
+    if calibration is None and sidecar:
         calibration = recorded_calibration(src)
         if calibration is not None:
             calibration_from = meta_path(src).name
@@ -239,11 +241,11 @@ def recorded_setup(recording: Path) -> EstimatorSetup | None:
         from bridge.estimator import ESTIMATORS
 
         for name, values in own.items():
-            check_mode(name)
-            kind = ESTIMATORS[name].params_type
-            if kind is None:
-                raise ConfigError(f"mode_params: {name}")
-            kind(**values)
+            # only the recording's own mode's are checked here; another mode's (or one this
+            # version does not know) are kept for a --mode that names it, checked then
+            kind = ESTIMATORS[name].params_type if name in ESTIMATORS else None
+            if kind is not None and name == mode and values:
+                kind(**values)
     except (ConfigError, TypeError, ValueError) as e:
         raise BridgeError(f"{meta}: estimator: {e}") from None
     changes = data.get("estimator_changes") if data is not None else None

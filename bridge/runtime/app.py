@@ -16,7 +16,8 @@ from bridge.config import SINK_KINDS, Config, SinkContext, defaults
 from bridge.config.schema import mode_params
 from bridge.core.calibration import Calibration
 from bridge.core.i18n import N_, _, warning_line
-from bridge.estimator import ESTIMATORS
+from bridge.core.sensors import N_CELLS
+from bridge.estimator import ESTIMATORS, create_estimator
 from bridge.protocols.vrchat import (
     DEFAULT_HOST,
     DEFAULT_RECEIVE_PORT,
@@ -35,6 +36,8 @@ if TYPE_CHECKING:
     from bridge.sinks.vrchat_osc import VRChatSink
 
 log = logging.getLogger(__name__)
+# a plausible cell's standing load, for checking the estimator's settings before a user stood
+STAND_CELL_KG = 8.75
 
 APP_NAME_PREFIX = "slipper-bridge-"
 MDNS_ALL_NOTE = N_("OSCQuery: announced over mDNS (UDP 5353) on this PC's networks, as VRChat "
@@ -157,7 +160,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             calibration = source.first_run_calibration()
             if calibration is not None and calibration.gait is not None:
                 notes.append(_("the simulated user calibrated first: stand, walk ({steps} "
-                               "steps per foot), twists").format(steps=min(calibration.gait.steps)))
+                               "steps per foot), twists").format(
+                                   steps=min(calibration.gait.steps)))
         mdns = browser = None
         # VRChat keeps advertising 9000 when --osc moved its input port: a port the user set
         # is kept, and discovery only finds the host
@@ -207,7 +211,12 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                 notes.append(warning_line(_(
                     "estimator.{key} = {value} is not used by the {mode} mode").format(
                         key=key, value=getattr(cfg.estimator, key), mode=cfg.estimator.mode)))
-        missing = ESTIMATORS[cfg.estimator.mode].missing(calibration)
+        own = mode_params(cfg).get(cfg.estimator.mode)
+        # what the mode's own checks refuse (a level set on one side only, against the other
+        # side's from the walk or the prior) is one line now, not a failure in the tick
+        create_estimator(calibration or Calibration.from_standing([STAND_CELL_KG] * N_CELLS),
+                         cfg.estimator.mode, None, own)
+        missing = ESTIMATORS[cfg.estimator.mode].missing(calibration, own)
         if missing and not service.needs_calibration:
             notes.append(warning_line(_(missing)))
         rec = None

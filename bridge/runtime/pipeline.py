@@ -110,10 +110,16 @@ class Pipeline:
         """A new mode and gains (the config's [estimator] keys); with ``rebuild`` a running
         estimator restarts with them now, otherwise they apply from the next calibration."""
         check_mode(mode)
+        before = (self.mode, self.param_overrides)
         self.mode = mode
         self.param_overrides = dict(param_overrides)
         if rebuild and self.estimator is not None:
-            self.restart()
+            try:
+                self.restart()
+            except Exception:
+                # the estimator in use goes on, and the pipeline says so
+                self.mode, self.param_overrides = before
+                raise
 
     # -- the step -----------------------------------------------------------------------------
     def step(self, loads_kg: Sequence[float], t_s: float, status: int = 0,

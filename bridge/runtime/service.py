@@ -167,10 +167,12 @@ class Service:
         check_mode(mode)
 
         def apply() -> None:
+            before = self.pipeline.settings()
             self.pipeline.retune(mode, param_overrides, rebuild=estimator)
             settings = self.pipeline.settings()
-            for s in self.sinks:
-                s.on_estimator(settings)
+            if settings != before:       # a locomotion change alone is not the estimator's
+                for s in self.sinks:
+                    s.on_estimator(settings)
             if locomotion is not None:
                 for s in self.sinks:
                     s.set_locomotion(locomotion)
@@ -452,7 +454,7 @@ class Service:
         language ("" when nothing, or before there is one)."""
         if cal is None:
             return ""
-        text = ESTIMATORS[self.mode].missing(cal)
+        text = ESTIMATORS[self.mode].missing(cal, self.pipeline.mode_params.get(self.mode))
         return _(text) if text else ""
 
     def recenter(self, countdown_s: float = RECENTER_COUNTDOWN_S) -> None:

@@ -730,11 +730,18 @@ def cmd_replay(args: argparse.Namespace) -> int:
     setup = _replay_setup(args)
     summary = replay_file(args.input, args.out, calibration=cal, mode=setup.mode,
                           height_m=setup.height_m, param_overrides=setup.param_overrides,
-                          mode_params=setup.mode_params, progress=progress)
+                          mode_params=setup.mode_params, progress=progress,
+                          sidecar=getattr(args, "sidecar", True))
     if tty:
         sys.stderr.write("\r\x1b[K")
     for w in summary.warnings:
         print(warning_line(w), file=sys.stderr)
+    from bridge.estimator import ESTIMATORS
+
+    missing = ESTIMATORS[setup.mode].missing(summary.calibration,
+                                             setup.mode_params.get(setup.mode))
+    if missing:
+        print(warning_line(_(missing)), file=sys.stderr)
     print(f"{args.out}: {summary.line()}")
     return 0
 
@@ -746,7 +753,25 @@ def _replay_setup(args: argparse.Namespace) -> EstimatorSetup:
 
     from bridge.offline.replay import EstimatorSetup, recorded_setup
 
-    recorded = recorded_setup(Path(args.input))
+    try:
+        recorded = recorded_setup(Path(args.input))
+    except BridgeError as e:
+        if not (args.config or args.mode):
+            raise BridgeError(_("{problem}; or pass --config FILE or --mode to replay without "
+                                "it").format(problem=e)) from None
+        # what the user gave replaces it anyway: said, and replayed without it
+        print(warning_line(_("{problem}; replaying with what you gave").format(problem=e)),
+              file=sys.stderr)
+        recorded = None
+        args.sidecar = False
+    if recorded is None and not args.config and not args.mode:
+        from bridge.sinks.recorder import meta_path
+
+        if meta_path(Path(args.input)).exists():
+            print(_("the recording does not say which estimator made it (recorded before "
+                    "issue 30, when the default was paper); replaying with {mode}, the "
+                    "default: pass --mode paper for the old one").format(mode=DEFAULT_MODE),
+                  file=sys.stderr)
     setup = recorded or EstimatorSetup()
     if args.config:
         cfg = load_config(args.config)
