@@ -197,10 +197,18 @@ def test_simulated_slippers_calibrate_first_and_replay_reproduces_the_run(tmp_pa
     assert float(m2.group(1)) != float(m.group(2))
 
 
-def test_replay_config_replaces_the_recorded_settings_and_says_so(tmp_path):
-    rec = tmp_path / "w.csv"
-    r = run("record", "--source", "sim://walk_forward?seconds=3&paced=0", *QUIET[:2], str(rec))
+def _recorded(tmp_path, name, seconds=3):
+    """A walk recorded by ``record``: its CSV, its sidecar's path and what that says."""
+    rec = tmp_path / f"{name}.csv"
+    r = run("record", "--source", f"sim://walk_forward?seconds={seconds}&paced=0", *QUIET[:2],
+            str(rec))
     assert r.returncode == 0, r.stderr
+    meta = tmp_path / f"{name}.csv.meta.json"
+    return rec, meta, json.loads(meta.read_text())
+
+
+def test_replay_config_replaces_the_recorded_settings_and_says_so(tmp_path):
+    rec, _meta, _data = _recorded(tmp_path, "w")
     cfg = tmp_path / "other.toml"
     cfg.write_text('version = 4\n[estimator]\nmode = "paper"\n[body]\nheight_m = 1.55\n')
     r = run("replay", str(rec), "--out", str(tmp_path / "o.csv"), "--config", str(cfg))
@@ -210,11 +218,7 @@ def test_replay_config_replaces_the_recorded_settings_and_says_so(tmp_path):
 
 
 def test_a_hand_edited_sidecar_gets_one_line(tmp_path):
-    rec = tmp_path / "w.csv"
-    r = run("record", "--source", "sim://walk_forward?seconds=3&paced=0", *QUIET[:2], str(rec))
-    assert r.returncode == 0, r.stderr
-    meta = tmp_path / "w.csv.meta.json"
-    data = json.loads(meta.read_text())
+    rec, meta, data = _recorded(tmp_path, "w")
     data["estimator"]["mode"] = "fancy"
     meta.write_text(json.dumps(data))
     r = run("replay", str(rec), "--out", str(tmp_path / "o.csv"))
@@ -287,11 +291,7 @@ def test_a_one_sided_improved_level_is_one_line_when_the_run_starts(tmp_path, is
 
 
 def test_a_version_1_recording_says_which_estimator_replays_it(tmp_path):
-    rec = tmp_path / "old.csv"
-    r = run("record", "--source", "sim://walk_forward?seconds=2&paced=0", *QUIET[:2], str(rec))
-    assert r.returncode == 0, r.stderr
-    meta = tmp_path / "old.csv.meta.json"
-    data = json.loads(meta.read_text())
+    rec, meta, data = _recorded(tmp_path, "old", seconds=2)
     data["version"] = 1
     del data["estimator"], data["estimator_changes"]
     meta.write_text(json.dumps(data))
