@@ -185,36 +185,12 @@ class Gait(LoadGenerator):
             return 0.5 + (q - a - ds) / b * (0.5 - ds)
         return 1.0 - ds + (q - a - ds - b)
 
-    def _shares(self, t: float) -> tuple[float, float, float | None, float | None]:
-        # LoadGenerator._shares with the phase from _strides and _warp
-        u = self.user
-        s0 = u.share_right
-        if self._step_t is None:
-            return s0, 1.0 - s0, None, None
-        shift = u.first_shift_s
-        ts = self._step_t
-        if ts < shift:
-            x = _smooth(ts / shift)
-            r = s0 + ((1.0 if self._first_right else 0.0) - s0) * x
-            return r, 1.0 - r, None, None
-        ds = u.double_support
+    def _phase(self, t: float, ts: float, shift: float) -> float:
+        # the strides counted with this cadence, each half as long as this stride has it
         q = (self._strides(t) - self._strides(t - ts + shift)) % 1.0
         if not self._first_right:
             q = (q + self._right_half) % 1.0
-        ph = self._warp(q)
-        if ph < 0.5 - ds:
-            r = 1.0
-        elif ph < 0.5:
-            r = 1.0 - _smooth((ph - (0.5 - ds)) / ds)
-        elif ph < 1.0 - ds:
-            r = 0.0
-        else:
-            r = _smooth((ph - (1.0 - ds)) / ds)
-        span = 0.5 + ds
-        pr = ((ph + ds) % 1.0) / span
-        pl = ((ph + ds + 0.5) % 1.0) / span
-        return r, 1.0 - r, (pr if pr <= 1.0 else None), (pl if pl <= 1.0 else None)
-
+        return self._warp(q)
 
 class Swaying(LoadGenerator):
     """LoadGenerator with a postural sway added to the script's lean."""

@@ -152,11 +152,8 @@ class LoadGenerator:
             x = _smooth(ts / shift)
             r = s0 + ((1.0 if self._first_right else 0.0) - s0) * x
             return r, 1.0 - r, None, None
-        stride = 1.0 / u.stride_hz
         ds = u.double_support
-        ph = ((ts - shift) / stride) % 1.0
-        if not self._first_right:
-            ph = (ph + 0.5) % 1.0
+        ph = self._phase(t, ts, shift)
         # phase 0: the right foot has just taken all the weight (the left lifts off)
         if ph < 0.5 - ds:
             r = 1.0
@@ -171,6 +168,14 @@ class LoadGenerator:
         pr = ((ph + ds) % 1.0) / span
         pl = ((ph + ds + 0.5) % 1.0) / span
         return r, 1.0 - r, (pr if pr <= 1.0 else None), (pl if pl <= 1.0 else None)
+
+    def _phase(self, t: float, ts: float, shift: float) -> float:
+        """Where in its stride the gait is at ``t``, ``ts`` s after the stepping started and
+        ``shift`` s after the first weight shift began (0: the right foot has just taken all
+        the weight; each foot's half of the stride is 0.5). A generator with another cadence
+        or an uneven stride replaces this alone (benchmarks/user_behaviours.py)."""
+        ph = ((ts - shift) / (1.0 / self.user.stride_hz)) % 1.0
+        return (ph + 0.5) % 1.0 if not self._first_right else ph
 
     def sample(self, t: float, act: Act) -> list[float]:
         u = self.user
