@@ -28,6 +28,9 @@ DEFAULT_HEIGHT_M = 1.70
 WAIST_HEIGHT_RATIO = 0.53   # hip joint height / body height (anthropometric mean)
 HEAD_ROOT_RATIO = 0.87      # head-bone root (top of the neck) height / body height
 STANCE_WIDTH_M = 0.20       # distance between the feet at rest
+# one cell's standing load of a 70 kg user: what settings are checked against before anyone
+# stood on the slippers (a recording's sidecar, the config at start-up)
+NOMINAL_CELL_KG = 8.75
 
 
 @dataclass(frozen=True, slots=True)

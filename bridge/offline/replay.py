@@ -15,11 +15,12 @@ from typing import Any
 from bridge.calibration.baseline import BASELINE_S, STILL_MAX_STD_KG, StandingBaseline
 from bridge.core.atomic import atomic_open
 from bridge.core.calibration import Calibration
-from bridge.core.errors import BridgeError, CalibrationError, CsvFormatError
+from bridge.core.errors import BridgeError, CalibrationError, ConfigError, CsvFormatError
 from bridge.core.frames import RigFrame, TrackedPoses
 from bridge.core.i18n import _
-from bridge.estimator import DEFAULT_MODE
-from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
+from bridge.core.sensors import N_CELLS
+from bridge.estimator import DEFAULT_MODE, ESTIMATORS, check_mode
+from bridge.estimator.params import DEFAULT_HEIGHT_M, NOMINAL_CELL_KG, EstimatorParams
 from bridge.protocols.csv_formats import (
     OUTPUT_COLUMNS,
     OUTPUT_EXTRA_COLUMNS,
@@ -216,9 +217,6 @@ def recorded_setup(recording: Path) -> EstimatorSetup | None:
     if est is None:
         return None
     meta = meta_path(recording)
-    from bridge.core.errors import ConfigError
-    from bridge.estimator import check_mode
-
     try:
         if not isinstance(est, dict):
             raise ConfigError(_("expected a table"))
@@ -234,12 +232,10 @@ def recorded_setup(recording: Path) -> EstimatorSetup | None:
         overrides: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                                      for k, v in params.items()}
         # what the estimator would refuse is refused here, with the sidecar's name
-        EstimatorParams.defaults_for([8.75] * 8, float(height), **overrides)
+        EstimatorParams.defaults_for([NOMINAL_CELL_KG] * N_CELLS, float(height), **overrides)
         own = est.get("mode_params", {})
         if not isinstance(own, dict) or not all(isinstance(v, dict) for v in own.values()):
             raise ConfigError(_("mode_params: expected a table of tables"))
-        from bridge.estimator import ESTIMATORS
-
         for name, values in own.items():
             # only the recording's own mode's are checked here; another mode's (or one this
             # version does not know) are kept for a --mode that names it, checked then

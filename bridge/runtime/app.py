@@ -18,6 +18,7 @@ from bridge.core.calibration import Calibration
 from bridge.core.i18n import N_, _, warning_line
 from bridge.core.sensors import N_CELLS
 from bridge.estimator import ESTIMATORS, create_estimator
+from bridge.estimator.params import NOMINAL_CELL_KG
 from bridge.protocols.vrchat import (
     DEFAULT_HOST,
     DEFAULT_RECEIVE_PORT,
@@ -36,8 +37,6 @@ if TYPE_CHECKING:
     from bridge.sinks.vrchat_osc import VRChatSink
 
 log = logging.getLogger(__name__)
-# a plausible cell's standing load, for checking the estimator's settings before a user stood
-STAND_CELL_KG = 8.75
 
 APP_NAME_PREFIX = "slipper-bridge-"
 MDNS_ALL_NOTE = N_("OSCQuery: announced over mDNS (UDP 5353) on this PC's networks, as VRChat "
@@ -200,21 +199,23 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             sinks += outputs
         # OSCQuery may find VRChat later: the discovery retargets the sink its entry built
         vrchat = cast("VRChatSink", built["vrchat"][0]) if built.get("vrchat") else None
+        own_params = mode_params(cfg)
         service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
                           height_m=cfg.body.height_m, pose_sources=pose_sources,
                           head_offset_m=tuple(cfg.body.head_offset_m),
                           allow_uncalibrated=allow_uncalibrated,
                           param_overrides=cfg.estimator.param_overrides(),
-                          mode_params=mode_params(cfg))
+                          mode_params=own_params)
+        unset = defaults().estimator
         for key in ESTIMATORS[cfg.estimator.mode].unused_params:
-            if getattr(cfg.estimator, key) != getattr(defaults().estimator, key):
+            if getattr(cfg.estimator, key) != getattr(unset, key):
                 notes.append(warning_line(_(
                     "estimator.{key} = {value} is not used by the {mode} mode").format(
                         key=key, value=getattr(cfg.estimator, key), mode=cfg.estimator.mode)))
-        own = mode_params(cfg).get(cfg.estimator.mode)
+        own = own_params.get(cfg.estimator.mode)
         # what the mode's own checks refuse (a level set on one side only, against the other
         # side's from the walk or the prior) is one line now, not a failure in the tick
-        create_estimator(calibration or Calibration.from_standing([STAND_CELL_KG] * N_CELLS),
+        create_estimator(calibration or Calibration.from_standing([NOMINAL_CELL_KG] * N_CELLS),
                          cfg.estimator.mode, None, own)
         missing = ESTIMATORS[cfg.estimator.mode].missing(calibration, own)
         if missing and not service.needs_calibration:

@@ -66,9 +66,10 @@ class Pipeline:
 
     def settings(self) -> dict[str, Any]:
         """What the estimator is built from besides the calibration, as JSON values: the mode,
-        the body height and the config's parameter keys (a recording's sidecar keeps them, so
-        that its replay builds the same estimator: ``from_settings``). ``params`` fixed by a
-        caller are not among them (no entry point of the command line fixes them)."""
+        the body height, the config's parameter keys and each mode's own (a recording's sidecar
+        keeps them, so that its replay builds the same estimator: ``offline/replay.py``'s
+        ``recorded_setup``). ``params`` fixed by a caller are not among them (no entry point of
+        the command line fixes them)."""
         return {"mode": self.mode, "height_m": self.height_m,
                 "params": {k: list(v) if isinstance(v, tuple) else v
                            for k, v in self.param_overrides.items()},
