@@ -4,6 +4,7 @@ place stays in place; the body-weight contact; the pair readings; the walk calib
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -17,7 +18,7 @@ from bridge.estimator.filters import LowPass2
 from bridge.estimator.improved import ImprovedEstimator, ImprovedParams, population_prior
 from bridge.estimator.stance import StanceMean, minmod, pair_lean, pair_signals, pair_twist
 from bridge.offline.evaluation import REALISTIC, SUITE, calibrate_sim, run_case, run_record
-from bridge.offline.evaluation.heldout import max_turn_deg
+from bridge.offline.evaluation.heldout import max_turn_deg, user_cases
 from bridge.offline.loadgen import Act, Disturbance, LoadGenerator, draw_user
 from bridge.offline.replay import estimate_rows
 from bridge.sources.sim import SimSource, calibration_activity
@@ -75,8 +76,11 @@ def test_a_deliberate_twist_turns_both_ways_alike(suite):
     assert right.turn_deg >= 0.75 * suite[("turn right", "paper")].turn_deg
     assert right.turn_deg > 60.0 and left.turn_deg < -60.0
     assert abs(right.turn_deg + left.turn_deg) < 0.25 * right.turn_deg   # no side is favoured
-    # 2.04 s since the walk comes before the twists (issue 30)
-    assert right.turn_first_s is not None and right.turn_first_s <= 2.1
+    # 2.04 s since the walk comes before the twists (issue 30); 2.54 s since a swing turns
+    # only while the support foot's twist holds: this simulator's twist shows on the support
+    # foot early in its stance and fades towards its toe-off, which ends the second step's turn
+    # (docs/algorithm.md, "Letting go within a step")
+    assert right.turn_first_s is not None and right.turn_first_s <= 2.6
 
 
 def test_contact_is_the_foot_against_the_body_weight(suite):
@@ -297,3 +301,61 @@ def test_an_issue_8_gait_still_loads_and_is_not_used(tmp_path):
     assert old.gait is not None and old.gait.signals == 1
     est = create_estimator(old, "improved")
     assert isinstance(est, ImprovedEstimator) and est.gait_profile() is None
+
+
+def _sim_rows(case_name: str) -> tuple[list, object]:
+    case = next(c for c in SUITE if c.name == case_name)
+    src = SimSource(case.name, script=list(case.script), paced=False, realism=case.realism)
+    rows = []
+    while (f := src.read()) is not None:
+        rows.append((f.t_s, f.values))
+    return rows, case
+
+
+def _heading_rate(frames, t0: float, t1: float) -> float:
+    h = {round(f.t_s, 2): f.heading_deg for f in frames}
+    return (h[round(t1, 2)] - h[round(t0, 2)]) / (t1 - t0)
+
+
+def test_the_top_speed_caps_how_fast_a_twist_turns():
+    # [improved] max_turn_deg_s: a step turns at most the top speed times the step period
+    rows, case = _sim_rows("turn right")
+    cal = calibrate_sim(case.realism)
+    t0, t1 = case.turn
+    rates = {}
+    for top in (8.0, None):
+        improved = ImprovedParams() if top is None else ImprovedParams(max_turn_deg_s=top)
+        frames = list(estimate_rows(rows, calibration=cal, factory=lambda c, p, i=improved:
+                                    ImprovedEstimator(c, p, i)))
+        rates[top] = _heading_rate(frames, t0 + 2.0, t1)
+    assert 0.0 < rates[8.0] <= 8.0 * 1.05        # the step period is measured, hence 5 %
+    assert rates[None] > 2.0 * rates[8.0]        # the default top speed does not bind here
+    with pytest.raises(ValueError, match="max_turn_deg_s"):
+        ImprovedParams(max_turn_deg_s=0.0)
+
+
+def test_a_twist_let_go_stops_within_the_step_it_was_let_go_in():
+    # the second load generator's user 2 (a slow release: its loads follow in 0.146 s), walk
+    # calibrated as a first run is; a full twist held 9 s while stepping, then let go
+    case = user_cases(2)
+    user, twist = case.user, case.twist
+    walk = LoadGenerator(user).run([Act(2.5), Act(12.0, True), Act(1.5)])
+    made: list[ImprovedEstimator] = []
+    list(estimate_rows(walk, factory=lambda c, p: made.append(
+        ImprovedEstimator(c, p, walk_calibration=True)) or made[-1]))
+    cal = dataclasses.replace(made[0].calibration, gait=made[0].gait_profile())
+    rows = LoadGenerator(user).run([Act(2.5), Act(2.0, True), Act(9.0, True, twist=twist),
+                                    Act(4.0, True)])
+    let_go = 2.5 + 2.0 + 9.0
+    stride = 1.0 / user.stride_hz
+    turns = {}
+    for share in (0.5, 0.0):
+        improved = ImprovedParams(let_go_share=share)
+        frames = list(estimate_rows(rows, calibration=cal, factory=lambda c, p, i=improved:
+                                    ImprovedEstimator(c, p, i)))
+        per_stride = abs(_heading_rate(frames, let_go - 5.0, let_go - 1.0)) * stride
+        turns[share] = max_turn_deg(frames, let_go)
+        # the turn after the let-go is the step in flight, less than half a stride's turn
+        assert per_stride > 40.0 and turns[share] < 0.5 * per_stride, (share, turns, per_stride)
+    # reading the support foot's twist against its level in the turn ends it sooner
+    assert turns[0.5] < turns[0.0]

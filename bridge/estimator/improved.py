@@ -69,6 +69,10 @@ from bridge.estimator.stance import (
 
 # A swinging foot carrying this share of its standing load is touching down.
 TOUCH_FRACTION = 0.15
+# the step period before two lift-offs measured it, and the range it is taken in, s
+STEP_S, STEP_MIN_S, STEP_MAX_S = 0.5, 0.25, 1.5
+# how fast the level a turn holds eases (``_swing_turn``), s
+HOLD_EASE_S = 1.0
 PRIOR_FILE = "prior.json"
 
 Triple = tuple[float, float, float]
@@ -146,6 +150,10 @@ class ImprovedParams:
                                  "twist noise ..."))
     twist_floor: float = _p(0.006, N_("... and at least this (at most the prior's level)"))
     turn_gain: float = _p(1.7, N_("a turn per step, against the paper's eq. 16"))
+    max_turn_deg_s: float = _p(120.0, N_("top speed of turning, deg/s: a step turns at most "
+                                         "this times the time since the step before"))
+    let_go_share: float = _p(0.5, N_("a turn goes on while the support foot's twist keeps "
+                                      "this share of its level in the turn (a let-go decays)"))
     # stepping
     lean_on: float = _p(0.10, N_("fore-aft lean (half-foot units) that starts travel"))
     lean_off: float = _p(0.05, N_("... and ends it"))
@@ -174,6 +182,10 @@ class ImprovedParams:
             raise ValueError("improved: time constants must be >= 0")
         if not 0 <= self.differ_rate <= 1:
             raise ValueError("improved: need 0 <= differ_rate <= 1")
+        if not self.max_turn_deg_s > 0:
+            raise ValueError("improved: need max_turn_deg_s > 0")
+        if not 0 <= self.let_go_share < 1:
+            raise ValueError("improved: need 0 <= let_go_share < 1")
 
 
 class _Foot:
@@ -209,6 +221,9 @@ class _Foot:
         # the lean's reading on the first step from standing: the cells low-passed as they
         # come, standing and on into the first stance (``hold`` stops at the first lift-off)
         self.first = LowPass2Bank(p.first_tau_s, 4)
+        # the cells as they come while the foot is down (the support foot's twist now, which
+        # a turn goes on with: ``ImprovedEstimator._swing_turn``), low-passed as ``first``
+        self.now = LowPass2Bank(p.first_tau_s, 4)
         self.first_v: float | None = None   # its fore-aft at the first lift-off
         # what every frame reads of the stances and the neutral, which change only when a foot
         # lands or lifts and when the user stands still again (``stances_changed``)
@@ -363,6 +378,14 @@ class ImprovedEstimator(PaperEstimator):
         self._feet = {"r": _Foot("r", nl[0:4], starts[0], steps[0], p),
                       "l": _Foot("l", nl[4:8], starts[1], steps[1], p)}
         self._fr, self._fl = self._feet["r"], self._feet["l"]
+        # the swing's turn (``_swing_turn``): how far the swinging foot has turned, whether the
+        # support foot's twist still holds, its level in this turn, and the step period
+        self._swing_rot = 0.0
+        self._holds = False
+        self._hold_level = 0.0
+        self._rot_t: float | None = None
+        self._lift_t: float | None = None
+        self._step_s = STEP_S
         self._turning = False
         self._level = False          # turning on the reading against the neutral
         self._standing = True
@@ -449,6 +472,9 @@ class ImprovedEstimator(PaperEstimator):
                 f.stance.restart()
                 f.in_stance, f.landed_t = True, t_s
             else:
+                if self._lift_t is not None:
+                    self._step_s = t_s - self._lift_t
+                self._lift_t = t_s
                 self._lifted(f, other, t_s)
                 if not other.in_stance:
                     # the first step from standing: the support foot's stance starts now
@@ -467,6 +493,7 @@ class ImprovedEstimator(PaperEstimator):
         f.t = t_s
         if not down:
             return
+        f.now.update(cells, t_s)
         if f.in_stance:
             f.stance.add(cells, dt)
         if self._standing or (self._stood and f.in_stance and f.stance.last is None):
@@ -561,6 +588,12 @@ class ImprovedEstimator(PaperEstimator):
     # -- the paper's hooks -------------------------------------------------------------------
     def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
               total_l: float, phase: str, t_s: float) -> float:
+        return self._swing_turn(self._step_turn(cells_r, cells_l, total_r, total_l, phase, t_s),
+                                phase, t_s)
+
+    def _step_turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
+                   total_l: float, phase: str, t_s: float) -> float:
+        """The turn the step under way asks for (eq. 16's Final_rot, from the stances)."""
         fr, fl = self._fr, self._fl
         fr.load, fl.load = total_r, total_l
         self._observe(fr, fl, cells_r, total_r, phase in (PHASE_DOUBLE, PHASE_RIGHT), t_s)
@@ -626,6 +659,58 @@ class ImprovedEstimator(PaperEstimator):
         twist_max = self._twist_max_right if eff >= 0 else self._twist_max_left
         k = 2.0 * self.improved.turn_gain * eff / twist_max
         return self.params.theta_max_deg * max(-1.0, min(1.0, k))
+
+    def _swing_turn(self, target: float, phase: str, t_s: float) -> float:
+        """How far the swinging foot has turned: towards ``target`` at no more than twice the
+        top speed, a step at most the top speed times the step period (so the heading, the mean
+        of the feet, turns at most that fast), and further only while the support foot's twist
+        now holds (docs/algorithm.md, "Letting go within a step"). 0 with both feet down: the
+        next swing starts from the support foot."""
+        p = self.improved
+        dt = 0.0 if self._rot_t is None else t_s - self._rot_t
+        dt = 0.0 if dt < 0.0 else 0.05 if dt > 0.05 else dt
+        self._rot_t = t_s
+        if phase == PHASE_DOUBLE:
+            # the next swing starts from the support foot (whether the twist holds carries on:
+            # a let-go seen at the end of a stance stops the next step's turn too)
+            self._swing_rot = 0.0
+            return 0.0
+        if phase == PHASE_AIR:
+            return self._swing_rot
+        rot = self._swing_rot
+        support = self._fr if phase == PHASE_RIGHT else self._fl
+        now = self._twist_now(support)
+        if not self._turning:
+            self._hold_level = 0.0
+        elif now is not None and now * target > 0.0:
+            # the level this turn holds: its strongest reading, easing over a stride (a let-go
+            # decays within a load time constant, 0.03-0.15 s; easing a twist takes strides)
+            self._hold_level = max(abs(now), self._hold_level * math.exp(-dt / HOLD_EASE_S))
+        if now is not None:
+            # where the pairs do not read (a heel strike, a toe-off), the last decision holds
+            self._holds = (target != 0.0 and now * target > 0.0 and abs(now) > self._twist_off
+                           and abs(now) >= p.let_go_share * self._hold_level)
+        cap = p.max_turn_deg_s * min(STEP_MAX_S, max(STEP_MIN_S, self._step_s))
+        target = max(-cap, min(cap, target))
+        move = 2.0 * p.max_turn_deg_s * dt
+        if rot * target < 0.0 or abs(target) < abs(rot):
+            # the turn asked for fell (a reading that crossed briefly): back towards it
+            rot = rot - math.copysign(min(abs(rot - target), move), rot - target)
+        elif self._holds and abs(target) > abs(rot):
+            rot = math.copysign(min(abs(target), abs(rot) + move), target)
+        self._swing_rot = rot
+        return rot
+
+    def _twist_now(self, f: _Foot) -> float | None:
+        """The foot's pair twist now (its cells low-passed), against the neutral the turn's
+        reading uses; None where a pair does not read."""
+        sig = pair_signals(f.now.values)
+        if sig is None or not sig[3]:
+            return None
+        m = f.rel(sig[:3])
+        if self._calibrated:
+            return pair_twist(m[X_TOE] + f.walk_shift[X_TOE], m[X_HEEL] + f.walk_shift[X_HEEL])
+        return pair_twist(m[X_TOE], m[X_HEEL])
 
     def _twist_max(self, sign: float) -> float:
         """The calibrated full twist as a fraction of the standing foot load (mean of the feet),
