@@ -34,7 +34,9 @@ docs/algorithm.md ("improved mode") gives the measurement behind every constant.
   walks yet, and a standing reading has no roll-over in it).
 - **Stepping** drives the swing foot with the lean through a dead zone per axis; the swing
   foot's displacement only grows during a swing and freezes at touch-down. **Waist** adds the
-  lean through a short critically damped low-pass; **heading** is the mean of the feet's yaws.
+  lean through a short critically damped low-pass; **heading** is the mean of the feet's yaws
+  while a foot swings, the last-landed foot's with both down. A swing turns towards its step's
+  turn at a top speed, and only while the support foot's twist holds (``_swing_turn``).
 """
 
 from __future__ import annotations
@@ -386,6 +388,7 @@ class ImprovedEstimator(PaperEstimator):
         self._rot_t: float | None = None
         self._lift_t: float | None = None
         self._step_s = STEP_S
+        self._landed: str | None = None     # the foot that touched down last
         self._turning = False
         self._level = False          # turning on the reading against the neutral
         self._standing = True
@@ -471,6 +474,7 @@ class ImprovedEstimator(PaperEstimator):
             if down:
                 f.stance.restart()
                 f.in_stance, f.landed_t = True, t_s
+                self._landed = f.key
             else:
                 if self._lift_t is not None:
                     self._step_s = t_s - self._lift_t
@@ -791,6 +795,12 @@ class ImprovedEstimator(PaperEstimator):
         return (x, y, z)
 
     def _heading(self) -> float:
+        """Both feet down: the yaw of the foot that landed last (its step's turn is done); a
+        foot in the air: the mean of the feet. The mean alone brought the turn of the step
+        before to the heading only at the trailing foot's next lift-off, which after a let-go
+        is a turn the user no longer asks for (docs/algorithm.md, "Letting go within a step")."""
+        if self._was_down_r and self._was_down_l and self._landed is not None:
+            return self._r_yaw if self._landed == "r" else self._l_yaw
         return (self._r_yaw + self._l_yaw) / 2.0
 
 
