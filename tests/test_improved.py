@@ -5,6 +5,7 @@ place stays in place; the body-weight contact; the pair readings; the walk calib
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 
 import numpy as np
@@ -19,6 +20,7 @@ from bridge.estimator.improved import ImprovedEstimator, ImprovedParams, populat
 from bridge.estimator.stance import StanceMean, minmod, pair_lean, pair_signals, pair_twist
 from bridge.offline.evaluation import REALISTIC, SUITE, calibrate_sim, run_case, run_record
 from bridge.offline.evaluation.heldout import max_turn_deg, user_cases
+from bridge.offline.evaluation.suite import stop_overrun_m
 from bridge.offline.loadgen import Act, Disturbance, LoadGenerator, draw_user
 from bridge.offline.replay import estimate_rows
 from bridge.sources.sim import SimSource, calibration_activity
@@ -363,3 +365,33 @@ def test_a_twist_let_go_stops_within_the_step_it_was_let_go_in():
         assert per_stride > 40.0 and turns[share] < 0.5 * per_stride, (share, turns, per_stride)
     # reading the support foot's twist against its level in the turn ends it sooner
     assert turns[0.5] < turns[0.0]
+
+
+def test_a_lean_that_ends_stops_the_avatar_within_a_step():
+    # the second load generator's user 7, walk calibrated: its loads follow a lean in 0.147 s,
+    # and at its lean (0.41 half-foot) a step moves the feet's midpoint about 0.36 m
+    case = user_cases(7)
+    user, lean = case.user, -case.runs["common"][0][1].lean[1]
+    walk = LoadGenerator(user).run([Act(2.5), Act(12.0, True), Act(1.5)])
+    made: list[ImprovedEstimator] = []
+    list(estimate_rows(walk, factory=lambda c, p: made.append(
+        ImprovedEstimator(c, p, walk_calibration=True)) or made[-1]))
+    cal = dataclasses.replace(made[0].calibration, gait=made[0].gait_profile())
+    rows = LoadGenerator(user).run([Act(2.5), Act(4.0, True, (0.0, lean)), Act(6.0, True)])
+    end = 2.5 + 4.0
+    after = {}
+    for speed in (ImprovedParams().swing_speed_m_s, 1000.0):
+        improved = ImprovedParams(swing_speed_m_s=speed)
+        frames = list(estimate_rows(rows, calibration=cal, factory=lambda c, p, i=improved:
+                                    ImprovedEstimator(c, p, i)))
+        z = {round(f.t_s, 2): f.travel.position[2] for f in frames}
+        lifts = sum(1 for a, b in itertools.pairwise(frames)
+                    if end - 2.0 <= b.t_s < end and ((a.contact_r and not b.contact_r)
+                                                     or (a.contact_l and not b.contact_l)))
+        step = (z[end] - z[round(end - 2.0, 2)]) / lifts      # the midpoint's travel a step
+        after[speed] = stop_overrun_m(frames, end)
+        assert step > 0.25, (speed, step)
+    # the step lifting as the lean ends stops growing once the support foot no longer leans
+    assert after[ImprovedParams().swing_speed_m_s] < step, after
+    # a step set whole at its lift-off walks on for more than a step (0.43 m against 0.16)
+    assert after[1000.0] > step, after

@@ -75,6 +75,8 @@ TOUCH_FRACTION = 0.15
 STEP_S, STEP_MIN_S, STEP_MAX_S = 0.5, 0.25, 1.5
 # how fast the level a turn holds eases (``_swing_turn``), s
 HOLD_EASE_S = 1.0
+# a stance needs this many frames to stand for the next one's fore-aft (``_lean_holds``)
+MIN_TRACE_FRAMES = 6
 PRIOR_FILE = "prior.json"
 
 Triple = tuple[float, float, float]
@@ -154,13 +156,16 @@ class ImprovedParams:
     turn_gain: float = _p(1.7, N_("a turn per step, against the paper's eq. 16"))
     max_turn_deg_s: float = _p(120.0, N_("top speed of turning, deg/s: a step turns at most "
                                          "this times the time since the step before"))
-    let_go_share: float = _p(0.5, N_("a turn goes on while the support foot's twist keeps "
-                                      "this share of its level in the turn (a let-go decays)"))
+    let_go_share: float = _p(0.5, N_("a turn or a step goes on while the support foot's "
+                                      "twist or lean keeps this share of its level (a let-go "
+                                      "decays)"))
     # stepping
     lean_on: float = _p(0.10, N_("fore-aft lean (half-foot units) that starts travel"))
     lean_off: float = _p(0.05, N_("... and ends it"))
     side_on: float | None = _p(None, N_("sideways lean that starts travel"))
     side_off: float | None = _p(None, N_("... and ends it"))
+    swing_speed_m_s: float = _p(6.0, N_("a swinging foot moves towards its step at most this "
+                                        "fast, m/s"))
     # waist
     waist_tau_s: float = _p(0.08, N_("low-pass of the waist's lean, s"))
     # without a walk calibration, turn on the population prior's levels anyway (research:
@@ -188,6 +193,8 @@ class ImprovedParams:
             raise ValueError("improved: need max_turn_deg_s > 0")
         if not 0 <= self.let_go_share < 1:
             raise ValueError("improved: need 0 <= let_go_share < 1")
+        if not self.swing_speed_m_s > 0:
+            raise ValueError("improved: need swing_speed_m_s > 0")
 
 
 class _Foot:
@@ -226,6 +233,10 @@ class _Foot:
         # the cells as they come while the foot is down (the support foot's twist now, which
         # a turn goes on with: ``ImprovedEstimator._swing_turn``), low-passed as ``first``
         self.now = LowPass2Bank(p.first_tau_s, 4)
+        # its fore-aft now, frame by frame, over this stance and the last whole one (what a
+        # step goes on with: ``ImprovedEstimator._lean_holds``)
+        self.v_now: list[float] = []
+        self.v_last: list[float] = []
         self.first_v: float | None = None   # its fore-aft at the first lift-off
         # what every frame reads of the stances and the neutral, which change only when a foot
         # lands or lifts and when the user stands still again (``stances_changed``)
@@ -386,6 +397,7 @@ class ImprovedEstimator(PaperEstimator):
         self._holds = False
         self._hold_level = 0.0
         self._rot_t: float | None = None
+        self._dt = 0.0          # this frame's period (0.05 s at most)
         self._lift_t: float | None = None
         self._step_s = STEP_S
         self._landed: str | None = None     # the foot that touched down last
@@ -475,6 +487,9 @@ class ImprovedEstimator(PaperEstimator):
                 f.stance.restart()
                 f.in_stance, f.landed_t = True, t_s
                 self._landed = f.key
+                if len(f.v_now) >= MIN_TRACE_FRAMES:
+                    f.v_last = f.v_now
+                f.v_now = []
             else:
                 if self._lift_t is not None:
                     self._step_s = t_s - self._lift_t
@@ -497,7 +512,11 @@ class ImprovedEstimator(PaperEstimator):
         f.t = t_s
         if not down:
             return
-        f.now.update(cells, t_s)
+        now = f.now.update(cells, t_s)
+        load = now[0] + now[1] + now[2] + now[3]
+        if load > 1e-6:
+            # (toe - heel) / total, as pair_signals' v (cells: tr, hr, hl, tl)
+            f.v_now.append((now[0] + now[3] - now[1] - now[2]) / load)
         if f.in_stance:
             f.stance.add(cells, dt)
         if self._standing or (self._stood and f.in_stance and f.stance.last is None):
@@ -577,6 +596,7 @@ class ImprovedEstimator(PaperEstimator):
                 f.in_stance = False
                 f.hold.reset()
                 f.first.reset()
+                f.v_now, f.v_last = [], []
                 f.first_v = None
                 f.held = False
                 f.stances_changed()
@@ -674,6 +694,7 @@ class ImprovedEstimator(PaperEstimator):
         dt = 0.0 if self._rot_t is None else t_s - self._rot_t
         dt = 0.0 if dt < 0.0 else 0.05 if dt > 0.05 else dt
         self._rot_t = t_s
+        self._dt = dt
         if phase == PHASE_DOUBLE:
             # the next swing starts from the support foot (whether the twist holds carries on:
             # a let-go seen at the end of a stance stops the next step's turn too)
@@ -780,11 +801,33 @@ class ImprovedEstimator(PaperEstimator):
             # the foot is touching down: what the support foot reads now is the landing, not
             # the lean, so the step is where it was
             return have
-        # It only grows (a stop never pulls a swinging foot back), unless the lean turns round.
-        if (math.hypot(*want) > math.hypot(*have)
-                or want[0] * have[0] + want[1] * have[1] < 0):
-            self._swing[foot] = want
-        return self._swing[foot]
+        if want[0] * have[0] + want[1] * have[1] < 0:
+            have = (0.0, 0.0)       # the lean turned round: the step starts again from the base
+        # It grows towards the step the lean asks for at a foot's speed, while the support foot
+        # still leans so, and only grows: a stop never pulls a swinging foot back.
+        dx, dz = want[0] - have[0], want[1] - have[1]
+        d = math.hypot(dx, dz)
+        if d > 0.0 and math.hypot(*want) > math.hypot(*have) and self._lean_holds(foot):
+            k = min(1.0, self.improved.swing_speed_m_s * self._dt / d)
+            have = (have[0] + k * dx, have[1] + k * dz)
+        self._swing[foot] = have
+        return have
+
+    def _lean_holds(self, foot: str) -> bool:
+        """Whether the support foot (the one that is not ``foot``) still leans fore-aft as the
+        step's lean says: its fore-aft now against the same frame of its last whole stance
+        (heel-to-toe roll-over repeats from stance to stance, a lean that ends does not) has not
+        fallen by more than ``let_go_share`` of the lean, nor by more than ``lean_off``. True
+        while there is nothing to compare: no fore-aft lean, standing or the first steps from
+        it, or a stance longer than the last (docs/algorithm.md, "A lean that ends")."""
+        lean = self._lean[1]
+        support = self._fl if foot == "r" else self._fr
+        now, last = support.v_now, support.v_last
+        if (lean == 0.0 or not now or len(now) > len(last) or self._standing
+                or self._fr.stance.last is None or self._fl.stance.last is None):
+            return True
+        fell = (last[len(now) - 1] - now[-1]) * math.copysign(1.0, lean)
+        return fell <= max(self.improved.let_go_share * abs(lean), self.improved.lean_off)
 
     def _waist_cog(self, phase: str, cog: Vec3, rcog: Vec3, lcog: Vec3, t_s: float) -> Vec3:
         c = self._cog_per_lean
