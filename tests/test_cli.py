@@ -394,3 +394,45 @@ def test_run_help_states_the_real_default_source(isolated_config):
     (isolated_config / "config.toml").write_text('version = 2\n[source]\nurl = "COM7"\n')
     text = " ".join(run("run", "--help").stdout.split())
     assert "default: COM7 from" in text and "config.toml" in text
+
+
+def _run_on_pty(*args: str) -> tuple[int, str]:
+    """A run on a terminal (its start-up notes go to a terminal only): (exit code, its text)."""
+    master, slave = pty.openpty()
+    p = subprocess.Popen([*BRIDGE, *args], stdout=slave, stderr=slave, stdin=subprocess.DEVNULL)
+    os.close(slave)
+    text = _read_pty(master, 30)
+    p.wait(timeout=30)
+    os.close(master)
+    return p.returncode, text
+
+
+def test_without_oscquery_no_port_is_held_for_poses_that_never_come():
+    # VRChat sends its poses only to apps it finds with OSCQuery (issue 31): another OSC app
+    # holding VRChat's output port 9001 does not stop a run without OSCQuery
+    import socket
+
+    holder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        holder.bind(("127.0.0.1", 9001))
+    except OSError:
+        holder.close()
+        pytest.skip("UDP 9001 is already held here: the case itself")
+    try:
+        code, text = _run_on_pty("run", "--source", "sim://stand?seconds=1&paced=0",
+                                 "--no-openvr", "--no-oscquery", "--vrchat", "127.0.0.1:9")
+    finally:
+        holder.close()
+    assert code == 0, text
+    assert "VRChat's poses: off without OSCQuery" in text and "OSC in on" not in text, text
+
+
+def test_vrchat_listen_port_0_is_any_free_port():
+    code, text = _run_on_pty("run", "--source", "sim://stand?seconds=1&paced=0", "--no-openvr",
+                             "--vrchat", "127.0.0.1:9", "--vrchat-listen", "127.0.0.1:0")
+    assert code == 0, text
+    m = re.search(r"OSC in on 127\.0\.0\.1:(\d+)", text)
+    assert m and int(m.group(1)) > 0, text
+    bad = run("run", "--source", "sim://stand?seconds=1&paced=0", "--vrchat-listen",
+              "127.0.0.1:70000")
+    assert bad.returncode != 0 and "70000 is not a port (0-65535)" in bad.stderr

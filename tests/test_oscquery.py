@@ -169,7 +169,9 @@ def test_the_bridge_advertises_its_pose_port():
     session = build_session(with_overrides(_cfg(0.0), vrchat={"enabled": False}))
     try:
         other = Mdns("loopback")
-        name, info = browse(other, OSC_UDP, "slipper-bridge-")
+        # its own name: another instance's record (a run beside this one, or one whose goodbye
+        # this stack missed) may be cached under the same prefix
+        name, info = browse(other, OSC_UDP, session.advertiser.name)
         other.close()
         assert name is not None and info.port == session.receiver.port
         tree = session.advertiser.tree

@@ -47,3 +47,37 @@ def test_without_oscquery_the_status_says_no_pose_will_come():
         assert "only to apps it finds with OSCQuery" in status
     finally:
         rx.close()
+
+
+def test_the_final_status_is_how_the_poses_stood_when_the_run_ended():
+    # issue 31: the status printed after a run is read after the session closed; poses that
+    # came to the end must not read as stale then
+    import threading
+
+    from bridge.config import defaults, with_overrides
+    from bridge.runtime.app import build_session
+
+    cfg = with_overrides(defaults(), source={"url": "sim://stand?seconds=30"},
+                         vrchat={"enabled": False}, poses={"openvr": "off", "vrchat": True},
+                         oscquery={"interfaces": "loopback", "discovery_wait_s": 0.0})
+    session = build_session(cfg)
+    head = encode_message(vrsystem_address("head"), [0.1, 1.6, 0.2, 0.0, 30.0, 0.0])
+    stop = threading.Event()
+
+    def vrchat() -> None:       # VRChat's pose output, at its 50 Hz, until the run ends
+        while not stop.is_set():
+            _send(session.receiver.port, head)
+            time.sleep(0.02)
+
+    sender = threading.Thread(target=vrchat, daemon=True)
+    sender.start()
+    vr = next(p for p in session.service.pose_sources if p.name == "vrchat poses")
+    try:
+        session.run(seconds=1.0)        # closes the session at the end
+    finally:
+        stop.set()
+        sender.join(timeout=5)
+    time.sleep(vr.stale_s + 0.3)        # the final line is printed some time after the end
+    end = dict(session.service.status().poses)
+    assert vr.received > 10
+    assert "stale" not in end["vrchat poses"] and "received" in end["vrchat poses"], end

@@ -268,7 +268,14 @@ def test_the_alignment_is_sent_again_on_resume():
         svc.commands.put(CMD_PAUSE)
         svc.tick()
         svc.commands.put(CMD_RESUME)
-        for _ in range(10):
+        for _ in range(5):
+            clock[0] += 0.01
+            svc.tick()
+        settle(mock)
+        # issue 31: the repeats are spaced (ALIGN_SPACING_S), so one burst of loss cannot take
+        # them all: one in the first 50 ms, all three within 0.3 s
+        assert mock.stats["/tracking/trackers/head/rotation"].count == 4
+        for _ in range(25):
             clock[0] += 0.01
             svc.tick()
         settle(mock)

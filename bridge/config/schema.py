@@ -173,7 +173,8 @@ class OscQueryConfig:
                              "address (VRChat's mDNS does not hear loopback); loopback: only here"))
     address: str = opt("", ipv4_or_empty, N_("the local-network address to announce; empty: "
                                               "the default route's"))
-    receive_port: int = opt(0, port_or_zero, N_("0: any free port with OSCQuery, 9001 without"))
+    receive_port: int = opt(0, port_or_zero, N_("0: any free port with OSCQuery, none without "
+                                                "(VRChat sends its poses only with it)"))
     receive_host: str = opt("127.0.0.1", doc=N_("where our OSC port listens; a Quest running "
                                                 "VRChat on its own needs this PC's LAN address"))
     discovery_wait_s: float = opt(1.0, non_negative)

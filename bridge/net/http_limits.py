@@ -9,12 +9,18 @@ after REQUEST_TIMEOUT_S, so it cannot hold a thread. Request bodies are each ser
 On Windows the standard library's SO_REUSEADDR would let our server bind a port another program
 listens on (and the reverse): there it binds with SO_EXCLUSIVEADDRUSE instead, so a taken port
 fails at start like everywhere else.
+
+Binding does not ask DNS: ``http.server.HTTPServer.server_bind`` sets ``server_name`` from
+``socket.getfqdn`` of the bound address, a reverse lookup that waits out the resolver's timeouts
+on a network whose DNS does not answer (9-13 s before anything was sent or announced, issue 31).
+Nothing here uses ``server_name`` (it is for CGI), so it is the address as bound.
 """
 
 from __future__ import annotations
 
 import contextlib
 import socket
+import socketserver
 import sys
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -55,4 +61,7 @@ class LocalHTTPServer(ThreadingHTTPServer):
         if exclusive is not None:
             with contextlib.suppress(OSError):
                 self.socket.setsockopt(socket.SOL_SOCKET, exclusive, 1)
-        super().server_bind()
+        # HTTPServer.server_bind without its socket.getfqdn (the module's docstring)
+        socketserver.TCPServer.server_bind(self)
+        host, port = self.server_address[:2]
+        self.server_name, self.server_port = str(host), int(port)

@@ -1,5 +1,5 @@
-"""Our OSC receive ports: VRChat's pose output (when OSCQuery names the port, or 9001 without
-it) and the VMT driver's status.
+"""Our OSC receive ports: VRChat's pose output (the port OSCQuery names, or without OSCQuery
+one the user gave) and the VMT driver's status.
 
 A thread receives datagrams on loopback (and, for VRChat's OSCQuery, on a local-network address
 that accepts only this machine: ``also_on``), parses them with python-osc and queues

@@ -29,8 +29,10 @@ def resolve_udp(host: str, port: int) -> tuple[int, tuple]:
     return family, addr
 
 
-def parse_host_port(text: str, default_port: int | None = None) -> tuple[str, int]:
-    """'HOST:PORT', '[v6]:PORT', 'HOST' (with a default port) or ':PORT' (localhost)."""
+def parse_host_port(text: str, default_port: int | None = None, *,
+                    allow_any: bool = False) -> tuple[str, int]:
+    """'HOST:PORT', '[v6]:PORT', 'HOST' (with a default port) or ':PORT' (localhost);
+    ``allow_any``: port 0 (any free port, for a port we listen on) is one too."""
     t = text.strip()
     if t.startswith("["):
         host, _sep, rest = t[1:].partition("]")
@@ -49,8 +51,9 @@ def parse_host_port(text: str, default_port: int | None = None) -> tuple[str, in
     except ValueError:
         raise ConfigError(f"{text!r}: " + _("{port} is not a port number").format(
             port=repr(port_s))) from None
-    if not 0 < port < 65536:
-        raise ConfigError(f"{text!r}: " + _("{port} is not a port (1-65535)").format(port=port))
+    if not (0 if allow_any else 1) <= port < 65536:
+        raise ConfigError(f"{text!r}: " + (_("{port} is not a port (0-65535)") if allow_any else
+                                          _("{port} is not a port (1-65535)")).format(port=port))
     return host, port
 
 

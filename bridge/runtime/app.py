@@ -21,7 +21,6 @@ from bridge.estimator import ESTIMATORS, create_estimator
 from bridge.estimator.params import NOMINAL_CELL_KG
 from bridge.protocols.vrchat import (
     DEFAULT_HOST,
-    DEFAULT_RECEIVE_PORT,
     DEFAULT_SEND_PORT,
     VRSYSTEM_POSES,
     vrsystem_address,
@@ -39,6 +38,9 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 APP_NAME_PREFIX = "slipper-bridge-"
+NO_POSES_WITHOUT_OSCQUERY = N_("VRChat's poses: off without OSCQuery (VRChat sends them only "
+                               "to apps it finds with it; turn oscquery.enabled on, or give "
+                               "oscquery.receive_port for a router that forwards them)")
 MDNS_ALL_NOTE = N_("OSCQuery: announced over mDNS (UDP 5353) on this PC's networks, as VRChat "
                    "needs; its ports there answer only this machine (docs/security.md, "
                    "oscquery.interfaces)")
@@ -184,8 +186,13 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             browser = VRChatBrowser(mdns, on_found=discovered.found)  # type: ignore[arg-type]
             closers.append(browser.close)
         receiver = adv = None
-        if cfg.oscquery.enabled or cfg.poses.vrchat:
+        # VRChat sends its poses only to apps it finds with OSCQuery: without it a receive port
+        # is bound only when one is given (an OSC router forwarding them), never 9001 for
+        # nothing (issue 31)
+        if cfg.oscquery.enabled or (cfg.poses.vrchat and cfg.oscquery.receive_port):
             receiver = _receiver(cfg, lan, closers, notes)
+        elif cfg.poses.vrchat:
+            notes.append(_(NO_POSES_WITHOUT_OSCQUERY))
         if cfg.oscquery.enabled:
             adv = _advertise(receiver, mdns, lan, closers, notes)
         pose_sources = _pose_sources(cfg, receiver, closers, notes)
@@ -331,12 +338,13 @@ def _lan_plan(cfg: Config) -> _LanPlan:
 def _receiver(cfg: Config, lan: _LanPlan, closers: list[Callable[[], None]],
               notes: list[str]) -> OscReceiver:
     """Our OSC receive port: advertised with OSCQuery (any free port unless one is given), or
-    VRChat's classic output port 9001 without it. On this PC, with OSCQuery announced on the
-    network, it also receives on the announced address, from this machine only."""
+    without it the port given (VRChat's poses then come only through something that forwards
+    them). On this PC, with OSCQuery announced on the network, it also receives on the
+    announced address, from this machine only."""
     from bridge.net.exposure import exposure_warning
     from bridge.net.osc_receiver import OscReceiver
 
-    port = cfg.oscquery.receive_port or (0 if cfg.oscquery.enabled else DEFAULT_RECEIVE_PORT)
+    port = cfg.oscquery.receive_port    # 0: any free port, which OSCQuery advertises
     host = cfg.oscquery.receive_host
     fix = (_("choose another port with oscquery.receive_port (--vrchat-listen)")
            if cfg.oscquery.enabled else

@@ -51,7 +51,9 @@ from bridge.sinks.locomotion import ZERO, Axes, Locomotion, LocomotionParams
 
 log = logging.getLogger(__name__)
 
-ALIGN_REPEATS = 3           # an alignment goes out on this many ticks (UDP may lose one)
+ALIGN_REPEATS = 3           # an alignment goes out on this many ticks (UDP may lose one) ...
+ALIGN_SPACING_S = 0.1       # ... this far apart at least: ticks that come in a burst (a start,
+                            # a catch-up) left within 2 ms, as lost as one (issue 31)
 STALE_S = 0.3               # no frame for this long: the axes go to 0
 ZERO_REPEATS = 3            # UDP may lose one: the final zeros are sent this many times
 AXIS_REFRESH_S = 0.5        # unchanged, moving axes are re-sent this often (UDP may lose one)
@@ -111,6 +113,7 @@ class VRChatSink(Sink):
         self._axes_last_sent_at = 0.0
         self._last_write_wall: float | None = None
         self._align_left = ALIGN_REPEATS   # ticks that still carry the alignment
+        self._align_next = 0.0             # the wall time the next one may go out
         self._head_was_real = False
         self._closed = False
 
@@ -189,7 +192,7 @@ class VRChatSink(Sink):
         head = self._checked("head", poses["head"]) if poses else None
         if head is not None:
             real_head = rig.measured is not None and rig.measured.head is not None
-            align = self._alignment_due(real_head)
+            align = self._alignment_due(real_head, now)
             # VRChat aligns the trackers' space on the head position every frame it gets one
             # (its trackers doc: "fully aligned per frame (no lerp)"), so only a measured head
             # goes out every tick; an estimated one only with an alignment, so that the real
@@ -216,16 +219,18 @@ class VRChatSink(Sink):
             if send_axes:
                 self._axes_sent(self.axes, now)
 
-    def _alignment_due(self, real_head: bool) -> bool:
+    def _alignment_due(self, real_head: bool, now: float) -> bool:
         """An alignment goes out at start, after a retarget, a resume or a recentre, and when a
-        headset appears or goes stale, on ALIGN_REPEATS ticks; never periodically, as
+        headset appears or goes stale, on ALIGN_REPEATS ticks ALIGN_SPACING_S apart at least
+        (so that one burst of loss does not take them all); never periodically, as
         SlimeVR sends its yaw only on a reset: VRChat eases its yaw towards what it gets, and a
         re-send while the head turns would lock in the pose's latency."""
         if real_head != self._head_was_real:
             self._head_was_real = real_head
             self._align_left = ALIGN_REPEATS
-        if self._align_left > 0:
+        if self._align_left > 0 and now >= self._align_next:
             self._align_left -= 1
+            self._align_next = now + ALIGN_SPACING_S
             return True
         return False
 

@@ -40,6 +40,9 @@ class VRChatPoses(PoseSource):
         self.received = 0
         self.rejected = 0     # pose messages with the wrong arguments or non-finite values
         self.ignored = 0      # other addresses (VRChat sends avatar parameters too)
+        # when the run ended (close): a status asked for after it is how the poses stood then,
+        # not how stale they have gone since (the final status line, issue 31)
+        self._closed_at: float | None = None
 
     def poll(self, now_s: float) -> TrackedPoses:
         for t, address, args in self.receiver.drain():
@@ -64,6 +67,11 @@ class VRChatPoses(PoseSource):
                 fresh[part] = pose
         return TrackedPoses(fresh.get("head"), fresh.get("left_hand"), fresh.get("right_hand"))
 
+    def close(self) -> None:
+        """The receiver is the session's to close; this only stops the clock of ``status``."""
+        if self._closed_at is None:
+            self._closed_at = self.receiver._clock()
+
     def stale(self, now_s: float) -> bool:
         return not any(now_s - t <= self.stale_s for t, _pose in self._latest.values())
 
@@ -80,7 +88,8 @@ class VRChatPoses(PoseSource):
             return _("waiting for VRChat's poses on port {port}: in VRChat turn on OSC > "
                      "\"{setting}\" and accept its notice").format(port=port,
                                                                     setting=POSE_SETTING)
-        if self.stale(self.receiver._clock()):
+        now = self._closed_at if self._closed_at is not None else self.receiver._clock()
+        if self.stale(now):
             return _("VRChat's poses stale (nothing for {seconds:g} s) on port {port}").format(
                 seconds=self.stale_s, port=port)
         problems = self.receiver.problems()

@@ -118,9 +118,10 @@ def _add_live_args(p: argparse.ArgumentParser, source_help: str) -> None:
     p.add_argument("--no-oscquery", action="store_true",
                    help=_("no OSCQuery advertisement or discovery"))
     p.add_argument("--vrchat-listen", metavar="[HOST:]PORT",
-                   help=_("UDP port for VRChat's pose output (default: the one OSCQuery "
-                        "advertises; 9001 with --no-oscquery); a HOST other than 127.0.0.1 "
-                        "(e.g. this PC's LAN address for a Quest) listens there"))
+                   help=_("UDP port for VRChat's pose output (default, or 0: any free one, "
+                        "which OSCQuery advertises; with --no-oscquery none unless given); a "
+                        "HOST other than 127.0.0.1 (e.g. this PC's LAN address for a Quest) "
+                        "listens there"))
     p.add_argument("--no-openvr", action="store_true", help=_("do not read SteamVR's poses"))
     _add_estimator_args(p)
 
@@ -371,7 +372,8 @@ def _config(args: argparse.Namespace) -> Config:
     listen = None
     if getattr(args, "vrchat_listen", None):
         text = args.vrchat_listen
-        listen = parse_host_port(text if ":" in text else f"127.0.0.1:{text}")
+        # 0: any free port (what OSCQuery advertises)
+        listen = parse_host_port(text if ":" in text else f"127.0.0.1:{text}", allow_any=True)
     # no port given: 0, which picks the target's own (39540 performer, 39539 marionette)
     vmc = parse_host_port(args.vmc, 0) if getattr(args, "vmc", None) else None
     return with_overrides(
