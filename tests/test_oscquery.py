@@ -5,6 +5,7 @@ interface is used (no multicast leaves this machine)."""
 from __future__ import annotations
 
 import json
+import socket
 import threading
 import urllib.request
 
@@ -223,3 +224,46 @@ def test_a_quest_setup_listens_and_advertises_where_it_is_told():
         assert host_info["OSC_IP"] == "127.0.0.2"
     finally:
         session.close()
+
+
+def _vrchat_record(tag: str, address: str, port: int):
+    """A VRChat-Client's _osc._udp record as VRChat's mDNS announces it (python-zeroconf)."""
+    from zeroconf import ServiceInfo
+
+    return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
+                       addresses=[socket.inet_aton(address)], port=port,
+                       server=f"vrchat-{tag.lower()}.local.")
+
+
+def test_the_vrchat_on_this_pc_is_preferred_over_one_elsewhere_on_the_network(mdns):
+    # issue 31: a Quest in the same house advertises VRChat-Client-* too; it took the output.
+    # The "elsewhere" VRChat is a record naming another address (10.77.0.5); this machine is
+    # 127.0.0.1 here (the session passes its own addresses, net/lan.OwnAddresses)
+    fake = Mdns("loopback")
+    calls: list = []
+    browser = VRChatBrowser(mdns, on_found=lambda *f: calls.append(f),
+                            is_local=lambda host: host == "127.0.0.1")
+    quest = _vrchat_record("QUEST1", "10.77.0.5", 9000)
+    here = _vrchat_record("HERE01", "127.0.0.1", 9000)
+    quest2 = _vrchat_record("QUEST2", "10.77.0.6", 9000)
+    try:
+        fake.zc.register_service(quest)
+        wait_for(lambda: browser.found is not None, 10, "the Quest's VRChat")
+        assert browser.found[:2] == ("10.77.0.5", 9000)   # none here yet: the one there is
+        fake.zc.register_service(here)
+        wait_for(lambda: browser.found[0] == "127.0.0.1", 10, "this PC's VRChat")
+        fake.zc.register_service(quest2)
+        wait_for(lambda: len(browser.seen) == 3, 10, "the second Quest")
+        assert browser.found[0] == "127.0.0.1"               # a newer one elsewhere does not win
+        # this PC's VRChat restarts on another port: the update is followed
+        moved = _vrchat_record("HERE01", "127.0.0.1", 9123)
+        fake.zc.update_service(moved)
+        wait_for(lambda: browser.found == ("127.0.0.1", 9123, f"{VRCHAT_PREFIX}HERE01"), 10,
+                 "the updated port")
+        # it closes: the newest one elsewhere takes over
+        fake.zc.unregister_service(moved)
+        wait_for(lambda: browser.found[0] == "10.77.0.6", 10, "the removal")
+        assert [c[0] for c in calls] == ["10.77.0.5", "127.0.0.1", "127.0.0.1", "10.77.0.6"]
+    finally:
+        browser.close()
+        fake.close()

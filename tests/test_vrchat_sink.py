@@ -415,3 +415,29 @@ def test_a_refused_datagram_is_seen_by_a_receive_too():
         sender.check_refused()                 # reported once, then clear
     finally:
         sender.close()
+
+
+def test_a_retarget_leaves_the_old_vrchat_standing_still():
+    # issue 31: VRChat keeps the last /input value it got; the VRChat the output leaves must
+    # not walk on with 0.3 forever
+    with MockVRChat("127.0.0.1", 0, keep_history=True) as old, \
+            MockVRChat("127.0.0.1", 0, keep_history=True) as new:
+        sink = VRChatSink("127.0.0.1", old.port)
+        svc = Service(SimSource("walk_forward", seconds=30.0, paced=False), [sink])
+        for _ in range(3000):
+            svc.tick()
+            if sink.axes.vertical > 0.2:
+                break
+        settle(old)
+        assert (v := old.last("/input/Vertical")) is not None and v[0] > 0.2
+        sink.retarget("127.0.0.1", new.port, "OSCQuery")
+        for _ in range(50):
+            svc.tick()
+        settle(old)
+        settle(new)
+        assert old.last("/input/Vertical") == (0.0,)
+        assert old.last("/input/LookHorizontal") == (0.0,)
+        assert (v := new.last("/input/Vertical")) is not None and v[0] > 0.2   # walks on there
+        # ... and the new VRChat gets the head alignment a new receiver needs
+        assert new.stats["/tracking/trackers/head/position"].count >= 1
+        svc.close()

@@ -299,21 +299,33 @@ def unique_name(prefix: str) -> str:
 
 
 class VRChatBrowser:
-    """Browses ``_osc._udp`` for ``VRChat-Client-*`` and reports where to send.
+    """Browses ``_osc._udp`` for ``VRChat-Client-*`` and reports where to send: the VRChat on
+    this PC whenever one runs here (``is_local`` of its address), else the one found last.
 
-    ``on_found(host, port, name)`` runs in zeroconf's thread: hand it to the tick through the
-    service's command queue, never act on it there.
+    Every VRChat on the network advertises itself (a Quest in the same house too), so the first
+    or the newest is not the user's: issue 31 found a second VRChat taking the output. Services
+    that are updated (a new port) or removed (VRChat closed) change the choice as well; a removed
+    target with nothing else found stays the target (VRChat restarting comes back there).
+
+    ``on_found(host, port, name)`` runs in zeroconf's thread whenever the choice changes: hand it
+    to the tick through the service's command queue, never act on it there.
     """
 
     def __init__(self, mdns: Mdns, on_found: Callable[[str, int, str], None] | None = None,
-                 resolve_timeout_ms: int = 1500) -> None:
+                 resolve_timeout_ms: int = 1500,
+                 is_local: Callable[[str], bool] | None = None) -> None:
         # on_found is given here, before browsing starts, so no discovery can slip past it.
         from zeroconf import ServiceBrowser
 
         self.mdns = mdns
         self._on_found = on_found
         self._timeout_ms = resolve_timeout_ms
+        self._is_local = is_local or (lambda host: host.startswith("127."))
         self.found: tuple[str, int, str] | None = None
+        # every VRChat seen and not removed, by service name, in the order last seen
+        self.seen: dict[str, tuple[str, int, str]] = {}
+        self._present = False       # whether ``found`` is among them (False: gone, or none yet)
+        self._lock = threading.Lock()
         self._event = threading.Event()
         self._browser = ServiceBrowser(mdns.zc, OSC_UDP, handlers=[self._changed])
 
@@ -321,20 +333,40 @@ class VRChatBrowser:
                  state_change: Any) -> None:
         from zeroconf import ServiceStateChange
 
-        if state_change is not ServiceStateChange.Added or not name.startswith(VRCHAT_PREFIX):
+        if not name.startswith(VRCHAT_PREFIX):
             return
-        info = zeroconf.get_service_info(service_type, name, timeout=self._timeout_ms)
-        if info is None or not info.parsed_addresses():
-            log.info("OSCQuery: %s found but could not be resolved", name)
-            return
-        host = info.parsed_addresses()[0]   # VRChat uses the first A record; so do we
         # the name is the peer's: one line, bounded, before it reaches a status line or log
         label = " ".join(name.split(".")[0].split())[:64]
-        self.found = (host, int(info.port), label)
-        log.info("OSCQuery: found %s at %s:%d", label, host, int(info.port))
+        if state_change is ServiceStateChange.Removed:
+            with self._lock:
+                self.seen.pop(name, None)
+            log.info("OSCQuery: %s is gone", label)
+        else:           # Added or Updated
+            info = zeroconf.get_service_info(service_type, name, timeout=self._timeout_ms)
+            if info is None or not info.parsed_addresses():
+                log.info("OSCQuery: %s found but could not be resolved", name)
+                return
+            host = info.parsed_addresses()[0]   # VRChat uses the first A record; so do we
+            with self._lock:
+                self.seen.pop(name, None)
+                self.seen[name] = (host, int(info.port), label)
+            log.info("OSCQuery: found %s at %s:%d", label, host, int(info.port))
+        self._choose()
+
+    def _choose(self) -> None:
+        with self._lock:
+            found = list(self.seen.values())
+            local = [f for f in found if self._is_local(f[0])]
+            best = (local or found)[-1] if found else self.found
+            present = best in found
+            back = present and not self._present     # the target, gone and come back
+            self._present = present
+            if best is None or (best == self.found and not back):
+                return
+            self.found = best
         self._event.set()
         if self._on_found is not None:
-            self._on_found(*self.found)
+            self._on_found(*best)
 
     def wait(self, timeout_s: float) -> tuple[str, int, str] | None:
         self._event.wait(timeout_s)

@@ -183,7 +183,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         if want_discovery:
             from bridge.net.oscquery import VRChatBrowser
 
-            browser = VRChatBrowser(mdns, on_found=discovered.found)  # type: ignore[arg-type]
+            browser = VRChatBrowser(mdns, on_found=discovered.found,  # type: ignore[arg-type]
+                                    is_local=lan.own)
             closers.append(browser.close)
         receiver = adv = None
         # VRChat sends its poses only to apps it finds with OSCQuery: without it a receive port

@@ -14,6 +14,7 @@ close.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time
@@ -123,7 +124,17 @@ class VRChatSink(Sink):
         return str(self._sender)
 
     def retarget(self, host: str, port: int, note: str = "") -> None:
-        """Send to another address from now on (OSCQuery found VRChat elsewhere)."""
+        """Send to another address from now on (OSCQuery found VRChat elsewhere). The old one
+        gets zero axes first: VRChat keeps the last /input value it got, and a VRChat left with
+        a walking one walks on (VRChat's OSC docs: an input held is held until reset)."""
+        if (host, port) == (self._sender.host, self._sender.port):
+            # the same VRChat, back (restarted): it needs the alignment again
+            self.target_note = note
+            self._align_left = ALIGN_REPEATS
+            return
+        if self.mode == MODE_INPUT and self._axes_sent_nonzero:
+            with contextlib.suppress(OSError):
+                self._send_axes(ZERO, ZERO_REPEATS)
         self._sender.retarget(host, port)
         self.target_note = note
         self._align_left = ALIGN_REPEATS   # a new receiver needs the alignment again

@@ -345,7 +345,10 @@ int main(int argc, char **argv) {
             if (limit && avr->cycle >= limit) break;
         }
     }
-    end_burst();
+    /* a read the stop cut short is not a bad read: only a finished one is counted (the stop
+       comes at any point of the firmware's loop, mid-read now and then on a busy machine) */
+    if (burst_pulses == 25) end_burst();
+    burst_pulses = 0;
     /* the UART's divisor as the firmware set it: baud = F_CPU / ((U2X ? 8 : 16) * (UBRR + 1)) */
     unsigned ubrr = (unsigned)avr->data[0xC4] | ((unsigned)(avr->data[0xC5] & 0x0F) << 8);
     int u2x = (avr->data[0xC0] >> 1) & 1;
