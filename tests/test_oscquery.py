@@ -267,3 +267,49 @@ def test_the_vrchat_on_this_pc_is_preferred_over_one_elsewhere_on_the_network(md
     finally:
         browser.close()
         fake.close()
+
+
+def _host_info_server(body: bytes):
+    """A VRChat's OSCQuery HTTP server as far as discovery reads it: HOST_INFO only
+    (http.server, independent of ours)."""
+    from http.server import BaseHTTPRequestHandler, HTTPServer
+
+    class Handler(BaseHTTPRequestHandler):
+        def do_GET(self):
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args):
+            pass
+
+    server = HTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server
+
+
+def test_a_vrchat_seen_only_through_its_oscquery_tree_is_found_at_its_host_info(mdns):
+    # issue 31: VRChat's HOST_INFO names its OSC input (vrc-oscquery-lib reads OSC_IP and
+    # OSC_PORT there); a VRChat advertising only _oscjson._tcp was missed
+    from zeroconf import ServiceInfo
+
+    good = _host_info_server(json.dumps({"NAME": "VRChat-Client-TREE01", "OSC_IP": "127.0.0.1",
+                                         "OSC_PORT": 9123, "OSC_TRANSPORT": "UDP"}).encode())
+    bad = _host_info_server(b'{"OSC_PORT": true}')      # hostile: not a port
+    fake = Mdns("loopback")
+    browser = VRChatBrowser(mdns, is_local=lambda host: host == "127.0.0.1")
+    try:
+        for tag, server in (("BAD001", bad), ("TREE01", good)):
+            fake.zc.register_service(ServiceInfo(
+                OSC_JSON, f"{VRCHAT_PREFIX}{tag}.{OSC_JSON}",
+                addresses=[socket.inet_aton("127.0.0.1")], port=server.server_address[1],
+                server=f"vrchat-{tag.lower()}.local."))
+        wait_for(lambda: browser.found is not None, 10, "the VRChat seen through its tree")
+        assert browser.found == ("127.0.0.1", 9123, f"{VRCHAT_PREFIX}TREE01")
+        assert list(browser.seen) == [f"{VRCHAT_PREFIX}TREE01"]     # the hostile one ignored
+    finally:
+        browser.close()
+        fake.close()
+        good.shutdown()
+        bad.shutdown()

@@ -813,6 +813,13 @@ class ImprovedEstimator(PaperEstimator):
         self._swing[foot] = have
         return have
 
+    def _foot_height(self, foot: str, target: float, t_s: float) -> float:
+        """Towards eq. 9's height at the swing's speed: a touch-down brought a foot 8.5 cm down
+        in one frame (8.7 m/s on the wire, benchmarks/tracker_speeds.py, issue 31)."""
+        y = self._r_y if foot == "r" else self._l_y
+        step = self.improved.swing_speed_m_s * self._dt
+        return target if abs(target - y) <= step else y + math.copysign(step, target - y)
+
     def _lean_holds(self, foot: str) -> bool:
         """Whether the support foot (the one that is not ``foot``) still leans fore-aft as the
         step's lean says: its fore-aft now against the same frame of its last whole stance

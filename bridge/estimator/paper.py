@@ -144,11 +144,9 @@ class PaperEstimator:
         if down_r and not self._was_down_r:
             self._r_base = list(self._r_pos)
             self._r_yaw_base = self._r_yaw
-            self._r_y = 0.0
         if down_l and not self._was_down_l:
             self._l_base = list(self._l_pos)
             self._l_yaw_base = self._l_yaw
-            self._l_y = 0.0
         self._was_down_r, self._was_down_l = down_r, down_l
         support = "r" if phase == PHASE_RIGHT else "l" if phase == PHASE_LEFT else None
         if support is not None and support != self._support:
@@ -173,11 +171,17 @@ class PaperEstimator:
             dx, dz = rotate_xz(self._r_yaw, *self._swing_drive("r", lcog, t_s))
             self._r_pos = [self._r_base[0] + dx, self._r_base[1] + dz]
             # Eq. 9 uses the foot's own RCOG_y (the text's "grounded foot" would sink the foot).
-            self._r_y = min(p.max_foot_lift_m, max(0.0, p.foot_step_gain[1] * rcog[1]))
+            self._r_y = self._foot_height(
+                "r", min(p.max_foot_lift_m, max(0.0, p.foot_step_gain[1] * rcog[1])), t_s)
+        elif self._r_y != 0.0:
+            self._r_y = self._foot_height("r", 0.0, t_s)    # down: on the ground
         if not down_l:
             dx, dz = rotate_xz(self._l_yaw, *self._swing_drive("l", rcog, t_s))
             self._l_pos = [self._l_base[0] + dx, self._l_base[1] + dz]
-            self._l_y = min(p.max_foot_lift_m, max(0.0, p.foot_step_gain[1] * lcog[1]))
+            self._l_y = self._foot_height(
+                "l", min(p.max_foot_lift_m, max(0.0, p.foot_step_gain[1] * lcog[1])), t_s)
+        elif self._l_y != 0.0:
+            self._l_y = self._foot_height("l", 0.0, t_s)    # down: on the ground
 
         # 6. Waist, eq 7 (x, z) from the phase's COG.
         ma = self._waist_cog(phase, cog, rcog, lcog, t_s)
@@ -252,6 +256,11 @@ class PaperEstimator:
         FG times the other foot's COG."""
         g = self.params.foot_step_gain
         return g[0] * support_cog[0], g[2] * support_cog[2]
+
+    def _foot_height(self, foot: str, target: float, t_s: float) -> float:
+        """The ``foot``'s height this frame, given eq. 9's (0 on the ground): the paper's, at
+        once."""
+        return target
 
     def _waist_cog(self, phase: str, cog: Vec3, rcog: Vec3, lcog: Vec3, t_s: float) -> Vec3:
         """Eq. 7's MA(COG): the phase's COG averaged over the last frames. The height (not in
