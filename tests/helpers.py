@@ -154,3 +154,50 @@ def wait_until_listening(proc: subprocess.Popen, port: int, what: str) -> None:
         time.sleep(1.0)
         return
     wait_for(lambda: udp_bound_by(proc.pid, port), 15, what)
+
+
+def require_netns() -> None:
+    """Skip (fail in CI) unless network namespaces can be made here: ``ip`` and root."""
+    import shutil
+
+    import pytest
+
+    from tests.conftest import in_ci
+
+    problem = None
+    if shutil.which("ip") is None:
+        problem = "missing ip (apt-get install iproute2)"
+    elif os.geteuid() != 0:
+        problem = "network namespaces need root"
+    if problem:
+        if in_ci():
+            pytest.fail("CI needs " + problem)
+        pytest.skip(problem)
+
+
+@contextlib.contextmanager
+def other_host_link(tag: str, subnet: int):
+    """A network namespace joined to this one by a veth pair (iproute2), as another machine
+    on the home network: yields (namespace, this side's address, its address) on
+    10.<subnet>.<pid>.0/24, and removes it all afterwards. Needs root and ``ip`` (the callers
+    skip or fail first)."""
+    def ip(*args: str) -> None:
+        subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
+
+    pid = f"{os.getpid() % 100000}"
+    ns, host_if, peer_if = f"sb{tag}{pid}", f"sb{tag}h{pid}", f"sb{tag}p{pid}"
+    net = f"10.{subnet}.{os.getpid() % 250}"
+    mine, theirs = f"{net}.1", f"{net}.2"
+    ip("netns", "add", ns)
+    try:
+        ip("link", "add", host_if, "type", "veth", "peer", "name", peer_if)
+        ip("link", "set", peer_if, "netns", ns)
+        ip("addr", "add", f"{mine}/24", "dev", host_if)
+        ip("link", "set", host_if, "up")
+        ip("-n", ns, "addr", "add", f"{theirs}/24", "dev", peer_if)
+        ip("-n", ns, "link", "set", peer_if, "up")
+        ip("-n", ns, "link", "set", "lo", "up")
+        yield ns, mine, theirs
+    finally:
+        subprocess.run(["ip", "link", "del", host_if], capture_output=True, timeout=30)
+        subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import in_ci
+from tests.helpers import other_host_link, require_netns
 
 # what runs inside the namespace: the bridge's own session (OSCQuery on the namespace's
 # network address, as by default on a home network; the VRChat sink to a local receiver)
@@ -46,10 +46,6 @@ session.close()
 print(json.dumps({"built_s": built, "first_datagram_s": first, "http_port":
                   session.advertiser.http_port, "first": data[:40].decode("latin-1")}))
 '''
-
-
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
 
 
 class SilentResolver:
@@ -83,52 +79,33 @@ class SilentResolver:
 @pytest.fixture
 def namespace_without_dns(tmp_path):
     """(run the bridge in the namespace -> its JSON line, the resolver that never answers)."""
-    problem = None
-    if shutil.which("ip") is None:
-        problem = "missing ip (apt-get install iproute2)"
-    elif os.geteuid() != 0:
-        problem = "network namespaces need root"
-    if problem:
-        if in_ci():
-            pytest.fail("CI needs " + problem)
-        pytest.skip(problem)
-    tag = f"{os.getpid() % 100000}"
-    ns, host_if, peer_if = f"sbd{tag}", f"sbdh{tag}", f"sbdp{tag}"
-    net = f"10.232.{os.getpid() % 250}"
-    mine, theirs = f"{net}.1", f"{net}.2"
-    etc = Path("/etc/netns") / ns
-    _ip("netns", "add", ns)
-    resolver = None
-    try:
-        _ip("link", "add", host_if, "type", "veth", "peer", "name", peer_if)
-        _ip("link", "set", peer_if, "netns", ns)
-        _ip("addr", "add", f"{mine}/24", "dev", host_if)
-        _ip("link", "set", host_if, "up")
-        _ip("-n", ns, "addr", "add", f"{theirs}/24", "dev", peer_if)
-        _ip("-n", ns, "link", "set", peer_if, "up")
-        _ip("-n", ns, "link", "set", "lo", "up")
+    require_netns()
+    with other_host_link("d", 232) as (ns, mine, theirs):
+        etc = Path("/etc/netns") / ns
         etc.mkdir(parents=True, exist_ok=True)
-        # one try of one second: without the fix the run still ends, and says how long it took
-        (etc / "resolv.conf").write_text(f"nameserver {mine}\noptions timeout:1 attempts:1\n")
-        resolver = SilentResolver(mine)
-        script = tmp_path / "bridge_in_ns.py"
-        script.write_text(BRIDGE)
-        root = str(Path(__file__).resolve().parents[1])
+        resolver = None
+        try:
+            # one try of one second: without the fix the run still ends, and says how long
+            (etc / "resolv.conf").write_text(
+                f"nameserver {mine}\noptions timeout:1 attempts:1\n")
+            resolver = SilentResolver(mine)
+            script = tmp_path / "bridge_in_ns.py"
+            script.write_text(BRIDGE)
+            root = str(Path(__file__).resolve().parents[1])
 
-        def run() -> dict:
-            env = {**os.environ, "PYTHONPATH": root}
-            r = subprocess.run(["ip", "netns", "exec", ns, sys.executable, str(script), theirs],
-                               capture_output=True, text=True, timeout=120, env=env)
-            assert r.returncode == 0, r.stderr
-            return json.loads(r.stdout.strip().splitlines()[-1])
+            def run() -> dict:
+                env = {**os.environ, "PYTHONPATH": root}
+                r = subprocess.run(["ip", "netns", "exec", ns, sys.executable, str(script),
+                                    theirs], capture_output=True, text=True, timeout=120,
+                                   env=env)
+                assert r.returncode == 0, r.stderr
+                return json.loads(r.stdout.strip().splitlines()[-1])
 
-        yield run, resolver
-    finally:
-        if resolver is not None:
-            resolver.close()
-        subprocess.run(["ip", "link", "del", host_if], capture_output=True, timeout=30)
-        subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)
-        shutil.rmtree(etc, ignore_errors=True)
+            yield run, resolver
+        finally:
+            if resolver is not None:
+                resolver.close()
+            shutil.rmtree(etc, ignore_errors=True)
 
 
 def test_start_up_asks_no_dns_on_a_network_whose_resolver_does_not_answer(

@@ -11,8 +11,6 @@ address at HOST_INFO's OSC_PORT).
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import socket
 import subprocess
 import sys
@@ -25,8 +23,7 @@ from bridge.config import defaults, with_overrides
 from bridge.protocols.osc import encode_message
 from bridge.protocols.vrchat import vrsystem_address
 from bridge.runtime.app import build_session
-from tests.conftest import in_ci
-from tests.helpers import wait_for
+from tests.helpers import other_host_link, require_netns, wait_for
 
 PEER = r'''
 import json, socket, sys, time, urllib.request
@@ -77,35 +74,11 @@ print(json.dumps(out))
 HEAD = encode_message(vrsystem_address("head"), [0.1, 1.6, 0.2, 0.0, 30.0, 0.0])
 
 
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
-
-
 @pytest.fixture
 def other_host(tmp_path):
     """(this machine's address on the link, the other host's address, run(peer args))."""
-    problem = None
-    if shutil.which("ip") is None:
-        problem = "missing ip (apt-get install iproute2)"
-    elif os.geteuid() != 0:
-        problem = "network namespaces need root"
-    if problem:
-        if in_ci():
-            pytest.fail("CI needs " + problem)
-        pytest.skip(problem)
-    tag = f"{os.getpid() % 100000}"
-    ns, host_if, peer_if = f"sbq{tag}", f"sbh{tag}", f"sbp{tag}"
-    net = f"10.231.{os.getpid() % 250}"
-    mine, theirs = f"{net}.1", f"{net}.2"
-    _ip("netns", "add", ns)
-    try:
-        _ip("link", "add", host_if, "type", "veth", "peer", "name", peer_if)
-        _ip("link", "set", peer_if, "netns", ns)
-        _ip("addr", "add", f"{mine}/24", "dev", host_if)
-        _ip("link", "set", host_if, "up")
-        _ip("-n", ns, "addr", "add", f"{theirs}/24", "dev", peer_if)
-        _ip("-n", ns, "link", "set", peer_if, "up")
-        _ip("-n", ns, "link", "set", "lo", "up")
+    require_netns()
+    with other_host_link("q", 231) as (ns, mine, theirs):
         script = tmp_path / "peer.py"
         script.write_text(PEER)
 
@@ -116,9 +89,6 @@ def other_host(tmp_path):
             return json.loads(r.stdout.strip().splitlines()[-1])
 
         yield mine, theirs, run
-    finally:
-        subprocess.run(["ip", "link", "del", host_if], capture_output=True, timeout=30)
-        subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)
 
 
 def _session(**oscquery):
