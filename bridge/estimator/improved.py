@@ -77,6 +77,8 @@ STEP_S, STEP_MIN_S, STEP_MAX_S = 0.5, 0.25, 1.5
 HOLD_EASE_S = 1.0
 # a stance needs this many frames to stand for the next one's fore-aft (``_lean_holds``)
 MIN_TRACE_FRAMES = 6
+# ... and is kept for this many at most (a user standing still for an hour is one stance)
+MAX_TRACE_FRAMES = 2000
 PRIOR_FILE = "prior.json"
 
 Triple = tuple[float, float, float]
@@ -396,7 +398,7 @@ class ImprovedEstimator(PaperEstimator):
         self._swing_rot = 0.0
         self._holds = False
         self._hold_level = 0.0
-        self._rot_t: float | None = None
+        self._frame_t: float | None = None
         self._dt = 0.0          # this frame's period (0.05 s at most)
         self._lift_t: float | None = None
         self._step_s = STEP_S
@@ -514,7 +516,7 @@ class ImprovedEstimator(PaperEstimator):
             return
         now = f.now.update(cells, t_s)
         load = now[0] + now[1] + now[2] + now[3]
-        if load > 1e-6:
+        if load > 1e-6 and len(f.v_now) < MAX_TRACE_FRAMES:
             # (toe - heel) / total, as pair_signals' v (cells: tr, hr, hl, tl)
             f.v_now.append((now[0] + now[3] - now[1] - now[2]) / load)
         if f.in_stance:
@@ -612,8 +614,12 @@ class ImprovedEstimator(PaperEstimator):
     # -- the paper's hooks -------------------------------------------------------------------
     def _turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
               total_l: float, phase: str, t_s: float) -> float:
+        # this frame's period, for what moves at a speed (the swing's turn, step and height)
+        dt = 0.0 if self._frame_t is None else t_s - self._frame_t
+        self._dt = 0.0 if dt < 0.0 else 0.05 if dt > 0.05 else dt
+        self._frame_t = t_s
         return self._swing_turn(self._step_turn(cells_r, cells_l, total_r, total_l, phase, t_s),
-                                phase, t_s)
+                                phase)
 
     def _step_turn(self, cells_r: Sequence[float], cells_l: Sequence[float], total_r: float,
                    total_l: float, phase: str, t_s: float) -> float:
@@ -631,19 +637,13 @@ class ImprovedEstimator(PaperEstimator):
             return 0.0
         # A twist turns both feet the same way, each foot's two pairs in opposite senses;
         # roll-over, a loose heel and a foot of its own only ever show on part of them.
-        if self._calibrated:
-            # With a walk calibration the twist is read against the neutral the user's own
-            # straight walk gave, not the one learned since: that one follows the walk, and a
-            # lean changing sides leaks into it through the one-stance lag of learning the
-            # feet's difference (after the tour's walk right, +0.055 of each pair on both
-            # feet, as large as a slow twist, which then read nothing: issue 30). The lean
-            # and the travel still read against the learned one.
-            e = minmod(pair_twist(rr[X_TOE] + fr.walk_shift[X_TOE],
-                                  rr[X_HEEL] + fr.walk_shift[X_HEEL]),
-                       pair_twist(rl[X_TOE] + fl.walk_shift[X_TOE],
-                                  rl[X_HEEL] + fl.walk_shift[X_HEEL]))
-        else:
-            e = minmod(pair_twist(rr[X_TOE], rr[X_HEEL]), pair_twist(rl[X_TOE], rl[X_HEEL]))
+        # With a walk calibration the twist is read against the neutral the user's own
+        # straight walk gave, not the one learned since: that one follows the walk, and a
+        # lean changing sides leaks into it through the one-stance lag of learning the
+        # feet's difference (after the tour's walk right, +0.055 of each pair on both
+        # feet, as large as a slow twist, which then read nothing: issue 30). The lean
+        # and the travel still read against the learned one (``_foot_twist``).
+        e = minmod(self._foot_twist(fr, rr), self._foot_twist(fl, rl))
         self.twist_reading = e
         if not self._turning and fr.stance.last is not None and fl.stance.last is not None:
             self._noise[0] += e * e
@@ -684,17 +684,13 @@ class ImprovedEstimator(PaperEstimator):
         k = 2.0 * self.improved.turn_gain * eff / twist_max
         return self.params.theta_max_deg * max(-1.0, min(1.0, k))
 
-    def _swing_turn(self, target: float, phase: str, t_s: float) -> float:
+    def _swing_turn(self, target: float, phase: str) -> float:
         """How far the swinging foot has turned: towards ``target`` at no more than twice the
         top speed, a step at most the top speed times the step period (so the heading, the mean
         of the feet, turns at most that fast), and further only while the support foot's twist
         now holds (docs/algorithm.md, "Letting go within a step"). 0 with both feet down: the
         next swing starts from the support foot."""
-        p = self.improved
-        dt = 0.0 if self._rot_t is None else t_s - self._rot_t
-        dt = 0.0 if dt < 0.0 else 0.05 if dt > 0.05 else dt
-        self._rot_t = t_s
-        self._dt = dt
+        p, dt = self.improved, self._dt
         if phase == PHASE_DOUBLE:
             # the next swing starts from the support foot (whether the twist holds carries on:
             # a let-go seen at the end of a stance stops the next step's turn too)
@@ -718,11 +714,9 @@ class ImprovedEstimator(PaperEstimator):
         cap = p.max_turn_deg_s * min(STEP_MAX_S, max(STEP_MIN_S, self._step_s))
         target = max(-cap, min(cap, target))
         move = 2.0 * p.max_turn_deg_s * dt
-        if rot * target < 0.0 or abs(target) < abs(rot):
-            # the turn asked for fell (a reading that crossed briefly): back towards it
-            rot = rot - math.copysign(min(abs(rot - target), move), rot - target)
-        elif self._holds and abs(target) > abs(rot):
-            rot = math.copysign(min(abs(target), abs(rot) + move), target)
+        if (rot * target < 0.0 or abs(target) < abs(rot)  # the turn asked for fell: back
+                or (self._holds and abs(target) > abs(rot))):
+            rot = _toward(rot, target, move)
         self._swing_rot = rot
         return rot
 
@@ -732,7 +726,11 @@ class ImprovedEstimator(PaperEstimator):
         sig = pair_signals(f.now.values)
         if sig is None or not sig[3]:
             return None
-        m = f.rel(sig[:3])
+        return self._foot_twist(f, f.rel(sig[:3]))
+
+    def _foot_twist(self, f: _Foot, m: Triple) -> float:
+        """The pair twist of ``m`` (relative to ``f``'s learned neutral), against the neutral a
+        turn is read on: the walk calibration's where there is one (``_step_turn``)."""
         if self._calibrated:
             return pair_twist(m[X_TOE] + f.walk_shift[X_TOE], m[X_HEEL] + f.walk_shift[X_HEEL])
         return pair_twist(m[X_TOE], m[X_HEEL])
@@ -816,9 +814,8 @@ class ImprovedEstimator(PaperEstimator):
     def _foot_height(self, foot: str, target: float, t_s: float) -> float:
         """Towards eq. 9's height at the swing's speed: a touch-down brought a foot 8.5 cm down
         in one frame (8.7 m/s on the wire, benchmarks/tracker_speeds.py, issue 31)."""
-        y = self._r_y if foot == "r" else self._l_y
-        step = self.improved.swing_speed_m_s * self._dt
-        return target if abs(target - y) <= step else y + math.copysign(step, target - y)
+        return _toward(self._r_y if foot == "r" else self._l_y, target,
+                       self.improved.swing_speed_m_s * self._dt)
 
     def _lean_holds(self, foot: str) -> bool:
         """Whether the support foot (the one that is not ``foot``) still leans fore-aft as the
@@ -852,6 +849,11 @@ class ImprovedEstimator(PaperEstimator):
         if self._was_down_r and self._was_down_l and self._landed is not None:
             return self._r_yaw if self._landed == "r" else self._l_yaw
         return (self._r_yaw + self._l_yaw) / 2.0
+
+
+def _toward(x: float, target: float, step: float) -> float:
+    """``x`` moved towards ``target`` by ``step`` at most (what moves at a speed here)."""
+    return target if abs(target - x) <= step else x + math.copysign(step, target - x)
 
 
 def _cross_twist(rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple) -> float:
