@@ -5,9 +5,9 @@ VRChat in ``input`` mode (the default: VRChat moves and turns the playspace, so 
 show stepping in place), VRChat in ``travel`` mode, SteamVR through VMT and VMC (performer).
 Each sink sends over real UDP on loopback to a python-osc receiver; the poses are decoded from
 what arrived (scipy for the rotations, not our geometry) and checked in the hip's frame:
-the right foot 3-60 cm right of the left one, each foot within a plausible step of the hip,
-each foot's yaw its own twist relative to the hip, never the accumulated heading. SteamVR,
-VMT's driver and VRChat cannot run here; the receivers are plain OSC sockets.
+the right foot 3-95 cm right of the left one, each foot within 0.7 m of the hip (a step, not
+a stride), each foot's yaw its own twist relative to the hip, never the accumulated heading.
+SteamVR, VMT's driver and VRChat cannot run here; the receivers are plain OSC sockets.
 """
 
 from __future__ import annotations
@@ -27,8 +27,14 @@ from tests.osc_capture import OscCapture
 
 SPEED = 16.0
 SECONDS = 8.0       # of each single-activity scenario, after its 2.5 s lead-in
-MIN_GAP_M, MAX_GAP_M = 0.03, 0.60
-MAX_STEP_M = 0.40   # a foot from the hip, horizontally: a step, not a stride
+# The right foot's gap to the left one, and a foot's distance from the hip, horizontally. A foot
+# on the floor is planted (issue 31), so the lead foot of a side step goes as far as the
+# estimate steps: the simulator's side step at 0.75 m/s is 0.75 m, the feet then 0.86 m apart
+# (in_place.py's max_gap_m, 0.90, is what a body spreads); the body frame follows the feet's
+# midpoint at the locomotion's lag (0.4 s), which puts the leading foot of that side step 0.63 m
+# from the hip. A stride (the estimate's whole world step, 0.75-1.5 m from the hip) is not.
+MIN_GAP_M, MAX_GAP_M = 0.03, 0.95
+MAX_STEP_M = 0.70
 MAX_TWIST_DEG = 60.0
 
 
@@ -119,7 +125,8 @@ def test_the_feet_stay_under_the_body_in_every_sink(scenario):
                  VMCSink(port=vmc_cap.port)]
         src = SimSource(scenario, seconds=None if scenario == "tour" else SECONDS,
                         paced=True, speed=SPEED)
-        svc = Service(src, sinks)
+        # calibrated as ``run`` starts simulated slippers, so that the turns turn
+        svc = Service(src, sinks, calibration=src.first_run_calibration())
         while svc.tick():
             pass
         svc.close()
@@ -155,3 +162,4 @@ def test_the_improved_mode_keeps_them_there_too(scenario):
     if scenario == "turn_right":
         assert turned > 90.0          # it did turn: the feet stayed side by side through it
     assert not _problems(frames)
+

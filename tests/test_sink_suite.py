@@ -104,9 +104,13 @@ class SinkSuite:
             est = create_estimator(Calibration.from_standing([8.75] * 8))
             frame = LoadFrame(0.0, (8.75,) * 8)
             good = est.step([8.75] * 8, 0.0)
+            # the world poses, and the shown body's a tracker sink reads (in_place.py)
             bad = replace(est.step([8.75] * 8, 0.01), waist=Pose((math.nan, 0.9, 0.0)),
                           lfoot=Pose((0.0, math.inf, 0.0)),
-                          travel=Pose((math.nan, 0.0, 0.0)))
+                          travel=Pose((math.nan, 0.0, 0.0)),
+                          waist_in_place=Pose((math.nan, 0.9, 0.0)),
+                          lfoot_in_place=Pose((0.0, math.inf, 0.0)),
+                          body=Pose((math.nan, 0.0, 0.0)))
             for i, rig in enumerate((good, bad, bad, good)):
                 sink.write(Tick(i * 0.1, frame, frame.values, rig))
             sink.close()

@@ -164,7 +164,8 @@ def test_a_nan_pose_is_never_sent_the_last_valid_one_is():
         frame = LoadFrame(0.0, (8.75,) * 8)
         good = _rig(est, 0.0)
         sink.write(Tick(0.0, frame, frame.values, good))
-        bad = replace(_rig(est, 0.01), waist=Pose((math.nan, 0.9, 0.0)))
+        # the poses a tracker sink reads: the shown body's (estimator/in_place.py)
+        bad = replace(_rig(est, 0.01), waist_in_place=Pose((math.nan, 0.9, 0.0)))
         sink.write(Tick(0.01, frame, frame.values, bad))
         inf = replace(_rig(est, 0.02), lfoot_in_place=Pose((0.0, math.inf, 0.0)))
         sink.write(Tick(0.02, frame, frame.values, inf))
@@ -363,9 +364,10 @@ def test_bad_travel_and_degenerate_poses_are_held_not_sent():
         est = create_estimator(Calibration.from_standing([8.75] * 8))
         frame = LoadFrame(0.0, (8.75,) * 8)
         sink.write(Tick(0.0, frame, frame.values, _rig(est, 0.0)))
-        zero_q = replace(_rig(est, 0.01), rfoot=Pose((0.1, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)))
+        zero_q = replace(_rig(est, 0.01),
+                         rfoot_in_place=Pose((0.1, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)))
         sink.write(Tick(0.01, frame, frame.values, zero_q))
-        huge = replace(_rig(est, 0.02), waist=Pose((1e30, 0.9, 0.0)))
+        huge = replace(_rig(est, 0.02), waist_in_place=Pose((1e30, 0.9, 0.0)))
         sink.write(Tick(0.02, frame, frame.values, huge))
         nan_travel = replace(_rig(est, 0.03), travel=Pose((math.nan, 0.0, 0.0)),
                              heading_deg=math.nan)

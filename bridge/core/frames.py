@@ -57,8 +57,10 @@ class RigFrame:
     left_hand: Pose | None = None    # hand rigs (paper 3.3), travel included
     right_hand: Pose | None = None
     measured: TrackedPoses | None = None   # the poses as measured (slipper frame)
-    # the feet under the body, travel and heading taken out (estimator/in_place.py): what a
-    # foot tracker at the user's real place shows
+    # the body the trackers show (estimator/in_place.py): its frame (the travel smoothed, in
+    # the world frame) and the hip and feet in it, what a tracker at the user's real place shows
+    body: Pose | None = None
+    waist_in_place: Pose | None = None
     rfoot_in_place: Pose | None = None
     lfoot_in_place: Pose | None = None
 

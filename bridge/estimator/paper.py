@@ -197,8 +197,8 @@ class PaperEstimator:
         # pose to now) applied to the measured poses.
         heading = self._heading()
         travel = Pose.from_yaw(wbp_x, 0.0, wbp_z, heading)
-        r_in_place, l_in_place = self._in_place.update(t_s, heading, rfoot, lfoot, down_r,
-                                                       down_l)
+        shown = self._in_place.update(t_s, heading, wbp_x, wbp_z, waist, rfoot, lfoot, down_r,
+                                      down_l)
         # A part that is not tracked (no headset, a stale stream) falls back to its rest pose
         # carried by the waist: the head over the waist, the hands hanging at its sides.
         rig_tf = waist.compose(self._waist_rest_inv)
@@ -217,7 +217,8 @@ class PaperEstimator:
             heading_deg=heading, final_rot_deg=final_rot,
             cog_all=cog, cog_r=rcog, cog_l=lcog, travel=travel,
             head=head, left_hand=lh, right_hand=rh, measured=measured,
-            rfoot_in_place=r_in_place, lfoot_in_place=l_in_place,
+            body=shown.body, waist_in_place=shown.waist,
+            rfoot_in_place=shown.rfoot, lfoot_in_place=shown.lfoot,
         )
 
     def set_untrusted_cells(self, mask: int) -> None:

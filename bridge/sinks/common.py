@@ -30,24 +30,26 @@ class BodyPoses(NamedTuple):
 
 
 def grounded_body(rig: RigFrame, in_place: bool = True) -> BodyPoses:
-    """Hip and feet: with the travel taken out (the user's real place, for SteamVR and VRChat's
-    input mode) or with it (the travelled avatar). A tick computes each once (``Tick.body``,
-    ``Tick.travelled_body``), whichever sinks ask.
+    """Hip and feet: in the shown body's frame (the user's real place, for SteamVR, VMC and
+    VRChat's input mode) or carried by it (the travelled avatar). A tick computes each once
+    (``Tick.body``, ``Tick.travelled_body``), whichever sinks ask.
 
-    The feet are the estimate's feet under the body (``RigFrame.rfoot_in_place``,
-    estimator/in_place.py): side by side in the body's frame through turns and side steps, a
-    swinging foot displaced by a step, never a stride. The travelled avatar's feet are those,
-    carried by the travel, so its legs stay under it too."""
-    inv = rig.travel.inverse()
-    if rig.rfoot_in_place is not None and rig.lfoot_in_place is not None:
+    They are the estimate's body as a tracker shows it (``RigFrame.body``, ``waist_in_place``,
+    ``rfoot_in_place``, ``lfoot_in_place``; estimator/in_place.py): feet side by side in the
+    body's frame through turns and side steps, a swinging foot displaced by a step, never a
+    stride, a foot on the floor planted, and no foot faster than 5 m/s nor the hip faster than
+    2 m/s, in either frame."""
+    if (rig.body is not None and rig.waist_in_place is not None
+            and rig.rfoot_in_place is not None and rig.lfoot_in_place is not None):
+        body, waist = rig.body, rig.waist_in_place
         lf, rf = rig.lfoot_in_place, rig.rfoot_in_place
-    else:   # an estimate from elsewhere, without them
-        lf, rf = inv.compose(rig.lfoot), inv.compose(rig.rfoot)
+    else:   # an estimate from elsewhere, without them: its travel taken out
+        body = rig.travel
+        inv = body.inverse()
+        waist, lf, rf = inv.compose(rig.waist), inv.compose(rig.lfoot), inv.compose(rig.rfoot)
     if in_place:
-        waist = inv.compose(rig.waist)
-    else:
-        waist, lf, rf = rig.waist, rig.travel.compose(lf), rig.travel.compose(rf)
-    return BodyPoses(waist, lf, rf)
+        return BodyPoses(waist, lf, rf)
+    return BodyPoses(body.compose(waist), body.compose(lf), body.compose(rf))
 
 
 def to_room(anchor: Pose | None, poses: dict[str, Pose]) -> dict[str, Pose]:
