@@ -188,7 +188,8 @@ def test_adding_a_sink_is_its_module_and_one_registry_entry(tmp_path, monkeypatc
 # What the ui and health may ask of the running service: its controls, and the status snapshot
 # (runtime/status.py) for everything they show.
 SERVICE_SURFACE = {"status", "observers", "stop", "recenter", "toggle_pause", "calibrate",
-                   "retry_calibration", "cancel_calibration", "retune", "call_soon"}
+                   "retry_calibration", "cancel_calibration", "retune", "call_soon",
+                   "choose_vrchat"}
 
 
 def _service_attributes(path: Path) -> list[tuple[int, str]]:

@@ -26,12 +26,17 @@ from tests.helpers import wait_for as _wait
 class Running:
     """A bridge on sim://tour with its dashboard, the service ticking in a thread."""
 
-    def __init__(self, tmp_path: Path, source: str = "sim://tour?loop=1") -> None:
+    def __init__(self, tmp_path: Path, source: str = "sim://tour?loop=1",
+                 discover: bool = False) -> None:
+        """``discover``: VRChat is found with OSCQuery on loopback (the mock is not used)."""
         self.mock = MockVRChat("127.0.0.1", 0)
         self.mock.__enter__()
-        self.cfg = with_overrides(defaults(), source={"url": source}, oscquery={"enabled": False},
+        oscquery = ({"interfaces": "loopback", "discovery_wait_s": 8.0} if discover
+                    else {"enabled": False})
+        self.cfg = with_overrides(defaults(), source={"url": source}, oscquery=oscquery,
                                   poses={"openvr": "off", "vrchat": False})
-        self.session = build_session(self.cfg, vrchat_target=("127.0.0.1", self.mock.port))
+        self.session = build_session(
+            self.cfg, vrchat_target=None if discover else ("127.0.0.1", self.mock.port))
         self.config_path = tmp_path / "config.toml"
         self.dash = Dashboard(self.session.service, self.cfg, self.config_path, None, 0,
                               countdown_s=0.3).start()
@@ -435,6 +440,6 @@ def test_every_word_the_page_shows_is_in_the_catalogue():
     js = (static / "dashboard.js").read_text(encoding="utf-8")
     used = set(re.findall(r'data-i18n="([^"]+)"', html)) | set(re.findall(r'\bt\("([^"]+)"', js))
     labels = set(re.findall(r'^\s*"[a-z]+\.[a-z_]+": "([^"]+)",$', js, re.M))
-    assert len(used) > 30 and len(labels) == 11
+    assert len(used) > 30 and len(labels) == 12
     missing = sorted((used | labels) - set(PAGE_MESSAGES))
     assert not missing, f"not in PAGE_MESSAGES: {missing}"

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import re
 import shutil
+import threading
 import time
 
 import pytest
@@ -150,3 +151,65 @@ def test_the_page_speaks_japanese_to_a_japanese_browser_and_switches(browser, tm
     finally:
         ctx.close()
         bridge.close()
+
+
+def test_the_vrchat_chosen_in_the_page_gets_the_output_and_is_saved(browser, tmp_path):
+    # issue 31: the page lists the VRChats found (python-zeroconf records on loopback, as
+    # VRChat's mDNS would announce them) and the one chosen gets the output; Save keeps it
+    import socket
+
+    from zeroconf import ServiceInfo
+
+    from bridge.devtools.mock_vrchat import MockVRChat
+    from bridge.net.oscquery import OSC_UDP, VRCHAT_PREFIX, Mdns
+
+    def record(tag: str, port: int) -> ServiceInfo:
+        return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
+                           addresses=[socket.inet_aton("127.0.0.1")], port=port,
+                           server=f"vrchat-{tag.lower()}.local.")
+
+    vertical = "/input/Vertical"
+    with MockVRChat("127.0.0.1", 0, keep_history=True) as first, \
+            MockVRChat("127.0.0.1", 0, keep_history=True) as second:
+        made: dict = {}
+
+        def start() -> None:
+            # not in this thread: python-zeroconf runs on the asyncio loop of the thread that
+            # makes it, if one runs there, and Playwright's sync API runs one here
+            made["fake"] = fake = Mdns("loopback")
+            fake.zc.register_service(record("FIRST1", first.port))
+            fake.zc.register_service(record("SECOND", second.port))
+            made["bridge"] = Running(tmp_path, "sim://walk_forward?loop=1", discover=True)
+
+        starter = threading.Thread(target=start)
+        starter.start()
+        starter.join(30)
+        fake, bridge = made["fake"], made["bridge"]
+        pg = browser.new_page(viewport={"width": 1400, "height": 1000})
+        try:
+            pg.goto(f"http://127.0.0.1:{bridge.port}/")
+            choice = pg.locator('[name="oscquery.prefer"]')
+            expect(choice.locator("option")).to_have_count(3, timeout=15000)
+            expect(pg.locator("#vrchats")).to_contain_text(f"{VRCHAT_PREFIX}FIRST1")
+            # both are on this PC: the automatic choice is the one found last, and it walks
+            def walking(mock, since=0):
+                return any(abs(v[0]) > 0.05 for v in mock.values(vertical)[since:])
+
+            _wait(lambda: walking(first) or walking(second), what="walking input")
+            auto, other, tag = ((first, second, "SECOND") if walking(first)
+                                else (second, first, "FIRST1"))
+            choice.select_option(f"{VRCHAT_PREFIX}{tag}")
+            pg.locator("#settings-msg").filter(has_text="applied").wait_for(timeout=10000)
+            n = len(other.values(vertical))
+            _wait(lambda: walking(other, n), what="walking input to the VRChat chosen")
+            _wait(lambda: auto.last(vertical) == (0.0,), 3, "the one left, zeroed")
+            expect(choice.locator("option:checked")).to_contain_text("sending here",
+                                                                     timeout=10000)
+            pg.click("#save")
+            pg.locator("#settings-msg").filter(has_text="saved oscquery.prefer").wait_for(
+                timeout=10000)
+            assert f'prefer = "{VRCHAT_PREFIX}{tag}"' in bridge.config_path.read_text()
+        finally:
+            pg.close()
+            bridge.close()
+            fake.close()

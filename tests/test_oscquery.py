@@ -269,6 +269,41 @@ def test_the_vrchat_on_this_pc_is_preferred_over_one_elsewhere_on_the_network(md
         fake.close()
 
 
+def test_the_user_chooses_a_vrchat_elsewhere_and_goes_back(mdns):
+    # issue 31: "use another machine's only when none runs here or the user chose it". The
+    # choice is a name as ``targets`` lists it (the tray's and the dashboard's list);
+    # ``oscquery.prefer`` gives it at start
+    fake = Mdns("loopback")
+    calls: list = []
+    quest_name = f"{VRCHAT_PREFIX}QUEST1"
+    browser = VRChatBrowser(mdns, on_found=lambda *f: calls.append(f),
+                            is_local=lambda host: host == "127.0.0.1", prefer=quest_name)
+    here, quest = _vrchat_record("HERE01", "127.0.0.1", 9000), _vrchat_record(
+        "QUEST1", "10.77.0.5", 9000)
+    try:
+        fake.zc.register_service(here)
+        wait_for(lambda: browser.found is not None, 10, "this PC's VRChat")
+        assert browser.found[0] == "127.0.0.1"     # the chosen one is not seen yet
+        fake.zc.register_service(quest)
+        wait_for(lambda: browser.found[0] == "10.77.0.5", 10, "the chosen Quest")
+        listed = {t.name: t for t in browser.targets()}
+        assert set(listed) == {f"{VRCHAT_PREFIX}HERE01", quest_name}
+        assert listed[f"{VRCHAT_PREFIX}HERE01"].here and not listed[quest_name].here
+        assert listed[quest_name].chosen and not listed[f"{VRCHAT_PREFIX}HERE01"].chosen
+        browser.choose("")                          # automatic again: this PC's
+        assert browser.found[0] == "127.0.0.1" and browser.prefer == ""
+        browser.choose(quest_name)                  # the tray's or the dashboard's choice
+        assert browser.found[0] == "10.77.0.5"
+        fake.zc.unregister_service(quest)           # it goes away: this PC's takes over
+        wait_for(lambda: browser.found[0] == "127.0.0.1", 10, "the Quest's removal")
+        assert browser.prefer == quest_name         # ... and the choice waits for it
+        assert [c[0] for c in calls] == ["127.0.0.1", "10.77.0.5", "127.0.0.1", "10.77.0.5",
+                                         "127.0.0.1"]
+    finally:
+        browser.close()
+        fake.close()
+
+
 def _host_info_server(body: bytes):
     """A VRChat's OSCQuery HTTP server as far as discovery reads it: HOST_INFO only
     (http.server, independent of ours)."""

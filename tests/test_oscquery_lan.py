@@ -14,6 +14,7 @@ import json
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 
@@ -143,3 +144,135 @@ def test_a_quest_on_the_network_finds_reads_and_sends_its_poses(other_host):
         assert _poll_head(session) is not None and session.receiver.refused == 0
     finally:
         session.close()
+
+
+# A VRChat on another machine (a Quest in the same house), as far as the bridge meets it: its
+# _osc._udp and _oscjson._tcp records (python-zeroconf), HOST_INFO naming its OSC input
+# (http.server), and an OSC receiver (python-osc) that writes what it got to a file.
+QUEST = r'''
+import json, socket, sys, threading, time
+from http.server import BaseHTTPRequestHandler, HTTPServer
+from pythonosc.osc_bundle import OscBundle
+from pythonosc.osc_message import OscMessage
+from zeroconf import IPVersion, ServiceInfo, Zeroconf
+
+me, name, out, seconds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
+udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+udp.bind((me, 0))
+udp.settimeout(0.2)
+info = json.dumps({"NAME": name, "OSC_IP": me, "OSC_PORT": udp.getsockname()[1],
+                   "OSC_TRANSPORT": "UDP"}).encode()
+
+class Tree(BaseHTTPRequestHandler):
+    def do_GET(self):
+        self.send_response(200)
+        self.send_header("Content-Type", "application/json")
+        self.end_headers()
+        self.wfile.write(info)
+    def log_message(self, *a):
+        pass
+
+http = HTTPServer((me, 0), Tree)
+threading.Thread(target=http.serve_forever, daemon=True).start()
+zc = Zeroconf(interfaces=[me], ip_version=IPVersion.V4Only)
+addr = [socket.inet_aton(me)]
+zc.register_service(ServiceInfo("_osc._udp.local.", f"{name}._osc._udp.local.",
+                                addresses=addr, port=udp.getsockname()[1],
+                                server="quest.local."))
+zc.register_service(ServiceInfo("_oscjson._tcp.local.", f"{name}._oscjson._tcp.local.",
+                                addresses=addr, port=http.server_address[1],
+                                server="quest.local."))
+got = {"trackers": 0, "vertical": []}
+
+def flat(data):
+    if OscBundle.dgram_is_bundle(data):
+        for item in OscBundle(data):
+            yield from (flat(item.dgram) if isinstance(item, OscBundle) else [item])
+    else:
+        yield OscMessage(data)
+
+end, written = time.monotonic() + seconds, 0.0
+while time.monotonic() < end:
+    try:
+        for m in flat(udp.recv(65536)):
+            if m.address.startswith("/tracking/trackers/"):
+                got["trackers"] += 1
+            elif m.address == "/input/Vertical":
+                got["vertical"].append(m.params[0])
+    except socket.timeout:
+        pass
+    if time.monotonic() - written > 0.1:
+        with open(out + ".tmp", "w") as f:
+            json.dump(got, f)
+        import os
+        os.replace(out + ".tmp", out)
+        written = time.monotonic()
+zc.close()
+'''
+
+
+def test_a_second_vrchat_on_the_network_does_not_take_the_output(tmp_path):
+    # issue 31: a Quest's VRChat in the house took the output and left this PC's walking.
+    # The Quest is another host (a network namespace), this PC's VRChat a record on this
+    # side's own address and a mock VRChat there; the bridge walks (sim://walk_forward)
+    from zeroconf import IPVersion, ServiceInfo, Zeroconf
+
+    from bridge.devtools.mock_vrchat import MockVRChat
+    from bridge.net.oscquery import OSC_UDP, VRCHAT_PREFIX
+
+    require_netns()
+    quest_name = f"{VRCHAT_PREFIX}QUEST1"
+    with other_host_link("v", 232) as (ns, mine, theirs), \
+            MockVRChat(mine, 0, keep_history=True) as here:
+        script, report = tmp_path / "quest.py", tmp_path / "quest.json"
+        script.write_text(QUEST)
+        quest = subprocess.Popen(["ip", "netns", "exec", ns, sys.executable, str(script),
+                                  theirs, quest_name, str(report), "40"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+        def at_quest() -> dict:
+            try:
+                return json.loads(report.read_text())
+            except (OSError, ValueError):
+                return {"trackers": 0, "vertical": []}
+
+        def walking(values) -> bool:
+            return any(abs(v) > 0.05 for v in values)
+
+        cfg = with_overrides(defaults(), source={"url": "sim://walk_forward?loop=1"},
+                             poses={"openvr": "off", "vrchat": False},
+                             oscquery={"address": mine, "discovery_wait_s": 10.0})
+        zc = None
+        session = build_session(cfg)      # waits for a VRChat: the Quest is the only one
+        runner = threading.Thread(target=session.run, name="bridge")
+        try:
+            assert session.vrchat.target.startswith(f"{theirs}:"), session.vrchat.target
+            runner.start()
+            wait_for(lambda: walking(at_quest()["vertical"]), 20, "the Quest walking first")
+            # VRChat starts on this PC: it takes the output, and the Quest is left standing
+            zc = Zeroconf(interfaces=[mine], ip_version=IPVersion.V4Only)
+            zc.register_service(ServiceInfo(
+                OSC_UDP, f"{VRCHAT_PREFIX}HERE01.{OSC_UDP}", addresses=[socket.inet_aton(mine)],
+                port=here.port, server="thispc.local."))
+            wait_for(lambda: walking(v[0] for v in here.values("/input/Vertical")), 20,
+                     "this PC's VRChat walking")
+            wait_for(lambda: at_quest()["vertical"][-1:] == [0.0], 5, "the Quest's zero")
+            seen = at_quest()["trackers"]
+            time.sleep(1.0)
+            assert at_quest()["trackers"] == seen      # nothing more goes there
+            assert session.vrchat.target == f"{mine}:{here.port}"
+            # the user chooses the Quest (the tray, the dashboard, oscquery.prefer)
+            session.service.discovery.choose(quest_name)
+            wait_for(lambda: at_quest()["trackers"] > seen + 50, 10, "the Quest chosen")
+            wait_for(lambda: walking(at_quest()["vertical"][-20:]), 10, "the Quest walking")
+            wait_for(lambda: here.last("/input/Vertical") == (0.0,), 5, "this PC's zero")
+        finally:
+            session.service.stop()
+            if runner.is_alive():
+                runner.join(10)
+            session.close()
+            if zc is not None:
+                zc.close()
+            quest.kill()
+            _out, err = quest.communicate(timeout=10)
+            assert b"Traceback" not in err, err.decode(errors="replace")

@@ -376,3 +376,57 @@ def test_the_menu_and_the_status_speak_japanese(tmp_path: Path) -> None:
         finally:
             i18n.set_language("en")
     assert [e.text for e in app.entries()][-1] == "Quit"
+
+
+def test_the_menu_lists_the_vrchats_found_and_sends_to_the_one_chosen(tmp_path: Path) -> None:
+    # issue 31: two VRChats advertise (python-zeroconf records on loopback, as VRChat's mDNS
+    # would); the menu lists both, marks the one the output goes to, and a click moves it,
+    # zeroing the axes of the one it leaves
+    import socket
+
+    from zeroconf import ServiceInfo
+
+    from bridge.net.oscquery import OSC_UDP, VRCHAT_PREFIX, Mdns
+
+    def record(tag: str, port: int) -> ServiceInfo:
+        return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
+                           addresses=[socket.inet_aton("127.0.0.1")], port=port,
+                           server=f"vrchat-{tag.lower()}.local.")
+
+    with MockVRChat("127.0.0.1", 0, keep_history=True) as first, \
+            MockVRChat("127.0.0.1", 0, keep_history=True) as second:
+        fake = Mdns("loopback")
+        try:
+            fake.zc.register_service(record("FIRST1", first.port))
+            cfg = with_overrides(defaults(), source={"url": "sim://walk_forward?loop=1"},
+                                 oscquery={"interfaces": "loopback", "discovery_wait_s": 8.0},
+                                 poses={"openvr": "off", "vrchat": False})
+            app = _app(tmp_path, build_session(cfg, allow_uncalibrated=True))
+            app.start_service()
+            try:
+                _wait(lambda: any(abs(v[0]) > 0.05 for v in first.values(VERTICAL)),
+                      what="walking input to the first VRChat")
+                assert any(e.text == f"VRChat: {VRCHAT_PREFIX}FIRST1 (this PC)"
+                           for e in app.entries())      # one found: a line, no choice
+                fake.zc.register_service(record("SECOND", second.port))
+                # both on this PC: the newest is the automatic choice
+                _wait(lambda: any(abs(v[0]) > 0.05 for v in second.values(VERTICAL)),
+                      what="the second VRChat taking the output")
+                _wait(lambda: len(app.status.vrchats) == 2, what="both in the menu")
+                listed = {e.text: e for e in app.entries() if e.checked is not None}
+                assert [e.checked for e in listed.values()] == [True, False, False]
+                assert list(listed)[1:] == [f"{VRCHAT_PREFIX}FIRST1 (this PC)",
+                                            f"{VRCHAT_PREFIX}SECOND (this PC)"]
+                # the user picks the first: it walks again, the second is left standing
+                listed[f"{VRCHAT_PREFIX}FIRST1 (this PC)"].action()
+                n = len(first.values(VERTICAL))
+                _wait(lambda: any(abs(v[0]) > 0.05 for v in first.values(VERTICAL)[n:]),
+                      what="walking input to the chosen VRChat")
+                _wait(lambda: second.last(VERTICAL) == (0.0,), 2, "the left one zeroed")
+                _wait(lambda: [e.checked for e in app.entries() if e.checked is not None]
+                      == [False, True, False], what="the check mark on the choice")
+            finally:
+                app.quit()
+                app.join()
+        finally:
+            fake.close()

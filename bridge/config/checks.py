@@ -49,6 +49,15 @@ def ipv4_or_empty(v: str) -> str | None:
     return None
 
 
+def vrchat_name_or_empty(v: str) -> str | None:
+    """A VRChat's name as discovery lists it (``VRChat-Client-`` and its id), or empty."""
+    if not v or (v.startswith("VRChat-Client-") and len(v) <= 64 and v.isprintable()
+                 and " " not in v):
+        return None
+    return _("{value!r} is not a VRChat's name (VRChat-Client-..., as the tray and the "
+             "dashboard list them), nor empty").format(value=v)
+
+
 def port_or_default(v: int) -> str | None:
     return None if 0 <= v <= 65535 else _(
         "{value} is not a port (1-65535, or 0 for the default)").format(value=v)

@@ -20,6 +20,7 @@ from bridge.config.checks import (
     port_or_zero,
     positive,
     vector3,
+    vrchat_name_or_empty,
     within,
 )
 from bridge.config.migrate import SINKS_TABLE
@@ -178,6 +179,10 @@ class OscQueryConfig:
     receive_host: str = opt("127.0.0.1", doc=N_("where our OSC port listens; a Quest running "
                                                 "VRChat on its own needs this PC's LAN address"))
     discovery_wait_s: float = opt(1.0, non_negative)
+    prefer: str = opt("", vrchat_name_or_empty,
+                      N_("the VRChat to send to while it is seen (its name, as the tray and the "
+                         "dashboard list them); empty: the one on this PC, else the one found "
+                         "last"))
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 from urllib.parse import unquote, urlsplit
 
 from bridge.core.errors import ConfigError
@@ -329,9 +329,21 @@ def unique_name(prefix: str) -> str:
     return f"{prefix}{secrets.token_hex(3).upper()}"
 
 
+class FoundVRChat(NamedTuple):
+    """A VRChat seen on the network: where its OSC input is, whether it runs on this PC, and
+    whether it is the one the output goes to."""
+
+    name: str
+    host: str
+    port: int
+    here: bool
+    chosen: bool
+
+
 class VRChatBrowser:
     """Browses ``_osc._udp`` and ``_oscjson._tcp`` for ``VRChat-Client-*`` and reports where to
-    send: the VRChat on this PC whenever one runs here (``is_local`` of its address), else the
+    send: the one the user chose (``prefer``, a name as ``targets`` lists it) while it is seen,
+    else the VRChat on this PC whenever one runs here (``is_local`` of its address), else the
     one found last.
 
     Every VRChat on the network advertises itself (a Quest in the same house too), so the first
@@ -349,7 +361,7 @@ class VRChatBrowser:
 
     def __init__(self, mdns: Mdns, on_found: Callable[[str, int, str], None] | None = None,
                  resolve_timeout_ms: int = 1500,
-                 is_local: Callable[[str], bool] | None = None) -> None:
+                 is_local: Callable[[str], bool] | None = None, prefer: str = "") -> None:
         # on_found is given here, before browsing starts, so no discovery can slip past it.
         from zeroconf import ServiceBrowser
 
@@ -357,6 +369,7 @@ class VRChatBrowser:
         self._on_found = on_found
         self._timeout_ms = resolve_timeout_ms
         self._is_local = is_local or (lambda host: host.startswith("127."))
+        self.prefer = prefer
         self.found: tuple[str, int, str] | None = None
         # each VRChat seen and not removed, by its name, from either record: where to send
         self._udp: dict[str, tuple[str, int]] = {}
@@ -432,11 +445,27 @@ class VRChatBrowser:
         log.info("OSCQuery: found %s at %s:%d", label, host, port)
         self._choose()
 
+    def targets(self) -> tuple[FoundVRChat, ...]:
+        """Every VRChat seen, oldest first, for the user to choose from (the tray, the
+        dashboard)."""
+        with self._lock:
+            found, seen = self.found, self._seen().values()
+        return tuple(FoundVRChat(n, h, p, self._is_local(h), (h, p, n) == found)
+                     for h, p, n in seen)
+
+    def choose(self, name: str) -> None:
+        """Send to the VRChat called ``name`` while it is seen ("": this PC's, else the newest),
+        from now on; ``on_found`` runs if that changes the target."""
+        with self._lock:
+            self.prefer = name
+        self._choose()
+
     def _choose(self) -> None:
         with self._lock:
             found = list(self._seen().values())
             local = [f for f in found if self._is_local(f[0])]
-            best = (local or found)[-1] if found else self.found
+            chosen = [f for f in found if f[2] == self.prefer]
+            best = (chosen or local or found)[-1] if found else self.found
             present = best in found
             back = present and not self._present     # the target, gone and come back
             self._present = present

@@ -184,7 +184,7 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             from bridge.net.oscquery import VRChatBrowser
 
             browser = VRChatBrowser(mdns, on_found=discovered.found,  # type: ignore[arg-type]
-                                    is_local=lan.own)
+                                    is_local=lan.own, prefer=cfg.oscquery.prefer)
             closers.append(browser.close)
         receiver = adv = None
         # VRChat sends its poses only to apps it finds with OSCQuery: without it a receive port
@@ -240,6 +240,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             service.sinks.append(rec)
         if vrchat is not None:
             discovered.attach(service, vrchat)
+        # the VRChats found, for the user to choose from (the tray, the dashboard)
+        service.discovery = browser
         return Session(service, vrchat, receiver, adv, recorder=rec, notes=notes,
                        _closers=closers)
     except BaseException:

@@ -29,7 +29,13 @@ from bridge.estimator.base import Estimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.live_calibration import LiveCalibration
 from bridge.runtime.pipeline import Pipeline
-from bridge.runtime.status import BaselineStatus, CalibrationRun, OutputStatus, Status
+from bridge.runtime.status import (
+    BaselineStatus,
+    CalibrationRun,
+    Discovery,
+    OutputStatus,
+    Status,
+)
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import HEAD_ROOT_OFFSET_M
 from bridge.sinks.locomotion import LocomotionParams
@@ -117,6 +123,8 @@ class Service:
         # called at the end of every tick, in the tick thread, with ``status``: the tray, the
         # dashboard (each takes the snapshot when it wants one)
         self.observers: list[Callable[[Callable[[], Status]], None]] = []
+        # what finds VRChat on the network, if anything (the session sets it)
+        self.discovery: Discovery | None = None
         self._tick_no = 0
         # this tick's snapshot, by language: emptied when a tick starts, when it ends (the
         # observers get the finished tick's) and when the service closes
@@ -178,6 +186,16 @@ class Service:
                     s.set_locomotion(locomotion)
             log.info("retuned: %s mode", mode)
         self.call_soon(apply)
+
+    def choose_vrchat(self, name: str) -> bool:
+        """Send to the VRChat called ``name`` while it is seen ("": this PC's, else the newest),
+        from any thread: the discovery hands a changed target to the tick. False when no
+        discovery runs (OSCQuery off, or the target given)."""
+        found = self.discovery
+        if found is None:
+            return False
+        found.choose(name)
+        return True
 
     def toggle_pause(self) -> None:
         """Pause the outputs if they run, else resume them (thread-safe: decided in the tick,
@@ -429,6 +447,7 @@ class Service:
             text = ps.status()
             if text:
                 poses.append((ps.name, text))
+        found = self.discovery
         return Status(
             tick=self._tick_no, wall_s=now, device=src.describe(),
             activity=src.current_activity, link=src.status(), state_reason=src.state_reason,
@@ -447,7 +466,9 @@ class Service:
             calibrating=run, last_calibration=self.last_calibration,
             last_calibration_ok=self.last_calibration_ok, poses=tuple(poses),
             outputs=tuple(OutputStatus(s.name, s.state(), s.health(), s.paused, s.axes)
-                          for s in self.sinks if s.is_output))
+                          for s in self.sinks if s.is_output),
+            vrchats=found.targets() if found is not None else (),
+            vrchat_prefer=found.prefer if found is not None else None)
 
     def _missing(self, cal: Calibration | None) -> str:
         """What the estimator mode lacks in the calibration in use, said in the snapshot's

@@ -15,10 +15,23 @@ tick, and no reader needs to know how the service is built.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 from bridge.calibration.capture import CaptureStatus
 from bridge.core.frames import RigFrame
+from bridge.net.oscquery import FoundVRChat
 from bridge.sinks.locomotion import Axes
+
+
+class Discovery(Protocol):
+    """What found the outputs' targets on the network (net/oscquery.VRChatBrowser): the ones
+    it sees, and the user's choice among them."""
+
+    prefer: str
+
+    def targets(self) -> tuple[FoundVRChat, ...]: ...
+
+    def choose(self, name: str) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -90,6 +103,10 @@ class Status:
     # the other parts
     poses: tuple[tuple[str, str], ...]     # (pose source, its state) for those with one
     outputs: tuple[OutputStatus, ...]
+    # the VRChats discovery sees, and the user's choice ("": this PC's, else the newest);
+    # None: no discovery runs (OSCQuery off, or the target given)
+    vrchats: tuple[FoundVRChat, ...] = ()
+    vrchat_prefer: str | None = None
 
     def axes(self) -> tuple[str, Axes] | None:
         """The first output's /input axes, and its name (None: no output walks the avatar)."""

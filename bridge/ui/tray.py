@@ -42,6 +42,7 @@ class MenuEntry:
     text: str
     action: Callable[[], None] | None = None   # None: a status line (shown, not clickable)
     default: bool = False                      # the click action where a backend has one
+    checked: bool | None = None                # a choice among several: whether it is made
 
 
 SEPARATOR = MenuEntry("-")
@@ -100,8 +101,10 @@ class TrayApp:
         self._next_snapshot = now + SNAPSHOT_PERIOD_S
         st = status()
         h = assess(st, now)
-        self.status = st
-        if h != self.health:
+        before, self.status = self.status, st
+        # the menu shows the health and the VRChats found: either changing rebuilds it
+        found = (st.vrchats, st.vrchat_prefer)
+        if h != self.health or before is None or (before.vrchats, before.vrchat_prefer) != found:
             self.health = h
             self.changed.set()
 
@@ -131,6 +134,7 @@ class TrayApp:
             out.append(MenuEntry(_("Resume") if st is not None and st.paused else _("Pause"),
                                  self.toggle_pause, default=not self.has_menu))
         out.append(MenuEntry(_("Recentre (look straight ahead)"), self.recenter))
+        out += self._vrchat_entries(st)
         if live is None:
             out.append(MenuEntry(_("Calibrate..."), self.calibrate))
         else:
@@ -144,7 +148,39 @@ class TrayApp:
                 MenuEntry(_("Quit"), self.quit)]
         return out
 
+    def _vrchat_entries(self, st: Status | None) -> list[MenuEntry]:
+        """The VRChats found, to choose from when there is a choice (two or more, or one
+        chosen by name); one found is a line saying where the output goes."""
+        if st is None or st.vrchat_prefer is None or not (st.vrchats or st.vrchat_prefer):
+            return []
+
+        def where(host: str, here: bool) -> str:
+            return _("this PC") if here else host
+
+        prefer = st.vrchat_prefer
+        if len(st.vrchats) == 1 and not prefer:
+            v = st.vrchats[0]
+            return [MenuEntry(_("VRChat: {name} ({where})").format(
+                name=v.name, where=where(v.host, v.here)))]
+        out = [SEPARATOR, MenuEntry(_("Send to VRChat:")),
+               MenuEntry(_("Automatic (this PC first)"), lambda: self.choose_vrchat(""),
+                         checked=not prefer)]
+        for v in st.vrchats:
+            out.append(MenuEntry(f"{v.name} ({where(v.host, v.here)})",
+                                 functools.partial(self.choose_vrchat, v.name),
+                                 checked=prefer == v.name))
+        if prefer and all(v.name != prefer for v in st.vrchats):
+            out.append(MenuEntry(_("{name} (not seen)").format(name=prefer), checked=True))
+        out.append(SEPARATOR)
+        return out
+
     # -- actions (any thread) -----------------------------------------------------------------
+    def choose_vrchat(self, name: str) -> None:
+        """Send to the VRChat called ``name`` ("": this PC's, else the newest) for this run
+        (``oscquery.prefer`` keeps it)."""
+        if self.service.choose_vrchat(name):
+            self.changed.set()
+
     def toggle_pause(self) -> None:
         self.service.toggle_pause()
 
@@ -272,10 +308,17 @@ def pystray_menu(pystray: Any, app: TrayApp) -> Any:
             if e is SEPARATOR:
                 yield pystray.Menu.SEPARATOR
             elif e.action is None:
-                yield pystray.MenuItem(e.text, None, enabled=False)
+                yield pystray.MenuItem(e.text, None, enabled=False,
+                                       checked=_checked(e.checked))
             else:
-                yield pystray.MenuItem(e.text, _call(e.action), default=e.default)
+                yield pystray.MenuItem(e.text, _call(e.action), default=e.default,
+                                       checked=_checked(e.checked), radio=e.checked is not None)
     return pystray.Menu(items)
+
+
+def _checked(flag: bool | None) -> Callable[[Any], bool] | None:
+    """pystray's ``checked``: None for an entry that is no choice."""
+    return None if flag is None else (lambda item: flag)
 
 
 def _call(fn: Callable[[], None]) -> Callable[[Any, Any], None]:

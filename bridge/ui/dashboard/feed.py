@@ -135,6 +135,11 @@ def snapshot(status: Status, now: float) -> dict[str, Any]:
         "sinks": [{"name": o.name, "state": "paused" if o.paused else o.state,
                    "health": o.health} for o in status.outputs],
         "calibration": _calibration(status),
+        # the VRChats found, to choose from; null: no discovery runs
+        "vrchats": None if status.vrchat_prefer is None else {
+            "prefer": status.vrchat_prefer,
+            "found": [{"name": v.name, "host": v.host, "port": v.port, "here": v.here,
+                       "chosen": v.chosen} for v in status.vrchats]},
     }
     if loads is not None:
         cop = []

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bridge.config import Config, save_values, set_values
+from bridge.core.i18n import _
 
 if TYPE_CHECKING:
     from bridge.runtime.service import Service
@@ -29,6 +30,7 @@ TUNABLE: tuple[tuple[str, str], ...] = (
     ("locomotion", "turn_speed_dps"),
     ("locomotion", "dead_zone"),
     ("locomotion", "smoothing_s"),
+    ("oscquery", "prefer"),     # the page's list of VRChats found sets it
 )
 
 
@@ -63,14 +65,20 @@ class Settings:
                     raise ValueError(f"{section}.{key}: not a setting the dashboard changes")
         with self._lock:
             new = set_values(self.cfg, changes)       # ConfigError names section.key
+            # the VRChat chosen (the browser hands a changed target to the tick), first: a
+            # change that cannot apply changes nothing
+            if "oscquery" in changes and not self.service.choose_vrchat(new.oscquery.prefer):
+                raise ValueError(_("no VRChat to choose: OSCQuery is off, or the target is "
+                                   "given"))
             self.cfg = new
             for section, values in changes.items():
                 self.unsaved.setdefault(section, {}).update(values)
             # queued under the lock: two changes at once reach the tick in the order applied
-            self.service.retune(
-                new.estimator.mode, new.estimator.param_overrides(),
-                new.locomotion.params() if changes.get("locomotion") else None,
-                estimator=bool(changes.get("estimator")))
+            if changes.get("estimator") or changes.get("locomotion"):
+                self.service.retune(
+                    new.estimator.mode, new.estimator.param_overrides(),
+                    new.locomotion.params() if changes.get("locomotion") else None,
+                    estimator=bool(changes.get("estimator")))
         return self.current()
 
     def save(self) -> dict[str, Any]:

@@ -113,7 +113,40 @@ function updateText(s) {
     return `<tr><th>${esc(k.name)}</th><td class="${cls}">${esc(k.state)}</td></tr>`;
   });
   $("sinks").innerHTML = rows.join("");
+  updateVRChats(s.vrchats);
   updateCalibration(s.calibration);
+}
+
+// ---- the VRChats found ---------------------------------------------------------------------------
+let vrchatsShown = "";     // what the list was built from, so that it is rebuilt on a change only
+function vrchatOptions(sel, prefer, v) {
+  const found = v ? v.found : [];
+  const opts = [["", t("automatic: this PC's, else the newest")]];
+  for (const f of found) {
+    const where = f.here ? t("this PC") : f.host;
+    opts.push([f.name, f.name + " (" + where + ")" + (f.chosen ? " - " + t("sending here") : "")]);
+  }
+  if (prefer && !found.some((f) => f.name === prefer)) {
+    opts.push([prefer, prefer + " (" + t("not seen") + ")"]);
+  }
+  sel.innerHTML = "";
+  for (const [value, text] of opts) {
+    const o = document.createElement("option"); o.value = value; o.textContent = text;
+    sel.appendChild(o);
+  }
+  sel.value = prefer;
+  sel.disabled = v === null;
+}
+
+function updateVRChats(v) {
+  const sel = document.getElementsByName("oscquery.prefer")[0];
+  const key = JSON.stringify(v) + language;
+  $("vrchats").textContent = v === null ? t("off (OSCQuery off, or the target given)")
+    : v.found.length ? v.found.map((f) => f.name + (f.chosen ? " *" : "")).join(", ")
+    : t("none found yet");
+  if (!sel || key === vrchatsShown || sel === document.activeElement) return;
+  vrchatsShown = key;
+  vrchatOptions(sel, v === null ? "" : v.prefer, v);
 }
 
 function setAxis(id, v) {
@@ -299,6 +332,7 @@ const LABELS = {
   "locomotion.turn_speed_dps": "turn speed for a full axis (deg/s)",
   "locomotion.dead_zone": "axis dead zone (0-1)",
   "locomotion.smoothing_s": "axis smoothing (s)",
+  "oscquery.prefer": "VRChat to send to",
 };
 
 async function loadSettings() {
@@ -314,7 +348,12 @@ async function loadSettings() {
       label.textContent = t(label.dataset.label);
       label.htmlFor = "set-" + name;
       let input;
-      if (name === "estimator.mode") {
+      if (name === "oscquery.prefer") {
+        // the VRChats found: the snapshots fill it (updateVRChats)
+        input = document.createElement("select");
+        input.dataset.value = value;
+        vrchatOptions(input, value, null);
+      } else if (name === "estimator.mode") {
         input = document.createElement("select");
         for (const m of ["paper", "improved"]) {
           const o = document.createElement("option"); o.value = m; o.textContent = m;
