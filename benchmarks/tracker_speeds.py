@@ -21,9 +21,10 @@ The same figures, worst case, on loads the shown body was not built on: the seco
 generator's users (``bridge/offline/loadgen.py``: each user's own calibration walk first, then
 every case of ``heldout.user_cases``: wobbling heels and toes, twists, starts, stepping in
 place, plus a sideways lean walk) and the real walks (``../shared/data``, both folds, when
-present). Off the wire: the poses every sink starts from (``sinks.common.grounded_body``) and,
-for input mode, the sink's own locomotion on the estimate's travel; the wire adds the foot
-tracker's height and float32.
+present; counted from 2 s after a record's start to 2 s before its end: a record starts
+mid-walk and is cut mid-stride). Off the wire: the poses every sink starts from
+(``sinks.common.grounded_body``) and, for input mode, the sink's own locomotion on the
+estimate's travel; the wire adds the foot tracker's height and float32.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ from bridge.sources.sim import SimSource
 SCENARIO_S = 10.0
 LIMITS = {"1": 2.0, "2": 5.0, "3": 5.0}     # hip, left foot, right foot (m/s)
 NAMES = {"1": "hip", "2": "left foot", "3": "right foot"}
+REAL_EDGE_S = 2.0   # the real walks' edges left out of the count (--independent)
 AXES = {"/input/Vertical": 0, "/input/Horizontal": 1, "/input/LookHorizontal": 2}
 
 
@@ -60,7 +62,7 @@ def _messages(data: bytes):
         yield OscMessage(data)
 
 
-def measure(scenario: str, mode: str) -> dict[str, tuple]:
+def measure(scenario: str, mode: str, estimator: str = "improved") -> dict[str, tuple]:
     """Per tracker: (largest speed, when, frames over the limit, its axis, largest slide of a
     foot on the floor, the most a foot slid in one stance)."""
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -73,7 +75,7 @@ def measure(scenario: str, mode: str) -> dict[str, tuple]:
     src = SimSource(scenario, seconds=seconds, paced=False)
     # calibrated as ``run`` starts simulated slippers (runtime/app.py): the first run's stand,
     # walk and twists
-    svc = Service(src, [sink], calibration=src.first_run_calibration())
+    svc = Service(src, [sink], calibration=src.first_run_calibration(), mode=estimator)
     # per tracker: (t, wire position, the avatar's world position, foot down in the estimate)
     tracks: dict[str, list[tuple[float, tuple[float, ...], tuple[float, float], bool]]] = {
         k: [] for k in LIMITS}
@@ -138,9 +140,11 @@ def measure(scenario: str, mode: str) -> dict[str, tuple]:
     return out
 
 
-def off_the_wire(frames) -> dict[str, tuple[float, float, float, float]]:
+def off_the_wire(frames, count_from: float = -math.inf, count_to: float = math.inf
+                 ) -> dict[str, tuple[float, float, float, float]]:
     """Per mode: (the hip's largest speed, a foot's, the most a foot on the floor slid in one
-    stance, when that stance ended)."""
+    stance, when that stance ended), counting the frames from ``count_from`` to ``count_to``
+    (the locomotion runs from the first)."""
     from bridge.sinks.common import grounded_body
     from bridge.sinks.locomotion import Locomotion
 
@@ -170,7 +174,7 @@ def off_the_wire(frames) -> dict[str, tuple[float, float, float, float]]:
                 x, _y, z = here[k]
                 wx, wz = rotate_xz(yaw, x, z) if mode == MODE_INPUT else (x, z)
                 world[k] = (ax + wx, az + wz)
-            if prev is not None and f.t_s > prev[0]:
+            if prev is not None and f.t_s > prev[0] and count_from <= f.t_s <= count_to:
                 dt = f.t_s - prev[0]
                 worst["hip"] = max(worst["hip"], math.dist(here["hip"], prev[1]["hip"]) / dt)
                 for k, down, was in (("l", f.contact_l, prev[3]), ("r", f.contact_r, prev[4])):
@@ -192,8 +196,9 @@ def independent(users: int, estimator: str) -> None:
 
     worst: dict[tuple[str, str], tuple[float, float, float, str]] = {}
 
-    def take(source: str, name: str, frames) -> None:
-        for mode, (hip, foot, slide, at) in off_the_wire(frames).items():
+    def take(source: str, name: str, frames, t0: float = -math.inf,
+             t1: float = math.inf) -> None:
+        for mode, (hip, foot, slide, at) in off_the_wire(frames, t0, t1).items():
             key = (source, mode)
             w = worst.get(key, (0.0, 0.0, 0.0, ""))
             worst[key] = (max(w[0], hip), max(w[1], foot), max(w[2], slide),
@@ -214,7 +219,11 @@ def independent(users: int, estimator: str) -> None:
     for fold, paths in records().items():
         for path in paths:
             rows = load_record(path).rows()
-            take(f"real walks, {fold}", path.stem, list(estimate_rows(rows, mode=estimator)))
+            # counted 2 s from each end: a record starts mid-walk (the locomotion's window is
+            # not full yet) and is cut mid-stride
+            frames = list(estimate_rows(rows, mode=estimator))
+            take(f"real walks, {fold}", path.stem, frames, frames[0].t_s + REAL_EDGE_S,
+                 frames[-1].t_s - REAL_EDGE_S)
     print(f"{'loads':<26} {'mode':<7} {'hip m/s':>8} {'foot m/s':>9} {'slid m/stance':>14}  "
           "where")
     for (source, mode), (hip, foot, slide, where) in worst.items():
@@ -228,7 +237,7 @@ def main() -> None:
     ap.add_argument("--independent", action="store_true",
                     help="the second load generator's users and the real walks, off the wire")
     ap.add_argument("--users", type=int, default=12)
-    ap.add_argument("--estimator", default="improved", help="the estimator mode (--independent)")
+    ap.add_argument("--estimator", default="improved", help="the estimator mode")
     a = ap.parse_args()
     if a.independent:
         independent(a.users, a.estimator)
@@ -238,7 +247,8 @@ def main() -> None:
           f"{'frames over':>12} {'axis':>5} {'down: m/s':>9} {'m/stance':>8}")
     for scenario in a.scenarios.split(","):
         for mode in modes:
-            for k, (v, at, over, axis, slide, most) in measure(scenario, mode).items():
+            for k, (v, at, over, axis, slide, most) in measure(scenario, mode,
+                                                                a.estimator).items():
                 feet = f" {slide:9.3f} {most:8.3f}" if k != "1" else ""
                 print(f"{scenario:<12} {mode:<7} {NAMES[k]:<11} {v:8.2f} {at:7.2f} "
                       f"{over:>6} (>{LIMITS[k]:g}) {axis:>4}{feet}")

@@ -80,7 +80,7 @@ class InPlace(NamedTuple):
 
 class _Foot:
     __slots__ = ("down", "home_x", "lift_cos", "lift_pos", "lift_sin", "pos", "rho", "step",
-                 "stood", "u")
+                 "stood", "tx", "tz")
 
     def __init__(self, home_x: float) -> None:
         self.home_x = home_x
@@ -90,59 +90,49 @@ class _Foot:
         self.lift_cos, self.lift_sin = 1.0, 0.0
         self.step = (0.0, 0.0)          # the step so far, in that frame
         self.pos = [home_x, 0.0, 0.0]   # shown, in the body frame (x, y, z)
-        # where it stands in the body frame with the body's turns since it landed taken out
-        # (shown turned back by ``rho``): a swing undoes the turn, a planted foot keeps it
-        self.u = [home_x, 0.0]
-        self.rho = 0.0
+        self.tx, self.tz = home_x, 0.0  # where it is to be shown (body frame)
+        self.rho = 0.0                  # the body's turn since it landed (undone by a swing)
         self.down = True
 
-    def follow(self, x: float, z: float, down: bool, heading_deg: float, back: tuple[float, float],
-               turned: float, centre_error: tuple[float, float]) -> None:
-        """One frame of the foot (the estimate's foot at world x, z): ``u`` and ``rho``."""
-        u = self.u
+    def follow(self, x: float, z: float, down: bool, heading_deg: float, back_x: float,
+               back_z: float, ca: float, sa: float, turned: float, err_x: float,
+               err_z: float) -> None:
+        """One frame of the foot (the estimate's foot at world x, z): its target. ``ca``,
+        ``sa``: the cos and sin of the body's turn back (-turned); ``back``: its move back."""
         if down:
             if not self.down:       # it lands where it is shown
-                u[0], u[1] = self.pos[0], self.pos[2]
+                self.tx, self.tz = self.pos[0], self.pos[2]
                 self.rho = 0.0
             else:                   # planted: the body walks and turns over it
+                tx, tz = self.tx, self.tz
+                self.tx = tx * ca + tz * sa - back_x
+                self.tz = -tx * sa + tz * ca - back_z
                 self.rho += turned
-                bx, bz = rotate_xz(self.rho, *back) if self.rho else back
-                u[0] -= bx
-                u[1] -= bz
             self.stood = (x, z)
             self.down = True
             return
         if self.down or self.lift_pos is None:
             # it lifts now: its step is measured from where it stood (the estimate may move it
-            # in the frame it lifts), in the heading of now; it takes half the feet's centre
-            # error with it (the body's drift from the estimate's feet), and its swing undoes
-            # the body's turn since it landed
+            # in the frame it lifts), in the heading of now; its swing undoes the body's turn
+            # since it landed, and it takes half the feet's centre error with it (the body's
+            # drift from the estimate's feet)
             self.lift_pos = self.stood if self.stood is not None else (x, z)
             a = math.radians(-heading_deg)
             self.lift_cos, self.lift_sin = math.cos(a), math.sin(a)
             self.step = (0.0, 0.0)
-            u[0] += centre_error[0]
-            u[1] += centre_error[1]
-            self.rho = 0.0
+            if self.rho:
+                self.tx, self.tz = rotate_xz(self.rho, self.tx, self.tz)
+                self.rho = 0.0
+            self.tx += err_x
+            self.tz += err_z
         self.down = False
         c, s = self.lift_cos, self.lift_sin
         dx, dz = x - self.lift_pos[0], z - self.lift_pos[1]
         sx, sz = dx * c + dz * s, -dx * s + dz * c
         # the step's growth this frame, less the body's own motion
-        u[0] += sx - self.step[0] - back[0]
-        u[1] += sz - self.step[1] - back[1]
+        self.tx += sx - self.step[0] - back_x
+        self.tz += sz - self.step[1] - back_z
         self.step = (sx, sz)
-
-    def target(self) -> list[float]:
-        """Where it is to be shown (x, z in the body frame)."""
-        u, rho = self.u, self.rho
-        if rho == 0.0:
-            return [u[0], u[1]]
-        return list(rotate_xz(-rho, u[0], u[1]))
-
-    def set_target(self, x: float, z: float) -> None:
-        """A constraint moved the target: ``u`` follows."""
-        self.u[0], self.u[1] = rotate_xz(self.rho, x, z) if self.rho else (x, z)
 
 
 class _BodyFilter:
@@ -175,13 +165,13 @@ class _BodyFilter:
             sums[2] -= w0 * z0
             sums[3] -= w0 * h0
         n = sums[0]
-        mean = (sums[1] / n, sums[2] / n, sums[3] / n)
         out = self.out
         if out is None:
             out = self.out = [x, z, h]
         else:
-            for i in range(3):
-                out[i] += (mean[i] - out[i]) * k
+            out[0] += (sums[1] / n - out[0]) * k
+            out[1] += (sums[2] / n - out[1]) * k
+            out[2] += (sums[3] / n - out[2]) * k
         return out
 
     def reset(self) -> None:
@@ -202,18 +192,22 @@ class InPlaceFeet:
         self._body: tuple[float, float, float] | None = None    # x, z, heading (unwrapped)
         self._waist: list[float] | None = None
         self._last: InPlace | None = None
+        self._k_dt, self._k = -1.0, 0.0
 
     def update(self, t_s: float, heading_deg: float, travel_x: float, travel_z: float,
-               waist: Pose, rfoot: Pose, lfoot: Pose, down_r: bool, down_l: bool) -> InPlace:
+               waist: Pose, rfoot: Pose, lfoot: Pose, down_r: bool, down_l: bool,
+               yaws: tuple[float, float, float] | None = None) -> InPlace:
         """One frame: the estimate's world poses and travel (the feet's midpoint, the
-        heading) in, the shown body out."""
+        heading) in, the shown body out. ``yaws``: the waist's, the right and the left foot's
+        yaw (deg), when the caller has them (else read from the poses)."""
         p = self.params
         r, left = self._r, self._l
-        isfinite = math.isfinite
         rpos, lpos, wpos = rfoot.position, lfoot.position, waist.position
-        if not (isfinite(t_s) and isfinite(heading_deg) and isfinite(travel_x)
-                and isfinite(travel_z) and all(map(isfinite, rpos)) and all(map(isfinite, lpos))
-                and all(map(isfinite, wpos))):
+        # one sum: a NaN or an infinity anywhere makes it one (so does an overflow of values
+        # no pose has)
+        if not math.isfinite(t_s + heading_deg + travel_x + travel_z + rpos[0] + rpos[1]
+                             + rpos[2] + lpos[0] + lpos[1] + lpos[2] + wpos[0] + wpos[1]
+                             + wpos[2]):
             # nothing to learn from; the last answer stands (the sinks hold bad poses too)
             if self._last is not None:
                 return self._last
@@ -231,7 +225,10 @@ class InPlaceFeet:
         self._t = t_s
 
         # 1. The body frame, and how far it moved and turned this frame.
-        k = 1.0 - math.exp(-dt / p.body_smoothing_s) if p.body_smoothing_s > 0 else 1.0
+        if dt != self._k_dt:    # frames come at one rate: the low-pass's factor is kept
+            self._k_dt = dt
+            self._k = 1.0 - math.exp(-dt / p.body_smoothing_s) if p.body_smoothing_s > 0 else 1.0
+        k = self._k
         bx, bz, bh = self._filter.update(t_s, dt, travel_x, travel_z, heading_deg,
                                          p.body_window_s, k)
         prev = self._body
@@ -248,13 +245,21 @@ class InPlaceFeet:
             flt[0], flt[1] = bx, bz
         turned = bh - prev[2]
         self._body = (bx, bz, bh)
+        # into the body's heading: rotate_xz(-bh, x, z) is (x * hc - z * hs, x * hs + z * hc)
+        a = math.radians(bh)
+        hc, hs = math.cos(a), math.sin(a)
         # a point fixed in the world, in the new body frame: turned back, and moved back
-        ca, sa = math.cos(math.radians(-turned)), math.sin(math.radians(-turned))
-        back_x, back_z = rotate_xz(-bh, mx, mz)
-        turn_rad = abs(math.radians(turned))
+        turn_rad = math.radians(turned)
+        if turn_rad:
+            ca, sa = math.cos(turn_rad), -math.sin(turn_rad)
+            turn_rad = abs(turn_rad)
+        else:
+            ca, sa = 1.0, 0.0
+        back_x, back_z = mx * hc - mz * hs, mx * hs + mz * hc
 
         # 2. The hip: the waist's sway from the feet's midpoint, in the body's heading.
-        sx, sz = rotate_xz(-bh, wpos[0] - travel_x, wpos[2] - travel_z)
+        dx, dz = wpos[0] - travel_x, wpos[2] - travel_z
+        sx, sz = dx * hc - dz * hs, dx * hs + dz * hc
         want_w = [sx, wpos[1], sz]
         w = self._waist
         if w is None:
@@ -265,29 +270,32 @@ class InPlaceFeet:
 
         # 3. The feet: planted, or swinging by the estimate's step; the feet's centre kept on
         # the estimate's (the swing that lifts takes half the error); then the gap and the reach.
-        back = (back_x, back_z)
-        cx, cz = rotate_xz(-bh, travel_x - bx, travel_z - bz)
-        err = (cx - (r.u[0] + left.u[0]) / 2.0, cz - (r.u[1] + left.u[1]) / 2.0)
-        r.follow(rpos[0], rpos[2], down_r, heading_deg, back, turned, err)
-        left.follow(lpos[0], lpos[2], down_l, heading_deg, back, turned, err)
-        tr, tl = r.target(), left.target()
-        gap = tr[0] - tl[0]
+        dx, dz = travel_x - bx, travel_z - bz
+        err_x = dx * hc - dz * hs - (r.tx + left.tx) / 2.0
+        err_z = dx * hs + dz * hc - (r.tz + left.tz) / 2.0
+        r.follow(rpos[0], rpos[2], down_r, heading_deg, back_x, back_z, ca, sa, turned, err_x,
+                 err_z)
+        left.follow(lpos[0], lpos[2], down_l, heading_deg, back_x, back_z, ca, sa, turned, err_x,
+                    err_z)
+        gap = r.tx - left.tx
         if not p.min_gap_m <= gap <= p.max_gap_m:
-            goal = min(p.max_gap_m, max(p.min_gap_m, gap))
+            goal = p.max_gap_m if gap > p.max_gap_m else p.min_gap_m
             # the swinging foot gives way; both down, both do
             if not down_r and down_l:
-                tr[0] = tl[0] + goal
+                r.tx = left.tx + goal
             elif not down_l and down_r:
-                tl[0] = tr[0] - goal
+                left.tx = r.tx - goal
             else:
-                mid = (tr[0] + tl[0]) / 2.0
-                tr[0], tl[0] = mid + goal / 2.0, mid - goal / 2.0
+                mid = (r.tx + left.tx) / 2.0
+                r.tx, left.tx = mid + goal / 2.0, mid - goal / 2.0
         first = self._last is None
-        for foot, t, est in ((r, tr, rpos), (left, tl, lpos)):
-            ox, oz = _cap(t[0] - foot.home_x, t[1], p.max_reach_m)
-            want = [foot.home_x + ox, est[1], oz]
-            if (want[0], want[2]) != (t[0], t[1]) or gap != tr[0] - tl[0]:
-                foot.set_target(want[0], want[2])
+        reach = p.max_reach_m
+        for foot, est_y in ((r, rpos[1]), (left, lpos[1])):
+            ox, oz = foot.tx - foot.home_x, foot.tz
+            n = math.hypot(ox, oz)
+            if n > reach:           # farther from home than a leg reaches: it slides
+                foot.tx, foot.tz = foot.home_x + ox * reach / n, oz * reach / n
+            want = [foot.tx, est_y, foot.tz]
             if first:
                 foot.pos = want
                 continue
@@ -302,9 +310,17 @@ class InPlaceFeet:
 
         # 4. Yaws: each foot's own twist, and the waist's, relative to the body's heading.
         lim = p.max_yaw_deg
-        r_yaw = max(-lim, min(lim, wrap_deg(quat_yaw_deg(rfoot.rotation) - bh)))
-        l_yaw = max(-lim, min(lim, wrap_deg(quat_yaw_deg(lfoot.rotation) - bh)))
-        w_yaw = wrap_deg(quat_yaw_deg(waist.rotation) - bh)
+        if yaws is None:
+            yaws = (quat_yaw_deg(waist.rotation), quat_yaw_deg(rfoot.rotation),
+                    quat_yaw_deg(lfoot.rotation))
+        # wrap_deg written out
+        w_yaw = (yaws[0] - bh + 180.0) % 360.0 - 180.0
+        r_yaw = (yaws[1] - bh + 180.0) % 360.0 - 180.0
+        r_yaw = r_yaw if r_yaw < lim else lim
+        r_yaw = r_yaw if r_yaw > -lim else -lim
+        l_yaw = (yaws[2] - bh + 180.0) % 360.0 - 180.0
+        l_yaw = l_yaw if l_yaw < lim else lim
+        l_yaw = l_yaw if l_yaw > -lim else -lim
         rp, lp = r.pos, left.pos
         self._last = InPlace(
             Pose.from_yaw(bx, 0.0, bz, wrap_deg(bh)),
@@ -325,10 +341,3 @@ def _toward(pos: list[float], want: list[float], budget: float) -> None:
         for i in range(len(pos)):
             pos[i] += (want[i] - pos[i]) * f
 
-
-def _cap(x: float, z: float, limit: float) -> tuple[float, float]:
-    """(x, z) shortened to ``limit`` when longer."""
-    n = math.hypot(x, z)
-    if n <= limit or n == 0.0:
-        return (x, z)
-    return (x * limit / n, z * limit / n)

@@ -198,7 +198,7 @@ class PaperEstimator:
         heading = self._heading()
         travel = Pose.from_yaw(wbp_x, 0.0, wbp_z, heading)
         shown = self._in_place.update(t_s, heading, wbp_x, wbp_z, waist, rfoot, lfoot, down_r,
-                                      down_l)
+                                      down_l, (waist_yaw, self._r_yaw, self._l_yaw))
         # A part that is not tracked (no headset, a stale stream) falls back to its rest pose
         # carried by the waist: the head over the waist, the hands hanging at its sides.
         rig_tf = waist.compose(self._waist_rest_inv)
