@@ -1,3 +1,3 @@
-from bridge.ui.cli import entry
+from bridge.ui.launch import entry
 
 entry()

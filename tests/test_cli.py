@@ -436,3 +436,67 @@ def test_vrchat_listen_port_0_is_any_free_port():
     bad = run("run", "--source", "sim://stand?seconds=1&paced=0", "--vrchat-listen",
               "127.0.0.1:70000")
     assert bad.returncode != 0 and "70000 is not a port (0-65535)" in bad.stderr
+
+
+def test_no_command_replaces_a_users_file_without_force(tmp_path):
+    """Issue 32: ``run --record`` replaced an existing recording (501 frames became 101) and
+    ``replay --out`` any file. Every command that writes a user's file refuses to replace one
+    without --force, with the same one line, before anything starts."""
+    notes = tmp_path / "notes.csv"
+    notes.write_text("my notes\n")
+    rec = tmp_path / "walk.csv"
+    assert run("record", "--source", "sim://step?seconds=1&paced=0", *QUIET,
+               str(rec)).returncode == 0
+    line = f"{notes} is already there; --force replaces it, or choose another name"
+    for argv in (["run", "--source", "sim://step?seconds=1&paced=0", *QUIET, "--record",
+                  str(notes)],
+                 ["replay", str(rec), "--out", str(notes)],
+                 ["calibrate", "--source", "sim://stand?paced=0", "--countdown", "0.2",
+                  "--out", str(notes)]):
+        r = run(*argv)
+        assert r.returncode == 2 and r.stderr.strip() == f"slipper-bridge: error: {line}", (
+            argv, r.stderr)
+        assert notes.read_text() == "my notes\n"
+    r = run("replay", str(rec), "--out", str(notes), "--force")
+    assert r.returncode == 0, r.stderr
+    assert notes.read_text().startswith("t,")
+
+
+def test_a_reader_that_goes_away_ends_a_listing_quietly():
+    # issue 32: `scenarios | head -1` ended in "error: Broken pipe"; here the reader is gone
+    # before a line is written
+    p = subprocess.Popen([*BRIDGE, "scenarios"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    err = p.stderr.read()
+    p.wait(timeout=60)
+    p.stderr.close()
+    assert err == b"" and p.returncode == 141, (p.returncode, err)
+
+
+def test_without_a_terminal_the_notes_and_a_plain_status_line_still_come():
+    """Issue 32: piped or as a service, ``run`` printed nothing until it stopped, not even the
+    dashboard's address. The notes go to stderr without a terminal too, and the status line
+    becomes one plain line every few seconds (here with a clock the test moves)."""
+    import io
+
+    from bridge.runtime.service import Service
+    from bridge.sources.sim import SimSource
+    from bridge.ui.status_line import StatusLine
+
+    now = [0.0]
+    out2 = io.StringIO()            # not a terminal
+    line2 = StatusLine(out2, clock=lambda: now[0])
+    svc2 = Service(SimSource("stand", seconds=12.0, paced=False), [line2])
+    line2.bind(svc2.status)
+    ticks = 0
+    while svc2.tick():
+        ticks += 1
+        now[0] = ticks * 0.01
+    svc2.close()
+    text = out2.getvalue()
+    assert "\x1b" not in text and "\r" not in text          # plain lines, no redraws
+    got = text.splitlines()
+    assert len(got) == 2, got                               # at 5 s and 10 s of 12
+    assert all(g.startswith("sim://stand") and " Hz" in g for g in got), got
+    r = run("run", "--source", "sim://stand?seconds=1&paced=0", *QUIET, "--no-openvr")
+    assert "the simulated user calibrated first" in r.stderr, r.stderr

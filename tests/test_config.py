@@ -389,7 +389,7 @@ def test_config_commands(isolated_config):
     r = run("init")
     assert r.returncode == 0 and (isolated_config / "config.toml").exists()
     r = run("init")
-    assert r.returncode == 2 and "exists already" in r.stderr
+    assert r.returncode == 2 and "is already there; --force replaces it" in r.stderr
     assert run("validate").stdout.strip().endswith("valid")
     (isolated_config / "config.toml").write_text("version = 2\n[sinks.vrchat]\nport = 70000\n")
     r = run("validate")

@@ -213,3 +213,16 @@ def test_the_vrchat_chosen_in_the_page_gets_the_output_and_is_saved(browser, tmp
             pg.close()
             bridge.close()
             fake.close()
+
+
+def test_the_page_says_when_the_bridge_has_stopped(page):
+    # issue 32: the green "running" badge and the last axis stayed after the bridge stopped;
+    # here the service stops while the page (and its server) stay
+    pg, bridge, errors = page
+    expect(pg.locator("#state")).to_have_text("running", timeout=15000)
+    bridge.session.service.stop()
+    bridge.thread.join(10)
+    expect(pg.locator("#state")).to_have_text("not running", timeout=8000)
+    expect(pg.locator("#summary")).to_contain_text("the bridge is not running")
+    expect(pg.locator("body")).to_have_class(re.compile(r"\bstale\b"))
+    assert errors == []

@@ -82,10 +82,11 @@ def _walking(mock: MockVRChat, vmt: OscCapture) -> bool:
     return bool(v and v[0] > 0.2) and driven == set(VMT_INDICES)
 
 
-@pytest.mark.parametrize("signals", [[signal.SIGTERM], [signal.SIGINT],
+@pytest.mark.parametrize("signals", [[signal.SIGTERM], [signal.SIGINT], [signal.SIGHUP],
                                      [signal.SIGINT, signal.SIGINT],
                                      [signal.SIGINT] * 12],
-                         ids=["SIGTERM", "Ctrl-C", "Ctrl-C twice", "Ctrl-C all through the stop"])
+                         ids=["SIGTERM", "Ctrl-C", "SIGHUP (the terminal closed)", "Ctrl-C twice",
+                              "Ctrl-C all through the stop"])
 def test_a_signal_while_walking_leaves_the_avatar_still_and_the_trackers_off(signals):
     """Simulated slippers walking forward: VRChat's Vertical axis is well above 0 and the three
     VMT trackers are driven when the signal comes. A second Ctrl-C (an impatient user) lands
@@ -108,6 +109,27 @@ def test_a_signal_while_walking_leaves_the_avatar_still_and_the_trackers_off(sig
         enables = _vmt_enables(vmt)
         assert set(enables) == set(VMT_INDICES)
         assert all(e[-1] == ENABLE_DISABLE for e in enables.values())
+
+
+def test_a_closed_terminal_stops_a_recording_run_cleanly(tmp_path):
+    """Issue 32: SIGHUP (the terminal closed) killed ``run`` in 8 ms with exit 129, the axes
+    left walking and the recording's sidecar saying incomplete. Now it stops as Ctrl-C does."""
+    from bridge.protocols.csv_formats import read_load_csv
+    from bridge.sinks.recorder import meta_path
+
+    rec = tmp_path / "walk.csv"
+    with MockVRChat("127.0.0.1", 0, keep_history=True) as mock, OscCapture() as vmt:
+        p = _start("sim://walk_forward?speed=2", mock, vmt, "--record", str(rec))
+        try:
+            wait_for(lambda: _walking(mock, vmt) or p.poll() is not None, 30, "walking")
+            assert p.poll() is None, p.communicate()[1]
+        finally:
+            rc, err = _stop(p, [signal.SIGHUP], mock, vmt)
+        assert rc == 0 and "Traceback" not in err, (rc, err)
+        _assert_left_standing_still(mock, vmt)
+    meta = json.loads(meta_path(rec).read_text())
+    assert meta["complete"] is True, meta
+    assert meta["frames"] == len(list(read_load_csv(rec))) > 50
 
 
 def test_sigterm_before_the_first_frame_stops_cleanly(tmp_path):
@@ -150,7 +172,8 @@ def _dashboard_state(port: int) -> dict | None:
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs a FIFO (POSIX)")
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
+                         ids=["SIGTERM", "Ctrl-C", "SIGHUP"])
 def test_a_signal_during_start_up_closes_what_was_opened(tmp_path, isolated_config, sig):
     """The signal comes while the bridge is still opening its source. Simulated: a source slow to
     open; the recording it replays is a real FIFO, whose open() waits until a writer comes (none
@@ -171,6 +194,45 @@ def test_a_signal_during_start_up_closes_what_was_opened(tmp_path, isolated_conf
         assert rc == EXIT_INTERRUPTED, (rc, err)
         assert err.strip() == "interrupted; nothing more was written"
         assert mock.packets == 0 and vmt.packets == 0
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs a FIFO (POSIX)")
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGHUP, signal.SIGTERM],
+                         ids=["Ctrl-C", "SIGHUP", "SIGTERM"])
+def test_a_signal_while_the_command_line_is_imported_is_one_line(tmp_path, sig):
+    """Issue 32: a signal that came while the command line's modules were still being imported
+    gave a traceback and exit -2. Held there for the test: a stand-in for a library the command
+    line imports (platformdirs, first on the path) that reads a FIFO nobody writes to."""
+    fifo = tmp_path / "hold"
+    os.mkfifo(fifo)
+    shadow = tmp_path / "shadow"
+    shadow.mkdir()
+    (shadow / "platformdirs.py").write_text(f"open({str(fifo)!r}).read()\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(shadow), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    p = subprocess.Popen([*BRIDGE, "ports"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, env=env)
+    writer = None
+    try:
+        def reading() -> bool:      # the stand-in has the FIFO open: it is in the import
+            nonlocal writer
+            try:
+                writer = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+                return True
+            except OSError:
+                return p.poll() is not None
+        wait_for(reading, 30, "the import to be held")
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.1)
+        p.send_signal(sig)
+        _out, err = p.communicate(timeout=30)
+    finally:
+        if writer is not None:
+            os.close(writer)
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == EXIT_INTERRUPTED, (p.returncode, err)
+    assert err.strip() == "interrupted; nothing more was written", err
 
 
 STOP_IN_A_HANDLER = """

@@ -6,7 +6,6 @@ import argparse
 import contextlib
 import logging
 import math
-import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -47,15 +46,22 @@ from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.net.port_owner import DASHBOARD_PORT
 from bridge.protocols import vmt, vrchat
 from bridge.sources.sim import SCENARIOS
+from bridge.ui.signals import (
+    EXIT_BROKEN_PIPE,
+    EXIT_INTERRUPTED,
+    EXIT_RECORDING_STOPPED,
+    EXIT_USER_ERROR,
+    interrupt_on_signals,
+    stop_on_signals,
+)
 
 if TYPE_CHECKING:
     from bridge.offline.replay import EstimatorSetup
+    from bridge.runtime.instance import InstanceLock
+    from bridge.ui.status_line import StatusLine
 
 DEFAULT_SOURCE = "sim://tour"
 DEMO_SOURCE = "sim://tour"
-EXIT_USER_ERROR = 2
-EXIT_RECORDING_STOPPED = 3     # run/record ran to the end, but the recording stopped early
-EXIT_INTERRUPTED = 130
 
 log = logging.getLogger("bridge")
 
@@ -179,9 +185,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help=_("simulated slippers -> estimator -> VRChat OSC -> a "
                                        "built-in mock VRChat, shown live (~30 s)"))
-    demo.add_argument("--seconds", type=SECONDS, metavar="N", help=_("stop after N seconds"))
+    demo.add_argument("--seconds", type=SECONDS, metavar="N",
+                      help=_("stop after N seconds (the tour repeats until then)"))
     demo.add_argument("--source", default=DEMO_SOURCE, metavar="URL",
-                      help=_("default: %(default)s"))
+                      help=_("default: %(default)s (about 30 s; sim://tour?loop=1 repeats it "
+                             "until Ctrl-C)"))
     demo.add_argument("--vrchat-mode", choices=("input", "travel"), default="input")
     demo.add_argument("--dashboard", action="store_true",
                       help=_("also serve the live dashboard (open the URL it prints)"))
@@ -191,6 +199,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_live_args(run, _("a serial port, sim://SCENARIO, replay://FILE.csv (default: "
                           "{source})").format(source=_default_source()))
     run.add_argument("--record", metavar="FILE.csv", help=_("also record the loads to FILE.csv"))
+    run.add_argument("--force", action="store_true",
+                     help=_("replace the --record file if it exists"))
 
     tray = sub.add_parser("tray", help=_("run the bridge in the background with a tray icon and "
                                        "menu (extra 'tray')"))
@@ -225,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("replay", help=_("run the estimator offline over a recording"))
     rep.add_argument("input", metavar="IN.csv")
     rep.add_argument("--out", required=True, metavar="OUT.csv")
+    rep.add_argument("--force", action="store_true", help=_("replace OUT.csv if it exists"))
     rep.add_argument("--config", metavar="FILE",
                      help=_("build the estimator from this config's [estimator] and [body] "
                             "height instead of what the recording ran with"))
@@ -244,7 +255,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help=_("your body mass; sets the scale of raw-count sources"))
     cal.add_argument("--out", metavar="FILE",
                      help=_("where to write it (default: the config's source.calibration, "
-                            "else {path})").format(path=default_calibration_path()))
+                            "else {path}, which a calibration replaces)").format(
+                                path=default_calibration_path()))
+    cal.add_argument("--force", action="store_true", help=_("replace --out FILE if it exists"))
     cal.add_argument("--cell-mass", type=MASS, metavar="KG",
                      help=_("a reference mass to set each cell's own scale (raw-count sources): "
                           "you put it over each of the 8 cells in turn"))
@@ -283,6 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help=_("convert a PhysioNet gaitpdb walking record to a load recording"))
     imp.add_argument("input", metavar="RECORD.txt")
     imp.add_argument("out", metavar="OUT.csv")
+    imp.add_argument("--force", action="store_true", help=_("replace OUT.csv if it exists"))
 
     ev = sub.add_parser("evaluate", help=_("measure the estimator modes on the scenario suite "
                                          "and the real gaitpdb recordings"))
@@ -313,48 +327,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 # -- helpers ------------------------------------------------------------------------------------
 
-@contextlib.contextmanager
-def _stop_on_signals(stop: Callable[[], None]) -> Iterator[None]:
-    """Ctrl-C and SIGTERM ask for a clean stop instead of killing the process mid-write.
-
-    Once the stop has been asked for, a signal can only be a second, impatient one: from here
-    to the process's end it is counted and nothing else (``LATE_SIGNALS``). Putting the
-    previous handler back instead let a Ctrl-C that came while the summary printed, or just
-    after ``main`` returned, raise KeyboardInterrupt at the top level, and Python then ends by
-    SIGINT (exit -2) instead of 130 (seen once in a CI run on a loaded machine)."""
-    installed = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(ValueError, OSError):
-            signal.signal(sig, lambda *_args: stop())
-            installed.append(sig)
-    try:
-        yield
-    finally:
-        for sig in installed:
-            signal.signal(sig, _late_signal)
-
-
-LATE_SIGNALS = [0]      # signals that came after the stop was under way
-
-
-def _late_signal(signum: int, frame: object) -> None:
-    LATE_SIGNALS[0] += 1
-
-
-@contextlib.contextmanager
-def _sigterm_as_ctrl_c() -> Iterator[None]:
-    """Until a command puts in its own stop (``_stop_on_signals``, while the bridge runs),
-    SIGTERM does what Ctrl-C does: what was opened is closed again (sockets, OSCQuery's goodbye)
-    and the exit is EXIT_INTERRUPTED, rather than a kill wherever start-up stood."""
-    try:
-        previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
-    except (ValueError, OSError):        # not the main thread (main() called from a test)
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+def refuse_to_replace(path: str | Path, force: bool) -> None:
+    """Every command that writes a user's file refuses to replace one without --force, with
+    this one line (issue 32); the check comes before anything starts, so no work is lost."""
+    p = Path(path)
+    if not force and (p.exists() or p.is_symlink()):
+        raise ConfigError(_("{file} is already there; --force replaces it, or choose another "
+                            "name").format(file=p))
 
 
 def _config(args: argparse.Namespace) -> Config:
@@ -419,8 +398,10 @@ def _calibration_for(args: argparse.Namespace, cfg: Config) -> Calibration | Non
 
 
 def _note(line: str) -> None:
-    if sys.stderr is not None and sys.stderr.isatty():    # None under pythonw (the tray)
-        print(line, file=sys.stderr)
+    """A start-up note (where the dashboard is, what was found), on stderr: on a terminal, and
+    piped or run as a service too (issue 32: it said nothing until it stopped)."""
+    if sys.stderr is not None:      # None under pythonw (the tray)
+        print(line, file=sys.stderr, flush=True)
 
 
 def _same_file(a: str | Path, b: str | Path) -> bool:
@@ -431,17 +412,40 @@ def _same_file(a: str | Path, b: str | Path) -> bool:
 # -- commands -----------------------------------------------------------------------------------
 
 def _start_dashboard(session: object, cfg: Config, args: argparse.Namespace,
-                     calibration_path: Path | None = None) -> None:
+                     calibration_path: Path | None = None) -> str | None:
     from bridge.core.paths import config_dir
     from bridge.ui.dashboard.launch import start_dashboard
 
     if calibration_path is None and not cfg.source.url.startswith(("sim://", "replay://")):
         cal_file = _calibration_file(args, cfg)
         calibration_path = Path(cal_file) if cal_file else default_calibration_path()
-    start_dashboard(session, cfg,  # type: ignore[arg-type]
-                    config_path=Path(cfg.path) if cfg.path else config_dir() / CONFIG_FILE,
-                    calibration_path=calibration_path,
-                    countdown_s=getattr(args, "countdown", 3.0))
+    return start_dashboard(session, cfg,  # type: ignore[arg-type]
+                           config_path=Path(cfg.path) if cfg.path else config_dir() / CONFIG_FILE,
+                           calibration_path=calibration_path,
+                           countdown_s=getattr(args, "countdown", 3.0))
+
+
+def _instance_lock(args: argparse.Namespace, cfg: Config) -> InstanceLock:
+    """The config's instance lock, taken: a second bridge on the same config is refused with
+    one line naming the running one (runtime/instance.py: AlreadyRunning)."""
+    from bridge.core.paths import config_dir
+    from bridge.runtime.instance import InstanceLock, lock_path
+
+    path = Path(cfg.path) if cfg.path else config_dir() / CONFIG_FILE
+    lock = InstanceLock(lock_path(path, config_dir()))
+    source = getattr(args, "source", None) or cfg.source.url
+    lock.acquire({"command": f"{args.command} --source {source}"})
+    return lock
+
+
+@contextlib.contextmanager
+def _one_instance(args: argparse.Namespace, cfg: Config) -> Iterator[InstanceLock]:
+    """The config's instance lock, held while the command runs."""
+    lock = _instance_lock(args, cfg)
+    try:
+        yield lock
+    finally:
+        lock.release()
 
 
 def cmd_run(args: argparse.Namespace, record_to: str | None = None,
@@ -459,31 +463,33 @@ def cmd_run(args: argparse.Namespace, record_to: str | None = None,
             cfg.source.url[len("replay://"):].split("?")[0], record_to):
         raise ConfigError(_("{file}: recording over the file being replayed would destroy it; "
                             "choose another output").format(file=record_to))
-    if only_record and record_to and Path(record_to).is_file() and not args.force:
-        raise ConfigError(_("{file}: a recording is already there; --force replaces it, or "
-                            "choose another name").format(file=record_to))
+    if record_to:
+        refuse_to_replace(record_to, getattr(args, "force", False))
     target = parse_host_port(args.vrchat, vrchat.DEFAULT_SEND_PORT) if args.vrchat else None
     calibration = _calibration_for(args, cfg)
     status = StatusLine()
-    session = build_session(cfg, calibration=calibration, record_to=record_to,
-                            vrchat_target=target, extra_sinks=[status], progress=_note)
-    service = session.service
-    status.bind(service.status)
-    # from here on a signal stops the service (its first tick sees it), which closes the
-    # session: the axes go to 0 and the trackers off whenever it comes
-    with _stop_on_signals(service.stop):
-        try:
-            _start_dashboard(session, cfg, args)
-        except BaseException:
-            session.close()
-            raise
-        for line in session.notes:
-            if is_warning(line):
-                print(line, file=sys.stderr)
-            else:
-                _note(line)
-        started = time.monotonic()
-        session.run(seconds=args.seconds)
+    with _one_instance(args, cfg) as lock:
+        session = build_session(cfg, calibration=calibration, record_to=record_to,
+                                vrchat_target=target, extra_sinks=[status], progress=_note)
+        service = session.service
+        status.bind(service.status)
+        # from here on a signal stops the service (its first tick sees it), which closes the
+        # session: the axes go to 0 and the trackers off whenever it comes
+        with stop_on_signals(service.stop):
+            try:
+                url = _start_dashboard(session, cfg, args)
+                if url:
+                    lock.update(dashboard=url)
+            except BaseException:
+                session.close()
+                raise
+            for line in session.notes:
+                if is_warning(line):
+                    print(line, file=sys.stderr)
+                else:
+                    _note(line)
+            started = time.monotonic()
+            session.run(seconds=args.seconds)
     elapsed = time.monotonic() - started
     end = service.status()
     head = _("stopped after {seconds:.1f} s, {frames} frames").format(
@@ -529,14 +535,36 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 
 def cmd_tray(args: argparse.Namespace) -> int:
-    from bridge.core.paths import config_dir, log_dir
-    from bridge.net.udp import parse_host_port
-    from bridge.runtime.app import build_session
-    from bridge.ui.status_line import StatusLine
-    from bridge.ui.tray import TrayApp, import_pystray, run_tray
+    from bridge.runtime.instance import describe as describe_instance
+    from bridge.ui.tray import import_pystray
 
-    import_pystray()        # a missing extra or desktop is an error before anything opens
     cfg = _config(args)
+    from bridge.runtime.instance import AlreadyRunning
+
+    try:
+        lock = _instance_lock(args, cfg)
+    except AlreadyRunning as e:
+        # a second tray: the running one's dashboard, brought forward, instead of a second icon
+        url = e.info.get("dashboard")
+        if not isinstance(url, str) or not url.startswith("http://127.0.0.1:"):
+            raise
+        import webbrowser
+
+        webbrowser.open(url)
+        print(_("slipper-bridge is running already ({running}); its dashboard: {url}").format(
+            running=describe_instance(e.info), url=url))
+        return 0
+    try:
+        import_pystray()    # a missing extra or desktop is an error before anything opens
+        return _tray_locked(args, cfg, lock)
+    finally:
+        lock.release()
+
+
+def _tray_locked(args: argparse.Namespace, cfg: Config, lock: InstanceLock) -> int:
+    from bridge.net.udp import parse_host_port
+    from bridge.ui.status_line import StatusLine
+
     calibration = _calibration_for(args, cfg)
     simulated = cfg.source.url.startswith(("sim://", "replay://"))
     # a calibration from the menu replaces the file in use (or the user's), never with a
@@ -546,11 +574,23 @@ def cmd_tray(args: argparse.Namespace) -> int:
                 else None if simulated else default_calibration_path())
     status = StatusLine()      # quiet unless the tray was started from a terminal
     target = parse_host_port(args.vrchat, vrchat.DEFAULT_SEND_PORT) if args.vrchat else None
+    return _run_tray(args, cfg, calibration, cal_path, status, target, lock)
+
+
+def _run_tray(args: argparse.Namespace, cfg: Config, calibration: Calibration | None,
+              cal_path: Path | None, status: StatusLine, target: tuple[str, int] | None,
+              lock: InstanceLock) -> int:
+    from bridge.core.paths import config_dir, log_dir
+    from bridge.runtime.app import build_session
+    from bridge.ui.tray import TrayApp, run_tray
+
     session = build_session(cfg, calibration=calibration, vrchat_target=target,
                             extra_sinks=[status], allow_uncalibrated=True)
     status.bind(session.service.status)
     try:                            # till the tray runs (and closes it), a signal closes it here
-        _start_dashboard(session, cfg, args, calibration_path=cal_path)
+        url = _start_dashboard(session, cfg, args, calibration_path=cal_path)
+        if url:
+            lock.update(dashboard=url)
         for line in session.notes:  # no terminal to print them on: they go to the log file
             if is_warning(line):
                 log.warning("%s", line.removeprefix("warning: "))
@@ -604,7 +644,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from bridge.ui.liveview import LiveBlock
     from bridge.ui.status_line import status_lines
 
-    cfg = with_overrides(defaults(), source={"url": args.source},
+    source = args.source
+    if args.seconds is not None and source == DEMO_SOURCE:
+        source += "?loop=1"     # a --seconds longer than the tour: it goes round again
+    cfg = with_overrides(defaults(), source={"url": source},
                          vrchat={"mode": args.vrchat_mode}, oscquery={"enabled": False},
                          poses={"openvr": "off", "vrchat": False})
     view = LiveBlock(sys.stdout)
@@ -634,7 +677,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                                 vrchat_note=N_("the demo's mock VRChat"), extra_sinks=[DemoView()])
         service = session.service
         # from here a signal stops the service, which closes the session (as in cmd_run)
-        with _stop_on_signals(service.stop):
+        with stop_on_signals(service.stop):
             if args.dashboard:
                 import tempfile
 
@@ -683,7 +726,7 @@ def cmd_mock_vrchat(args: argparse.Namespace) -> int:
     view = LiveBlock(sys.stdout)
     stop = {"now": False}
     adv = mdns = None
-    with mock, _stop_on_signals(lambda: stop.update(now=True)):
+    with mock, stop_on_signals(lambda: stop.update(now=True)):
         if args.oscquery:
             from bridge.net.oscquery import (
                 VRCHAT_PREFIX,
@@ -728,6 +771,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
                                        "recording)").format(rows=rows, seconds=t_s))
             sys.stderr.flush()
 
+    if not _same_file(args.input, args.out):    # (replay_file says why it will not do that)
+        refuse_to_replace(args.out, args.force)
     cal = load_calibration(args.calibration) if args.calibration else None
     setup = _replay_setup(args)
     summary = replay_file(args.input, args.out, calibration=cal, mode=setup.mode,
@@ -833,6 +878,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             port=found.device, identity=found.identity.describe()))
     if args.out:
         out = Path(args.out)
+        refuse_to_replace(out, args.force)
     elif cfg.source.calibration and not args.source.startswith("sim://"):
         out = Path(cfg.source.calibration)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -849,7 +895,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                                            and 0.2 <= args.cell_mass <= 200):
         raise ConfigError(_("--cell-mass {mass:g}: give the reference mass in kg (0.2-200)")
                           .format(mass=args.cell_mass))
-    with open_source(args.source) as source:
+    with _one_instance(args, cfg), open_source(args.source) as source:
         if args.cell_mass is not None and source.unit != "counts":
             raise ConfigError(_("--cell-mass needs a source of raw HX711 codes; {source} "
                                 "gives kg already").format(source=args.source))
@@ -955,9 +1001,7 @@ def cmd_config(args: argparse.Namespace) -> int:
         print(path)
         return 0
     if args.action == "init":
-        if path.exists() and not args.force:
-            raise ConfigError(_("{file} exists already; 'slipper-bridge config show' prints it, "
-                                "--force replaces it with the defaults").format(file=path))
+        refuse_to_replace(path, args.force)
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(path, to_toml(defaults()))
         print(_("wrote the defaults to {file}").format(file=path))
@@ -1026,6 +1070,7 @@ def cmd_steamvr(args: argparse.Namespace) -> int:
 def cmd_import_gaitpdb(args: argparse.Namespace) -> int:
     from bridge.offline.gaitpdb import load_record, write_load_csv
 
+    refuse_to_replace(args.out, args.force)
     rec = load_record(args.input)
     write_load_csv(rec, args.out)
     print(f"{args.out}: " + _("{rows} rows ({seconds:.1f} s), loads scaled to {kg:g} kg").format(
@@ -1148,13 +1193,14 @@ def _language_setting(argv: Sequence[str]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    set_language(_language_setting(sys.argv[1:] if argv is None else list(argv)))
-    ap = build_parser()
-    args = ap.parse_args(argv)
     from bridge.core.logs import setup_logging
 
-    with _sigterm_as_ctrl_c():
+    # a stop signal from here on, until the bridge runs, interrupts the start-up (Ctrl-C's way)
+    with interrupt_on_signals():
         try:
+            set_language(_language_setting(sys.argv[1:] if argv is None else list(argv)))
+            ap = build_parser()
+            args = ap.parse_args(argv)
             # a file log for the long-running commands; the quick ones only talk to the console
             setup_logging(args.verbose, to_file=args.command in ("run", "record", "calibrate",
                                                                         "tray"))
@@ -1164,6 +1210,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return COMMANDS[args.command](args)
         except BridgeError as e:
             return _fail(str(e))
+        except BrokenPipeError:
+            # the reader of the output went away (``scenarios | head -1``): end quietly, as a
+            # tool that SIGPIPE ends does; the interpreter's last flush must not say it again
+            import os
+
+            with contextlib.suppress(OSError):
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return EXIT_BROKEN_PIPE
         except OSError as e:
             where = f"{e.filename}: " if e.filename else ""
             return _fail(f"{where}{e.strerror or e}")
@@ -1173,14 +1227,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """The console command (and ``python -m bridge``): ``main``, then the exit. Everything is
-    closed once ``main`` returns, so a Ctrl-C that comes now (a second, impatient one, after the
-    first one's clean stop) is ignored instead of killing the interpreter's last steps with a
-    KeyboardInterrupt traceback and a signal exit status."""
-    rc = main()
-    with contextlib.suppress(ValueError, OSError):
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-    sys.exit(rc)
+    """The console command's entry, kept for old installs (bridge/ui/launch.py)."""
+    from bridge.ui.launch import entry as launch
+
+    launch()
 
 
 def _fail(message: str) -> int:

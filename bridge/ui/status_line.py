@@ -17,6 +17,7 @@ from bridge.sinks.base import Sink, Tick
 from bridge.ui.liveview import LiveBlock
 
 STATUS_PERIOD_S = 0.2
+PLAIN_PERIOD_S = 5.0    # without a terminal (piped, a service): one plain line this often
 
 
 def format_status(status: Status) -> str:
@@ -73,8 +74,9 @@ def _parts(status: Status, flat: bool) -> list[str]:
 
 
 class StatusLine(Sink):
-    """Rewrites one terminal line a few times a second. ``bind`` it to the service's
-    ``status`` before running."""
+    """Rewrites one terminal line a few times a second; without a terminal (piped, run as a
+    service) writes one plain line every PLAIN_PERIOD_S instead, so a log shows the bridge is
+    alive (issue 32). ``bind`` it to the service's ``status`` before running."""
 
     name = "status"
     is_output = False
@@ -84,8 +86,11 @@ class StatusLine(Sink):
         super().__init__()
         self.stream = stream or sys.stderr
         self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
+        # no terminal, but somewhere to write (None under pythonw): the plain lines
+        self.plain = not self.enabled and self.stream is not None
         self._clock = clock
         self._next = 0.0
+        self._plain_next: float | None = None
         self._status: Callable[[], Status] | None = None
         self._view = LiveBlock(self.stream, force=force) if self.enabled else None
 
@@ -100,7 +105,12 @@ class StatusLine(Sink):
         self._redraw()
 
     def _redraw(self) -> None:
-        if not self.enabled or self._status is None:
+        if self._status is None:
+            return
+        if self.plain:
+            self._plain_line()
+            return
+        if not self.enabled:
             return
         now = self._clock()
         if now < self._next:
@@ -109,6 +119,19 @@ class StatusLine(Sink):
         if self._view is None:
             self._view = LiveBlock(self.stream, force=True)
         self._view.draw("\n".join(status_lines(self._status())))
+
+    def _plain_line(self) -> None:
+        now = self._clock()
+        if self._plain_next is None:        # the first one a period after the start
+            self._plain_next = now + PLAIN_PERIOD_S
+        if now < self._plain_next or self._status is None:
+            return
+        self._plain_next = now + PLAIN_PERIOD_S
+        try:
+            self.stream.write(format_status(self._status()) + "\n")
+            self.stream.flush()
+        except (OSError, ValueError):       # the reader went away: the bridge runs on
+            self.plain = False
 
     def close(self) -> None:
         if self._view is not None:

@@ -83,6 +83,8 @@ PAGE_MESSAGES: tuple[str, ...] = (
     N_("not seen"),
     N_("off (OSCQuery off, or the target given)"),
     N_("none found yet"),
+    N_("not running"),
+    N_("the bridge is not running (nothing for {seconds} s)"),
     N_("config: {file}"),
     N_("applied: {key} (not saved yet)"),
     N_("saved {keys} to {file}"),

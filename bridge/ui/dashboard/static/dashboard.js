@@ -53,6 +53,8 @@ let dirty = false;
 
 // ---- the live channel ----------------------------------------------------------------------
 let es = null;
+let lastSnapAt = null;     // performance.now() of the last snapshot
+const STALE_MS = 3000;     // no snapshot for this long: the bridge is not running (it sends ~60/s)
 function connect() {
   if (es) es.close();
   es = new EventSource("/api/stream?lang=" + encodeURIComponent(language));
@@ -62,10 +64,25 @@ function connect() {
     const s = JSON.parse(ev.data);
     if (!s || s.t === undefined) return;
     snap = s;
+    lastSnapAt = performance.now();
     record(s);
     dirty = true;
   };
 }
+
+// the bridge stopped (or hangs): say so within a few seconds and grey what is no longer live,
+// rather than keep its last "running" and its last axis as if they were
+function checkStale() {
+  const stale = lastSnapAt === null ? false : performance.now() - lastSnapAt > STALE_MS;
+  document.body.classList.toggle("stale", stale);
+  if (stale) {
+    const st = $("state");
+    st.textContent = t("not running"); st.dataset.state = "stopped";
+    $("summary").textContent = t("the bridge is not running (nothing for {seconds} s)",
+                                 { seconds: Math.round((performance.now() - lastSnapAt) / 1000) });
+  }
+}
+setInterval(checkStale, 500);
 
 function record(s) {
   if (history.length && s.t < history[history.length - 1].t) {   // the bridge restarted
@@ -87,6 +104,7 @@ function record(s) {
 function fmt(v, nd) { return v === null || v === undefined ? "-" : Number(v).toFixed(nd); }
 
 function updateText(s) {
+  if (document.body.classList.contains("stale")) return;   // checkStale says what is true
   const st = $("state");
   st.textContent = t(s.state); st.dataset.state = s.state;
   $("summary").textContent = s.summary;
