@@ -46,6 +46,7 @@ class FakeSlippers:
         self.sent = 0
         self.identify_requests = 0
         self._seq = 0
+        self._skip_pending = 0
         self._boot = True
         self._master: int | None = None
         self._slave: int | None = None
@@ -64,6 +65,11 @@ class FakeSlippers:
             self._master, self._slave = master, slave
             if restart:
                 self._seq, self._boot = 0, True
+
+    def skip(self, frames: int) -> None:
+        """Leave ``frames`` sequence numbers out, as frames lost on the wire (applied by the
+        streaming thread, the only one that counts)."""
+        self._skip_pending += frames
 
     def restart(self) -> None:
         """The firmware restarts without the port closing (a watchdog, a brown-out): its
@@ -121,6 +127,9 @@ class FakeSlippers:
             if self._restart_pending:      # applied here, by the only thread that counts
                 self._restart_pending = False
                 self._seq, self._boot = 0, True
+            if self._skip_pending:
+                skip, self._skip_pending = self._skip_pending, 0
+                self._seq = (self._seq + skip) & 0xFFFF
             n = self._seq
             values = [pattern(k, n) for k in range(8)]
             faults = 0

@@ -84,3 +84,83 @@ def test_a_start_up_error_is_in_the_log_file(isolated_config):
     assert r.returncode != 0 and "error:" in r.stderr
     log = (isolated_config / "logs" / "slipper-bridge.log").read_text()
     assert "nosuch" in log
+
+
+def test_a_link_going_and_coming_back_is_always_said_and_what_is_held_is_said_at_the_end():
+    # issue 32: within a minute a second unplug and every reconnect were held back, and
+    # nothing said so at exit
+    from bridge.core.logs import report_held, setup_logging
+
+    f = ThrottleFilter(60.0, clock=lambda: 0.0)
+
+    def rec(msg, always=False):
+        r = logging.LogRecord("bridge.x", logging.WARNING, __file__, 1, msg, ("COM3",), None)
+        if always:
+            r.always = True
+        return r
+
+    assert all(f.filter(rec("slippers on %s: connection lost", always=True)) for _ in range(5))
+    assert f.filter(rec("read failed on %s"))
+    assert not any(f.filter(rec("read failed on %s")) for _ in range(3))
+    assert f.held() == [("bridge.x", "read failed on COM3", 3)]
+    root = logging.getLogger()
+    saved = list(root.handlers)
+    try:
+        path = setup_logging(0)
+        log = logging.getLogger("bridge.test")
+        for _ in range(4):
+            log.warning("serial read failed on %s", "COM3")
+        report_held()
+        for h in root.handlers:
+            h.flush()
+        text = path.read_text()
+        assert text.count("serial read failed on COM3") == 2
+        assert "serial read failed on COM3 (x3 more, held back; the process ends)" in text
+    finally:
+        for h in list(root.handlers):
+            root.removeHandler(h)
+            h.close()
+        for h in saved:
+            root.addHandler(h)
+
+
+def test_a_log_file_that_cannot_be_written_is_one_warning_and_the_bridge_goes_on(tmp_path,
+                                                                                  capsys):
+    # issue 32: with the log disk full every record became ~35 lines of "--- Logging error ---".
+    # A full disk cannot be made here cheaply: the file's stream refuses every write as a full
+    # disk does (ENOSPC), under the real handler
+    import errno
+
+    from bridge.core.logs import _FileHandler
+
+    now = [0.0]
+    h = _FileHandler(tmp_path / "b.log", maxBytes=1 << 20, backupCount=1, encoding="utf-8",
+                     clock=lambda: now[0])
+
+    class Full:                         # what a file on a full disk does
+        def write(self, _s):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        def seek(self, *_a):
+            return 0
+
+        def tell(self):
+            return 0
+
+        def flush(self):
+            pass
+
+        def close(self):
+            pass
+
+    h.stream = Full()
+    rec = logging.LogRecord("bridge.x", logging.INFO, __file__, 1, "a line", None, None)
+    for _ in range(20):
+        h.handle(rec)
+    now[0] = 61.0                       # a minute later it tries again, and says nothing more
+    h.handle(rec)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Logging error" not in err and "Traceback" not in err
+    assert err.startswith(f"warning: the log file {tmp_path / 'b.log'} cannot be written "
+                          "(No space left on device); the bridge goes on"), err
+    h.stream = None

@@ -91,3 +91,27 @@ def test_a_second_tray_brings_the_running_ones_dashboard_forward(tmp_path):
     assert opened.read_text().strip() == "http://127.0.0.1:8765/"
     assert info["dashboard"] == "http://127.0.0.1:8765/" and info["pid"] == os.getpid()
     assert lock.path.read_text() == ""     # released: nothing left to read as running
+
+
+def test_what_a_killed_save_left_is_swept_at_the_next_start():
+    # issue 32: kill -9 during a calibration or dashboard save left ".NAME.XXXXXXXX.tmp" files
+    # (one empty, mode 0600); the next bridge on the config removes them, and only them
+    import time
+
+    folder = config_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    old = [folder / ".calibration.json.k2j4_x9q.tmp", folder / ".config.toml.abcd1234.tmp"]
+    for p in old:
+        p.write_text("")
+        p.chmod(0o600)
+        os.utime(p, (time.time() - 3600, time.time() - 3600))
+    fresh = folder / ".config.toml.zzzz9999.tmp"   # a save under way right now: kept
+    fresh.write_text("")
+    mine = folder / "notes.tmp"                    # not an atomic write's: kept
+    mine.write_text("mine")
+    os.utime(mine, (time.time() - 3600, time.time() - 3600))
+    r = subprocess.run([*BRIDGE, "run", "--source", "sim://stand?seconds=0.5&paced=0",
+                        "--no-vrchat", *QUIET], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert not any(p.exists() for p in old)
+    assert fresh.exists() and mine.read_text() == "mine"

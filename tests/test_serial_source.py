@@ -147,3 +147,32 @@ def test_loop_url_goes_through_serial_for_url():
         assert src.decoder.stats.crc_errors == 0
     finally:
         src.close()
+
+
+def test_the_dropped_count_survives_a_reconnect(device):
+    # issue 32: the dropped-frames count started again from 0 at every reconnect
+    src = open_source(f"serial://{device.link}")
+
+    def after_a_read(check):
+        def pred():
+            src.read(0.05)          # the source advances only as it is read, as in a tick
+            return check()
+        return pred
+
+    try:
+        wait_for(after_a_read(lambda: src.state == STATE_STREAMING), 10, "streaming")
+        device.skip(7)
+        wait_for(after_a_read(lambda: src.dropped_frames >= 7), 10, "the lost frames counted")
+        lost = src.dropped_frames
+        device.unplug()
+        wait_for(after_a_read(lambda: src.state == STATE_LOST), 10, "lost")
+        device.plug(restart=True)
+        wait_for(after_a_read(lambda: src.reconnects == 1 and src.state == STATE_STREAMING),
+                 10, "back")
+        import re
+
+        shown = re.search(r"(\d+) dropped", src.status())
+        assert src.dropped_frames >= lost and shown and int(shown.group(1)) >= lost, (
+            src.status())
+    finally:
+        src.close()

@@ -6,6 +6,7 @@ import contextlib
 import errno
 import functools
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator
@@ -79,3 +80,31 @@ def atomic_copy(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> Non
         shutil.copyfileobj(s, f)
     with contextlib.suppress(OSError):
         shutil.copystat(src, dst)
+
+
+# what _atomic's mkstemp leaves when the process is killed between its write and its rename:
+# ".NAME.XXXXXXXX.tmp" (mkstemp's eight random characters)
+_LEFTOVER = re.compile(r"^\..+\.[a-z0-9_]{8}\.tmp$")
+LEFTOVER_AGE_S = 60.0       # a write takes milliseconds: older than this, nobody is writing it
+
+
+def sweep_leftovers(folder: str | os.PathLike[str], older_than_s: float = LEFTOVER_AGE_S) -> int:
+    """Remove the temporary files an atomic write left in ``folder`` when its process was
+    killed (issue 32: 30 of 50 kills during a calibration save left one). Only files of that
+    exact form, and older than ``older_than_s``; returns how many went."""
+    import time
+
+    removed = 0
+    now = time.time()
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return 0
+    for e in entries:
+        if not _LEFTOVER.match(e.name):
+            continue
+        with contextlib.suppress(OSError):
+            if e.is_file(follow_symlinks=False) and now - e.stat().st_mtime > older_than_s:
+                os.unlink(e.path)
+                removed += 1
+    return removed

@@ -2,7 +2,11 @@
 
 The same message (same logger, same format string) more than once a minute is held back and
 counted; the next time it gets through it says how often it came: "serial read failed
-(x240 in the last 60 s)". ``SLIPPER_BRIDGE_LOG_DIR`` overrides the folder.
+(x240 in the last 60 s)", and what is still held back when the process ends is said then,
+one line per message (``report_held``). A record logged with ``extra={"always": True}`` (a
+device's link going and coming back) is never held back. A log file that cannot be written
+(a full disk) gives one warning on the console, and the bridge goes on; the file is tried
+again a minute later. ``SLIPPER_BRIDGE_LOG_DIR`` overrides the folder.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ class ThrottleFilter(logging.Filter):
         self.period_s = period_s
         self._clock = clock
         self._seen: dict[tuple[str, str, str], tuple[float, int]] = {}
+        self._last_text: dict[tuple[str, str, str], str] = {}   # the last one held back
         self._mark = f"_throttle_{id(self)}"     # this filter's verdict, kept on the record
 
     def filter(self, record: logging.LogRecord) -> bool:
@@ -47,7 +52,15 @@ class ThrottleFilter(logging.Filter):
         record.__dict__[self._mark] = passed
         return passed
 
+    def held(self) -> list[tuple[str, str, int]]:
+        """(logger, the last held message, count) of what is held back now, to be said at the
+        end."""
+        return [(k[0], self._last_text.get(k, k[1]), n) for k, (_t, n) in self._seen.items()
+                if n]
+
     def _judge(self, record: logging.LogRecord) -> bool:
+        if getattr(record, "always", False):
+            return True
         # the same message: same logger, same format string and the same first argument (the
         # sink or the port it is about), whatever the varying details after it
         first = str(record.args[0]) if isinstance(record.args, tuple) and record.args else ""
@@ -56,7 +69,9 @@ class ThrottleFilter(logging.Filter):
         last = self._seen.get(key)
         if last is not None and now - last[0] < self.period_s:
             self._seen[key] = (last[0], last[1] + 1)
+            self._last_text[key] = record.getMessage()
             return False
+        self._last_text.pop(key, None)
         held = last[1] if last is not None else 0
         self._seen[key] = (now, 0)
         if held:
@@ -64,6 +79,7 @@ class ThrottleFilter(logging.Filter):
         if len(self._seen) > 1000:          # bounded: forget the oldest half
             for k in sorted(self._seen, key=lambda k: self._seen[k][0])[:500]:
                 del self._seen[k]
+                self._last_text.pop(k, None)
         return True
 
 
@@ -83,6 +99,47 @@ class Every:
         return True
 
 
+class _FileHandler(logging.handlers.RotatingFileHandler):
+    """The log file. A record it cannot write (a full disk, a lost drive) is one warning line
+    on the console, not logging's traceback for every record; it tries again after
+    THROTTLE_S."""
+
+    def __init__(self, *args: object, clock: Callable[[], float] = time.monotonic,
+                 **kw: object) -> None:
+        super().__init__(*args, **kw)  # type: ignore[arg-type]
+        self._clock = clock
+        self._failed_at: float | None = None
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if self._failed_at is not None and self._clock() - self._failed_at < THROTTLE_S:
+            return
+        super().emit(record)
+
+    def handleError(self, record: logging.LogRecord) -> None:
+        err = sys.exc_info()[1]
+        first = self._failed_at is None
+        self._failed_at = self._clock()
+        if first and sys.stderr is not None:
+            from bridge.core.i18n import _, warning_line
+
+            why = getattr(err, "strerror", None) or err
+            sys.stderr.write(warning_line(_(
+                "the log file {file} cannot be written ({why}); the bridge goes on, logging "
+                "to the console").format(file=self.baseFilename, why=why)) + "\n")
+
+
+_THROTTLE: list[ThrottleFilter] = []
+
+
+def report_held() -> None:
+    """Say what the throttle still holds back (the process is ending): one line each."""
+    for throttle in _THROTTLE:
+        for name, msg, count in throttle.held():
+            logging.getLogger(name).log(
+                logging.INFO, "%s", f"{msg} (x{count} more, held back; the process ends)",
+                extra={"always": True})
+
+
 def setup_logging(verbose: int = 0, to_file: bool = True) -> Path | None:
     """Console at WARNING (``-v`` INFO, ``-vv`` DEBUG) and, unless ``to_file`` is False, a
     rotating file at INFO. Returns the log file's path (None when it could not be opened)."""
@@ -91,6 +148,7 @@ def setup_logging(verbose: int = 0, to_file: bool = True) -> Path | None:
     for h in list(root.handlers):
         root.removeHandler(h)
     throttle = ThrottleFilter()
+    _THROTTLE[:] = [throttle]
     if sys.stderr is not None:         # None under pythonw.exe (the tray on Windows)
         console = logging.StreamHandler()
         console.setLevel(logging.WARNING - 10 * min(2, verbose))
@@ -104,8 +162,7 @@ def setup_logging(verbose: int = 0, to_file: bool = True) -> Path | None:
     path = log_dir() / LOG_FILE
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fh = logging.handlers.RotatingFileHandler(path, maxBytes=MAX_BYTES,
-                                                  backupCount=BACKUPS, encoding="utf-8")
+        fh = _FileHandler(path, maxBytes=MAX_BYTES, backupCount=BACKUPS, encoding="utf-8")
     except OSError as e:
         logging.getLogger(__name__).warning("no log file (%s): %s", path, e.strerror)
         return None

@@ -103,6 +103,8 @@ class SlipperSerialSource(Source):
         self._open_port = open_port
         self.decoder = FrameDecoder()
         self.sample_clock = SampleClock(NOMINAL_RATE_HZ)
+        self._dropped_before = 0      # what earlier sample clocks counted (a new connection,
+                                      # a new rate): the count a user sees never goes back
         self.identity: Identity | None = None
         self.state = STATE_CONNECTING
         self.state_reason = ""
@@ -206,7 +208,7 @@ class SlipperSerialSource(Source):
             self.reconnects += 1
         self._set_state(STATE_CONNECTING)
         self.decoder = FrameDecoder(stats=self.decoder.stats)
-        self.sample_clock = SampleClock(self.rate_hz)
+        self._new_sample_clock()
         self._t_offset = self._t_last + 1.0 / self.rate_hz if self._t_last is not None else 0.0
         self._t0 = None
         self._frames_this_connection = 0
@@ -294,7 +296,12 @@ class SlipperSerialSource(Source):
 
     @property
     def dropped_frames(self) -> int:
-        return self.sample_clock.dropped + self.queue_drops
+        return self._dropped_before + self.sample_clock.dropped + self.queue_drops
+
+    def _new_sample_clock(self) -> None:
+        """A new stream's clock (a reconnect, a new rate); its predecessor's count is kept."""
+        self._dropped_before += self.sample_clock.dropped
+        self.sample_clock = SampleClock(self.rate_hz)
 
     @property
     def crc_errors(self) -> int:
@@ -310,8 +317,9 @@ class SlipperSerialSource(Source):
         state = _(STATE_NAMES.get(self.state, self.state))
         parts = [_("{state} ({reason})").format(state=state, reason=self.state_reason)
                  if self.state_reason else state]
-        if self.sample_clock.dropped:
-            parts.append(_("{count} dropped").format(count=self.sample_clock.dropped))
+        dropped = self._dropped_before + self.sample_clock.dropped
+        if dropped:
+            parts.append(_("{count} dropped").format(count=dropped))
         if self.queue_drops:
             parts.append(_("{count} skipped (the tick fell behind)").format(
                 count=self.queue_drops))
@@ -344,11 +352,13 @@ class SlipperSerialSource(Source):
 
     def _set_state(self, state: str, reason: str = "") -> None:
         if (state, reason) != (self.state, self.state_reason):
+            # a link going and coming back is always said, however often (logs.py)
             if state in (STATE_LOST, STATE_SILENT):
                 log.warning("slippers on %s: %s (%s); retrying", self.port,
-                            "connection lost" if state == STATE_LOST else "silent", reason)
+                            "connection lost" if state == STATE_LOST else "silent", reason,
+                            extra={"always": True})
             elif state == STATE_STREAMING:
-                log.info("slippers on %s: streaming", self.port)
+                log.info("slippers on %s: streaming", self.port, extra={"always": True})
         self.state, self.state_reason = state, reason
 
     def _close_port(self) -> None:
@@ -369,7 +379,7 @@ class SlipperSerialSource(Source):
         self.identity = ident
         if ident.rate_hz > 0 and abs(ident.rate_hz - self.rate_hz) > 0.5:
             self.rate_hz = float(ident.rate_hz)
-            self.sample_clock = SampleClock(self.rate_hz)
+            self._new_sample_clock()
 
     def _sample(self, f: SampleFrame, arrival: float) -> None:
         self._set_state(STATE_STREAMING)

@@ -331,7 +331,8 @@ def refuse_to_replace(path: str | Path, force: bool) -> None:
     """Every command that writes a user's file refuses to replace one without --force, with
     this one line (issue 32); the check comes before anything starts, so no work is lost."""
     p = Path(path)
-    if not force and (p.exists() or p.is_symlink()):
+    # a file: a device (/dev/null, /dev/full) or a FIFO is written to on purpose
+    if not force and p.is_file():
         raise ConfigError(_("{file} is already there; --force replaces it, or choose another "
                             "name").format(file=p))
 
@@ -435,6 +436,15 @@ def _instance_lock(args: argparse.Namespace, cfg: Config) -> InstanceLock:
     lock = InstanceLock(lock_path(path, config_dir()))
     source = getattr(args, "source", None) or cfg.source.url
     lock.acquire({"command": f"{args.command} --source {source}"})
+    # the only bridge on this config now: what a killed save left beside its files goes
+    from bridge.core.atomic import sweep_leftovers
+
+    folders = {config_dir(), path.parent}
+    if cfg.source.calibration:
+        folders.add(Path(cfg.source.calibration).parent)
+    swept = sum(sweep_leftovers(f) for f in folders)
+    if swept:
+        log.info("removed %d temporary file(s) an interrupted save left", swept)
     return lock
 
 
@@ -878,7 +888,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             port=found.device, identity=found.identity.describe()))
     if args.out:
         out = Path(args.out)
-        refuse_to_replace(out, args.force)
+        if out.is_file() and not args.force:
+            # a calibration there is what a new one replaces (calibrating again); anything
+            # else is a file of the user's
+            try:
+                load_calibration(out)
+            except (CalibrationError, OSError):
+                refuse_to_replace(out, args.force)
     elif cfg.source.calibration and not args.source.startswith("sim://"):
         out = Path(cfg.source.calibration)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -1193,6 +1209,15 @@ def _language_setting(argv: Sequence[str]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from bridge.core.logs import report_held
+
+    try:
+        return _main(argv)
+    finally:
+        report_held()       # what the log's throttle still held back, said before the end
+
+
+def _main(argv: Sequence[str] | None) -> int:
     from bridge.core.logs import setup_logging
 
     # a stop signal from here on, until the bridge runs, interrupts the start-up (Ctrl-C's way)

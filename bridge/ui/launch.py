@@ -46,5 +46,6 @@ def entry() -> None:
                 signals.count_late_signals()
             else:                   # before main could catch it (its imports)
                 print("\ninterrupted; nothing more was written", file=sys.stderr)
+    signals.ignore_signals()
     signals.done.set()
     sys.exit(rc)

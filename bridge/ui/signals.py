@@ -91,6 +91,15 @@ def count_late_signals() -> None:
     _install(_late_signal)
 
 
+def ignore_signals() -> None:
+    """The interpreter is about to end: stop signals are ignored at the OS level. A Python
+    handler is no use now: finalising puts the OS's default back in its place, and a Ctrl-C
+    that lands then ends the process by SIGINT (exit -2; seen under load, with a Ctrl-C
+    every 50 ms through the stop)."""
+    _console["action"] = None
+    _install(signal.SIG_IGN)
+
+
 @contextlib.contextmanager
 def stop_on_signals(stop: Callable[[], None]) -> Iterator[None]:
     """While the bridge runs: every stop signal asks for the clean stop (``stop``).
