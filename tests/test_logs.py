@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import subprocess
 import sys
@@ -57,19 +58,25 @@ def test_a_run_writes_the_log_file(isolated_config):
 def test_warnings_and_errors_reach_the_file_with_a_console_attached(isolated_config):
     """Issue 18: one throttle serves the console and the file; it must judge each record once,
     or the file takes the console's copy for a repeat and drops it."""
+    with _logging_set_up() as (path, flush):
+        logging.getLogger("bridge.test").warning("a warning for %s", "both")
+        logging.getLogger("bridge.test").error("an error", extra={"file_only": True})
+        flush()
+        text = path.read_text()
+        assert text.count("a warning for both") == 1
+        assert text.count("an error") == 1
+
+
+@contextlib.contextmanager
+def _logging_set_up():
+    """``setup_logging`` for real, the test run's own handlers put back afterwards: (the log
+    file, a flush of every handler)."""
     from bridge.core.logs import setup_logging
 
     root = logging.getLogger()
     saved = list(root.handlers)
     try:
-        path = setup_logging(0)
-        logging.getLogger("bridge.test").warning("a warning for %s", "both")
-        logging.getLogger("bridge.test").error("an error", extra={"file_only": True})
-        for h in root.handlers:
-            h.flush()
-        text = path.read_text()
-        assert text.count("a warning for both") == 1
-        assert text.count("an error") == 1
+        yield setup_logging(0), lambda: [h.flush() for h in root.handlers]
     finally:
         for h in list(root.handlers):
             root.removeHandler(h)
@@ -89,7 +96,7 @@ def test_a_start_up_error_is_in_the_log_file(isolated_config):
 def test_a_link_going_and_coming_back_is_always_said_and_what_is_held_is_said_at_the_end():
     # issue 32: within a minute a second unplug and every reconnect were held back, and
     # nothing said so at exit
-    from bridge.core.logs import report_held, setup_logging
+    from bridge.core.logs import report_held
 
     f = ThrottleFilter(60.0, clock=lambda: 0.0)
 
@@ -103,25 +110,15 @@ def test_a_link_going_and_coming_back_is_always_said_and_what_is_held_is_said_at
     assert f.filter(rec("read failed on %s"))
     assert not any(f.filter(rec("read failed on %s")) for _ in range(3))
     assert f.held() == [("bridge.x", "read failed on COM3", 3)]
-    root = logging.getLogger()
-    saved = list(root.handlers)
-    try:
-        path = setup_logging(0)
+    with _logging_set_up() as (path, flush):
         log = logging.getLogger("bridge.test")
         for _ in range(4):
             log.warning("serial read failed on %s", "COM3")
         report_held()
-        for h in root.handlers:
-            h.flush()
+        flush()
         text = path.read_text()
         assert text.count("serial read failed on COM3") == 2
         assert "serial read failed on COM3 (x3 more, held back; the process ends)" in text
-    finally:
-        for h in list(root.handlers):
-            root.removeHandler(h)
-            h.close()
-        for h in saved:
-            root.addHandler(h)
 
 
 def test_a_log_file_that_cannot_be_written_is_one_warning_and_the_bridge_goes_on(tmp_path,
