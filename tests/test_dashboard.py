@@ -311,9 +311,19 @@ def test_the_dashboard_command_without_a_bridge_is_one_line(tmp_path):
     assert "no slipper-bridge dashboard answers" in r.stderr
 
 
-def test_a_failed_step_says_why_and_retry_finishes_it(bridge, monkeypatch):
+@pytest.fixture
+def fast_bridge(tmp_path):
+    """The bridge with the simulated user at four times real time, for the wizard's whole flow
+    (its 12 s walk) when the words and the states are what is checked."""
+    b = Running(tmp_path, "sim://tour?loop=1&speed=4")
+    yield b
+    b.close()
+
+
+def test_a_failed_step_says_why_and_retry_finishes_it(fast_bridge, monkeypatch):
     import bridge.sources.sim as sim
 
+    bridge = fast_bridge
     _wait(lambda: bridge.session.service.estimator is not None, what="the estimator")
     real = sim.calibration_activity
     # the simulated user keeps stepping when asked to stand still
@@ -443,3 +453,32 @@ def test_every_word_the_page_shows_is_in_the_catalogue():
     assert len(used) > 30 and len(labels) == 12
     missing = sorted((used | labels) - set(PAGE_MESSAGES))
     assert not missing, f"not in PAGE_MESSAGES: {missing}"
+
+
+def test_a_chunked_post_and_a_crowd_of_connections_are_each_bounded(bridge):
+    """Issue 32: a chunked POST was answered 200 as {}; nothing capped how many connections
+    were held (each a thread)."""
+    import socket
+
+    from bridge.net import http_limits
+
+    with socket.create_connection(("127.0.0.1", bridge.port), timeout=10) as s:
+        s.sendall(f"POST /api/settings HTTP/1.1\r\nHost: 127.0.0.1:{bridge.port}\r\n"
+                  "Content-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n"
+                  '11\r\n{"estimator": {}}\r\n0\r\n\r\n'.encode())
+        head = s.recv(4096).decode()
+    assert head.startswith("HTTP/1.0 411") and "Content-Length" in head, head
+    # a crowd: MAX_CONNECTIONS held open, the next ones closed at once, the bridge unharmed
+    held = [socket.create_connection(("127.0.0.1", bridge.port), timeout=10)
+            for _ in range(http_limits.MAX_CONNECTIONS)]
+    try:
+        time.sleep(0.3)
+        extra = socket.create_connection(("127.0.0.1", bridge.port), timeout=5)
+        with extra:
+            start = time.monotonic()
+            # closed at once, without a thread of its own (not after the 3 s request timeout)
+            assert extra.recv(1024) == b"" and time.monotonic() - start < 1.5
+    finally:
+        for c in held:
+            c.close()
+    _wait(lambda: bridge.state().get("state") == "running", 10, "the dashboard again")

@@ -46,8 +46,10 @@ def browser():
 
 
 @pytest.fixture
-def page(browser, tmp_path):
-    bridge = Running(tmp_path)
+def page(browser, tmp_path, request):
+    # a test may ask for its own source (indirect parametrisation): the wizard's whole flow
+    # runs the simulated user at four times real time
+    bridge = Running(tmp_path, getattr(request, "param", "sim://tour?loop=1"))
     pg = browser.new_page(viewport={"width": 1400, "height": 1000})
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
@@ -81,6 +83,7 @@ def test_the_page_shows_the_live_bridge(page):
     assert errors == []
 
 
+@pytest.mark.parametrize("page", ["sim://tour?loop=1&speed=4"], indirect=True)
 def test_the_wizard_completes_in_the_page(page):
     pg, bridge, errors = page
     expect(pg.locator("#state")).to_have_text("running", timeout=15000)

@@ -10,6 +10,7 @@ import itertools
 import re
 import signal
 import subprocess
+import time
 
 import pytest
 
@@ -188,8 +189,16 @@ def test_with_every_channel_unplugged_the_device_keeps_to_its_rate(harness_binar
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     pty = re.match(r"PTY (\S+)", p.stderr.readline()).group(1)
     src = open_source(f"serial://{pty}")
+    frames = []
     try:
-        frames = read_frames(src, 10_000, timeout_s=30)   # until the harness ends
+        # until the harness ends (it reports its simulated time then), and what is left in
+        # the line after it; not to a fixed timeout (30 s of waiting for nothing)
+        deadline = time.monotonic() + 30
+        while p.poll() is None and time.monotonic() < deadline:
+            f = src.read(0.2)
+            if f is not None:
+                frames.append(f)
+        frames += read_frames(src, 10_000, timeout_s=0.5)
     finally:
         src.close()
     _, err = p.communicate(timeout=30)

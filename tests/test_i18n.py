@@ -139,8 +139,9 @@ def test_a_mistake_on_the_command_line_is_one_japanese_line(tmp_path):
 
 def test_a_calibration_on_sim_speaks_japanese(tmp_path):
     out = tmp_path / "cal.json"
-    r = _cli(["calibrate", "--source", "sim://stand", "--countdown", "0.2", "--out", str(out)],
-             "ja_JP.UTF-8", tmp_path)
+    # four times real time: the words are what is checked, not the 12 s walk (24 s -> 6 s)
+    r = _cli(["calibrate", "--source", "sim://stand?speed=4", "--countdown", "0.2", "--out",
+              str(out)], "ja_JP.UTF-8", tmp_path)
     assert r.returncode == 0, r.stderr
     assert "[1/4] 立位: 両方のスリッパに乗り" in r.stdout
     assert "[2/4] 足踏み: 前に歩くつもりで" in r.stdout and "足踏み中... 片足" in r.stdout

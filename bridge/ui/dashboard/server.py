@@ -317,6 +317,11 @@ class _Handler(LimitedRequestHandler):
     def do_POST(self) -> None:
         if not (self._host_ok() and self._post_ok()):
             return
+        if self.headers.get("Transfer-Encoding"):
+            # a chunked body is not read here: it was answered 200 as {} (issue 32)
+            self.close_connection = True
+            self._error(HTTPStatus.LENGTH_REQUIRED, "send the body with a Content-Length")
+            return
         try:
             length = int(self.headers.get("Content-Length", "0"))
         except ValueError:
