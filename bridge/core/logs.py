@@ -11,6 +11,7 @@ again a minute later. ``SLIPPER_BRIDGE_LOG_DIR`` overrides the folder.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import logging.handlers
 import math
@@ -69,7 +70,10 @@ class ThrottleFilter(logging.Filter):
         last = self._seen.get(key)
         if last is not None and now - last[0] < self.period_s:
             self._seen[key] = (last[0], last[1] + 1)
-            self._last_text[key] = record.getMessage()
+            try:
+                self._last_text[key] = record.getMessage()
+            except Exception:      # bad arguments: the handler says so when it formats one
+                self._last_text[key] = str(record.msg)
             return False
         self._last_text.pop(key, None)
         held = last[1] if last is not None else 0
@@ -117,15 +121,19 @@ class _FileHandler(logging.handlers.RotatingFileHandler):
 
     def handleError(self, record: logging.LogRecord) -> None:
         err = sys.exc_info()[1]
+        if not isinstance(err, OSError):    # a record that does not format: logging's own say
+            super().handleError(record)
+            return
         first = self._failed_at is None
         self._failed_at = self._clock()
         if first and sys.stderr is not None:
             from bridge.core.i18n import _, warning_line
 
-            why = getattr(err, "strerror", None) or err
-            sys.stderr.write(warning_line(_(
-                "the log file {file} cannot be written ({why}); the bridge goes on, logging "
-                "to the console").format(file=self.baseFilename, why=why)) + "\n")
+            with contextlib.suppress(Exception):    # the console may be gone too
+                sys.stderr.write(warning_line(_(
+                    "the log file {file} cannot be written ({why}); the bridge goes on, "
+                    "logging to the console").format(file=self.baseFilename,
+                                                     why=err.strerror or err)) + "\n")
 
 
 _THROTTLE: list[ThrottleFilter] = []

@@ -26,9 +26,9 @@ So the trackers are built in a *shown body frame* of their own:
     lift), less the body frame's own motion, lifted as the estimate lifts it: it lands where
     the estimate's foot lands relative to the other, planted one. Its swing undoes the body's
     turn since it landed (a turn in place re-places the feet side by side, step by step), and
-    at its lift it takes half the difference between the feet's centre and the estimate's
-    midpoint, so that drift (from the rules below, the speed limits and the body's lag)
-    halves with every step;
+    at its lift it moves by the difference between the feet's centre and the estimate's
+    midpoint (which moves the centre by half of it), so that drift (from the rules below, the
+    speed limits and the body's lag) halves with every step;
   - the right foot stays between ``min_gap_m`` and ``max_gap_m`` right of the left one (the
     swinging foot gives way; with both down, both do), and a foot within ``max_reach_m`` of
     its home: the only ways a planted foot slides;
@@ -100,9 +100,11 @@ class _Foot:
         """One frame of the foot (the estimate's foot at world x, z): its target. ``ca``,
         ``sa``: the cos and sin of the body's turn back (-turned); ``back``: its move back."""
         if down:
-            if not self.down:       # it lands where it is shown
-                self.tx, self.tz = self.pos[0], self.pos[2]
-                self.rho = 0.0
+            if not self.down:       # it lands where it is shown, planted from this frame on
+                px, pz = self.pos[0], self.pos[2]
+                self.tx = px * ca + pz * sa - back_x
+                self.tz = -px * sa + pz * ca - back_z
+                self.rho = turned
             else:                   # planted: the body walks and turns over it
                 tx, tz = self.tx, self.tz
                 self.tx = tx * ca + tz * sa - back_x
@@ -114,8 +116,8 @@ class _Foot:
         if self.down or self.lift_pos is None:
             # it lifts now: its step is measured from where it stood (the estimate may move it
             # in the frame it lifts), in the heading of now; its swing undoes the body's turn
-            # since it landed, and it takes half the feet's centre error with it (the body's
-            # drift from the estimate's feet)
+            # since it landed, and it takes the feet's centre error with it, which halves the
+            # centre's (the body's drift from the estimate's feet)
             self.lift_pos = self.stood if self.stood is not None else (x, z)
             a = math.radians(-heading_deg)
             self.lift_cos, self.lift_sin = math.cos(a), math.sin(a)
@@ -269,7 +271,7 @@ class InPlaceFeet:
             _toward(w, want_w, budget)
 
         # 3. The feet: planted, or swinging by the estimate's step; the feet's centre kept on
-        # the estimate's (the swing that lifts takes half the error); then the gap and the reach.
+        # the estimate's (the swing that lifts halves the error); then the gap and the reach.
         dx, dz = travel_x - bx, travel_z - bz
         err_x = dx * hc - dz * hs - (r.tx + left.tx) / 2.0
         err_z = dx * hs + dz * hc - (r.tz + left.tz) / 2.0

@@ -80,7 +80,12 @@ class LocalHTTPServer(ThreadingHTTPServer):
             self.refused_busy += 1
             self.shutdown_request(request)
             return
-        super().process_request(request, client_address)
+        try:
+            super().process_request(request, client_address)
+        except BaseException:       # no thread started (out of threads): its slot is free
+            with self._active_lock:
+                self._active -= 1
+            raise
 
     def process_request_thread(self, request: Any, client_address: Any) -> None:
         try:

@@ -582,7 +582,9 @@ def _tray_locked(args: argparse.Namespace, cfg: Config, lock: InstanceLock) -> i
     cal_file = _calibration_file(args, cfg)
     cal_path = (Path(cal_file) if cal_file
                 else None if simulated else default_calibration_path())
-    status = StatusLine()      # quiet unless the tray was started from a terminal
+    # quiet unless the tray was started from a terminal (started at log-in, its stderr is a
+    # session log that a line every 5 s would fill)
+    status = StatusLine(plain=False)
     target = parse_host_port(args.vrchat, vrchat.DEFAULT_SEND_PORT) if args.vrchat else None
     return _run_tray(args, cfg, calibration, cal_path, status, target, lock)
 

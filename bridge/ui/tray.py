@@ -654,23 +654,19 @@ def _run_headless(app: TrayApp, seconds: float | None) -> int:
 def run_tray(app: TrayApp, seconds: float | None = None) -> int:
     """Run until Quit, SIGINT/SIGTERM or ``seconds``. Must be called from the main thread
     (macOS). The session is closed whatever happens."""
-    import contextlib
-    import signal
+    from bridge.ui.signals import stop_on_signals
 
-    previous = {}
     try:
         pystray = import_pystray()
         if not system_tray_present(pystray):
             return _run_headless(app, seconds)
         icon = app.icon = create_icon(pystray, app)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            with contextlib.suppress(ValueError, OSError):
-                previous[sig] = signal.signal(sig, lambda *_args: app.ask_quit())
-        icon.run(setup=lambda i: drive_icon(app, i, seconds))
+        # every stop signal (SIGINT, SIGTERM, SIGHUP; on Windows Ctrl-Break and the console's
+        # close) quits the tray as its menu's Quit does
+        with stop_on_signals(app.ask_quit):
+            icon.run(setup=lambda i: drive_icon(app, i, seconds))
         _release_setup_thread(icon)
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         app.quit()
         if app.started:
             if not app.join():
