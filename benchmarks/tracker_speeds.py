@@ -38,8 +38,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pythonosc.osc_bundle import OscBundle
-from pythonosc.osc_message import OscMessage
+from pythonosc.osc_packet import OscPacket
 
 from bridge.core.geometry import rotate_xz
 from bridge.protocols.vrchat import MODE_INPUT, MODE_TRAVEL
@@ -52,14 +51,6 @@ LIMITS = {"1": 2.0, "2": 5.0, "3": 5.0}     # hip, left foot, right foot (m/s)
 NAMES = {"1": "hip", "2": "left foot", "3": "right foot"}
 REAL_EDGE_S = 2.0   # the real walks' edges left out of the count (--independent)
 AXES = {"/input/Vertical": 0, "/input/Horizontal": 1, "/input/LookHorizontal": 2}
-
-
-def _messages(data: bytes):
-    if OscBundle.dgram_is_bundle(data):
-        for item in OscBundle(data):
-            yield from _messages(item.dgram) if isinstance(item, OscBundle) else [item]
-    else:
-        yield OscMessage(data)
 
 
 def measure(scenario: str, mode: str, estimator: str = "improved") -> dict[str, tuple]:
@@ -104,7 +95,7 @@ def measure(scenario: str, mode: str, estimator: str = "improved") -> dict[str, 
                     data = rx.recv(65536)
                 except BlockingIOError:
                     break
-                for m in _messages(data):
+                for m in (t.message for t in OscPacket(data).messages):
                     if m.address in AXES:
                         axes[AXES[m.address]] = float(m.params[0])
                         continue

@@ -201,3 +201,16 @@ def other_host_link(tag: str, subnet: int):
     finally:
         subprocess.run(["ip", "link", "del", host_if], capture_output=True, timeout=30)
         subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)
+
+
+def vrchat_record(tag: str, address: str, port: int):
+    """A VRChat-Client's _osc._udp record as VRChat's mDNS announces it (python-zeroconf)."""
+    import socket
+
+    from zeroconf import ServiceInfo
+
+    from bridge.net.oscquery import OSC_UDP, VRCHAT_PREFIX
+
+    return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
+                       addresses=[socket.inet_aton(address)], port=port,
+                       server=f"vrchat-{tag.lower()}.local.")

@@ -159,17 +159,9 @@ def test_the_page_speaks_japanese_to_a_japanese_browser_and_switches(browser, tm
 def test_the_vrchat_chosen_in_the_page_gets_the_output_and_is_saved(browser, tmp_path):
     # issue 31: the page lists the VRChats found (python-zeroconf records on loopback, as
     # VRChat's mDNS would announce them) and the one chosen gets the output; Save keeps it
-    import socket
-
-    from zeroconf import ServiceInfo
-
     from bridge.devtools.mock_vrchat import MockVRChat
-    from bridge.net.oscquery import OSC_UDP, VRCHAT_PREFIX, Mdns
-
-    def record(tag: str, port: int) -> ServiceInfo:
-        return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
-                           addresses=[socket.inet_aton("127.0.0.1")], port=port,
-                           server=f"vrchat-{tag.lower()}.local.")
+    from bridge.net.oscquery import VRCHAT_PREFIX, Mdns
+    from tests.helpers import vrchat_record
 
     vertical = "/input/Vertical"
     with MockVRChat("127.0.0.1", 0, keep_history=True) as first, \
@@ -180,8 +172,8 @@ def test_the_vrchat_chosen_in_the_page_gets_the_output_and_is_saved(browser, tmp
             # not in this thread: python-zeroconf runs on the asyncio loop of the thread that
             # makes it, if one runs there, and Playwright's sync API runs one here
             made["fake"] = fake = Mdns("loopback")
-            fake.zc.register_service(record("FIRST1", first.port))
-            fake.zc.register_service(record("SECOND", second.port))
+            fake.zc.register_service(vrchat_record("FIRST1", "127.0.0.1", first.port))
+            fake.zc.register_service(vrchat_record("SECOND", "127.0.0.1", second.port))
             made["bridge"] = Running(tmp_path, "sim://walk_forward?loop=1", discover=True)
 
         starter = threading.Thread(target=start)

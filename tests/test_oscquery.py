@@ -25,7 +25,7 @@ from bridge.net.oscquery import (
     unique_name,
 )
 from bridge.runtime.app import build_session
-from tests.helpers import wait_for
+from tests.helpers import vrchat_record, wait_for
 
 
 @pytest.fixture
@@ -226,15 +226,6 @@ def test_a_quest_setup_listens_and_advertises_where_it_is_told():
         session.close()
 
 
-def _vrchat_record(tag: str, address: str, port: int):
-    """A VRChat-Client's _osc._udp record as VRChat's mDNS announces it (python-zeroconf)."""
-    from zeroconf import ServiceInfo
-
-    return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
-                       addresses=[socket.inet_aton(address)], port=port,
-                       server=f"vrchat-{tag.lower()}.local.")
-
-
 def test_the_vrchat_on_this_pc_is_preferred_over_one_elsewhere_on_the_network(mdns):
     # issue 31: a Quest in the same house advertises VRChat-Client-* too; it took the output.
     # The "elsewhere" VRChat is a record naming another address (10.77.0.5); this machine is
@@ -243,9 +234,9 @@ def test_the_vrchat_on_this_pc_is_preferred_over_one_elsewhere_on_the_network(md
     calls: list = []
     browser = VRChatBrowser(mdns, on_found=lambda *f: calls.append(f),
                             is_local=lambda host: host == "127.0.0.1")
-    quest = _vrchat_record("QUEST1", "10.77.0.5", 9000)
-    here = _vrchat_record("HERE01", "127.0.0.1", 9000)
-    quest2 = _vrchat_record("QUEST2", "10.77.0.6", 9000)
+    quest = vrchat_record("QUEST1", "10.77.0.5", 9000)
+    here = vrchat_record("HERE01", "127.0.0.1", 9000)
+    quest2 = vrchat_record("QUEST2", "10.77.0.6", 9000)
     try:
         fake.zc.register_service(quest)
         wait_for(lambda: browser.found is not None, 10, "the Quest's VRChat")
@@ -256,7 +247,7 @@ def test_the_vrchat_on_this_pc_is_preferred_over_one_elsewhere_on_the_network(md
         wait_for(lambda: len(browser.seen) == 3, 10, "the second Quest")
         assert browser.found[0] == "127.0.0.1"               # a newer one elsewhere does not win
         # this PC's VRChat restarts on another port: the update is followed
-        moved = _vrchat_record("HERE01", "127.0.0.1", 9123)
+        moved = vrchat_record("HERE01", "127.0.0.1", 9123)
         fake.zc.update_service(moved)
         wait_for(lambda: browser.found == ("127.0.0.1", 9123, f"{VRCHAT_PREFIX}HERE01"), 10,
                  "the updated port")
@@ -278,7 +269,7 @@ def test_the_user_chooses_a_vrchat_elsewhere_and_goes_back(mdns):
     quest_name = f"{VRCHAT_PREFIX}QUEST1"
     browser = VRChatBrowser(mdns, on_found=lambda *f: calls.append(f),
                             is_local=lambda host: host == "127.0.0.1", prefer=quest_name)
-    here, quest = _vrchat_record("HERE01", "127.0.0.1", 9000), _vrchat_record(
+    here, quest = vrchat_record("HERE01", "127.0.0.1", 9000), vrchat_record(
         "QUEST1", "10.77.0.5", 9000)
     try:
         fake.zc.register_service(here)

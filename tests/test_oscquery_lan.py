@@ -152,8 +152,7 @@ def test_a_quest_on_the_network_finds_reads_and_sends_its_poses(other_host):
 QUEST = r'''
 import json, socket, sys, threading, time
 from http.server import BaseHTTPRequestHandler, HTTPServer
-from pythonosc.osc_bundle import OscBundle
-from pythonosc.osc_message import OscMessage
+from pythonosc.osc_packet import OscPacket
 from zeroconf import IPVersion, ServiceInfo, Zeroconf
 
 me, name, out, seconds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
@@ -184,17 +183,10 @@ zc.register_service(ServiceInfo("_oscjson._tcp.local.", f"{name}._oscjson._tcp.l
                                 server="quest.local."))
 got = {"trackers": 0, "vertical": []}
 
-def flat(data):
-    if OscBundle.dgram_is_bundle(data):
-        for item in OscBundle(data):
-            yield from (flat(item.dgram) if isinstance(item, OscBundle) else [item])
-    else:
-        yield OscMessage(data)
-
 end, written = time.monotonic() + seconds, 0.0
 while time.monotonic() < end:
     try:
-        for m in flat(udp.recv(65536)):
+        for m in (t.message for t in OscPacket(udp.recv(65536)).messages):
             if m.address.startswith("/tracking/trackers/"):
                 got["trackers"] += 1
             elif m.address == "/input/Vertical":

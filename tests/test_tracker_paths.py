@@ -20,8 +20,7 @@ import math
 import socket
 from collections import defaultdict
 
-from pythonosc.osc_bundle import OscBundle
-from pythonosc.osc_message import OscMessage
+from pythonosc.osc_packet import OscPacket
 
 from bridge.core.geometry import rotate_xz
 from bridge.protocols.vrchat import MODE_INPUT, MODE_TRAVEL
@@ -32,17 +31,6 @@ from bridge.sources.sim import SimSource
 TOP_SPEED = {1: 2.0, 2: 5.0, 3: 5.0}       # m/s: hip, left foot, right foot (issue 31)
 SLIDE_PER_STANCE_M = {MODE_TRAVEL: 0.03,   # what a planted foot may drift in one stance ...
                       MODE_INPUT: 0.10}    # ... (input: the axes' dead zone slows the avatar)
-
-
-def _flatten(data: bytes):
-    if not OscBundle.dgram_is_bundle(data):
-        yield OscMessage(data)
-        return
-    for item in OscBundle(data):
-        if isinstance(item, OscBundle):
-            yield from _flatten(item.dgram)
-        else:
-            yield item
 
 
 class _Avatar:
@@ -75,7 +63,7 @@ class _Avatar:
                 data = self.sock.recv(65536)
             except BlockingIOError:
                 return
-            for m in _flatten(data):
+            for m in (t.message for t in OscPacket(data).messages):
                 if m.address.startswith("/input/"):
                     self.axes[m.address[7:]] = float(m.params[0])
                     continue

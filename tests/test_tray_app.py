@@ -382,22 +382,14 @@ def test_the_menu_lists_the_vrchats_found_and_sends_to_the_one_chosen(tmp_path: 
     # issue 31: two VRChats advertise (python-zeroconf records on loopback, as VRChat's mDNS
     # would); the menu lists both, marks the one the output goes to, and a click moves it,
     # zeroing the axes of the one it leaves
-    import socket
-
-    from zeroconf import ServiceInfo
-
-    from bridge.net.oscquery import OSC_UDP, VRCHAT_PREFIX, Mdns
-
-    def record(tag: str, port: int) -> ServiceInfo:
-        return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
-                           addresses=[socket.inet_aton("127.0.0.1")], port=port,
-                           server=f"vrchat-{tag.lower()}.local.")
+    from bridge.net.oscquery import VRCHAT_PREFIX, Mdns
+    from tests.helpers import vrchat_record
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as first, \
             MockVRChat("127.0.0.1", 0, keep_history=True) as second:
         fake = Mdns("loopback")
         try:
-            fake.zc.register_service(record("FIRST1", first.port))
+            fake.zc.register_service(vrchat_record("FIRST1", "127.0.0.1", first.port))
             cfg = with_overrides(defaults(), source={"url": "sim://walk_forward?loop=1"},
                                  oscquery={"interfaces": "loopback", "discovery_wait_s": 8.0},
                                  poses={"openvr": "off", "vrchat": False})
@@ -408,7 +400,7 @@ def test_the_menu_lists_the_vrchats_found_and_sends_to_the_one_chosen(tmp_path: 
                       what="walking input to the first VRChat")
                 assert any(e.text == f"VRChat: {VRCHAT_PREFIX}FIRST1 (this PC)"
                            for e in app.entries())      # one found: a line, no choice
-                fake.zc.register_service(record("SECOND", second.port))
+                fake.zc.register_service(vrchat_record("SECOND", "127.0.0.1", second.port))
                 # both on this PC: the newest is the automatic choice
                 _wait(lambda: any(abs(v[0]) > 0.05 for v in second.values(VERTICAL)),
                       what="the second VRChat taking the output")

@@ -1239,11 +1239,10 @@ def _main(argv: Sequence[str] | None) -> int:
             return _fail(str(e))
         except BrokenPipeError:
             # the reader of the output went away (``scenarios | head -1``): end quietly, as a
-            # tool that SIGPIPE ends does; the interpreter's last flush must not say it again
-            import os
+            # tool that SIGPIPE ends does
+            from bridge.ui.launch import silence_stdout
 
-            with contextlib.suppress(OSError):
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            silence_stdout()
             return EXIT_BROKEN_PIPE
         except OSError as e:
             where = f"{e.filename}: " if e.filename else ""

@@ -11,17 +11,23 @@ import sys
 from bridge.ui import signals
 
 
+def silence_stdout() -> None:
+    """The reader of the output went away: stdout goes to the null device, so that the
+    interpreter's last flush does not say so again."""
+    import os
+
+    with contextlib.suppress(OSError):
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def _flush(rc: int) -> int:
     """The output, written now rather than at the interpreter's exit (a pipe buffers it): a
     reader that went away (``scenarios | head -1``) ends the command quietly, EXIT_BROKEN_PIPE,
     instead of an "Exception ignored ... BrokenPipeError" at the exit."""
-    import os
-
     try:
         sys.stdout.flush()
     except BrokenPipeError:
-        with contextlib.suppress(OSError):
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        silence_stdout()
         return signals.EXIT_BROKEN_PIPE
     except (OSError, ValueError, AttributeError):   # no stdout at all (pythonw), or closed
         pass
