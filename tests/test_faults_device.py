@@ -225,12 +225,13 @@ def test_a_dead_cell_degrades_the_estimate_instead_of_breaking_it(cell):
     assert travel(dead[-1]) > 0.8 * travel(ok[-1])
     assert abs(dead[-1].heading_deg) < 15.0
     assert "estimating L" in format_status(svc.status())
-    # without the device's flag (the held value taken at its word) the same walk goes wrong:
-    # this is what the cell check is for
-    naive, _ = walk("walk_forward", cell, flagged=False)
-    assert (onsets([getattr(r, foot) for r in naive]) < 0.5 * steps_ok
-            or travel(naive[-1]) < 0.5 * travel(ok[-1])
-            or abs(naive[-1].heading_deg) > 30.0)
+    # without the device's flag the repeated value is caught from the loads themselves
+    # (runtime/load_checks.py): named, and estimated around the same way
+    naive, svc = walk("walk_forward", cell, flagged=False)
+    assert onsets([getattr(r, foot) for r in naive]) >= 0.8 * steps_ok
+    assert travel(naive[-1]) > 0.8 * travel(ok[-1])
+    assert abs(naive[-1].heading_deg) < 15.0
+    assert f"L{cell} " in svc.status().cells and "stuck at one value" in svc.status().cells
 
 
 def test_a_whole_dead_foot_stands_still():

@@ -63,6 +63,9 @@ class RigFrame:
     waist_in_place: Pose | None = None
     rfoot_in_place: Pose | None = None
     lfoot_in_place: Pose | None = None
+    # False: nobody stands on the slippers (runtime/load_checks.py); this is the last estimate
+    # held, which no output sends
+    occupied: bool = True
 
     def in_place(self, pose: Pose) -> Pose:
         """``pose`` (world frame, travel included) with the travel taken out: where it is

@@ -48,6 +48,8 @@ def assess(status: Status, now: float) -> Health:
     est = _estimate_line(status)
     if est:
         lines.append(est)
+    if status.cells:
+        lines.append(status.cells)
     for o in status.outputs:
         lines.append(o.name + ": " + (_("paused") if o.paused else o.state))
     if status.missing:
@@ -81,6 +83,12 @@ def assess(status: Status, now: float) -> Health:
                       tuple(lines))
     # the summary (the tooltip) holds no live figures: each change of it is an icon update,
     # which some backends (xorg) run through their event loop; the figures are in the lines
+    if not status.occupied:
+        return Health(STATE_RUNNING, _("nobody on the slippers: the avatar stands still"),
+                      tuple(lines))
+    if status.cells:
+        return Health(STATE_RUNNING, _("a load cell is failing: walking, without turns"),
+                      tuple(lines))
     return Health(STATE_RUNNING, _("tracking and walking"), tuple(lines))
 
 
@@ -102,6 +110,8 @@ def _estimate_line(status: Status) -> str:
     rig = status.rig
     if rig is None:
         return ""
+    if not status.occupied:
+        return _("Nobody on the slippers")
     travel = math.hypot(rig.travel.position[0], rig.travel.position[2])
     feet = {(True, True): N_("Feet R down L down"), (True, False): N_("Feet R down L up"),
             (False, True): N_("Feet R up L down"), (False, False): N_("Feet R up L up")}

@@ -1,5 +1,10 @@
 """The one path from loads to an estimate: standing baseline -> cell health -> estimator.
 
+A cell's health is what the device flags (runtime/cell_health.py) and what the loads show
+(runtime/load_checks.py); a failing cell is filled from its foot's other cells. While nobody
+stands on the slippers the estimator is not stepped and the last estimate is held, marked
+``occupied=False``, which no output sends.
+
 The live ``Service`` feeds it one frame per tick; ``replay``, ``evaluate`` and the benchmarks
 feed it the rows of a recording (``bridge.offline.replay.estimate_rows``). Both go through this
 class, so a replay of a recording reproduces the live run by construction. It is pure: no
@@ -15,16 +20,19 @@ is taken again, and the rows before the new window stay unestimated.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from bridge.calibration.baseline import BASELINE_S, StandingBaseline
 from bridge.core.calibration import Calibration
 from bridge.core.frames import RigFrame, TrackedPoses
+from bridge.core.i18n import _
 from bridge.estimator import DEFAULT_MODE, check_mode, create_estimator
 from bridge.estimator.base import Estimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.cell_health import CellHealth
+from bridge.runtime.load_checks import LoadChecks
 
 # builds the estimator instead of the mode's (tools that look inside one)
 Factory = Callable[[Calibration, EstimatorParams], Estimator]
@@ -55,7 +63,10 @@ class Pipeline:
         self.mode_params = dict(mode_params or {})
         self.factory = factory
         self.health = CellHealth()
+        # the cells the loads show failing, and whether anybody stands (from a calibration on)
+        self.checks: LoadChecks | None = None
         self._told_bad = 0        # the untrusted cells the estimator was last told of
+        self._last: RigFrame | None = None   # the last estimate, held while nobody stands
         self.calibration: Calibration | None = None
         self.estimator: Estimator | None = None
         self.baseline = (StandingBaseline(baseline_s, require_still)
@@ -97,9 +108,14 @@ class Pipeline:
         with the feet at rest, and a baseline still being taken is dropped."""
         self.calibration = calibration
         self.estimator = self._build(calibration)
-        self._told_bad = 0
+        self._started(calibration)
         self.baseline = None
         self._held.clear()
+
+    def _started(self, calibration: Calibration) -> None:
+        self._told_bad = 0
+        self._last = None
+        self.checks = LoadChecks(calibration.standing_kg)
 
     def restart(self) -> None:
         """A fresh estimator from the calibration in use (after a failure)."""
@@ -150,16 +166,48 @@ class Pipeline:
     def _took(self, calibration: Calibration) -> tuple[RigFrame, ...]:
         self.calibration = calibration
         self.estimator = self._build(calibration)
-        self._told_bad = 0
+        self._started(calibration)
         held, self._held = self._held, []
         return tuple(self._estimate(loads, t, bad, poses) for t, loads, bad, poses in held)
+
+    @property
+    def occupied(self) -> bool:
+        """Somebody stands on the slippers (runtime/load_checks.py; True before a
+        calibration)."""
+        return self.checks is None or self.checks.occupied
+
+    def describe_cells(self) -> str:
+        """The cells not trusted and why, in a few words for the status ("" if none)."""
+        failing = self.checks.describe() if self.checks is not None else ""
+        flagged = self.health.describe()
+        if failing:
+            return _("{cells}: estimated from the foot's other cells, no turns").format(
+                cells=failing) + ("; " + flagged if flagged else "")
+        return flagged
 
     def _estimate(self, loads_kg: Sequence[float], t_s: float, bad: int,
                   poses: TrackedPoses | None) -> RigFrame:
         assert self.estimator is not None and self.calibration is not None
-        if bad:   # a dead or saturated cell, from its foot's other cells (runtime/cell_health)
+        checks = self.checks
+        assert checks is not None
+        bad |= checks.update(loads_kg, t_s, bad)
+        if checks.held:
+            return self._nobody(t_s, checks.occupied)
+        if bad:   # a failing cell, from its foot's other cells (runtime/cell_health)
             loads_kg = self.health.fill(loads_kg, self.calibration.standing_kg, bad)
         if bad != self._told_bad:
             self.estimator.set_untrusted_cells(bad)
             self._told_bad = bad
-        return self.estimator.step(loads_kg, t_s, poses)
+        rig = self._last = self.estimator.step(loads_kg, t_s, poses)
+        return rig
+
+    def _nobody(self, t_s: float, occupied: bool) -> RigFrame:
+        """Too little weight to stand on (runtime/load_checks.py): the estimator is not
+        stepped (nothing it could read moves the avatar), and the last estimate is held at
+        this row's time, marked when nobody stands; before any, the estimator's first frame on
+        the standing loads."""
+        assert self.estimator is not None and self.calibration is not None
+        last = self._last
+        if last is None:
+            last = self._last = self.estimator.step(self.calibration.standing_kg, t_s, None)
+        return dataclasses.replace(last, t_s=t_s, occupied=occupied)

@@ -117,6 +117,8 @@ class Service:
         # (a CI run hung 30 s on a Ctrl-C).
         self.commands: queue.SimpleQueue[Command] = queue.SimpleQueue()
         self.paused = False
+        self._cell_reasons: dict[int, str] = {}   # what was last logged of the load checks
+        self._occupied = True
         self.calibrating: LiveCalibration | None = None
         self.last_calibration = ""      # how the last live calibration ended, for the status
         self.last_calibration_ok = False    # ... and whether it ended with a calibration
@@ -356,7 +358,10 @@ class Service:
             rig = self._estimate(loads, frame.t_s, frame.status, poses)
         # sinks (the recorder) get the poses in the slippers' frame, after any recentre, so a
         # replay of a recording needs no anchor to reproduce the live run
-        tick = Tick(t_s=frame.t_s, frame=frame, loads_kg=tuple(loads), rig=rig, wall_s=now,
+        # nobody on the slippers: no output gets an estimate (the avatar's axes go to 0 and
+        # nothing moves); the recorder still gets the loads
+        tick = Tick(t_s=frame.t_s, frame=frame, loads_kg=tuple(loads),
+                    rig=rig if rig is None or rig.occupied else None, wall_s=now,
                     poses=poses, anchor=self.anchor)
         for sink in self.sinks:
             sink.write(tick)
@@ -405,10 +410,32 @@ class Service:
             log.info("standing baseline taken: %.1f kg in all", sum(cal.standing_kg))
             for s in self.sinks:
                 s.on_calibration(cal.to_json_dict())
+        self._tell_cells()
         if not rigs:
             return None
         self.stats.last_rig = rigs[-1]
         return rigs[-1]
+
+    def _tell_cells(self) -> None:
+        """Logs a cell the loads show failing or back, and nobody standing or back (always:
+        the log's repeat filter never holds these back)."""
+        checks = self.pipeline.checks
+        if checks is None:
+            return
+        reasons = checks.reasons
+        if reasons != self._cell_reasons:
+            if reasons:
+                log.warning("load cells: %s", self.pipeline.describe_cells(),
+                            extra={"always": True})
+            else:
+                log.info("load cells: every cell reads as a working one again",
+                         extra={"always": True})
+            self._cell_reasons = reasons
+        if checks.occupied != self._occupied:
+            self._occupied = checks.occupied
+            log.info("somebody stands on the slippers" if checks.occupied else
+                     "nobody stands on the slippers: nothing moves the avatar",
+                     extra={"always": True})
 
     def _notify(self) -> None:
         # a snapshot a sink took during the tick (the status line) was taken before the
@@ -459,7 +486,8 @@ class Service:
             needs_calibration=self.needs_calibration,
             standing_kg=tuple(cal.standing_kg) if cal is not None else None,
             baseline=BaselineStatus(b.progress, b.seconds, b.problem) if b is not None else None,
-            cells=self.pipeline.health.describe(), missing=self._missing(cal),
+            cells=self.pipeline.describe_cells(), occupied=self.pipeline.occupied,
+            missing=self._missing(cal),
             paused=self.paused,
             recenter_in_s=(max(0.0, self.recenter_at - now) if self.recenter_at is not None
                            else None),

@@ -94,6 +94,7 @@ class Status:
     standing_kg: tuple[float, ...] | None
     baseline: BaselineStatus | None    # while it is being taken
     cells: str                         # which cells are estimated from the others ("" if none)
+    occupied: bool                     # somebody stands on the slippers (runtime/load_checks)
     missing: str                       # what the mode lacks in the calibration, and its cost
     paused: bool
     recenter_in_s: float | None        # a recentre counting down

@@ -47,6 +47,8 @@ def _parts(status: Status, flat: bool) -> list[str]:
         elif b is not None:
             parts.append(_("baseline: stand still {done:.1f}/{seconds:.1f} s").format(
                 done=b.progress * b.seconds, seconds=b.seconds))
+    elif not status.occupied:
+        parts.append(_("nobody on the slippers: the avatar stands still"))
     elif rig is not None:
         w = rig.waist.position
         travel = math.hypot(rig.travel.position[0], rig.travel.position[2])
