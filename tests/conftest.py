@@ -40,6 +40,23 @@ def isolated_config(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytes
     return d
 
 
+# The end-to-end modules: real browsers, X servers, network namespaces, the firmware in its
+# simulator, whole commands as processes. ``python3 -m pytest -m "not slow"`` leaves them out
+# for a quick local run (README); CI runs everything.
+SLOW_MODULES = frozenset({
+    "test_dashboard_browser", "test_tray_xvfb", "test_oscquery_lan", "test_liveview_tmux",
+    "test_firmware_sim", "test_firmware_host", "test_first_run", "test_faults_process",
+    "test_vrchat_for_real", "test_one_instance", "test_fuzz_atheris", "test_heldout",
+    "test_realdata",
+})
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.module is not None and item.module.__name__.rsplit(".", 1)[-1] in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(autouse=True)
 def no_thread_leaks():
     """Fail a test that leaves a thread running (python-zeroconf's verify_threads_ended)."""

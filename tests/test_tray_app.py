@@ -106,9 +106,13 @@ def test_menu_actions_drive_the_service(tmp_path: Path) -> None:
             _wait(lambda: app.current_health().state == STATE_PAUSED, what="paused")
             # pause zeroes the locomotion axes
             _wait(lambda: mock.last(VERTICAL) == (0.0,), 2, "zeroed axes")
+            # and then sends nothing: the sink writes nothing over the next 20 ticks (counted
+            # at the sink, not by a receiver that might just be slow)
+            vrchat = next(s for s in app.service.sinks if s.name == "vrchat")
+            written, ticks = vrchat.written, app.service.stats.ticks
+            _wait(lambda: app.service.stats.ticks >= ticks + 20, what="20 more ticks")
+            assert vrchat.written == written
             n = len(mock.values(VERTICAL))
-            time.sleep(0.3)
-            assert len(mock.values(VERTICAL)) == n     # and then sends nothing
             assert [e.text for e in app.entries() if e.default] == ["Resume"]
             assert any("vrchat: paused" in line for line in app.current_health().lines)
 
@@ -250,8 +254,11 @@ def test_pause_waits_for_a_calibration_to_end(tmp_path: Path) -> None:
             assert not any(e.text in ("Pause", "Resume") for e in app.entries())
             from bridge.runtime.service import CMD_RESUME
 
+            ticks = app.service.stats.ticks
             app.service.commands.put(CMD_RESUME)       # e.g. a command from elsewhere
-            time.sleep(0.3)                            # checks an absence: no resume
+            # the tick after the command was taken (the queue is drained at each tick's start)
+            _wait(lambda: app.service.commands.empty()
+                  and app.service.stats.ticks >= ticks + 2, what="the command taken")
             vrchat = next(s for s in app.service.sinks if s.name == "vrchat")
             assert vrchat.paused                       # still paused: the capture runs
             _entry(app, "Cancel calibration").action()

@@ -81,22 +81,25 @@ def test_a_fake_vmt_driver_sees_the_trackers_and_their_shutdown():
     with OscCapture() as driver:
         sink = VMTSink("127.0.0.1", driver.port, indices=(10, 11, 12), enable=7,
                        listen_port=listen)
-        svc = Service(SimSource("walk_forward", seconds=2.0, paced=True, speed=4.0), [sink])
+        # long enough for a loaded machine; each wait ends as soon as the state is there
+        svc = Service(SimSource("walk_forward", seconds=40.0, paced=True, speed=4.0), [sink])
         out = SimpleUDPClient("127.0.0.1", listen)     # the driver's status messages:
         # VMT sends Alive and then Unavailable every cycle; code 0 means all is well
         out.send_message("/VMT/Out/Alive", ["0.15", "C:/VMT"])
         out.send_message("/VMT/Out/Unavailable", [1, "Room Matrix is not set"])
-        t0 = time.monotonic()
-        while svc.tick():
-            if time.monotonic() - t0 > 0.3:
-                break
+        while svc.tick() and "Set Room Matrix" not in sink.state():
+            pass
         assert "VMT driver 0.15 alive" in sink.state() and "Set Room Matrix" in sink.state()
         out.send_message("/VMT/Out/Alive", ["0.15", "C:/VMT"])
         out.send_message("/VMT/Out/Unavailable", [0, "OK"])
-        while svc.tick():
+        while svc.tick() and "Room Matrix" in sink.state():
             pass
         assert "VMT driver 0.15 alive" in sink.state()
         assert "unavailable" not in sink.state() and "Room Matrix" not in sink.state()
+        while svc.tick() and svc.stats.last_rig is None:      # the standing baseline
+            pass
+        for _ in range(20):
+            svc.tick()
         driver.settle()
         sent = driver.values("/VMT/Room/Unity")
         assert {m[0] for m in sent} == {10, 11, 12} and {m[1] for m in sent} == {7}

@@ -65,6 +65,7 @@ NEGATIVE_SHARE = 0.25
 NEGATIVE_KG = 2.0
 MAX_BODY_SHARE = 1.5
 IMPLAUSIBLE_S = 0.20
+PLAUSIBLE_S = 2.0        # in range this long (longer than a swing): trusted again
 EMPTY_SHARE = 0.30
 OCCUPIED_SHARE = 0.50
 EMPTY_S = 0.50
@@ -84,7 +85,7 @@ _DIAG = (2, 3, 0, 1)
 
 class _Cell:
     __slots__ = ("dead_s", "frozen_at", "frozen_s", "last", "others_hi", "others_lo",
-                 "prev2", "reason", "rough", "slope", "wrong_s")
+                 "prev2", "reason", "right_s", "rough", "slope", "wrong_s")
 
     def __init__(self) -> None:
         self.reason = ""
@@ -98,6 +99,7 @@ class _Cell:
         self.rough = 0.0            # mean absolute second difference (kg)
         self.slope = 0.0            # mean absolute first difference (kg)
         self.wrong_s = 0.0          # time out of the plausible range
+        self.right_s = 0.0          # time within it since
 
 
 class LoadChecks:
@@ -188,10 +190,12 @@ class LoadChecks:
         low = -max(NEGATIVE_KG, NEGATIVE_SHARE * self.standing[k])
         if x < low or x > MAX_BODY_SHARE * self.body_kg:
             c.wrong_s += dt
+            c.right_s = 0.0
             if c.wrong_s >= IMPLAUSIBLE_S and not c.reason:
                 c.reason = REASON_IMPLAUSIBLE
         else:
             c.wrong_s = 0.0
+            c.right_s += dt
 
     def _dead(self, c: _Cell, loads: Sequence[float], foot: tuple[int, ...], i: int, x: float,
               mean: float, standing: bool, dt: float) -> None:
@@ -239,7 +243,8 @@ class LoadChecks:
         if c.reason == REASON_FROZEN:
             return c.frozen_s == 0.0 and abs(x) > ZERO_SHARE * self.standing[k]
         if c.reason == REASON_IMPLAUSIBLE:
-            return c.wrong_s == 0.0
+            # a cell wired backwards reads about 0 through each swing of its foot
+            return c.right_s >= PLAUSIBLE_S
         return not self._noisy(k, foot, 0.5)
 
     def describe(self) -> str:
