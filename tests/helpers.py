@@ -175,6 +175,26 @@ def require_netns() -> None:
         pytest.skip(problem)
 
 
+def require_mount_namespace() -> None:
+    """Skip (fail in CI) unless a tmpfs can be mounted in a mount namespace of its own:
+    ``unshare`` (util-linux) and root."""
+    import shutil
+
+    import pytest
+
+    from tests.conftest import in_ci
+
+    problem = None
+    if shutil.which("unshare") is None:
+        problem = "missing unshare (apt-get install util-linux)"
+    elif os.geteuid() != 0:
+        problem = "mounting a tmpfs needs root"
+    if problem:
+        if in_ci():
+            pytest.fail("CI needs " + problem)
+        pytest.skip(problem)
+
+
 @contextlib.contextmanager
 def other_host_link(tag: str, subnet: int):
     """A network namespace joined to this one by a veth pair (iproute2), as another machine

@@ -2,9 +2,9 @@
 while recording.
 
 Real files throughout, and real ENOSPC from the kernel: writes that should meet a full disk go to
-/dev/full. What is simulated, where a test says so, is only *which* file sits on the full disk
-(a full filesystem of our own would need a mount this machine does not allow), or the moment it
-fills. One test uses a real file-size limit (RLIMIT_FSIZE) instead, the only way to have the
+/dev/full. What is simulated, where a test says so, is only *which* file sits on the full disk,
+or the moment it fills. One recording test fills a real filesystem: a small tmpfs mounted in a
+mount namespace of its own (root and unshare; CI has both). One test uses a real file-size limit (RLIMIT_FSIZE) instead, the only way to have the
 kernel write half a row and then refuse the rest without a mount.
 """
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -224,6 +225,33 @@ def test_a_disk_that_fills_mid_recording_stops_the_recording_not_the_bridge(tmp_
     assert len(rows) == before_full
     meta = json.loads(meta_path(rec_path).read_text())
     assert meta["frames"] == before_full and meta["complete"] is False
+    assert meta["stopped"] == "No space left on device" and meta["calibration"]
+
+
+@on_linux
+def test_a_disk_that_fills_keeps_a_sidecar_that_counts_the_rows(tmp_path):
+    """A real full disk: ``record`` writes into a 256 kB tmpfs mounted in a mount namespace of
+    its own (unshare -m), until the kernel says ENOSPC. The rows before are kept and replay,
+    and the sidecar says how many there are and why it stopped, as docs/formats.md promises;
+    before issue 32 its atomic rewrite found no room and it kept ``frames: 0`` and no reason."""
+    from tests.helpers import require_mount_namespace
+
+    require_mount_namespace()
+    disk, out = tmp_path / "disk", tmp_path / "out"
+    disk.mkdir()
+    out.mkdir()
+    bridge = " ".join(shlex.quote(a) for a in BRIDGE)
+    script = (f"mount -t tmpfs -o size=256k tmpfs {disk} && "
+              f"{bridge} record --source 'sim://walk_forward?paced=0&seconds=120' "
+              f"{' '.join(QUIET)} {disk}/walk.csv; echo $? > {out}/rc; cp {disk}/* {out}/")
+    r = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True,
+                       timeout=120)
+    assert (out / "rc").exists(), r.stderr
+    assert "No space left on device" in r.stderr
+    rows = list(read_load_csv(out / "walk.csv"))
+    meta = json.loads((out / "walk.csv.meta.json").read_text())
+    assert 100 < len(rows) < 12000            # it filled before the walk's end
+    assert meta["frames"] == len(rows) and meta["complete"] is False
     assert meta["stopped"] == "No space left on device" and meta["calibration"]
 
 

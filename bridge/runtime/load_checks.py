@@ -111,6 +111,11 @@ class LoadChecks:
         self.body_kg = sum(self.standing)
         self.feet = (RIGHT_FOOT, LEFT_FOOT)
         self.foot_kg = tuple(sum(self.standing[k] for k in f) for f in self.feet)
+        # per cell: the lowest plausible reading, and its foot's other cells' standing load
+        self._low = tuple(-max(NEGATIVE_KG, NEGATIVE_SHARE * v) for v in self.standing)
+        self._high = MAX_BODY_SHARE * self.body_kg
+        self._others_kg = tuple(self.foot_kg[0 if k in RIGHT_FOOT else 1] - self.standing[k]
+                                for k in range(N_CELLS))
         self._cells = [_Cell() for _ in range(N_CELLS)]
         self._t: float | None = None
         self._empty_s = 0.0
@@ -124,48 +129,91 @@ class LoadChecks:
 
     def update(self, loads: Sequence[float], t_s: float, known_bad: int = 0) -> int:
         """One frame's loads (kg, as read); ``known_bad``: the cells the device flags, which
-        are neither judged nor counted. Returns ``bad``."""
+        are neither judged nor counted. Returns ``bad``. (Written for speed: it runs every
+        frame, 8-9 us on this VM; docs/performance.md.)"""
         dt = 0.0 if self._t is None else min(MAX_DT_S, max(0.0, t_s - self._t))
         self._t = t_s
         self._occupancy(loads, dt, known_bad | self.bad)
+        cells = self._cells
         if self.held:
-            for c in self._cells:        # nothing to judge a cell by; start afresh
+            for c in cells:              # nothing to judge a cell by; start afresh
                 c.last = c.prev2 = math.nan
                 c.dead_s = c.frozen_s = 0.0
             return self.bad
         bad = 0
         k_rough = 1.0 - math.exp(-dt / NOISE_TAU_S) if dt > 0 else 0.0
-        for foot, foot_kg in zip(self.feet, self.foot_kg, strict=True):
-            total = sum(loads[k] for k in foot)
+        isfinite = math.isfinite
+        for f, foot in enumerate(self.feet):
+            total = loads[foot[0]] + loads[foot[1]] + loads[foot[2]] + loads[foot[3]]
             mean = total / 4.0
-            standing = total >= STANCE_SHARE * foot_kg
-            judged = []
+            standing = total >= STANCE_SHARE * self.foot_kg[f]
+            whole = True
             for k in foot:           # first every cell's roughness: the noise rule compares them
-                c = self._cells[k]
+                c = cells[k]
                 x = loads[k]
-                if known_bad & (1 << k) or not math.isfinite(x):
+                if known_bad >> k & 1 or not isfinite(x):
                     c.reason = ""
                     c.last = c.prev2 = math.nan
+                    whole = False
                     continue
-                if not math.isnan(c.prev2):
-                    c.rough += (abs(x - 2.0 * c.last + c.prev2) - c.rough) * k_rough
-                    c.slope += (abs(x - c.last) - c.slope) * k_rough
-                c.prev2, c.last = c.last, x
-                judged.append(k)
+                last = c.last
+                if c.prev2 == c.prev2:          # not NaN
+                    c.rough += (abs(x - 2.0 * last + c.prev2) - c.rough) * k_rough
+                    c.slope += (abs(x - last) - c.slope) * k_rough
+                c.prev2, c.last = last, x
+                if c.reason:
+                    whole = False
+            if not isfinite(total):
+                continue
             # a foot with a cell already known bad has no plane and no sum to judge the others
             # by: only the rules a cell meets alone go on there
-            whole = len(judged) == len(foot) and not any(
-                self._cells[k].reason for k in foot)
-            for k in judged:
-                c = self._cells[k]
+            r = [cells[k].rough for k in foot]
+            for i, k in enumerate(foot):
+                c = cells[k]
+                if known_bad >> k & 1:
+                    continue
                 x = loads[k]
-                self._implausible(c, k, x, dt)
+                sk = self.standing[k]
+                # an impossible load
+                if x < self._low[k] or x > self._high:
+                    c.wrong_s += dt
+                    c.right_s = 0.0
+                    if c.wrong_s >= IMPLAUSIBLE_S and not c.reason:
+                        c.reason = REASON_IMPLAUSIBLE
+                else:
+                    c.wrong_s = 0.0
+                    c.right_s += dt
                 if whole or c.reason:
-                    self._dead(c, loads, foot, foot.index(k), x, mean, standing, dt)
-                    self._frozen(c, k, x, total - x, foot_kg - self.standing[k], dt)
-                if not c.reason and self._noisy(k, foot):
-                    c.reason = REASON_NOISY
-                elif c.reason and self._cleared(c, k, x, mean, standing, foot):
+                    # reads nothing
+                    if standing:
+                        if x >= ALIVE_SHARE * mean:
+                            c.dead_s = 0.0
+                        elif x < DEAD_SHARE * mean and (
+                                loads[foot[_SIDE[i]]] + loads[foot[_END[i]]]
+                                - loads[foot[_DIAG[i]]] >= LOADED_SHARE * mean):
+                            c.dead_s += dt
+                            if c.dead_s >= DEAD_S and not c.reason:
+                                c.reason = REASON_DEAD
+                    # stuck at one value
+                    others = total - x
+                    if not abs(x - c.frozen_at) <= FROZEN_EPS_KG or abs(x) <= ZERO_SHARE * sk:
+                        c.frozen_at = x
+                        c.frozen_s = 0.0
+                        c.others_lo = c.others_hi = others
+                    else:
+                        c.frozen_s += dt
+                        if others < c.others_lo:
+                            c.others_lo = others
+                        elif others > c.others_hi:
+                            c.others_hi = others
+                        if (c.frozen_s >= FROZEN_S and not c.reason and c.others_hi - c.others_lo
+                                >= FROZEN_MOVE_SHARE * self._others_kg[k]):
+                            c.reason = REASON_FROZEN
+                rough = r[i]
+                if not c.reason:
+                    if rough > NOISY_KG and self._noisy(k, foot):
+                        c.reason = REASON_NOISY
+                elif self._cleared(c, k, x, mean, standing, foot):
                     c.reason = ""
                 if c.reason:
                     bad |= 1 << k
@@ -174,55 +222,22 @@ class LoadChecks:
 
     # -- the rules ---------------------------------------------------------------------------
     def _occupancy(self, loads: Sequence[float], dt: float, untrusted: int) -> None:
-        good = [k for k in range(N_CELLS) if not untrusted & (1 << k)
-                and math.isfinite(loads[k])]
-        share_kg = sum(self.standing[k] for k in good)
-        if share_kg <= 0 or any(all(k not in good for k in f) for f in self.feet):
-            # with a whole foot untrusted, the other one's lift would read as nobody: the
-            # occupancy stays as it was
-            return
-        share = sum(loads[k] for k in good) / share_kg
+        if untrusted:
+            good = [k for k in range(N_CELLS) if not untrusted & (1 << k)
+                    and math.isfinite(loads[k])]
+            share_kg = sum(self.standing[k] for k in good)
+            if share_kg <= 0 or any(all(k not in good for k in f) for f in self.feet):
+                # with a whole foot untrusted, the other one's lift would read as nobody: the
+                # occupancy stays as it was
+                return
+            share = sum(loads[k] for k in good) / share_kg
+        else:
+            share = sum(loads) / self.body_kg if self.body_kg > 0 else 1.0
+            if not math.isfinite(share):
+                return
         self.held = share < EMPTY_SHARE or (self.held and share < OCCUPIED_SHARE)
         self._empty_s = self._empty_s + dt if self.held else 0.0
         self.occupied = not self.held or self._empty_s < EMPTY_S
-
-    def _implausible(self, c: _Cell, k: int, x: float, dt: float) -> None:
-        low = -max(NEGATIVE_KG, NEGATIVE_SHARE * self.standing[k])
-        if x < low or x > MAX_BODY_SHARE * self.body_kg:
-            c.wrong_s += dt
-            c.right_s = 0.0
-            if c.wrong_s >= IMPLAUSIBLE_S and not c.reason:
-                c.reason = REASON_IMPLAUSIBLE
-        else:
-            c.wrong_s = 0.0
-            c.right_s += dt
-
-    def _dead(self, c: _Cell, loads: Sequence[float], foot: tuple[int, ...], i: int, x: float,
-              mean: float, standing: bool, dt: float) -> None:
-        if not standing:
-            return
-        if x >= ALIVE_SHARE * mean:
-            c.dead_s = 0.0
-            return
-        plane = loads[foot[_SIDE[i]]] + loads[foot[_END[i]]] - loads[foot[_DIAG[i]]]
-        if x < DEAD_SHARE * mean and plane >= LOADED_SHARE * mean:
-            c.dead_s += dt
-            if c.dead_s >= DEAD_S and not c.reason:
-                c.reason = REASON_DEAD
-
-    def _frozen(self, c: _Cell, k: int, x: float, others: float, others_kg: float,
-                dt: float) -> None:
-        if not abs(x - c.frozen_at) <= FROZEN_EPS_KG or abs(x) <= ZERO_SHARE * self.standing[k]:
-            c.frozen_at = x
-            c.frozen_s = 0.0
-            c.others_lo = c.others_hi = others
-            return
-        c.frozen_s += dt
-        c.others_lo = min(c.others_lo, others)
-        c.others_hi = max(c.others_hi, others)
-        if (c.frozen_s >= FROZEN_S and c.others_hi - c.others_lo >= FROZEN_MOVE_SHARE * others_kg
-                and not c.reason):
-            c.reason = REASON_FROZEN
 
     def _noisy(self, k: int, foot: tuple[int, ...], scale: float = 1.0) -> bool:
         """Rough beyond ``NOISY_KG``, beyond ``NOISY_RATIO`` times its foot's roughest other

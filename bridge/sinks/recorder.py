@@ -10,12 +10,14 @@ run.
 
 A write that fails (a full disk) stops the recording, not the bridge: the file is cut back to
 its last whole row, the sidecar says why it stopped, one error is logged and counted, and the
-other sinks go on.
+other sinks go on. On a full disk the sidecar's atomic rewrite gets no blocks for its new file,
+so the last word is written over the old sidecar's own bytes, which keep spaces for it.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 from pathlib import Path
@@ -31,6 +33,8 @@ from bridge.sinks.base import Sink, Tick
 
 # 2: the sidecar has the estimator's settings (issue 30)
 RECORDING_VERSION = 2
+# spaces after the sidecar's JSON: room to say, in place, why a full disk stopped the recording
+META_ROOM_BYTES = 1024
 
 
 class RecordingStopped(BridgeError):
@@ -98,7 +102,24 @@ class RecorderSink(Sink):
             raise self._stop(e) from None
 
     def _write_meta(self) -> None:
-        atomic_write_text(meta_path(self.path), json.dumps(self.meta, indent=2) + "\n")
+        """The sidecar, atomically, padded with META_ROOM_BYTES of spaces (JSON allows them):
+        the room a full disk leaves for the last word (``_write_meta_in_place``)."""
+        text = json.dumps(self.meta, indent=2) + "\n"
+        atomic_write_text(meta_path(self.path), text + " " * META_ROOM_BYTES + "\n")
+
+    def _write_meta_in_place(self) -> None:
+        """The sidecar rewritten over its own bytes, for a full disk, where the atomic write's
+        new file gets no blocks: the old sidecar's are already the file's (its padding is the
+        room), so no new one is needed. Raises OSError if it does not fit or cannot go."""
+        text = (json.dumps(self.meta, indent=2) + "\n").encode("utf-8")
+        with open(meta_path(self.path), "r+b") as f:
+            size = f.seek(0, os.SEEK_END)
+            if len(text) + 1 > size:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            f.seek(0)
+            f.write(text + b" " * (size - len(text) - 1) + b"\n")
+            f.flush()
+            os.fsync(f.fileno())
 
     def _append(self, text: str) -> None:
         """Write and flush ``text`` (whole rows); a failure stops the recording."""
@@ -128,8 +149,12 @@ class RecorderSink(Sink):
                 os.ftruncate(fd, self._kept_bytes)
             os.close(fd)
         self.meta.update(frames=self.written, complete=False, stopped=reason)
-        with contextlib.suppress(OSError):    # the old sidecar stays if this one cannot go
+        try:
             self._write_meta()
+        except OSError:
+            # a full disk: over the sidecar's own bytes (the old one stays if that fails too)
+            with contextlib.suppress(OSError):
+                self._write_meta_in_place()
         return RecordingStopped(f"{self.path}: " + _(
             "cannot write ({reason}); the recording stopped after {frames} frames, which are "
             "kept, and the bridge goes on without it").format(reason=reason, frames=self.written))
@@ -166,4 +191,7 @@ class RecorderSink(Sink):
         self._f.close()
         self.meta["frames"] = self.written
         self.meta["complete"] = True
-        self._write_meta()
+        try:
+            self._write_meta()
+        except OSError:
+            self._write_meta_in_place()      # a full disk (see there)
