@@ -469,16 +469,48 @@ def test_a_chunked_post_and_a_crowd_of_connections_are_each_bounded(bridge):
         head = s.recv(4096).decode()
     assert head.startswith("HTTP/1.0 411") and "Content-Length" in head, head
     # a crowd: MAX_CONNECTIONS held open, the next ones closed at once, the bridge unharmed
+    httpd = bridge.dash.httpd
     held = [socket.create_connection(("127.0.0.1", bridge.port), timeout=10)
             for _ in range(http_limits.MAX_CONNECTIONS)]
     try:
-        time.sleep(0.3)
-        extra = socket.create_connection(("127.0.0.1", bridge.port), timeout=5)
+        _wait(lambda: httpd._active >= http_limits.MAX_CONNECTIONS, 10, "every slot taken")
+        refused = httpd.refused_busy
+        extra = socket.create_connection(("127.0.0.1", bridge.port), timeout=10)
         with extra:
-            start = time.monotonic()
-            # closed at once, without a thread of its own (not after the 3 s request timeout)
-            assert extra.recv(1024) == b"" and time.monotonic() - start < 1.5
+            # closed at once, without a thread of its own (not after the 3 s request timeout):
+            # counted as refused, not served
+            assert extra.recv(1024) == b""
+        assert httpd.refused_busy == refused + 1
     finally:
         for c in held:
             c.close()
     _wait(lambda: bridge.state().get("state") == "running", 10, "the dashboard again")
+
+
+def test_a_client_that_trickles_its_headers_is_cut_off(bridge):
+    """Issue 32: the timeout is per read, so a byte every second held a thread for ever; the
+    watchdog shuts such a connection down once its request line and headers are not in by
+    the deadline (2 s here, 10 s by default), and the dashboard goes on serving."""
+    import socket
+
+    httpd = bridge.dash.httpd
+    httpd.request_deadline_s = 2.0
+    with socket.create_connection(("127.0.0.1", bridge.port), timeout=10) as s:
+        s.sendall(b"GET /api/state HTTP/1.1\r\n")
+        start = time.monotonic()
+        cut = False
+        while time.monotonic() - start < 30.0:        # it would trickle for 30 s
+            try:
+                s.sendall(b"X-Slow: a\r\n")
+            except OSError:
+                cut = True
+                break
+            s.settimeout(1.0)
+            try:
+                if s.recv(1024) == b"":
+                    cut = True
+                    break
+            except TimeoutError:
+                pass
+    assert cut and httpd.cut_slow >= 1
+    assert bridge.state().get("state")                 # still serving

@@ -3,10 +3,11 @@
 The standard library already refuses a request line over 64 KiB and more than 100 header lines
 of 64 KiB each. What we serve needs far less: a short path, a browser's usual headers (cookies
 for 127.0.0.1 included, which every local web app shares). A silent client is cut off after
-REQUEST_TIMEOUT_S, and at most MAX_CONNECTIONS are served at once. (A client that trickles a
-byte every few seconds still holds its thread as long as it likes: the timeout is per read;
-bounding the whole request needs a watchdog on the connections, not written yet.) Request
-bodies are each server's business (the dashboard's MAX_BODY; the OSCQuery server reads none).
+REQUEST_TIMEOUT_S, and at most MAX_CONNECTIONS are served at once. The timeout is per read,
+so a client that trickles a byte every few seconds would hold its thread as long as it liked:
+a watchdog (one thread per server) shuts down a connection whose request line and headers are
+not in within REQUEST_DEADLINE_S of its start. Request bodies are each server's business (the
+dashboard's MAX_BODY; the OSCQuery server reads none).
 
 On Windows the standard library's SO_REUSEADDR would let our server bind a port another program
 listens on (and the reverse): there it binds with SO_EXCLUSIVEADDRUSE instead, so a taken port
@@ -25,6 +26,7 @@ import socket
 import socketserver
 import sys
 import threading
+import time
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
@@ -32,6 +34,8 @@ from typing import Any
 MAX_REQUEST_LINE = 8 * 1024
 MAX_HEADER_BYTES = 64 * 1024
 REQUEST_TIMEOUT_S = 3.0
+REQUEST_DEADLINE_S = 10.0   # for a request line and its headers, however slowly they come
+WATCH_PERIOD_S = 0.25
 BACKLOG = 64                # connections the kernel queues (socketserver's default is 5)
 MAX_CONNECTIONS = 32        # at once; more are closed at once (each holds a thread)
 
@@ -40,8 +44,24 @@ class LimitedRequestHandler(BaseHTTPRequestHandler):
     timeout = REQUEST_TIMEOUT_S
     raw_requestline: bytes      # set by handle_one_request before parse_request
 
+    def handle_one_request(self) -> None:
+        watch = getattr(self.server, "watch", None)
+        if watch is not None:
+            watch(self.connection)
+        try:
+            super().handle_one_request()
+        finally:
+            self._headers_in()
+
+    def _headers_in(self) -> None:
+        unwatch = getattr(self.server, "unwatch", None)
+        if unwatch is not None:
+            unwatch(self.connection)
+
     def parse_request(self) -> bool:
-        if not super().parse_request():
+        ok = super().parse_request()     # reads the headers
+        self._headers_in()               # they are in: no deadline now (a stream may last)
+        if not ok:
             return False
         if len(self.raw_requestline) > MAX_REQUEST_LINE:
             self.close_connection = True
@@ -65,11 +85,48 @@ class LocalHTTPServer(ThreadingHTTPServer):
     allow_reuse_address = sys.platform != "win32"
     request_queue_size = BACKLOG
 
+    request_deadline_s = REQUEST_DEADLINE_S
+
     def __init__(self, *args: Any, **kw: Any) -> None:
         self._active = 0
         self._active_lock = threading.Lock()
         self.refused_busy = 0
+        self.cut_slow = 0           # connections the watchdog shut down
+        self._deadlines: dict[socket.socket, float] = {}
+        self._watch_stop = threading.Event()
+        self._watchdog: threading.Thread | None = None
         super().__init__(*args, **kw)
+
+    # -- the watchdog: a deadline for each request's line and headers ---------------------------
+    def watch(self, conn: socket.socket) -> None:
+        with self._active_lock:
+            self._deadlines[conn] = time.monotonic() + self.request_deadline_s
+            if self._watchdog is None and not self._watch_stop.is_set():
+                self._watchdog = threading.Thread(target=self._watch, name="http-watchdog",
+                                                  daemon=True)
+                self._watchdog.start()
+
+    def unwatch(self, conn: socket.socket) -> None:
+        with self._active_lock:
+            self._deadlines.pop(conn, None)
+
+    def _watch(self) -> None:
+        while not self._watch_stop.wait(WATCH_PERIOD_S):
+            now = time.monotonic()
+            with self._active_lock:
+                late = [c for c, t in self._deadlines.items() if now >= t]
+                for c in late:
+                    del self._deadlines[c]
+            for c in late:
+                self.cut_slow += 1
+                with contextlib.suppress(OSError):
+                    c.shutdown(socket.SHUT_RDWR)
+
+    def server_close(self) -> None:
+        self._watch_stop.set()
+        if self._watchdog is not None:
+            self._watchdog.join(timeout=2.0)
+        super().server_close()
 
     def process_request(self, request: Any, client_address: Any) -> None:
         with self._active_lock:
