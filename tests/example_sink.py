@@ -37,6 +37,9 @@ class ExampleSink(Sink):
     def target(self) -> str:
         return str(self._sender)
 
+    def datagrams_sent(self) -> int | None:     # the health's sign that a receiver is back
+        return self._sender.sent
+
     def _write(self, tick: Tick) -> None:
         body = tick.body                     # computed once per tick, shared by the sinks
         if body is None:

@@ -132,6 +132,35 @@ class SinkSuite:
         assert sink.refused > 0 and sink.errors == 0 and sink.last_error_refused
         assert sink.health() == HEALTH_NO_RECEIVER
 
+    def test_a_quiet_spell_is_not_a_receiver_and_a_receiver_is(self):
+        """Issue 32: the health went back to "ok" 3 s after the last refusal, whenever the sink
+        had nothing to send (VRChat's flipped every 30 s with nobody listening). Now only
+        datagrams that go out unrefused say a receiver is back. The sink's clock is the
+        test's; the sockets are real."""
+        from bridge.sinks.base import HEALTH_NO_RECEIVER, HEALTH_OK
+        from tests.helpers import closed_udp_port
+
+        port = closed_udp_port()
+        now = [0.0]
+        sink = self.make(port)
+        sink._clock = lambda: now[0]
+        svc = Service(SimSource("walk_forward", seconds=3.0, paced=False), [sink])
+        try:
+            while svc.tick() and not sink.refused:
+                pass
+            assert sink.refused and sink.health() == HEALTH_NO_RECEIVER
+            now[0] += 10.0                      # nothing sent for 10 s: nothing learned
+            assert sink.health() == HEALTH_NO_RECEIVER
+            with OscCapture(port) as cap:       # a receiver starts on that port
+                sent = sink.datagrams_sent()
+                while svc.tick() and sink.datagrams_sent() < sent + 20:
+                    pass
+                assert sink.datagrams_sent() >= sent + 20 and cap.port == port
+                now[0] += 10.0
+                assert sink.health() == HEALTH_OK
+        finally:
+            svc.close()
+
 
 class TestVRChatSink(SinkSuite):
     kind = "vrchat"

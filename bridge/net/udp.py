@@ -65,6 +65,7 @@ class UdpSender:
         self.host, self.port = host, port
         self._sock: socket.socket | None = None
         self._probe_at = 0.0
+        self.sent = 0            # datagrams the kernel took
         self._open()
 
     def _open(self) -> None:
@@ -135,6 +136,7 @@ class UdpSender:
             raise OSError("sender is closed")
         self.check_refused(time.monotonic())
         self._sock.send(data)
+        self.sent += 1
 
     def close(self) -> None:
         if self._sock is not None:

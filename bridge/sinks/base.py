@@ -24,6 +24,9 @@ ERROR_LOG_INTERVAL_S = 5.0
 RATE_WINDOW_S = 1.0
 HEALTH_WINDOW_S = 3.0   # an error this recent still colours the sink's health
 REFUSED_RECENT_S = 1.0  # a refused send this recent: nobody listens at the target now
+# after a refusal, datagrams that must go out unrefused before the receiver counts as back (a
+# refusal shows at a later send; a sink that sends nothing for a while learns nothing)
+CONFIRM_SENDS = 2
 
 HEALTH_OK = "ok"
 HEALTH_NO_RECEIVER = "no receiver"
@@ -132,6 +135,7 @@ class Sink:
         self._suppressed = 0
         self.paused = False
         self._out_times: deque[float] = deque()
+        self._sent_at_refusal = 0
 
     @property
     def target(self) -> str:
@@ -200,6 +204,7 @@ class Sink:
                          f" ({self.receiver_hint})" if self.receiver_hint else "")
             self.refused += 1
             self.refused_t = now
+            self._sent_at_refusal = self.datagrams_sent() or 0
             self.last_error_refused = True
             return False
         except Exception as e:  # a sink must never take the tick down
@@ -237,6 +242,10 @@ class Sink:
     def _write(self, tick: Tick) -> None:
         raise NotImplementedError
 
+    def datagrams_sent(self) -> int | None:
+        """How many datagrams the kernel took from this sink (None: it sends none)."""
+        return None
+
     def health(self) -> str:
         """HEALTH_OK, HEALTH_NO_RECEIVER (sends refused lately) or HEALTH_ERROR (other errors
         lately), for the tray's icon."""
@@ -244,8 +253,13 @@ class Sink:
         t = self.last_error_t
         if t is not None and now - t <= HEALTH_WINDOW_S:
             return HEALTH_ERROR
-        if self.refused_t is not None and now - self.refused_t <= HEALTH_WINDOW_S:
-            return HEALTH_NO_RECEIVER
+        if self.refused_t is not None:
+            if now - self.refused_t <= HEALTH_WINDOW_S:
+                return HEALTH_NO_RECEIVER
+            # quiet since (standing still, no trackers: nothing to send) is not an answer
+            sent = self.datagrams_sent()
+            if sent is not None and sent - self._sent_at_refusal < CONFIRM_SENDS:
+                return HEALTH_NO_RECEIVER
         return HEALTH_OK
 
     def refused_lately(self) -> bool:

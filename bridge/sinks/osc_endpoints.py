@@ -209,6 +209,9 @@ class OscEndpointSink(Sink):
     def target(self) -> str:
         return str(self._sender)
 
+    def datagrams_sent(self) -> int | None:
+        return self._sender.sent
+
     def _write(self, tick: Tick) -> None:
         rig = tick.rig
         if rig is None:

@@ -64,6 +64,9 @@ class VMCSink(Sink):
     def target(self) -> str:
         return str(self._sender)
 
+    def datagrams_sent(self) -> int | None:
+        return self._sender.sent
+
     @property
     def held(self) -> int:
         return self._hold.held

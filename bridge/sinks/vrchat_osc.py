@@ -123,6 +123,9 @@ class VRChatSink(Sink):
     def target(self) -> str:
         return str(self._sender)
 
+    def datagrams_sent(self) -> int | None:
+        return self._sender.sent
+
     def retarget(self, host: str, port: int, note: str = "") -> None:
         """Send to another address from now on (OSCQuery found VRChat elsewhere). The old one
         gets zero axes first: VRChat keeps the last /input value it got, and a VRChat left with
