@@ -4,8 +4,9 @@ while recording.
 Real files throughout, and real ENOSPC from the kernel: writes that should meet a full disk go to
 /dev/full. What is simulated, where a test says so, is only *which* file sits on the full disk,
 or the moment it fills. One recording test fills a real filesystem: a small tmpfs mounted in a
-mount namespace of its own (root and unshare; CI has both). One test uses a real file-size limit (RLIMIT_FSIZE) instead, the only way to have the
-kernel write half a row and then refuse the rest without a mount.
+mount namespace of its own (root and unshare; CI has both). One test uses a real file-size
+limit (RLIMIT_FSIZE) instead, the only way to have the kernel write half a row and then refuse
+the rest without a mount.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from bridge.config import defaults, env_overrides, load_config, with_overrides
 from bridge.core.errors import ConfigError
 from bridge.net.exposure import exposure_warning
 from bridge.net.http_limits import MAX_HEADER_BYTES, MAX_REQUEST_LINE
-from bridge.net.oscquery import MDNS_PORT
+from bridge.net.oscquery import MDNS_GROUP, MDNS_PORT
 from bridge.runtime.app import MDNS_ALL_NOTE, build_session
 from bridge.ui.dashboard import Dashboard
 from bridge.ui.dashboard.launch import start_dashboard
@@ -78,9 +78,11 @@ def _full_bridge(tmp_path, **oscquery):
 def test_with_oscquery_kept_on_loopback_every_listener_is_on_loopback(tmp_path):
     session, exposed = _full_bridge(tmp_path, interfaces="loopback")
     try:
-        # the only one off loopback is zeroconf's, which must bind 0.0.0.0:5353 to receive
-        # multicast at all (it joins the group on the loopback interface only)
-        assert exposed <= {("udp", "0.0.0.0", MDNS_PORT)}, exposed
+        # the only one off 127.0.0.1 is mDNS's listen socket, bound to the group's address
+        # (only datagrams sent to the group; with IP_MULTICAST_ALL off, only those it joined
+        # the group for: on loopback). Before issue 32 it was zeroconf's 0.0.0.0:5353, which
+        # takes unicast from the whole network.
+        assert exposed == {("udp", MDNS_GROUP, MDNS_PORT)}, exposed
         assert not [n for n in session.notes if n.startswith("warning:")]
     finally:
         session.close()
