@@ -99,7 +99,9 @@ def test_calibrate_sim_refuses_to_replace_the_real_calibration(isolated_config):
     (["run", "--source", "teleport://x"], "unknown source type"),
     (["run", "--source", "replay://nope.csv"], "nope.csv: no such file"),
     (["replay", "missing.csv", "--out", "x.csv"], "missing.csv: no such file"),
-    (["run", "--calibration", "nope.json"], "no calibration file"),
+    (["run", "--calibration", "nope.json"], "no such file (named by --calibration)"),
+    (["run", "--no-vrcht"], "did you mean --no-vrchat?"),
+    (["run", "--dashbord-port", "3"], "did you mean --dashboard-port?"),
     (["run", "--vrchat", "localhost:99999"], "99999 is not a port"),
     (["run", "--config", "missing.toml"], "no such config file"),
     (["calibrate", "--source", "sim://stand", "--mass", "4000", "--out", "c.json"], "--mass"),
@@ -111,6 +113,30 @@ def test_user_errors_are_one_clear_line(tmp_path, args, words):
     assert r.returncode == 2
     assert words in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_the_small_mistakes_of_issue_32_each_get_their_own_line(tmp_path):
+    """A folder that cannot take the output names the output, not the temporary file beside
+    it; an unquoted text value in the config is told to quote it."""
+    rec = tmp_path / "rec.csv"
+    r = run("record", "--source", "sim://stand?paced=0&seconds=3", *QUIET, str(rec))
+    assert r.returncode == 0, r.stderr
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        r = run("replay", str(rec), "--out", str(locked / "x.csv"))
+    finally:
+        locked.chmod(0o700)
+    if os.geteuid() != 0:        # root writes anywhere; /sys refuses even root
+        assert r.returncode == 2 and f"{locked / 'x.csv'}: Permission denied" in r.stderr
+    r = run("replay", str(rec), "--out", "/sys/x.csv")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "/sys/x.csv: " in r.stderr and ".tmp" not in r.stderr
+    bad = tmp_path / "c.toml"
+    bad.write_text("version = 3\n[source]\nurl = COM3\n")
+    r = run("run", "--config", str(bad))
+    assert r.returncode == 2 and 'a text value needs quotes: url = "COM3"' in r.stderr
 
 
 def test_replay_refuses_to_overwrite_its_input(tmp_path):

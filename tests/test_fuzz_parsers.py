@@ -5,9 +5,11 @@ error, never another exception."""
 from __future__ import annotations
 
 import json
+import shutil
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -18,7 +20,15 @@ from bridge.protocols.csv_formats import CsvFormatError, read_load_csv
 
 FUZZ = settings(max_examples=150, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
-TMP = Path(tempfile.mkdtemp(prefix="slipper-fuzz-"))
+TMP = Path(tempfile.mkdtemp(prefix="slipper-fuzz-"))   # hypothesis reuses it for every example
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _remove_tmp():
+    """The folder and what the loaders left in it go when the module ends (issue 32: 70 files
+    were left in the temp folder)."""
+    yield
+    shutil.rmtree(TMP, ignore_errors=True)
 
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers(-10**6, 10**6)

@@ -176,3 +176,21 @@ def test_the_dropped_count_survives_a_reconnect(device):
             src.status())
     finally:
         src.close()
+
+
+def test_a_device_not_there_yet_is_waited_for_not_lost(tmp_path, caplog):
+    """Issue 32: while waiting (?wait=1) for slippers not plugged in yet, the log said
+    "connection lost" of a connection that never was."""
+    import logging
+
+    src = open_source(f"serial://{tmp_path / 'ttyNOTYET'}?wait=1")
+    try:
+        with caplog.at_level(logging.WARNING):
+            wait_for(lambda: src.read(0.05) is None and src.state == STATE_LOST, 10,
+                     "the first failed open")
+        assert src.status().startswith("waiting for the slippers")
+        said = [r.getMessage() for r in caplog.records]
+        assert any("not there yet" in m for m in said), said
+        assert not any("connection lost" in m for m in said), said
+    finally:
+        src.close()

@@ -33,7 +33,8 @@ class SinkSuite:
     expected: ClassVar[dict[str, str]] = {}   # address -> OSC type tag (no comma)
     rate_hz: float | None = None         # None: one bundle per estimated tick
 
-    def make(self, port: int):
+    def make(self, port: int, **kw):
+        """The sink, sending to ``port``; ``kw``: its constructor's keywords (``clock``)."""
         raise NotImplementedError
 
     def hip_position(self, cap: OscCapture) -> list[tuple[float, float, float]]:
@@ -142,8 +143,7 @@ class SinkSuite:
 
         port = closed_udp_port()
         now = [0.0]
-        sink = self.make(port)
-        sink._clock = lambda: now[0]
+        sink = self.make(port, clock=lambda: now[0])
         svc = Service(SimSource("walk_forward", seconds=3.0, paced=False), [sink])
         try:
             while svc.tick() and not sink.refused:
@@ -168,10 +168,10 @@ class TestVRChatSink(SinkSuite):
                 "/tracking/trackers/2/position": "fff", "/tracking/trackers/3/position": "fff",
                 "/tracking/trackers/head/position": "fff", "/input/Vertical": "f"}
 
-    def make(self, port):
+    def make(self, port, **kw):
         from bridge.sinks.vrchat_osc import VRChatSink
 
-        return VRChatSink("127.0.0.1", port)
+        return VRChatSink("127.0.0.1", port, **kw)
 
     def hip_position(self, cap):
         return cap.values("/tracking/trackers/1/position")
@@ -185,10 +185,10 @@ class TestVMTSink(SinkSuite):
     kind = "vmt"
     expected = {"/VMT/Room/Unity": "iiffffffff"}   # index, enable, timeoffset, xyz, quaternion
 
-    def make(self, port):
+    def make(self, port, **kw):
         from bridge.sinks.steamvr_driver_shim import VMTSink
 
-        return VMTSink("127.0.0.1", port, listen_port=None)
+        return VMTSink("127.0.0.1", port, listen_port=None, **kw)
 
     def hip_position(self, cap):
         return [m[3:6] for m in cap.where("/VMT/Room/Unity", 0) if m[1] == 1]
@@ -205,10 +205,10 @@ class TestVMCPerformerSink(SinkSuite):
     expected = {"/VMC/Ext/Tra/Pos": "sfffffff", "/VMC/Ext/T": "f"}
     rate_hz = 60.0
 
-    def make(self, port):
+    def make(self, port, **kw):
         from bridge.sinks.vmc import VMCSink
 
-        return VMCSink("127.0.0.1", port, target="performer")
+        return VMCSink("127.0.0.1", port, target="performer", **kw)
 
     def hip_position(self, cap):
         return [m[1:4] for m in cap.where("/VMC/Ext/Tra/Pos", "slipper-hip")]
@@ -221,10 +221,10 @@ class TestVMCMarionetteSink(SinkSuite):
                 "/VMC/Ext/OK": "i", "/VMC/Ext/T": "f"}
     rate_hz = 60.0
 
-    def make(self, port):
+    def make(self, port, **kw):
         from bridge.sinks.vmc import VMCSink
 
-        return VMCSink("127.0.0.1", port, target="marionette")
+        return VMCSink("127.0.0.1", port, target="marionette", **kw)
 
     def hip_position(self, cap):
         return [m[1:4] for m in cap.where("/VMC/Ext/Bone/Pos", "Hips")]
@@ -236,7 +236,7 @@ class TestOscEndpointSink(SinkSuite):
                 "/input/Vertical": "f"}
     rate_hz = 30.0
 
-    def make(self, port):
+    def make(self, port, **kw):
         from bridge.sinks.osc_endpoints import EndpointSpec, OscEndpointSink, ValueSpec
 
         spec = EndpointSpec("test", "127.0.0.1", port, (
@@ -244,7 +244,7 @@ class TestOscEndpointSink(SinkSuite):
             ValueSpec("/avatar/parameters/LeftFootDown", "contact_l", "bool"),
             ValueSpec("/input/Vertical", "axes.vertical", min=-1.0, max=1.0),
         ), rate_hz=30.0)
-        return OscEndpointSink(spec)
+        return OscEndpointSink(spec, **kw)
 
     def hip_position(self, cap):
         return [(0.0, v[0], 0.0) for v in cap.values("/avatar/parameters/HipY")]
@@ -269,10 +269,10 @@ class TestExampleSink(SinkSuite):
     kind = "example"
     expected = {"/example/hip": "fff", "/example/left_foot": "fff", "/example/right_foot": "fff"}
 
-    def make(self, port):
+    def make(self, port, **kw):
         from tests.example_sink import ExampleSink
 
-        return ExampleSink("127.0.0.1", port)
+        return ExampleSink("127.0.0.1", port, **kw)
 
     def hip_position(self, cap):
         return cap.values("/example/hip")

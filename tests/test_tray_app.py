@@ -201,6 +201,12 @@ def test_calibrate_from_the_menu_without_a_calibration(tmp_path: Path) -> None:
         try:
             _wait(lambda: app.current_health().state == STATE_ERROR, what="needs calibration")
             assert app.current_health().lines[0] == "No calibration: choose Calibrate"
+            assert "choose Calibrate in this menu" in app.current_health().summary
+            # a backend without a menu (xorg) is not told to choose from one (issue 32)
+            app.has_menu = False
+            _wait(lambda: "slipper-bridge calibrate" in app.current_health().summary,
+                  what="the tooltip for a backend without a menu")
+            app.has_menu = True
             assert not app.service.ready and mock.last(VERTICAL) in (None, (0.0,))
 
             _entry(app, "Calibrate").action()

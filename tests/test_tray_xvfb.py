@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from bridge.devtools.mock_vrchat import MockVRChat
+from bridge.protocols.csv_formats import read_load_csv
 from bridge.ui.tray_icons import COLOURS, dominant_colour
 from tests.helpers import free_tcp_port, free_udp_port
 from tests.helpers import wait_for as _wait
@@ -237,11 +238,13 @@ def test_a_desktop_without_a_system_tray_runs_headless_and_says_where_to_look(
     env = {**os.environ, "DISPLAY": x_display, "PYSTRAY_BACKEND": "xorg",
            "SLIPPER_BRIDGE_DASHBOARD_ENABLED": "true",
            "SLIPPER_BRIDGE_DASHBOARD_PORT": str(free_tcp_port())}
+    # the tray takes run's --record too (issue 32: it refused it, though the docs said so)
     r = subprocess.run([sys.executable, "-m", "bridge", "tray", "--source",
                         "sim://stand?seconds=30", "--seconds", "3", "--no-vrchat",
-                        "--no-oscquery", "--no-openvr"],
+                        "--no-oscquery", "--no-openvr", "--record", "tray.csv"],
                        env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
+    assert len(list(read_load_csv(tmp_path / "tray.csv"))) > 100
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "no system tray on this desktop" in lines[0], r.stderr
     assert "the dashboard is at http://127.0.0.1:" in lines[0]

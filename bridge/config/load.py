@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import Field, fields, replace
 from pathlib import Path
@@ -63,6 +64,16 @@ def load_config(path: str | Path) -> Config:
         if "escape" in str(e).lower() or "hex value" in str(e).lower():
             hint = "; " + _("a Windows path in \"double quotes\" needs \\\\ or forward slashes, "
                             "or use 'single quotes': url = 'C:\\Users\\you\\rec.csv'")
+        elif "invalid value" in str(e).lower() and (at := re.search(r"line (\d+)", str(e))):
+            # a bare word where TOML wants a value: url = COM3
+            lines = text.splitlines()
+            n = int(at.group(1))
+            line = lines[n - 1] if 0 < n <= len(lines) else ""
+            key, _eq, value = line.partition("=")
+            value = value.strip()
+            if _eq and value and not value.startswith(("\"", "'", "[", "{")):
+                hint = "; " + _("a text value needs quotes: {key} = \"{value}\"").format(
+                    key=key.strip(), value=value.split("#")[0].strip())
         raise ConfigError(_("{file}: not valid TOML ({error})").format(file=p, error=e)
                           + hint + _backup_hint(p)) from None
     except UnicodeDecodeError:

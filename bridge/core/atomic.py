@@ -28,7 +28,10 @@ def _atomic(path: str | os.PathLike[str], opener: Callable[[int], IO[Any]]) -> I
     if not target.parent.is_dir():
         raise FileNotFoundError(errno.ENOENT, f"the folder {target.parent} does not exist",
                                 str(target.parent))
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as e:      # the folder is not writable: say so of the file the user named
+        raise OSError(e.errno, e.strerror, str(target)) from None
     try:
         # mkstemp makes the file private (0600); give it the mode a plain open() would.
         with contextlib.suppress(OSError):

@@ -386,12 +386,18 @@ def save_calibration(cal: Calibration, path: str | os.PathLike[str]) -> Path:
     return p
 
 
-def load_calibration(path: str | os.PathLike[str]) -> Calibration:
-    """Read and validate a calibration file; errors name the file and the field."""
+def load_calibration(path: str | os.PathLike[str], named: str = "") -> Calibration:
+    """Read and validate a calibration file; errors name the file and the field. ``named``:
+    where the user named the file (``--calibration``, ``source.calibration``), for the error
+    when it is not there."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
+        if named:
+            raise CalibrationError(f"{p}: " + _(
+                "no such file (named by {where}); check the path, or run 'slipper-bridge "
+                "calibrate' to make one").format(where=named)) from None
         raise CalibrationError(f"{p}: " + _(
             "no calibration file; run 'slipper-bridge calibrate' or pass --calibration")
         ) from None

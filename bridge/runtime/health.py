@@ -39,8 +39,9 @@ class Health:
             state=_(STATE_NAMES.get(self.state, self.state)), summary=self.summary)
 
 
-def assess(status: Status, now: float) -> Health:
-    """The state, the tooltip and the menu's lines, from one tick's snapshot."""
+def assess(status: Status, now: float, menu: bool = True) -> Health:
+    """The state, the tooltip and the menu's lines, from one tick's snapshot. ``menu``: the
+    tray has a menu to point at (False: a backend that runs only the default entry)."""
     last_frame_wall_s = status.last_frame_wall_s
     lines = [_device_line(status, now, last_frame_wall_s)]
     lines.append(_("Rate: {rate:.0f} Hz in, {dropped} dropped, {bad} bad frames").format(
@@ -63,7 +64,9 @@ def assess(status: Status, now: float) -> Health:
         return Health(STATE_CALIBRATING, status.calibrating.line(),
                       (status.calibrating.line(), *lines))
     if status.needs_calibration:
-        return Health(STATE_ERROR, _("no calibration: choose Calibrate in this menu"),
+        return Health(STATE_ERROR, _("no calibration: choose Calibrate in this menu") if menu
+                      else _("no calibration: run 'slipper-bridge calibrate' or open the "
+                             "dashboard"),
                       (_("No calibration: choose Calibrate"), *lines))
     if status.paused:
         return Health(STATE_PAUSED, _("the avatar stands still"), tuple(lines))

@@ -116,7 +116,7 @@ class LoadChecks:
         self._high = MAX_BODY_SHARE * self.body_kg
         self._others_kg = tuple(self.foot_kg[0 if k in RIGHT_FOOT else 1] - self.standing[k]
                                 for k in range(N_CELLS))
-        self._cells = [_Cell() for _ in range(N_CELLS)]
+        self._cells = [_Cell() for _k in range(N_CELLS)]
         self._t: float | None = None
         self._empty_s = 0.0
         self.held = False          # too little weight on the slippers to read a step from

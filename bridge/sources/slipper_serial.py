@@ -107,6 +107,7 @@ class SlipperSerialSource(Source):
                                       # a new rate): the count a user sees never goes back
         self.identity: Identity | None = None
         self.state = STATE_CONNECTING
+        self._streamed = False      # a frame came once: a later loss is a lost connection
         self.state_reason = ""
         self.reconnects = 0
         self.queue_drops = 0
@@ -314,7 +315,8 @@ class SlipperSerialSource(Source):
     def status(self) -> str:
         """A few words for the status line: link state, identity, errors, dead cells."""
         st = self.decoder.stats
-        state = _(STATE_NAMES.get(self.state, self.state))
+        state = (_("waiting for the slippers") if self.state == STATE_LOST and not self._streamed
+                 else _(STATE_NAMES.get(self.state, self.state)))
         parts = [_("{state} ({reason})").format(state=state, reason=self.state_reason)
                  if self.state_reason else state]
         dropped = self._dropped_before + self.sample_clock.dropped
@@ -354,10 +356,13 @@ class SlipperSerialSource(Source):
         if (state, reason) != (self.state, self.state_reason):
             # a link going and coming back is always said, however often (logs.py)
             if state in (STATE_LOST, STATE_SILENT):
-                log.warning("slippers on %s: %s (%s); retrying", self.port,
-                            "connection lost" if state == STATE_LOST else "silent", reason,
+                # a device not there yet was never lost: it is waited for
+                what = ("silent" if state == STATE_SILENT else "connection lost"
+                        if self._streamed else "not there yet")
+                log.warning("slippers on %s: %s (%s); retrying", self.port, what, reason,
                             extra={"always": True})
             elif state == STATE_STREAMING:
+                self._streamed = True
                 log.info("slippers on %s: streaming", self.port, extra={"always": True})
         self.state, self.state_reason = state, reason
 

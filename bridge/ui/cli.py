@@ -171,7 +171,29 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USER_ERROR, _("{prog}: error: {message} (see {prog} --help)").format(
-            prog=self.prog, message=message) + "\n")
+            prog=self.prog, message=message + self._did_you_mean(message)) + "\n")
+
+    def _did_you_mean(self, message: str) -> str:
+        """For an unknown option, the nearest one this command line knows ("" if none)."""
+        import difflib
+
+        bad = [w.strip(":;,.'\"()") for w in message.replace(",", " ").split()
+               if w.startswith("--")]
+        if not bad:
+            return ""
+        known: set[str] = set()
+        parsers = [self]
+        while parsers:
+            p = parsers.pop()
+            for action in p._actions:
+                known.update(o for o in action.option_strings if o.startswith("--"))
+                if isinstance(action, argparse._SubParsersAction):
+                    parsers.extend(action.choices.values())
+        unknown = [w.split("=")[0] for w in bad if w.split("=")[0] not in known]
+        if not unknown:          # a known option named in another mistake (a missing --out)
+            return ""
+        close = difflib.get_close_matches(unknown[0], sorted(known), n=1, cutoff=0.75)
+        return "; " + _("did you mean {option}?").format(option=close[0]) if close else ""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -205,6 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
     tray = sub.add_parser("tray", help=_("run the bridge in the background with a tray icon and "
                                        "menu (extra 'tray')"))
     _add_live_args(tray, _("default: {source}").format(source=_default_source()))
+    tray.add_argument("--record", metavar="FILE.csv", help=_("also record the loads to FILE.csv"))
+    tray.add_argument("--force", action="store_true",
+                      help=_("replace the --record file if it exists"))
     tray.add_argument("--countdown", type=COUNTDOWN, default=3.0, metavar="S",
                       help=_("calibration from the menu: seconds to get ready before each step "
                            "(default: %(default)s)"))
@@ -389,7 +414,8 @@ def _calibration_for(args: argparse.Namespace, cfg: Config) -> Calibration | Non
     source_url = cfg.source.url
     named = _calibration_file(args, cfg)
     if named:
-        return load_calibration(named)
+        return load_calibration(named, "--calibration" if args.calibration
+                                else "source.calibration")
     if "units=counts" in source_url or not source_url.startswith(("sim://", "replay://")):
         path = default_calibration_path()
         if path.exists():
@@ -586,6 +612,8 @@ def _tray_locked(args: argparse.Namespace, cfg: Config, lock: InstanceLock) -> i
     # session log that a line every 5 s would fill)
     status = StatusLine(plain=False)
     target = parse_host_port(args.vrchat, vrchat.DEFAULT_SEND_PORT) if args.vrchat else None
+    if args.record:
+        refuse_to_replace(args.record, args.force)
     return _run_tray(args, cfg, calibration, cal_path, status, target, lock)
 
 
@@ -597,7 +625,8 @@ def _run_tray(args: argparse.Namespace, cfg: Config, calibration: Calibration | 
     from bridge.ui.tray import TrayApp, run_tray
 
     session = build_session(cfg, calibration=calibration, vrchat_target=target,
-                            extra_sinks=[status], allow_uncalibrated=True)
+                            extra_sinks=[status], allow_uncalibrated=True,
+                            record_to=args.record)
     status.bind(session.service.status)
     try:                            # till the tray runs (and closes it), a signal closes it here
         url = _start_dashboard(session, cfg, args, calibration_path=cal_path)
@@ -667,6 +696,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
         class DemoView(Sink):
             name = "view"
+            is_output = False          # the terminal's view, not an output (no dashboard row)
             period_s = 0.25
 
             def __init__(self) -> None:
@@ -785,7 +815,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     if not _same_file(args.input, args.out):    # (replay_file says why it will not do that)
         refuse_to_replace(args.out, args.force)
-    cal = load_calibration(args.calibration) if args.calibration else None
+    cal = load_calibration(args.calibration, "--calibration") if args.calibration else None
     setup = _replay_setup(args)
     summary = replay_file(args.input, args.out, calibration=cal, mode=setup.mode,
                           height_m=setup.height_m, param_overrides=setup.param_overrides,

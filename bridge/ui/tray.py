@@ -100,7 +100,7 @@ class TrayApp:
             return
         self._next_snapshot = now + SNAPSHOT_PERIOD_S
         st = status()
-        h = assess(st, now)
+        h = assess(st, now, self.has_menu)
         before, self.status = self.status, st
         # the menu shows the health and the VRChats found: either changing rebuilds it
         found = (st.vrchats, st.vrchat_prefer)

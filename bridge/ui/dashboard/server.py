@@ -108,7 +108,8 @@ class Dashboard:
         except OSError as e:
             self.feed.close()
             raise DashboardError(bind_failure(
-                HOST, port, "tcp", e, _("set [dashboard] port or enabled = false"),
+                HOST, port, "tcp", e,
+                _("pass --dashboard-port PORT, or set [dashboard] port or enabled = false"),
                 lead=N_("dashboard: cannot listen on {where}"))) from None
         self.httpd.daemon_threads = False      # server_close() waits for every handler
         self.port = self.httpd.server_address[1]
