@@ -85,6 +85,24 @@ def _count(pythonpath: Path, n: int, sinks: list[str], perf: str | None) -> floa
     raise SystemExit(f"perf gave no instruction count:\n{out}")
 
 
+def _perf_that_counts() -> str | None:
+    """``perf``, if it is installed and can count instructions here (a VM without hardware
+    counters answers "<not supported>"; issue 33: the benchmark crashed on that)."""
+    perf = shutil.which("perf")
+    if perf is None:
+        return None
+    out = subprocess.run([perf, "stat", "-x", ",", "-e", "instructions:u", "true"],
+                         capture_output=True, text=True).stderr
+    for line in out.splitlines():
+        if "instructions" in line:
+            try:
+                float(line.split(",")[0])
+            except ValueError:
+                return None
+            return perf
+    return None
+
+
 def per_tick(pythonpath: Path, n: int, sinks: list[str], perf: str | None) -> float:
     return (_count(pythonpath, n, sinks, perf) - _count(pythonpath, 0, sinks, perf)) / n
 
@@ -100,15 +118,17 @@ def main() -> int:
     if args.child is not None:
         _ticks(args.child, sinks)
         return 0
-    perf = shutil.which("perf")
-    unit = "instructions" if perf else "CPU seconds (no perf: noisy)"
+    perf = _perf_that_counts()
+    unit = "instructions" if perf else "CPU microseconds (no perf counters here: noisy)"
+    scale = 1.0 if perf else 1e6
     print(f"{args.ticks} ticks after {WARMUP_TICKS} of warm-up, sinks: {', '.join(sinks) or 'none'}"
           f"; {unit} per tick")
     started = time.perf_counter()
     here = per_tick(ROOT, args.ticks, sinks, perf)
+    here *= scale
     print(f"  this checkout ({ROOT}): {here:,.0f}")
     if args.against is not None:
-        there = per_tick(args.against.resolve(), args.ticks, sinks, perf)
+        there = per_tick(args.against.resolve(), args.ticks, sinks, perf) * scale
         print(f"  {args.against}: {there:,.0f}  (this one {100 * (here / there - 1):+.2f} %)")
     print(f"  ({time.perf_counter() - started:.0f} s)")
     return 0

@@ -24,10 +24,17 @@ from bridge.config.load import (
     set_values,
     with_overrides,
 )
-from bridge.config.migrate import CONFIG_VERSION, MIGRATIONS, migrate, upgrade_notes
-from bridge.config.outputs import ENDPOINT, SINK_KINDS, SinkContext, SinkKind
+from bridge.config.migrate import CONFIG_VERSION, MIGRATIONS, SINKS_TABLE, migrate, upgrade_notes
+from bridge.config.outputs import (
+    ENDPOINT,
+    SINK_KINDS,
+    SinkContext,
+    SinkKind,
+    VMCConfig,
+    VMTConfig,
+    VRChatConfig,
+)
 from bridge.config.schema import (
-    SINKS_TABLE,
     BodyConfig,
     Config,
     DashboardConfig,
@@ -37,9 +44,6 @@ from bridge.config.schema import (
     PosesConfig,
     SourceConfig,
     UiConfig,
-    VMCConfig,
-    VMTConfig,
-    VRChatConfig,
     defaults,
     section_key,
     section_types,

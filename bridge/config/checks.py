@@ -4,6 +4,7 @@ its type and its check and names the key in the one-line error."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import MISSING, Field, field
 from typing import Any
 
@@ -80,14 +81,14 @@ def height(v: float) -> str | None:
         "{value} m is not a plausible body height (0.8-2.5 m)").format(value=v)
 
 
-def one_of(*choices: str):
+def one_of(*choices: str) -> Callable[[str], str | None]:
     def check(v: str) -> str | None:
         return None if v in choices else _("{value!r}; choose one of {choices}").format(
             value=v, choices=", ".join(choices))
     return check
 
 
-def tracker_ids(v: list) -> str | None:
+def tracker_ids(v: list[Any]) -> str | None:
     if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
         return _("expected three whole numbers [hip, left foot, right foot]")
     if any(not 1 <= i <= 8 for i in v) or len(set(v)) != 3:
@@ -95,7 +96,7 @@ def tracker_ids(v: list) -> str | None:
     return None
 
 
-def vector3(v: list) -> str | None:
+def vector3(v: list[Any]) -> str | None:
     if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                               and math.isfinite(x) and abs(x) < 1.0 for x in v):
         return _("expected three numbers in metres (x right, y up, z forward), each within "
@@ -103,20 +104,20 @@ def vector3(v: list) -> str | None:
     return None
 
 
-def gains3(v: list) -> str | None:
+def gains3(v: list[Any]) -> str | None:
     if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                               and math.isfinite(x) and 0 <= x <= 100 for x in v):
         return _("expected three gains [x, y, z], each from 0 to 100")
     return None
 
 
-def within(lo: float, hi: float, unit: str = ""):
+def within(lo: float, hi: float, unit: str = "") -> Callable[[float], str | None]:
     def check(v: float) -> str | None:
         return None if lo <= v <= hi else f"{v}{unit} is outside {lo:g}-{hi:g}{unit}"
     return check
 
 
-def vmt_indices(v: list) -> str | None:
+def vmt_indices(v: list[Any]) -> str | None:
     if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
         return _("expected three whole numbers [hip, left foot, right foot]")
     if any(not 0 <= i <= 57 for i in v) or len(set(v)) != 3:
@@ -124,7 +125,7 @@ def vmt_indices(v: list) -> str | None:
     return None
 
 
-def check_value(where: str, f: Field, value: Any) -> Any:
+def check_value(where: str, f: Field[Any], value: Any) -> Any:
     default = field_default(f)
     want = type(default)
     if want is float and isinstance(value, int) and not isinstance(value, bool):

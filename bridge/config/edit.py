@@ -10,10 +10,15 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.load import backup_path, from_tables, load_config, set_values
-from bridge.config.migrate import CONFIG_VERSION, migrate, move_to_body, upgrade_notes
-from bridge.config.schema import (
-    SINK_KINDS,
+from bridge.config.migrate import (
+    CONFIG_VERSION,
     SINKS_TABLE,
+    migrate,
+    move_to_body,
+    upgrade_notes,
+)
+from bridge.config.outputs import SINK_KINDS
+from bridge.config.schema import (
     Config,
     defaults,
     section_key,

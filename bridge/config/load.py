@@ -11,10 +11,9 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.checks import check_value, field_default
-from bridge.config.migrate import BODY_KEYS_V2, V1_SINKS, migrate
+from bridge.config.migrate import BODY_KEYS_V2, SINKS_TABLE, V1_SINKS, migrate
 from bridge.config.outputs import SINK_KINDS
 from bridge.config.schema import (
-    SINKS_TABLE,
     TOP_SECTIONS,
     Config,
     build_section,
@@ -129,7 +128,7 @@ def env_overrides(environ: dict[str, str] | None = None) -> dict[str, dict[str, 
     import os
 
     env = os.environ if environ is None else environ
-    known: dict[str, tuple[str, Field]] = {}
+    known: dict[str, tuple[str, Field[Any]]] = {}
     for name, cls in section_types().items():
         for f in fields(cls):
             known[env_name(name, f.name)] = (name, f)
@@ -145,7 +144,7 @@ def env_overrides(environ: dict[str, str] | None = None) -> dict[str, dict[str, 
     return out
 
 
-def _parse_env(var: str, raw: str, f: Field, key: str) -> Any:
+def _parse_env(var: str, raw: str, f: Field[Any], key: str) -> Any:
     import json
 
     want = type(field_default(f))
@@ -167,7 +166,7 @@ def _parse_env(var: str, raw: str, f: Field, key: str) -> Any:
             value=repr(raw), key=f"{key}.{f.name}")) from None
 
 
-def _unknown_env(var: str, known: dict[str, tuple[str, Field]]) -> str:
+def _unknown_env(var: str, known: dict[str, tuple[str, Field[Any]]]) -> str:
     for table, keys in BODY_KEYS_V2.items():     # version 3 moved these to [body]
         for key in keys:
             if var == f"{ENV_PREFIX}{table.replace('.', '_')}_{key}".upper():

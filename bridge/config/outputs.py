@@ -47,7 +47,7 @@ class VRChatConfig:
     mode: str = opt(vrchat.MODE_INPUT, one_of(*vrchat.MODES))
     rate_hz: float = opt(0.0, non_negative, N_("0: every frame"))
     head_yaw: str = opt(vrchat.HEAD_YAW_SNAP, one_of(*vrchat.HEAD_YAW_POLICIES))
-    tracker_ids: list = opt([vrchat.TRACKER_HIP, vrchat.TRACKER_LEFT_FOOT,  # noqa: RUF009
+    tracker_ids: list[int] = opt([vrchat.TRACKER_HIP, vrchat.TRACKER_LEFT_FOOT,  # noqa: RUF009
                              vrchat.TRACKER_RIGHT_FOOT], tracker_ids,
                             N_("hip, left foot, right foot"))
 
@@ -57,7 +57,7 @@ class VMTConfig:
     enabled: bool = opt(False, doc=N_("SteamVR trackers through Virtual Motion Tracker"))
     host: str = opt("127.0.0.1")
     port: int = opt(vmt.DRIVER_PORT, port_number)
-    indices: list = opt(list(vmt.DEFAULT_INDICES), vmt_indices,  # noqa: RUF009
+    indices: list[int] = opt(list(vmt.DEFAULT_INDICES), vmt_indices,  # noqa: RUF009
                         N_("hip, left foot, right foot"))
     enable: int = opt(vmt.ENABLE_TRACKER,
                       lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
@@ -101,7 +101,7 @@ class SinkKind:
 
     build: Callable[[Any, SinkContext], list[Sink]]
     section: type | None = None
-    parse_list: Callable[[Any, str, str], tuple] | None = None
+    parse_list: Callable[[Any, str, str], tuple[Any, ...]] | None = None
     # and, for such a list, ``write_list(items, key)``: its TOML lines (``config show``)
     write_list: Callable[[Any, str], list[str]] | None = None
     doc: str = ""            # its page in docs/, which names its keys (a test checks)
@@ -113,11 +113,12 @@ def _vrchat(s: VRChatConfig, ctx: SinkContext) -> list[Sink]:
     from bridge.sinks.vrchat_osc import TrackerIds, VRChatSink
 
     host, port, note = ctx.vrchat_target
+    ox, oy, oz = ctx.body.head_offset_m          # three, checked by vector3
     sink = VRChatSink(
         host, port, mode=s.mode, rate_hz=s.rate_hz or None, height_m=ctx.body.height_m,
         head_yaw=s.head_yaw, trackers=TrackerIds(*s.tracker_ids), locomotion=ctx.locomotion,
         foot_tracker_height_m=ctx.body.foot_tracker_height_m,
-        head_offset_m=tuple(ctx.body.head_offset_m), send_trackers=s.trackers, target_note=note)
+        head_offset_m=(ox, oy, oz), send_trackers=s.trackers, target_note=note)
     ctx.notes.append((_("VRChat OSC -> {target} ({note}), {mode} mode") if s.trackers else
                       _("VRChat OSC -> {target} ({note}), {mode} mode, locomotion only"))
                      .format(target=f"{host}:{port}", note=_(note), mode=s.mode))
@@ -129,7 +130,8 @@ def _vmt(s: VMTConfig, ctx: SinkContext) -> list[Sink]:
         return []
     from bridge.sinks.steamvr_driver_shim import VMTSink
 
-    sink = VMTSink(s.host, s.port, indices=tuple(s.indices), enable=s.enable,
+    hip, left, right = s.indices                 # three, checked by vmt_indices
+    sink = VMTSink(s.host, s.port, indices=(hip, left, right), enable=s.enable,
                    driver_frame=s.frame == "driver", listen_port=s.listen_port or None,
                    rate_hz=s.rate_hz or None,
                    foot_tracker_height_m=ctx.body.foot_tracker_height_m)
@@ -150,7 +152,7 @@ def _vmc(s: VMCConfig, ctx: SinkContext) -> list[Sink]:
     return [sink]
 
 
-def _endpoints(specs: tuple, ctx: SinkContext) -> list[Sink]:
+def _endpoints(specs: tuple[Any, ...], ctx: SinkContext) -> list[Sink]:
     if not specs:
         return []
     from bridge.sinks.osc_endpoints import OscEndpointSink
@@ -166,13 +168,13 @@ def _endpoints(specs: tuple, ctx: SinkContext) -> list[Sink]:
     return out
 
 
-def _parse_endpoints(items: Any, src: str, key: str) -> tuple:
+def _parse_endpoints(items: Any, src: str, key: str) -> tuple[Any, ...]:
     from bridge.sinks.osc_endpoints import parse_endpoints
 
     return parse_endpoints(items, src, key=key)
 
 
-def _write_endpoints(specs: tuple, key: str) -> list[str]:
+def _write_endpoints(specs: tuple[Any, ...], key: str) -> list[str]:
     lines: list[str] = []
     for e in specs:
         lines += ["", f"[[{key}]]", f"name = {toml_value(e.name)}",

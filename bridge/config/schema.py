@@ -4,7 +4,7 @@ where each section lives in the file (``[sinks.NAME]`` for an output)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, make_dataclass, replace
-from typing import Any
+from typing import Any, cast
 
 from bridge.config.checks import (
     check_value,
@@ -60,8 +60,8 @@ class EstimatorConfig:
                                    N_("COG x/z (AllG, G) per one cell's standing load"))
     cog_y_m_per_cell: float = opt(COG_Y_M_PER_CELL, within(0.001, 1.0, " m"),
                                   N_("COG y, likewise"))
-    waist_gain: list = opt(list(_EST.waist_gain), gains3, N_("WG, eq 7"))  # noqa: RUF009
-    foot_step_gain: list = opt(list(_EST.foot_step_gain), gains3,  # noqa: RUF009
+    waist_gain: list[float] = opt(list(_EST.waist_gain), gains3, N_("WG, eq 7"))  # noqa: RUF009
+    foot_step_gain: list[float] = opt(list(_EST.foot_step_gain), gains3,  # noqa: RUF009
                                N_("FG, eqs 8-11"))
     ma_window_frames: int = opt(_EST.ma_window_frames, within(1, 1000),
                                 N_("eq 7's moving average, frames (paper mode only)"))
@@ -140,7 +140,7 @@ class BodyConfig:
     height_m: float = opt(DEFAULT_HEIGHT_M, height, N_("your standing height"))
     foot_tracker_height_m: float = opt(FOOT_TRACKER_HEIGHT_M, non_negative,
                                        N_("a foot tracker's height above the sole"))
-    head_offset_m: list = opt(list(HEAD_ROOT_OFFSET_M), vector3,  # noqa: RUF009
+    head_offset_m: list[float] = opt(list(HEAD_ROOT_OFFSET_M), vector3,  # noqa: RUF009
                               N_("headset -> head-bone root"))
 
 
@@ -222,19 +222,19 @@ class Config:
     # the outputs every entry point knows by name (a new one is read with ``section``)
     @property
     def vrchat(self) -> VRChatConfig:
-        return self.sinks["vrchat"]
+        return cast(VRChatConfig, self.sinks["vrchat"])
 
     @property
     def vmt(self) -> VMTConfig:
-        return self.sinks["vmt"]
+        return cast(VMTConfig, self.sinks["vmt"])
 
     @property
     def vmc(self) -> VMCConfig:
-        return self.sinks["vmc"]
+        return cast(VMCConfig, self.sinks["vmc"])
 
     @property
-    def endpoints(self) -> tuple:
-        return self.sinks[ENDPOINT]
+    def endpoints(self) -> tuple[Any, ...]:
+        return cast(tuple[Any, ...], self.sinks[ENDPOINT])
 
     def section(self, name: str) -> Any:
         """Section ``name``: a top-level one (``body``) or an output's (``vrchat``)."""

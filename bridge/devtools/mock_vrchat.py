@@ -15,6 +15,7 @@ import time
 from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from pythonosc.osc_bundle import OscBundle
 from pythonosc.osc_message import OscMessage
@@ -38,7 +39,7 @@ _TRACKERS = known_tracker_addresses()
 @dataclass
 class AddressStats:
     count: int = 0
-    last: tuple = ()
+    last: tuple[Any, ...] = ()
     typetag: str = ""
     times: deque[float] = field(default_factory=deque)
 
@@ -58,7 +59,7 @@ def typetag_of(msg: OscMessage) -> str:
     return tag[1:] if tag.startswith(",") else ""
 
 
-def check_message(address: str, tag: str, args: tuple) -> str | None:
+def check_message(address: str, tag: str, args: tuple[Any, ...]) -> str | None:
     """Why VRChat would reject or misread this message, or None when it is valid."""
     if address in _TRACKERS:
         if tag != "fff":
@@ -93,7 +94,7 @@ class MockVRChat:
         self._clock = clock
         self.keep_history = keep_history
         self.stats: dict[str, AddressStats] = {}
-        self.history: dict[str, deque[tuple[float, tuple]]] = {}
+        self.history: dict[str, deque[tuple[float, tuple[Any, ...]]]] = {}
         self.packets = 0
         self.bundles = 0
         self.messages = 0
@@ -174,12 +175,12 @@ class MockVRChat:
             h.append((now, args))
 
     # -- reading ------------------------------------------------------------------------------
-    def last(self, address: str) -> tuple | None:
+    def last(self, address: str) -> tuple[Any, ...] | None:
         with self._lock:
             st = self.stats.get(address)
             return st.last if st else None
 
-    def values(self, address: str) -> list[tuple]:
+    def values(self, address: str) -> list[tuple[Any, ...]]:
         with self._lock:
             return [v for _t, v in self.history.get(address, ())]
 

@@ -52,7 +52,7 @@ def primary_lan_address() -> str | None:
     lan = lan_addresses()
     with contextlib.suppress(OSError), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.connect(_PROBE)
-        addr = s.getsockname()[0]
+        addr: str = s.getsockname()[0]
         if addr in lan:
             return addr
     return lan[0] if lan else None

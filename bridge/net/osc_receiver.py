@@ -17,6 +17,7 @@ import struct
 import threading
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from pythonosc.osc_packet import OscPacket, ParseError
 
@@ -97,7 +98,7 @@ class OscReceiver:
                               ) from None
         self.host, self.port = self._listener.host, self._listener.port
         self.also_on = tuple(also_on)
-        self.queue: collections.deque[tuple[float, str, tuple]] = collections.deque(
+        self.queue: collections.deque[tuple[float, str, tuple[Any, ...]]] = collections.deque(
             maxlen=QUEUE_LEN)
         self.received = 0       # messages queued
         self.malformed = 0      # datagrams that did not parse
@@ -149,7 +150,7 @@ class OscReceiver:
                                                (self.dropped, "dropped (queue full)")) if n]
         return ", ".join(parts)
 
-    def drain(self) -> list[tuple[float, str, tuple]]:
+    def drain(self) -> list[tuple[float, str, tuple[Any, ...]]]:
         out = []
         q = self.queue
         while q:

@@ -24,6 +24,7 @@ addresses (needed to receive multicast); it drops mDNS packets over 8966 bytes i
 from __future__ import annotations
 
 import contextlib
+import importlib
 import json
 import logging
 import secrets
@@ -33,13 +34,16 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 from urllib.parse import unquote, urlsplit
 
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import N_, _
 from bridge.net.http_limits import LimitedRequestHandler, LocalHTTPServer
 from bridge.net.port_owner import bind_failure
+
+if TYPE_CHECKING:
+    from zeroconf import Zeroconf
 
 log = logging.getLogger(__name__)
 
@@ -198,7 +202,7 @@ def _loopback_sockets(*_args: Any, **_kw: Any) -> tuple[socket.socket, list[sock
     return listen, [respond]
 
 
-def _zeroconf(interfaces: str):  # -> zeroconf.Zeroconf (imported lazily)
+def _zeroconf(interfaces: str) -> Zeroconf:  # (imported lazily)
     from zeroconf import InterfaceChoice, IPVersion, Zeroconf
 
     if interfaces not in INTERFACE_CHOICES:
@@ -206,7 +210,8 @@ def _zeroconf(interfaces: str):  # -> zeroconf.Zeroconf (imported lazily)
     choice = [LOOPBACK] if interfaces == "loopback" else InterfaceChoice.All
     try:
         if interfaces == "loopback" and sys.platform != "win32":
-            import zeroconf._core as core  # its socket factory, for this one instance
+            # its socket factory, for this one instance (private: no types for it)
+            core: Any = importlib.import_module("zeroconf._core")
 
             with _ZEROCONF_LOCK:
                 made = core.create_sockets

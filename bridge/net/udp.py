@@ -11,12 +11,13 @@ from __future__ import annotations
 import contextlib
 import socket
 import time
+from typing import Any
 
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
 
 
-def resolve_udp(host: str, port: int) -> tuple[int, tuple]:
+def resolve_udp(host: str, port: int) -> tuple[int, tuple[Any, ...]]:
     """(family, sockaddr) for host:port; ConfigError with one clear line if it cannot be."""
     if not 0 < port < 65536:
         raise ConfigError(_("{port} is not a UDP port (1-65535)").format(port=port))

@@ -10,7 +10,7 @@ import logging
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol, cast
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from bridge.config import SINK_KINDS, Config, SinkContext, defaults
 from bridge.config.schema import mode_params
@@ -92,7 +92,7 @@ class Session:
                 log.error("closing: %s", e)
 
 
-def _tracker_nodes() -> list:
+def _tracker_nodes() -> list[Any]:
     from bridge.net.oscquery import OscNode
 
     return [OscNode(vrsystem_address(p), "ffffff",
@@ -208,9 +208,10 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         # OSCQuery may find VRChat later: the discovery retargets the sink its entry built
         vrchat = cast("VRChatSink", built["vrchat"][0]) if built.get("vrchat") else None
         own_params = mode_params(cfg)
+        ox, oy, oz = cfg.body.head_offset_m          # three, checked by the config
         service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
                           height_m=cfg.body.height_m, pose_sources=pose_sources,
-                          head_offset_m=tuple(cfg.body.head_offset_m),
+                          head_offset_m=(ox, oy, oz),
                           allow_uncalibrated=allow_uncalibrated,
                           param_overrides=cfg.estimator.param_overrides(),
                           mode_params=own_params)
@@ -390,8 +391,8 @@ def _advertise(receiver: OscReceiver | None, mdns: Mdns | None, lan: _LanPlan,
 
 
 def _pose_sources(cfg: Config, receiver: OscReceiver | None, closers: list[Callable[[], None]],
-                  notes: list[str]) -> list:
-    sources: list = []
+                  notes: list[str]) -> list[Any]:
+    sources: list[Any] = []
     mode = cfg.poses.openvr
     if mode != "off":
         from bridge.sources.openvr_poses import OpenVRPoses

@@ -46,7 +46,7 @@ class Pipeline:
 
     def __init__(self, calibration: Calibration | None = None, *, mode: str = DEFAULT_MODE,
                  params: EstimatorParams | None = None, height_m: float = DEFAULT_HEIGHT_M,
-                 param_overrides: dict | None = None,
+                 param_overrides: dict[str, Any] | None = None,
                  mode_params: dict[str, dict[str, Any]] | None = None,
                  baseline_s: float | None = BASELINE_S, require_still: bool = True,
                  factory: Factory | None = None) -> None:
@@ -123,7 +123,7 @@ class Pipeline:
             self.estimator = self._build(self.calibration)
             self._told_bad = 0
 
-    def retune(self, mode: str, param_overrides: dict, rebuild: bool = True) -> None:
+    def retune(self, mode: str, param_overrides: dict[str, Any], rebuild: bool = True) -> None:
         """A new mode and gains (the config's [estimator] keys); with ``rebuild`` a running
         estimator restarts with them now, otherwise they apply from the next calibration."""
         check_mode(mode)

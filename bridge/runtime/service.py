@@ -82,7 +82,7 @@ class Service:
                  auto_recenter: bool = True,
                  head_offset_m: tuple[float, float, float] = HEAD_ROOT_OFFSET_M,
                  allow_uncalibrated: bool = False,
-                 param_overrides: dict | None = None,
+                 param_overrides: dict[str, Any] | None = None,
                  mode_params: dict[str, dict[str, Any]] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         tared = calibration is not None and calibration.offset_counts is not None
@@ -168,7 +168,7 @@ class Service:
     def ready(self) -> bool:
         return self.pipeline.ready
 
-    def retune(self, mode: str, param_overrides: dict,
+    def retune(self, mode: str, param_overrides: dict[str, Any],
                locomotion: LocomotionParams | None = None, estimator: bool = True) -> None:
         """New estimator mode and gains (the config's [estimator] keys) and, optionally, new
         LocomotionParams for every sink that walks the avatar. Thread-safe: applied at the next

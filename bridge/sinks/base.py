@@ -11,6 +11,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
 from bridge.core.geometry import Pose
@@ -56,7 +57,7 @@ class Tick:
     # what the sinks asked for so far (a plain dict, not functools.cached_property: on Python
     # 3.11 that takes a lock, which measured as a few per cent of the tick with three tracker
     # sinks; docs/performance.md)
-    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _memo: dict[Any, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def body(self) -> BodyPoses | None:
@@ -218,10 +219,10 @@ class Sink:
     def _idle(self) -> None:
         pass
 
-    def on_calibration(self, calibration: dict) -> None:
+    def on_calibration(self, calibration: dict[str, Any]) -> None:
         """The service took a standing baseline (live runs without a calibration file)."""
 
-    def on_estimator(self, settings: dict) -> None:
+    def on_estimator(self, settings: dict[str, Any]) -> None:
         """The estimator was retuned live (``Pipeline.settings()``: mode, height, parameters)."""
 
     def _pause(self) -> None:

@@ -9,6 +9,7 @@ missing optional package breaks only the backend that needs it.
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 
 from bridge.core.errors import ConfigError
 from bridge.core.frames import LoadFrame
@@ -41,7 +42,8 @@ def open_source(url: str, **kw: object) -> Source:
                 scheme=repr(parsed.scheme), schemes=", ".join(f"{s}://" for s in BACKENDS)))
     module_name, func = BACKENDS[parsed.scheme]
     module = importlib.import_module(module_name)
-    return getattr(module, func)(parsed, **kw)
+    opener: Callable[..., Source] = getattr(module, func)
+    return opener(parsed, **kw)
 
 
 __all__ = ["BACKENDS", "UNIT_COUNTS", "UNIT_KG", "LoadFrame", "Source", "open_source"]

@@ -22,7 +22,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 from bridge.core.errors import ConfigError
 from bridge.core.frames import SATURATED_SHIFT, LoadFrame
@@ -70,11 +70,23 @@ STATE_NAMES = {STATE_CONNECTING: N_("connecting"), STATE_STREAMING: N_("streamin
                STATE_SILENT: N_("silent"), STATE_LOST: N_("lost")}
 
 
-def _serial_for_url(url: str, baud: int):
+class SerialPort(Protocol):
+    """What the source needs of a port: pyserial's ``Serial`` (any of its URL handlers), or a
+    test's fake. ``in_waiting`` is read where the port has it."""
+
+    def read(self, size: int = 1) -> bytes: ...
+
+    def write(self, data: bytes, /) -> int | None: ...
+
+    def close(self) -> None: ...
+
+
+def _serial_for_url(url: str, baud: int) -> SerialPort:
     import serial
 
-    return serial.serial_for_url(url, baudrate=baud, timeout=READ_TIMEOUT_S,
-                                 write_timeout=0.5)
+    port: SerialPort = serial.serial_for_url(url, baudrate=baud, timeout=READ_TIMEOUT_S,
+                                             write_timeout=0.5)
+    return port
 
 
 class SlipperSerialSource(Source):
@@ -92,7 +104,7 @@ class SlipperSerialSource(Source):
 
     def __init__(self, port: str, baud: int = DEFAULT_BAUD, url: str | None = None,
                  reconnect: bool = True, clock: Callable[[], float] = time.monotonic,
-                 open_port: Callable[[str, int], object] = _serial_for_url,
+                 open_port: Callable[[str, int], SerialPort] = _serial_for_url,
                  wait_for_device: bool = False) -> None:
         super().__init__(url or port)
         self.port = port
@@ -121,14 +133,14 @@ class SlipperSerialSource(Source):
         self._t_offset = 0.0
         self._frames_this_connection = 0
         self._queue: deque[tuple[float, LoadFrame]] = deque()   # (arrival, frame)
-        self._ser: object | None = None          # the port being read (the caller's thread)
+        self._ser: SerialPort | None = None      # the port being read (the caller's thread)
         self._read: Callable[[float], bytes] | None = None
         self._asked = self._last_frame = 0.0
         self._connections = 0
         self._attempt = 0                        # failed opens in a row: the backoff step
         self._lock = threading.Lock()
         self._opened = threading.Condition(self._lock)
-        self._handed: object | None = None       # a port the opener thread opened
+        self._handed: SerialPort | None = None   # a port the opener thread opened
         self._opener: threading.Thread | None = None
         self._opening = False                    # an opener thread is at work (under _lock)
         self._stop = threading.Event()
@@ -180,8 +192,9 @@ class SlipperSerialSource(Source):
         try:
             data = self._read(timeout_s)
             now = self._clock()
-            if self.identity is None and now - self._asked > IDENTIFY_TIMEOUT_S:
-                self._ser.write(IDENTIFY_REQUEST)  # type: ignore[union-attr]
+            if (self.identity is None and now - self._asked > IDENTIFY_TIMEOUT_S
+                    and self._ser is not None):
+                self._ser.write(IDENTIFY_REQUEST)
                 self._asked = now
             frames_before = self._frames_this_connection
             if data:
@@ -199,7 +212,7 @@ class SlipperSerialSource(Source):
         except Exception as e:   # unplugged: SerialException / OSError from read
             self._lost(STATE_LOST, _reason(e))
 
-    def _adopt(self, ser: object) -> None:
+    def _adopt(self, ser: SerialPort) -> None:
         """Start streaming from a freshly opened port: a new connection is a new stream (no
         half frame, no sequence to continue), and source time goes on from the last one."""
         self._ser = ser
@@ -215,7 +228,7 @@ class SlipperSerialSource(Source):
         self._frames_this_connection = 0
         self._asked = self._last_frame = self._clock()
         try:
-            ser.write(IDENTIFY_REQUEST)  # type: ignore[attr-defined]
+            ser.write(IDENTIFY_REQUEST)
         except Exception as e:
             self._lost(STATE_LOST, _reason(e))
 
@@ -425,14 +438,14 @@ def _backoff(attempt: int) -> float:
     return BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)]
 
 
-def _close_quietly(ser: object, port: str) -> None:
+def _close_quietly(ser: SerialPort, port: str) -> None:
     try:
-        ser.close()  # type: ignore[attr-defined]
+        ser.close()
     except Exception as e:
         log.debug("closing %s: %s", port, e)
 
 
-def _reader(ser: Any) -> Callable[[float], bytes]:
+def _reader(ser: SerialPort) -> Callable[[float], bytes]:
     """A function that waits up to the given time for bytes and returns what has arrived.
 
     A POSIX serial port (a USB adapter, a pty) is read straight from its descriptor: one
@@ -446,8 +459,9 @@ def _reader(ser: Any) -> Callable[[float], bytes]:
     except ImportError:           # Windows: no serialposix
         PosixSerial = None
     # exactly the POSIX class: subclasses (spy:// logs what it reads) keep their own read
-    if PosixSerial is not None and type(ser) is PosixSerial and ser.fd is not None:
-        fd = ser.fd
+    port: Any = ser               # pyserial has no types: its fd is read as it is
+    fd = port.fd if PosixSerial is not None and type(ser) is PosixSerial else None
+    if fd is not None:
 
         def read_fd(timeout_s: float) -> bytes:
             ready, _w, _x = select.select((fd,), (), (), timeout_s)

@@ -76,7 +76,8 @@ def _openvr(openvr: ModuleType | None) -> ModuleType | None:
         import openvr as module
     except ImportError:
         return None
-    return module
+    found: ModuleType = module
+    return found
 
 
 def install(openvr: ModuleType | None = None, executable: str | None = None) -> str:

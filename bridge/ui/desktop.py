@@ -11,7 +11,7 @@ from pathlib import Path
 from bridge.core.errors import BridgeError
 from bridge.core.i18n import _
 
-_children: list[subprocess.Popen] = []   # openers still running; reaped on the next call
+_children: list[subprocess.Popen[bytes]] = []   # openers still running; reaped on the next call
 
 
 def open_path(path: Path) -> None:

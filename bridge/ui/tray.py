@@ -242,7 +242,7 @@ class TrayApp:
         self.service.stop()
         self.changed.set()
 
-    def structure(self) -> tuple:
+    def structure(self) -> tuple[Any, ...]:
         """What changes the menu's entries (not its status lines, which change all the time:
         rebuilding a win32 menu while it is open closes it)."""
         st = self.status
@@ -507,7 +507,7 @@ def _xorg_redock(icon: Any) -> bool:
     icon. A system tray that has just started (at log-in, say) can own the tray selection
     before it handles dock requests, and pystray asks only once; each icon update asks again."""
     try:
-        embedded = icon._window.query_tree().parent.id != icon._display.screen().root.id
+        embedded = bool(icon._window.query_tree().parent.id != icon._display.screen().root.id)
     except Exception as e:      # the window or the display went away
         log.debug("tray: cannot check the icon's embedding: %s", e)
         return True

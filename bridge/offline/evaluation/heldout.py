@@ -23,6 +23,7 @@ import random
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -207,10 +208,10 @@ def user_cases(seed: int) -> UserCases:
 
 
 def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int = 1,
-               progress: Callable[[str], None] | None = None) -> dict[str, dict[str, list]]:
+               progress: Callable[[str], None] | None = None) -> dict[str, dict[str, list[Any]]]:
     """Every population row's values per mode: {mode: {row key: [value per user]}}."""
     modes = tuple(modes)
-    out: dict[str, dict[str, list]] = {m: {} for m in modes}
+    out: dict[str, dict[str, list[Any]]] = {m: {} for m in modes}
 
     def put(mode: str, key: str, value: float) -> None:
         out[mode].setdefault(key, []).append(value)
@@ -280,9 +281,9 @@ def real_record(path: Path, mode: str) -> dict[str, float]:
 
 
 def real(modes: Iterable[str], fold_records: dict[str, list[Path]],
-         progress: Callable[[str], None] | None = None) -> dict[str, dict[str, dict]]:
+         progress: Callable[[str], None] | None = None) -> dict[str, dict[str, dict[str, Any]]]:
     """{fold: {mode: {row key: [value per record]}}}."""
-    out: dict[str, dict[str, dict]] = {}
+    out: dict[str, dict[str, dict[str, Any]]] = {}
     for fold, paths in fold_records.items():
         out[fold] = {m: {} for m in modes}
         for p in paths:
@@ -298,7 +299,8 @@ def worst(row: Row, values: Sequence[float]) -> float:
     return max(values) if row.worse == "above" else min(values)
 
 
-def held_out_table(pop: dict[str, dict[str, list]], real_folds: dict[str, dict[str, dict]],
+def held_out_table(pop: dict[str, dict[str, list[Any]]],
+                   real_folds: dict[str, dict[str, dict[str, Any]]],
                    modes: Sequence[str], users: int, first_seed: int = 1
                    ) -> tuple[str, bool]:
     """The rows, worst case per mode and data, with the targets; and whether the last mode

@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -198,7 +199,8 @@ def run_case(case: Case, mode: str) -> Result:
     totals = np.stack([loads[:, 0:4].sum(axis=1), loads[:, 4:8].sum(axis=1)], axis=1)
     frames = list(estimate_rows(rows, calibration=calibrate_sim(case.realism), mode=mode))
     agree, err = contacts(frames, totals, src.model.mass_kg)
-    r: dict = {"case": case.name, "mode": mode, "contact_agreement": agree, "step_error": err}
+    r: dict[str, Any] = {"case": case.name, "mode": mode, "contact_agreement": agree,
+                         "step_error": err}
     if case.intent:
         r["start_lag_s"] = start_lag_s(frames, case.intent[0], case.direction)
         r["stop_overrun_m"] = stop_overrun_m(frames, case.intent[1])

@@ -94,7 +94,7 @@ class Dashboard:
         self.language_setting = cfg.ui.language
         self.stopping = threading.Event()
         self._lock = threading.Lock()
-        self._conns: set = set()           # every open connection, shut down on close
+        self._conns: set[Any] = set()           # every open connection, shut down on close
         self.streams = 0
         self._stream_languages: dict[str, int] = {}   # open streams per language
         self._asked_at = -1e9              # the last /api/state, monotonic
