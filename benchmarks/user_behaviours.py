@@ -14,7 +14,7 @@ ways:
 - ``improved, walk cal``: each user first stands 2.5 s and steps in place 12 s straight; the
   improved estimator learns from it as ``calibrate --walk`` does (``walk_calibration=True``,
   then ``gait_profile()``, stored in the Calibration as ``gait``: as
-  ``benchmarks/walk_calibrated_twists.py``), and every case is estimated with that Calibration
+  ``studies/walk_calibrated_twists.py``), and every case is estimated with that Calibration
   (its standing baseline is the one of the walk's first 2 s);
 - ``improved, no cal``: no calibration file, the standing baseline of each case's first 2 s;
 - ``paper, walk cal`` / ``paper, no cal``: the paper's mode with the same two calibrations (it

@@ -785,7 +785,7 @@ class ImprovedEstimator(PaperEstimator):
 
     def side_levels(self, first_step: bool) -> tuple[float, float]:
         """The sideways lean's start and end levels (a hook research scripts may replace:
-        benchmarks/trade_off.py scales them while walking only); ``first_step``: the first
+        studies/trade_off.py scales them while walking only); ``first_step``: the first
         step from standing, read on the standing lean."""
         return self._side
 

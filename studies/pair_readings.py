@@ -1,6 +1,6 @@
-"""Benchmark (not a test): what the real walks' cells say pair by pair, stance by stance.
+"""Study (not a test): what the real walks' cells say pair by pair, stance by stance.
 
-    python benchmarks/pair_readings.py [--data ../shared/data]
+    python studies/pair_readings.py [--data ../shared/data]
 
 For each gaitpdb record of both folds and each foot: the stances (total above 10 % of the body
 weight), each stance's x_toe and x_heel as ratios of summed loads, and relative to the record's

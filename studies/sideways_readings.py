@@ -1,7 +1,7 @@
-"""Benchmark (not a test): the feet's load share as a reading of a sideways lean (issue 16,
+"""Study (not a test): the feet's load share as a reading of a sideways lean (issue 16,
 measured and not adopted).
 
-    python benchmarks/sideways_readings.py [--data ../shared/data] [--feet-apart 2.5]
+    python studies/sideways_readings.py [--data ../shared/data] [--feet-apart 2.5]
 
 A body leaning sideways puts its centre of pressure under its centre of mass. Standing or
 stepping, that centre of pressure moves two ways: within each foot (what the improved mode

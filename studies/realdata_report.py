@@ -1,6 +1,6 @@
 """Report (not a test): the estimator on real walking, PhysioNet gaitpdb records in ../shared.
 
-    python benchmarks/realdata_report.py [--gaitpdb DIR] [--mode paper]
+    python studies/realdata_report.py [--gaitpdb DIR] [--mode paper]
 
 For each record: contact agreement with the record's own foot totals (> 5 % of body weight),
 step counts (ours / reference), median heel-strike lag, and heading drift in degrees per minute

@@ -1,6 +1,6 @@
-"""Benchmark (not a test): what the improved mode's levels trade, on issue 16's held-out rows.
+"""Study (not a test): what the improved mode's levels trade, on issue 16's held-out rows.
 
-    python benchmarks/trade_off.py [--users 12] [--factors 1,0.75,0.5,0.25,0.1]
+    python studies/trade_off.py [--users 12] [--factors 1,0.75,0.5,0.25,0.1]
                                    [--side-factors 1,1.3,1.6,2,3] [--only twist|side|timing]
 
 The improved mode's prior (``estimator/prior.json``) sets two pairs of levels that each guard one

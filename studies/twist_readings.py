@@ -1,6 +1,6 @@
-"""Benchmark (not a test): five readings of a twist that issue 16 measured and did not adopt.
+"""Study (not a test): five readings of a twist that issue 16 measured and did not adopt.
 
-    python benchmarks/twist_readings.py [--data ../shared/data] [--users 40] [--hold 1.0]
+    python studies/twist_readings.py [--data ../shared/data] [--users 40] [--hold 1.0]
 
 1. **The support foot alone.** In single support, the change of the support foot's pair twist
    (both its pairs agreeing) from its recent whole stances, as the improved mode reads it

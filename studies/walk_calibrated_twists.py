@@ -1,6 +1,6 @@
-"""Benchmark (not a test): the held-out twist rows for users who ran ``calibrate --walk``.
+"""Study (not a test): the held-out twist rows for users who ran ``calibrate --walk``.
 
-    python benchmarks/walk_calibrated_twists.py [--users 12] [--first-user 1]
+    python studies/walk_calibrated_twists.py [--users 12] [--first-user 1]
 
 ``slipper-bridge evaluate`` runs the second load generator's population with no calibration
 file, as a user who never calibrated. Here each user first steps in place 12 s, straight, and

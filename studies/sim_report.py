@@ -1,6 +1,6 @@
 """Report (not a test): how the paper's estimator moves on the simulated scenarios.
 
-    python benchmarks/sim_report.py [--seconds 10]
+    python studies/sim_report.py [--seconds 10]
 
 Per scenario: where the right foot lands stride after stride, the heading change per stride,
 the walking speed, and the largest jump of a foot, the waist and the waist yaw in one frame.

@@ -1,7 +1,7 @@
 """Report (not a test): issue 8's simulated metrics over several simulated users, not just the
 suite's one, and with extra realism switched on.
 
-    python benchmarks/estimator_robustness.py [--mode improved] [--seeds 6]
+    python studies/estimator_robustness.py [--mode improved] [--seeds 6]
         [--wobble 0.05] [--drift 0.1]
 
 Each seed is another user: its own sensor noise, wobble phases and, alternately, an asymmetry
