@@ -231,7 +231,13 @@ def test_a_dead_cell_degrades_the_estimate_instead_of_breaking_it(cell):
     assert onsets([getattr(r, foot) for r in naive]) >= 0.8 * steps_ok
     assert travel(naive[-1]) > 0.8 * travel(ok[-1])
     assert abs(naive[-1].heading_deg) < 15.0
-    assert f"L{cell} " in svc.status().cells and "stuck at one value" in svc.status().cells
+    st = svc.status()
+    assert f"L{cell} " in st.cells and "stuck at one value" in st.cells
+    # ... and so do the tray's menu and the dashboard's lines (runtime/health.assess; the
+    # walk has ended here, so the tooltip says that first)
+    from bridge.runtime.health import assess
+
+    assert st.cells in assess(st, st.wall_s).lines
 
 
 def test_a_whole_dead_foot_stands_still():
