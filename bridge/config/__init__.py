@@ -12,7 +12,7 @@ flags) and ``edit`` (writing a file, editing the user's in place). This module i
 interface.
 """
 
-from bridge.config.edit import save_values, to_toml, upgraded_text
+from bridge.config.edit import Upgrade, save_values, to_toml, upgrade_file, upgraded_text
 from bridge.config.load import (
     CONFIG_FILE,
     ENV_PREFIX,
@@ -68,6 +68,7 @@ __all__ = [
     "SinkKind",
     "SourceConfig",
     "UiConfig",
+    "Upgrade",
     "VMCConfig",
     "VMTConfig",
     "VRChatConfig",
@@ -83,6 +84,7 @@ __all__ = [
     "section_types",
     "set_values",
     "to_toml",
+    "upgrade_file",
     "upgrade_notes",
     "upgraded_text",
     "with_overrides",

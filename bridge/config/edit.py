@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import tomllib
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -123,6 +123,42 @@ def _edited(p: Path, text: str, changes: dict[str, dict[str, Any]]) -> str:
         for key, value in values.items():
             node[key] = list(value) if isinstance(value, tuple) else value
     return tomlkit.dumps(doc)
+
+
+@dataclass(frozen=True)
+class Upgrade:
+    """What ``upgrade_file`` did: the file's version before, where the old file was kept (None:
+    it was current already, nothing written), what changed in meaning, and whether the file
+    was edited in place (comments kept) or written out whole."""
+
+    old_version: int
+    backup: Path | None
+    notes: tuple[str, ...]
+    in_place: bool
+
+
+def upgrade_file(path: Path, default_mode: str) -> Upgrade:
+    """Rewrite an older configuration file in the current version, atomically, after a copy of
+    it beside it (``FILE.vN.bak``, ``.bak.1``... so an earlier upgrade's backup is kept too).
+    Raises ConfigError for a file that does not load (``load_config``)."""
+    from bridge.core.atomic import atomic_copy, atomic_write_text
+
+    cfg = load_config(path)          # validates, migrating in memory
+    text = path.read_text(encoding="utf-8")
+    parsed = tomllib.loads(text)
+    version = parsed.get("version", 1)
+    if version == CONFIG_VERSION:
+        return Upgrade(version, None, (), False)
+    backup = path.with_name(f"{path.name}.v{version}.bak")
+    n = 1
+    while backup.exists():
+        backup = path.with_name(f"{path.name}.v{version}.bak.{n}")
+        n += 1
+    atomic_copy(path, backup)        # whole or not at all (a full disk), then the rewrite
+    in_place = upgraded_text(text)
+    notes = tuple(upgrade_notes(parsed, default_mode))
+    atomic_write_text(path, in_place if in_place is not None else to_toml(cfg))
+    return Upgrade(version, backup, notes, in_place is not None)
 
 
 def upgraded_text(text: str) -> str | None:

@@ -1066,37 +1066,25 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def _upgrade_config(path: Path) -> int:
-    """Rewrite an older file in the current version; the old file is kept beside it."""
-    import tomllib
+    """Rewrite an older file in the current version (config.edit.upgrade_file); say what
+    happened."""
+    from bridge.config import CONFIG_VERSION, upgrade_file
 
-    from bridge.config import CONFIG_VERSION, upgrade_notes, upgraded_text
-    from bridge.core.atomic import atomic_copy, atomic_write_text
-
-    cfg = load_config(path)          # validates, migrating in memory
-    parsed = tomllib.loads(path.read_text(encoding="utf-8"))
-    version = parsed.get("version", 1)
-    if version == CONFIG_VERSION:
+    done = upgrade_file(path, DEFAULT_MODE)
+    if done.backup is None:
         print(_("{file}: already version {version}").format(file=path, version=CONFIG_VERSION))
         return 0
-    backup = path.with_name(f"{path.name}.v{version}.bak")
-    n = 1
-    while backup.exists():           # an earlier upgrade's backup is kept too
-        backup = path.with_name(f"{path.name}.v{version}.bak.{n}")
-        n += 1
-    atomic_copy(path, backup)        # whole or not at all (a full disk), then the rewrite
-    in_place = upgraded_text(path.read_text(encoding="utf-8"))
-    for note in upgrade_notes(parsed, DEFAULT_MODE):
+    for note in done.notes:
         print(f"{path}: {note}")
-    if in_place is not None:
-        atomic_write_text(path, in_place)
+    if done.in_place:
         print(_("{file}: upgraded from version {old} to {new} in place (comments kept); the old "
-                "file is {backup}").format(file=path, old=version, new=CONFIG_VERSION,
-                                           backup=backup))
+                "file is {backup}").format(file=path, old=done.old_version, new=CONFIG_VERSION,
+                                           backup=done.backup))
         return 0
-    atomic_write_text(path, to_toml(cfg))
     print(_("{file}: upgraded from version {old} to {new} (every key written out, comments "
-            "not kept); the old file is {backup}").format(file=path, old=version,
-                                                          new=CONFIG_VERSION, backup=backup))
+            "not kept); the old file is {backup}").format(file=path, old=done.old_version,
+                                                          new=CONFIG_VERSION,
+                                                          backup=done.backup))
     return 0
 
 
