@@ -156,8 +156,8 @@ def wait_until_listening(proc: subprocess.Popen, port: int, what: str) -> None:
     wait_for(lambda: udp_bound_by(proc.pid, port), 15, what)
 
 
-def require_netns() -> None:
-    """Skip (fail in CI) unless network namespaces can be made here: ``ip`` and root."""
+def _require_root_and(tool: str, package: str, needs_root: str) -> None:
+    """Skip (fail in CI) unless ``tool`` is installed and we are root."""
     import shutil
 
     import pytest
@@ -165,34 +165,25 @@ def require_netns() -> None:
     from tests.conftest import in_ci
 
     problem = None
-    if shutil.which("ip") is None:
-        problem = "missing ip (apt-get install iproute2)"
+    if shutil.which(tool) is None:
+        problem = f"missing {tool} (apt-get install {package})"
     elif os.geteuid() != 0:
-        problem = "network namespaces need root"
+        problem = needs_root
     if problem:
         if in_ci():
             pytest.fail("CI needs " + problem)
         pytest.skip(problem)
+
+
+def require_netns() -> None:
+    """Skip (fail in CI) unless network namespaces can be made here: ``ip`` and root."""
+    _require_root_and("ip", "iproute2", "network namespaces need root")
 
 
 def require_mount_namespace() -> None:
     """Skip (fail in CI) unless a tmpfs can be mounted in a mount namespace of its own:
     ``unshare`` (util-linux) and root."""
-    import shutil
-
-    import pytest
-
-    from tests.conftest import in_ci
-
-    problem = None
-    if shutil.which("unshare") is None:
-        problem = "missing unshare (apt-get install util-linux)"
-    elif os.geteuid() != 0:
-        problem = "mounting a tmpfs needs root"
-    if problem:
-        if in_ci():
-            pytest.fail("CI needs " + problem)
-        pytest.skip(problem)
+    _require_root_and("unshare", "util-linux", "mounting a tmpfs needs root")
 
 
 @contextlib.contextmanager

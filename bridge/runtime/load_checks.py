@@ -167,7 +167,6 @@ class LoadChecks:
                 continue
             # a foot with a cell already known bad has no plane and no sum to judge the others
             # by: only the rules a cell meets alone go on there
-            r = [cells[k].rough for k in foot]
             for i, k in enumerate(foot):
                 c = cells[k]
                 if known_bad >> k & 1:
@@ -209,9 +208,8 @@ class LoadChecks:
                         if (c.frozen_s >= FROZEN_S and not c.reason and c.others_hi - c.others_lo
                                 >= FROZEN_MOVE_SHARE * self._others_kg[k]):
                             c.reason = REASON_FROZEN
-                rough = r[i]
                 if not c.reason:
-                    if rough > NOISY_KG and self._noisy(k, foot):
+                    if c.rough > NOISY_KG and self._noisy(k, foot):
                         c.reason = REASON_NOISY
                 elif self._cleared(c, k, x, mean, standing, foot):
                     c.reason = ""
