@@ -92,9 +92,39 @@ class XProbe:
                                                "BGRX"))
 
 
-def _click(display: str, window_id: int) -> None:
-    subprocess.run(["xdotool", "mousemove", "--window", str(window_id), "4", "4", "click", "1"],
-                   env={**os.environ, "DISPLAY": display}, check=True, timeout=10)
+def _click(display: str, probe: XProbe, w) -> None:
+    """A left click in the middle of the docked icon, once a user could make it: the tray has
+    mapped the window, given it its size and the icon has painted itself.
+
+    A tray that has just embedded the icon still shows it at pystray's 1x1 start size for a
+    moment, longer on a busy machine: a click then lands on the tray beside it and is lost
+    (seen once in the suite under load). The pointer is checked to be over the icon before
+    the button goes down."""
+    def ready() -> tuple[int, int] | None:
+        try:
+            g = w.get_geometry()
+            viewable = w.get_attributes().map_state == Xlib.X.IsViewable
+        except (Xlib.error.BadWindow, Xlib.error.BadDrawable):
+            return None
+        if not viewable or g.width < 8 or g.height < 8 or probe.colour(w) == (0, 0, 0):
+            return None
+        return g.width // 2, g.height // 2
+    x, y = _wait(ready, 15, "the icon mapped, sized and painted")
+    env = {**os.environ, "DISPLAY": display}
+    subprocess.run(["xdotool", "mousemove", "--window", str(w.id), str(x), str(y)],
+                   env=env, check=True, timeout=10)
+    _wait(lambda: _pointer_window(probe) == w.id, 5, "the pointer over the icon")
+    subprocess.run(["xdotool", "click", "1"], env=env, check=True, timeout=10)
+
+
+def _pointer_window(probe: XProbe) -> int:
+    """The deepest window under the pointer."""
+    w = probe.root
+    while True:
+        child = w.query_pointer().child
+        if not child:
+            return int(w.id)
+        w = child
 
 
 @pytest.fixture
@@ -141,7 +171,7 @@ def test_tray_icon_shows_state_and_its_menu_drives_the_service(xorg: XProbe,
             _wait(lambda: xorg.colour(icon_win) == COLOURS["paused"], 5, "the paused colour")
             _wait(lambda: mock.last(VERTICAL) == (0.0,), 2, "zeroed axes")
 
-            _click(os.environ["DISPLAY"], icon_win.id)       # the default entry: resume
+            _click(os.environ["DISPLAY"], xorg, icon_win)       # the default entry: resume
             _wait(lambda: "running" in xorg.title(icon_win), what="running after a click")
             _wait(lambda: xorg.colour(icon_win) == COLOURS["running"], 5, "the running colour")
             _wait(lambda: abs(mock.last(VERTICAL)[0]) > 0.0, 5, "walking input again")
@@ -174,7 +204,7 @@ def test_slipper_bridge_tray_command(x_tray_display: str, tmp_path: Path) -> Non
             icon_win = _wait(probe.find_icon, 30, "the icon docked in the tray")
             _wait(lambda: "running" in probe.title(icon_win), what="running")
             _wait(lambda: mock.values(VERTICAL), 10, "input from the tray's bridge")
-            _click(x_tray_display, icon_win.id)
+            _click(x_tray_display, probe, icon_win)
             _wait(lambda: "paused" in probe.title(icon_win), what="paused by a click")
             _wait(lambda: probe.colour(icon_win) == COLOURS["paused"], 5, "the paused colour")
             _wait(lambda: mock.last(VERTICAL) == (0.0,), 2, "zeroed axes")
@@ -293,7 +323,7 @@ def test_the_tray_speaks_japanese_under_a_japanese_locale(x_tray_display: str,
         try:
             icon_win = _wait(probe.find_icon, 30, "the icon docked in the tray")
             _wait(lambda: "動作中" in probe.title(icon_win), what="running, in Japanese")
-            _click(x_tray_display, icon_win.id)         # the default entry: 一時停止 (pause)
+            _click(x_tray_display, probe, icon_win)         # the default entry: 一時停止 (pause)
             _wait(lambda: "一時停止中" in probe.title(icon_win), what="paused, in Japanese")
             assert "アバターは静止しています" in probe.title(icon_win)
         finally:
