@@ -1,6 +1,8 @@
 """The worked example of docs/architecture.md, "Adding things: a sink": a whole new output in
-one module, registered with one ``SINK_KINDS`` entry (``ENTRY``), and run through the shared
-sink suite (tests/test_architecture.py).
+one module (the sink, its ``[sinks.example]`` keys, its factory and its ``KIND``), installed as
+a package installs one (the ``slipper_bridge.sinks`` entry point: tests/test_architecture.py)
+and run through the shared sink suite (tests/test_sink_suite.py). It imports nothing above the
+sinks' layer, so it could be one of bridge/sinks/ as it is.
 
 It sends the in-place hip and feet as three OSC messages, ``/example/hip``, ``/example/left_foot``
 and ``/example/right_foot`` (x y z, metres, Unity axes), one bundle per estimated tick: the shape
@@ -13,12 +15,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from bridge.config import SinkContext, SinkKind
-from bridge.config.checks import opt, port_number
+from bridge.core.keys import opt, port_number
 from bridge.net.udp import UdpSender
 from bridge.protocols.osc import encode_bundle, encode_message
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import sendable
+from bridge.sinks.registry import OutputSection, SinkContext, SinkKind
 
 DEFAULT_PORT = 9100
 
@@ -55,11 +57,9 @@ class ExampleSink(Sink):
 
 
 @dataclass(frozen=True)
-class ExampleConfig:                         # [sinks.example]
+class ExampleConfig(OutputSection):          # [sinks.example]: enabled, host, port, rate_hz
     enabled: bool = opt(False, doc="the worked example's OSC positions")
-    host: str = opt("127.0.0.1")
     port: int = opt(DEFAULT_PORT, port_number)
-    rate_hz: float = opt(0.0, doc="0: every frame")
 
 
 def build(section: ExampleConfig, ctx: SinkContext) -> list[Sink]:
@@ -70,4 +70,4 @@ def build(section: ExampleConfig, ctx: SinkContext) -> list[Sink]:
     return [sink]
 
 
-ENTRY = SinkKind(build, ExampleConfig, doc="docs/architecture.md")
+KIND = SinkKind(build, ExampleConfig, doc="docs/architecture.md")

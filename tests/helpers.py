@@ -225,3 +225,11 @@ def vrchat_record(tag: str, address: str, port: int):
     return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
                        addresses=[socket.inet_aton(address)], port=port,
                        server=f"vrchat-{tag.lower()}.local.")
+
+
+def vrchat_at(port: int, host: str = "127.0.0.1") -> dict:
+    """build_session's ``targets`` for a VRChat (a mock one) at ``host:port``, as ``--vrchat``
+    gives it."""
+    from bridge.sinks.registry import FoundTarget
+
+    return {"vrchat": FoundTarget(host, port, "--vrchat")}

@@ -98,13 +98,24 @@ def open_ramp(url, **kw):
 '''
 
 
-def test_adding_a_source_is_its_module_and_one_backends_entry(tmp_path, monkeypatch):
+def _install(site: Path, name: str, entry_points: str) -> None:
+    """A package installed as pip installs one, as far as entry points go: its dist-info, with
+    METADATA and entry_points.txt, on a folder of sys.path."""
+    dist = site / f"{name}-1.0.dist-info"
+    dist.mkdir(parents=True)
+    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 1.0\n",
+                                   encoding="utf-8")
+    (dist / "entry_points.txt").write_text(entry_points, encoding="utf-8")
+
+
+def test_adding_a_source_is_its_module_and_one_entry_point(tmp_path, monkeypatch):
     from bridge import sources
     from bridge.runtime.service import Service
 
     (tmp_path / "ramp_source.py").write_text(RAMP_MODULE, encoding="utf-8")   # 1. its module
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setitem(sources.BACKENDS, "ramp", ("ramp_source", "open_ramp"))   # 2. the entry
+    _install(tmp_path, "ramp_source", "[slipper_bridge.sources]\nramp = ramp_source:open_ramp\n")
+    monkeypatch.syspath_prepend(str(tmp_path))                                # 2. installed
+    assert "ramp" in sources.schemes()
     src = sources.open_source("ramp://?seconds=4")
     svc = Service(src, [])
     while svc.tick():
@@ -117,6 +128,20 @@ def test_adding_a_source_is_its_module_and_one_backends_entry(tmp_path, monkeypa
 
     with pytest.raises(ConfigError, match="nope"):
         sources.open_source("ramp://?nope=1")
+
+
+def test_an_installed_source_that_fails_to_load_is_one_line(tmp_path, monkeypatch):
+    from bridge import sources
+    from bridge.core.errors import ConfigError
+
+    _install(tmp_path, "broken_source", "[slipper_bridge.sources]\nbroken = no_such_module:x\n"
+                                        "sim = no_such_module:y\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ConfigError, match=r"broken:// is installed by a package that fails to "
+                                          r"load \(no_such_module:x: No module named"):
+        sources.open_source("broken://")
+    # a built-in scheme is never taken over
+    assert sources.open_source("sim://stand?seconds=1").url.startswith("sim://")
 
 
 def test_adding_an_estimator_mode_is_a_subclass_and_one_entry(monkeypatch):
@@ -141,19 +166,39 @@ def test_adding_an_estimator_mode_is_a_subclass_and_one_entry(monkeypatch):
     assert max(r.waist.position[1] for r in mine) > 0.5   # and estimates everything else
 
 
-def test_adding_a_sink_is_its_module_and_one_registry_entry(tmp_path, monkeypatch):
-    """tests/example_sink.py is a new output: its module (the sink, its [sinks.example] keys
-    and its factory) and one SINK_KINDS entry. The config then reads, checks and writes its
-    keys, the session builds it from the file, and the service feeds it; the shared sink suite
-    runs it too (tests/test_sink_suite.py::TestExampleSink)."""
-    from bridge.config import SINK_KINDS, load_config, resolve, to_toml
+def test_adding_a_sink_is_its_module(tmp_path, monkeypatch, caplog):
+    """tests/example_sink.py is a new output: one module (the sink, its [sinks.example] keys,
+    its factory and its KIND), installed as a package is, with one entry point. The config then
+    reads, checks and writes its keys, the session builds it from the file, and the service
+    feeds it; the shared sink suite runs it too (tests/test_sink_suite.py::TestExampleSink)."""
+    from bridge.config import load_config, resolve, to_toml
     from bridge.core.errors import ConfigError
     from bridge.runtime.app import build_session
-    from tests import example_sink
+    from bridge.sinks import registry
     from tests.helpers import sim_frame_count
     from tests.osc_capture import OscCapture
 
-    monkeypatch.setitem(SINK_KINDS, "example", example_sink.ENTRY)          # the one entry
+    # it could live in bridge/sinks/: it imports nothing above the sinks' layer
+    path = ROOT / "tests" / "example_sink.py"
+    above = [m for _line, m in bridge_imports(path)
+             if LAYERS.index(layer_of(m)) > LAYERS.index("sinks")]
+    assert not above, above
+    _install(tmp_path, "example_sink", "[slipper_bridge.sinks]\n"
+                                       "example = tests.example_sink:KIND\n"
+                                       "vrchat = tests.example_sink:KIND\n"     # a built-in's
+                                       "broken = no_such_module:KIND\n"
+                                       "notakind = tests.example_sink:build\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(registry, "_KINDS", {})         # read the installed packages afresh
+    with caplog.at_level("WARNING", logger="bridge.sinks.registry"):
+        kinds = registry.sink_kinds()
+    assert list(kinds) == [*registry.BUILTIN, "example"]
+    assert kinds["vrchat"].doc == "docs/vrchat.md"      # the built-in stays
+    skipped = [r.getMessage() for r in caplog.records]
+    assert len(skipped) == 3, skipped
+    assert any("vrchat = 'tests.example_sink:KIND'" in m and "taken" in m for m in skipped)
+    assert any("no_such_module" in m and "failed to load" in m for m in skipped)
+    assert any("is not a SinkKind" in m for m in skipped)
     with OscCapture() as cap:
         path = tmp_path / "config.toml"
         path.write_text(
@@ -174,15 +219,16 @@ def test_adding_a_sink_is_its_module_and_one_registry_entry(tmp_path, monkeypatc
     assert frames >= len(hips) >= 0.95 * frames
     assert sorted(h[1] for h in hips)[len(hips) // 2] == pytest.approx(0.90, abs=0.05)
     # its keys are the config's like any other's: checked in the file and the environment,
-    # written by config show
+    # written by config show, the four every output has first
     bad = tmp_path / "bad.toml"
     bad.write_text("version = 3\n[sinks.example]\nport = 70000\n", encoding="utf-8")
     with pytest.raises(ConfigError, match=r"sinks\.example\.port"):
         load_config(bad)
     env = resolve(path, environ={"SLIPPER_BRIDGE_SINKS_EXAMPLE_PORT": "9123"})
     assert env.section("example").port == 9123
-    assert "[sinks.example]" in to_toml(cfg)
-
+    shown = to_toml(cfg)
+    keys = [line.split(" = ")[0] for line in shown.split("[sinks.example]\n")[1].splitlines()]
+    assert keys[:4] == ["enabled", "host", "port", "rate_hz"]
 
 
 # What the ui and health may ask of the running service: its controls, and the status snapshot

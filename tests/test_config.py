@@ -54,8 +54,8 @@ openvr = "off"
 """)
         cfg = load_config(p)
         session = build_session(cfg)
-        assert session.vrchat.target == f"127.0.0.1:{mock.port}"
-        assert session.vrchat.locomotion.params.walk_speed_mps == 0.5
+        assert session.output("vrchat").target == f"127.0.0.1:{mock.port}"
+        assert session.output("vrchat").locomotion.params.walk_speed_mps == 0.5
         session.run()
         wait_for(lambda: mock.last("/tracking/trackers/4/position") is not None, 10,
                  "VRChat to receive tracker 4")

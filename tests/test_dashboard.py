@@ -19,7 +19,7 @@ from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.runtime.app import build_session
 from bridge.ui.dashboard import Dashboard
 from bridge.ui.dashboard.launch import start_dashboard
-from tests.helpers import free_tcp_port
+from tests.helpers import free_tcp_port, vrchat_at
 from tests.helpers import wait_for as _wait
 
 
@@ -36,7 +36,7 @@ class Running:
         self.cfg = with_overrides(defaults(), source={"url": source}, oscquery=oscquery,
                                   poses={"openvr": "off", "vrchat": False})
         self.session = build_session(
-            self.cfg, vrchat_target=None if discover else ("127.0.0.1", self.mock.port))
+            self.cfg, targets=None if discover else vrchat_at(self.mock.port))
         self.config_path = tmp_path / "config.toml"
         self.dash = Dashboard(self.session.service, self.cfg, self.config_path, None, 0,
                               countdown_s=0.3).start()
@@ -126,7 +126,7 @@ def test_a_setting_applies_live_and_is_saved_atomically(bridge):
     svc = bridge.session.service
     _wait(lambda: svc.estimator.params.theta_max_deg == 45.0, what="the new gain")
     assert svc.estimator.mode == "improved"
-    assert bridge.session.vrchat.locomotion.params.walk_speed_mps == 2.0
+    assert bridge.session.output("vrchat").locomotion.params.walk_speed_mps == 2.0
     assert not bridge.config_path.exists()           # applied, not saved yet
     bridge.config_path.write_text('# mine\nversion = 2\n[estimator]\nheight_m = 1.8  # me\n')
     status, _, body = bridge.request("POST", "/api/settings/save", {})

@@ -33,7 +33,7 @@ from bridge.runtime.service import Service
 from bridge.sinks.recorder import RecorderSink, meta_path
 from bridge.sinks.vrchat_osc import VRChatSink
 from bridge.sources.sim import SimSource
-from bridge.ui.cli import EXIT_RECORDING_STOPPED
+from bridge.ui.signals import EXIT_RECORDING_STOPPED
 from tests.helpers import free_udp_port, wait_for
 
 LINUX = sys.platform.startswith("linux")

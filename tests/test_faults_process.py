@@ -23,7 +23,7 @@ import pytest
 from bridge.core.calibration import Calibration, save_calibration
 from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.protocols.vmt import ADDR_ROOM_DRIVER, ADDR_ROOM_UNITY, ENABLE_DISABLE
-from bridge.ui.cli import EXIT_INTERRUPTED
+from bridge.ui.signals import EXIT_INTERRUPTED
 from tests.helpers import free_tcp_port, free_udp_port, wait_for
 from tests.osc_capture import OscCapture
 

@@ -119,8 +119,8 @@ def test_the_bridge_sends_to_the_vrchat_it_discovers():
                                  publish_json=False).start()
         try:
             session = build_session(_cfg(5.0))
-            assert session.vrchat.target == f"127.0.0.1:{mock.port}"
-            assert "OSCQuery" in session.vrchat.target_note
+            assert session.output("vrchat").target == f"127.0.0.1:{mock.port}"
+            assert "OSCQuery" in session.output("vrchat").target_note
             session.run()
             wait_for(lambda: mock.packets > 100, 10, "VRChat to receive the bridge's packets")
             assert mock.invalid == 0
@@ -138,9 +138,9 @@ def test_a_port_the_user_set_is_kept_when_vrchat_is_found():
                                  publish_json=False).start()
         try:
             session = build_session(_cfg(5.0, port=mock.port))
-            assert session.vrchat.target == f"127.0.0.1:{mock.port}"
-            assert "OSCQuery" in session.vrchat.target_note
-            assert f"port {mock.port} as set" in session.vrchat.target_note
+            assert session.output("vrchat").target == f"127.0.0.1:{mock.port}"
+            assert "OSCQuery" in session.output("vrchat").target_note
+            assert f"port {mock.port} as set" in session.output("vrchat").target_note
             session.run()
             wait_for(lambda: mock.packets > 100, 10, "VRChat to receive the bridge's packets")
         finally:
@@ -151,7 +151,7 @@ def test_a_port_the_user_set_is_kept_when_vrchat_is_found():
 def test_a_vrchat_that_starts_later_is_picked_up():
     cfg = _cfg(0.0)
     session = build_session(cfg)
-    assert session.vrchat.target == "127.0.0.1:9000"     # the fallback
+    assert session.output("vrchat").target == "127.0.0.1:9000"     # the fallback
     with MockVRChat("127.0.0.1", 0) as mock:
         fake = Mdns("loopback")
         adv = OscQueryAdvertiser(fake, unique_name(VRCHAT_PREFIX), mock.port, [],
@@ -159,7 +159,7 @@ def test_a_vrchat_that_starts_later_is_picked_up():
         try:
             session.run()
             wait_for(lambda: mock.packets > 20, 10, "VRChat to receive the bridge's packets")
-            assert session.vrchat.target == f"127.0.0.1:{mock.port}"
+            assert session.output("vrchat").target == f"127.0.0.1:{mock.port}"
             assert mock.invalid == 0
         finally:
             adv.close()

@@ -238,7 +238,8 @@ def test_a_second_vrchat_on_the_network_does_not_take_the_output(tmp_path):
         session = build_session(cfg)      # waits for a VRChat: the Quest is the only one
         runner = threading.Thread(target=session.run, name="bridge")
         try:
-            assert session.vrchat.target.startswith(f"{theirs}:"), session.vrchat.target
+            target = session.output("vrchat").target
+            assert target.startswith(f"{theirs}:"), target
             runner.start()
             wait_for(lambda: walking(at_quest()["vertical"]), 20, "the Quest walking first")
             # VRChat starts on this PC: it takes the output, and the Quest is left standing
@@ -252,7 +253,7 @@ def test_a_second_vrchat_on_the_network_does_not_take_the_output(tmp_path):
             seen = at_quest()["trackers"]
             time.sleep(1.0)
             assert at_quest()["trackers"] == seen      # nothing more goes there
-            assert session.vrchat.target == f"{mine}:{here.port}"
+            assert session.output("vrchat").target == f"{mine}:{here.port}"
             # the user chooses the Quest (the tray, the dashboard, oscquery.prefer)
             session.service.discovery.choose(quest_name)
             wait_for(lambda: at_quest()["trackers"] > seen + 50, 10, "the Quest chosen")

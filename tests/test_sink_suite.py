@@ -1,6 +1,7 @@
 """One behaviour suite for every sink, over real UDP on loopback: addresses and types, units,
 rates, shutdown and NaN handling. Each subclass says what its sink should look like, and names
-its SINK_KINDS entry: an output without a suite fails ``test_every_output_runs_the_suite``."""
+its output in the registry (bridge/sinks/registry.py): an output without a suite fails
+``test_every_output_runs_the_suite``."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ SPEED = 4.0          # paced, 4x real time: fast, and no burst overflows the rec
 
 
 class SinkSuite:
-    """Subclasses set ``kind`` (the output's SINK_KINDS name), ``make`` (a sink sending to
+    """Subclasses set ``kind`` (the output's name in the registry), ``make`` (a sink sending to
     127.0.0.1:port) and the expectations."""
 
     kind: ClassVar[str] = ""
@@ -263,7 +264,7 @@ class TestOscEndpointSink(SinkSuite):
 
 
 class TestExampleSink(SinkSuite):
-    """The worked example of docs/architecture.md (tests/example_sink.py), registered only by
+    """The worked example of docs/architecture.md (tests/example_sink.py), installed only by
     tests/test_architecture.py: a new output runs this suite like the others."""
 
     kind = "example"
@@ -281,13 +282,13 @@ class TestExampleSink(SinkSuite):
 def test_every_output_runs_the_suite_and_has_its_docs_page():
     from pathlib import Path
 
-    from bridge.config import SINK_KINDS
+    from bridge.sinks.registry import sink_kinds
 
     covered = {cls.kind for cls in SinkSuite.__subclasses__()}
-    missing = set(SINK_KINDS) - covered
+    missing = set(sink_kinds()) - covered
     assert not missing, f"outputs without a SinkSuite subclass here: {sorted(missing)}"
     root = Path(__file__).resolve().parents[1]
-    for name, kind in SINK_KINDS.items():
+    for name, kind in sink_kinds().items():
         page = root / kind.doc
         assert kind.doc and page.is_file(), f"{name}: no docs page"
         assert f"sinks.{name}" in page.read_text(encoding="utf-8"), (

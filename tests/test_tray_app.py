@@ -26,7 +26,7 @@ from bridge.runtime.health import (
 )
 from bridge.ui.tray import TrayApp
 from bridge.ui.tray_icons import COLOURS, dominant_colour, draw_icon
-from tests.helpers import closed_udp_port
+from tests.helpers import closed_udp_port, vrchat_at
 
 VERTICAL = "/input/Vertical"
 
@@ -34,7 +34,7 @@ VERTICAL = "/input/Vertical"
 def _session(source: str, vrchat_port: int, **sections: dict):
     cfg = with_overrides(defaults(), source={"url": source}, oscquery={"enabled": False},
                          poses={"openvr": "off", "vrchat": False}, **sections)
-    return build_session(cfg, vrchat_target=("127.0.0.1", vrchat_port), allow_uncalibrated=True)
+    return build_session(cfg, targets=vrchat_at(vrchat_port), allow_uncalibrated=True)
 
 
 def _app(tmp_path: Path, session, **kw) -> TrayApp:

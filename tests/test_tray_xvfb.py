@@ -21,7 +21,7 @@ import pytest
 from bridge.devtools.mock_vrchat import MockVRChat
 from bridge.protocols.csv_formats import read_load_csv
 from bridge.ui.tray_icons import COLOURS, dominant_colour
-from tests.helpers import free_tcp_port, free_udp_port
+from tests.helpers import free_tcp_port, free_udp_port, vrchat_at
 from tests.helpers import wait_for as _wait
 
 # (not imported here: pystray's xorg backend connects to $DISPLAY as it is imported)
@@ -153,7 +153,7 @@ def test_tray_icon_shows_state_and_its_menu_drives_the_service(xorg: XProbe,
         cfg = with_overrides(defaults(), source={"url": "sim://walk_forward"},
                              oscquery={"enabled": False}, poses={"openvr": "off",
                                                                  "vrchat": False})
-        session = build_session(cfg, vrchat_target=("127.0.0.1", mock.port))
+        session = build_session(cfg, targets=vrchat_at(mock.port))
         app = TrayApp(session, config_path=tmp_path / "config.toml", log_folder=tmp_path / "l",
                       calibration_path=None, recenter_countdown_s=0.0)
         result: list[int] = []

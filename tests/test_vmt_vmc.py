@@ -14,9 +14,9 @@ from bridge.config import defaults, load_config, with_overrides
 from bridge.core.errors import ConfigError
 from bridge.core.geometry import Pose, yaw_quat
 from bridge.protocols import vmt
-from bridge.runtime.app import build_session, duplicate_tracker_warning
+from bridge.runtime.app import build_session
 from bridge.runtime.service import CMD_PAUSE, CMD_RESUME, Service
-from bridge.sinks.steamvr_driver_shim import VMTSink
+from bridge.sinks.steamvr_driver_shim import VMTSink, shown_twice
 from bridge.sinks.vmc import VMCSink
 from bridge.sources.sim import SimSource
 from tests.helpers import free_udp_port, wait_for
@@ -286,11 +286,11 @@ def test_vmcp_decodes_our_marionette_bundles():
 
 
 def test_duplicate_trackers_are_warned_and_off_by_default():
-    assert duplicate_tracker_warning(defaults()) is None
+    assert shown_twice(defaults().sinks) is None
     both = with_overrides(defaults(), vmt={"enabled": True})
-    assert "twice" in duplicate_tracker_warning(both)
+    assert "twice" in shown_twice(both.sinks)
     ok = with_overrides(both, vrchat={"trackers": False})
-    assert duplicate_tracker_warning(ok) is None
+    assert shown_twice(ok.sinks) is None
 
 
 def test_any_combination_of_sinks_runs_at_once(tmp_path):
@@ -357,14 +357,16 @@ def test_the_shipped_endpoint_examples_load():
     (["--vmc", "10.0.0.5:40000"], lambda c: (c.vmc.host, c.vmc.port) == ("10.0.0.5", 40000)),
 ])
 def test_output_flags(argv, check):
-    from bridge.ui.cli import _config, build_parser
+    from bridge.ui.cli.flags import config_from_args as _config
+    from bridge.ui.cli.parser import build_parser
 
     cfg = _config(build_parser().parse_args(["run", *argv]))
     assert check(cfg)
 
 
 def test_vmc_target_alone_is_an_error():
-    from bridge.ui.cli import _config, build_parser
+    from bridge.ui.cli.flags import config_from_args as _config
+    from bridge.ui.cli.parser import build_parser
 
     with pytest.raises(ConfigError, match="--vmc-target needs --vmc"):
         _config(build_parser().parse_args(["run", "--vmc-target", "marionette"]))

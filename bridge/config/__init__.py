@@ -6,10 +6,10 @@ evaluated. Unknown keys are errors, not silently ignored. The file carries ``ver
 versions are migrated on load (``MIGRATIONS``), newer ones are refused with a clear message.
 
 The package's modules, one job each: ``schema`` (the sections, keys, defaults and docs),
-``checks`` (what a value must be), ``outputs`` (each output's keys and factory, by name),
-``migrate`` (older versions), ``load`` (file, environment,
-flags) and ``edit`` (writing a file, editing the user's in place). This module is its public
-interface.
+``migrate`` (older versions), ``load`` (file, environment, flags) and ``edit`` (writing a
+file, editing the user's in place). What a key is and the checks keys name are
+``bridge.core.keys``; each output's ``[sinks.NAME]`` section is its sink module's, found through
+``bridge.sinks.registry``. This module is its public interface.
 """
 
 from bridge.config.edit import Upgrade, save_values, to_toml, upgrade_file, upgraded_text
@@ -25,17 +25,8 @@ from bridge.config.load import (
     with_overrides,
 )
 from bridge.config.migrate import CONFIG_VERSION, MIGRATIONS, SINKS_TABLE, migrate, upgrade_notes
-from bridge.config.outputs import (
-    ENDPOINT,
-    SINK_KINDS,
-    SinkContext,
-    SinkKind,
-    VMCConfig,
-    VMTConfig,
-    VRChatConfig,
-)
 from bridge.config.schema import (
-    BodyConfig,
+    ENDPOINT,
     Config,
     DashboardConfig,
     EstimatorConfig,
@@ -48,6 +39,7 @@ from bridge.config.schema import (
     section_key,
     section_types,
 )
+from bridge.sinks.common import BodyConfig
 
 __all__ = [
     "CONFIG_FILE",
@@ -56,7 +48,6 @@ __all__ = [
     "ENV_PREFIX",
     "MIGRATIONS",
     "SINKS_TABLE",
-    "SINK_KINDS",
     "BodyConfig",
     "Config",
     "DashboardConfig",
@@ -64,14 +55,9 @@ __all__ = [
     "LocomotionConfig",
     "OscQueryConfig",
     "PosesConfig",
-    "SinkContext",
-    "SinkKind",
     "SourceConfig",
     "UiConfig",
     "Upgrade",
-    "VMCConfig",
-    "VMTConfig",
-    "VRChatConfig",
     "backup_path",
     "defaults",
     "env_name",

@@ -17,16 +17,16 @@ from bridge.config.migrate import (
     move_to_body,
     upgrade_notes,
 )
-from bridge.config.outputs import SINK_KINDS
 from bridge.config.schema import (
     Config,
     defaults,
     section_key,
     section_types,
 )
-from bridge.config.toml_text import toml_value as _toml_value
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
+from bridge.core.toml_text import toml_value as _toml_value
+from bridge.sinks.registry import sink_kinds
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +46,7 @@ def to_toml(cfg: Config) -> str:
             # a doc of several sentences ("a|b") is translated sentence by sentence
             text = "; ".join(_(part) for part in doc.split("|")) if doc else ""
             lines.append(f"{f.name} = {_toml_value(value)}" + (f"    # {text}" if text else ""))
-    for name, kind in SINK_KINDS.items():       # the outputs kept as [[sinks.NAME]] tables
+    for name, kind in sink_kinds().items():     # the outputs kept as [[sinks.NAME]] tables
         if kind.write_list is not None:
             lines += kind.write_list(cfg.section(name), f"{SINKS_TABLE}.{name}")
     return "\n".join(lines) + "\n"

@@ -10,9 +10,7 @@ from dataclasses import Field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from bridge.config.checks import check_value, field_default
 from bridge.config.migrate import BODY_KEYS_V2, SINKS_TABLE, V1_SINKS, migrate
-from bridge.config.outputs import SINK_KINDS
 from bridge.config.schema import (
     TOP_SECTIONS,
     Config,
@@ -24,6 +22,8 @@ from bridge.config.schema import (
 )
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
+from bridge.core.keys import check_value, field_default
+from bridge.sinks.registry import sink_kinds
 
 ENV_PREFIX = "SLIPPER_BRIDGE_"
 CONFIG_FILE = "config.toml"
@@ -93,21 +93,22 @@ def from_tables(data: dict[str, Any], src: str) -> Config:
                 file=src, section=name,
                 known=", ".join([*TOP_SECTIONS, *(
                     f"{SINKS_TABLE}.{s}" if k.section is not None else f"[[{SINKS_TABLE}.{s}]]"
-                    for s, k in SINK_KINDS.items())])))
+                    for s, k in sink_kinds().items())])))
     tables = data.get(SINKS_TABLE, {})
     if not isinstance(tables, dict):
         raise ConfigError(_("{file}: [{section}] must be a table").format(file=src,
                                                                           section=SINKS_TABLE))
+    kinds = sink_kinds()
     for name in tables:
-        if name not in SINK_KINDS:
+        if name not in kinds:
             raise ConfigError(_("{file}: {key}: unknown sink (known: {known})").format(
-                file=src, key=f"{SINKS_TABLE}.{name}", known=", ".join(SINK_KINDS)))
+                file=src, key=f"{SINKS_TABLE}.{name}", known=", ".join(kinds)))
     parts = {name: build_section(name, cls, data.get(name, {}), src)
              for name, cls in TOP_SECTIONS.items()}
     # what the improved mode's own checks refuse (a level off above its on)
     check_improved(parts["improved"], src)
     sinks: dict[str, Any] = {}
-    for name, kind in SINK_KINDS.items():
+    for name, kind in kinds.items():
         if kind.section is not None:
             sinks[name] = build_section(name, kind.section, tables.get(name, {}), src)
         else:

@@ -4,14 +4,16 @@ where each section lives in the file (``[sinks.NAME]`` for an output)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, make_dataclass, replace
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
-from bridge.config.checks import (
+from bridge.config.migrate import SINKS_TABLE
+from bridge.core.errors import ConfigError
+from bridge.core.i18n import AUTO, LANGUAGES, N_, _
+from bridge.core.keys import (
     check_value,
     field_default,
     fraction,
     gains3,
-    height,
     ipv4_or_empty,
     non_negative,
     one_of,
@@ -19,24 +21,22 @@ from bridge.config.checks import (
     port_number,
     port_or_zero,
     positive,
-    vector3,
     vrchat_name_or_empty,
     within,
 )
-from bridge.config.migrate import SINKS_TABLE
-from bridge.config.outputs import ENDPOINT, SINK_KINDS, VMCConfig, VMTConfig, VRChatConfig
-from bridge.core.errors import ConfigError
-from bridge.core.i18n import AUTO, LANGUAGES, N_, _
 from bridge.estimator import DEFAULT_MODE, MODES, ImprovedParams
-from bridge.estimator.params import (
-    COG_XZ_M_PER_CELL,
-    COG_Y_M_PER_CELL,
-    DEFAULT_HEIGHT_M,
-    EstimatorParams,
-)
+from bridge.estimator.params import COG_XZ_M_PER_CELL, COG_Y_M_PER_CELL, EstimatorParams
 from bridge.net.port_owner import DASHBOARD_PORT
-from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HEAD_ROOT_OFFSET_M
+from bridge.sinks.common import BodyConfig
 from bridge.sinks.locomotion import LocomotionParams
+from bridge.sinks.registry import sink_kinds
+
+if TYPE_CHECKING:
+    from bridge.sinks.steamvr_driver_shim import VMTConfig
+    from bridge.sinks.vmc import VMCConfig
+    from bridge.sinks.vrchat_osc import VRChatConfig
+
+ENDPOINT = "endpoint"                 # [[sinks.endpoint]]
 
 # each default below is the component's own, written once there (tests/test_config.py ties
 # every key to it)
@@ -134,17 +134,6 @@ def mode_params(cfg: Config) -> dict[str, dict[str, Any]]:
 
 
 @dataclass(frozen=True)
-class BodyConfig:
-    """What the outputs share about the user's body."""
-
-    height_m: float = opt(DEFAULT_HEIGHT_M, height, N_("your standing height"))
-    foot_tracker_height_m: float = opt(FOOT_TRACKER_HEIGHT_M, non_negative,
-                                       N_("a foot tracker's height above the sole"))
-    head_offset_m: list[float] = opt(list(HEAD_ROOT_OFFSET_M), vector3,  # noqa: RUF009
-                              N_("headset -> head-bone root"))
-
-
-@dataclass(frozen=True)
 class LocomotionConfig:
     walk_speed_mps: float = opt(_LOCO.walk_speed_mps, positive)
     turn_speed_dps: float = opt(_LOCO.turn_speed_dps, positive)
@@ -200,7 +189,7 @@ class UiConfig:
 
 def _default_sinks() -> dict[str, Any]:
     return {name: kind.section() if kind.section is not None else ()
-            for name, kind in SINK_KINDS.items()}
+            for name, kind in sink_kinds().items()}
 
 
 @dataclass(frozen=True)
@@ -214,7 +203,7 @@ class Config:
     oscquery: OscQueryConfig = field(default_factory=OscQueryConfig)
     dashboard: DashboardConfig = field(default_factory=DashboardConfig)
     ui: UiConfig = field(default_factory=UiConfig)
-    # each output's section by its name in SINK_KINDS: [sinks.NAME] (a dataclass), or the
+    # each output's section by its name in sink_kinds(): [sinks.NAME] (a dataclass), or the
     # [[sinks.NAME]] tables (a tuple)
     sinks: dict[str, Any] = field(default_factory=_default_sinks)
     path: str = ""
@@ -222,15 +211,15 @@ class Config:
     # the outputs every entry point knows by name (a new one is read with ``section``)
     @property
     def vrchat(self) -> VRChatConfig:
-        return cast(VRChatConfig, self.sinks["vrchat"])
+        return cast("VRChatConfig", self.sinks["vrchat"])
 
     @property
     def vmt(self) -> VMTConfig:
-        return cast(VMTConfig, self.sinks["vmt"])
+        return cast("VMTConfig", self.sinks["vmt"])
 
     @property
     def vmc(self) -> VMCConfig:
-        return cast(VMCConfig, self.sinks["vmc"])
+        return cast("VMCConfig", self.sinks["vmc"])
 
     @property
     def endpoints(self) -> tuple[Any, ...]:
@@ -238,19 +227,19 @@ class Config:
 
     def section(self, name: str) -> Any:
         """Section ``name``: a top-level one (``body``) or an output's (``vrchat``)."""
-        return self.sinks[name] if name in SINK_KINDS else getattr(self, name)
+        return self.sinks[name] if name in sink_kinds() else getattr(self, name)
 
     def without_outputs(self, keep: tuple[str, ...] = ()) -> Config:
         """This configuration with every output off but those in ``keep`` (``record``): a
         [sinks.NAME] section gets ``enabled = false``, a list of [[sinks.NAME]] goes."""
         sinks = {name: value if name in keep else (
-            replace(value, enabled=False) if SINK_KINDS[name].section is not None else ())
+            replace(value, enabled=False) if sink_kinds()[name].section is not None else ())
             for name, value in self.sinks.items()}
         return replace(self, sinks=sinks)
 
     def with_section(self, name: str, value: Any) -> Config:
         """This configuration with section ``name`` replaced by ``value``."""
-        if name in SINK_KINDS:
+        if name in sink_kinds():
             return replace(self, sinks={**self.sinks, name: value})
         if name == "improved":
             # the environment, the flags and the dashboard's settings come this way: checked
@@ -267,20 +256,20 @@ TOP_SECTIONS = {"source": SourceConfig, "estimator": EstimatorConfig,
 
 def section_types() -> dict[str, type]:
     """Every section with keys, by name, in the file's order: the user's and the estimator's,
-    each output's [sinks.NAME] (read from SINK_KINDS when asked, so a new entry needs nothing
-    here), then the rest."""
+    each output's [sinks.NAME] (read from the sinks' registry when asked, so a new output needs
+    nothing here), then the rest."""
     out: dict[str, type] = {}
     for name, cls in TOP_SECTIONS.items():
         out[name] = cls
         if name == "body":
-            out.update({sink: kind.section for sink, kind in SINK_KINDS.items()
+            out.update({sink: kind.section for sink, kind in sink_kinds().items()
                         if kind.section is not None})
     return out
 
 
 def section_key(name: str) -> str:
     """Where section ``name`` lives in the file: ``sinks.vrchat`` for a sink."""
-    return f"{SINKS_TABLE}.{name}" if name in SINK_KINDS else name
+    return f"{SINKS_TABLE}.{name}" if name in sink_kinds() else name
 
 
 def build_section(name: str, cls: type, table: Any, src: str) -> Any:

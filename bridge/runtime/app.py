@@ -7,33 +7,28 @@ point wires the same parts in the same way and closes them in the right order.
 from __future__ import annotations
 
 import logging
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol, cast
+from typing import TYPE_CHECKING, Any, Protocol
 
-from bridge.config import SINK_KINDS, Config, SinkContext, defaults
+from bridge.config import Config, defaults
 from bridge.config.schema import mode_params
 from bridge.core.calibration import Calibration
 from bridge.core.i18n import N_, _, warning_line
 from bridge.core.sensors import N_CELLS
 from bridge.estimator import ESTIMATORS, create_estimator
 from bridge.estimator.params import NOMINAL_CELL_KG
-from bridge.protocols.vrchat import (
-    DEFAULT_HOST,
-    DEFAULT_SEND_PORT,
-    VRSYSTEM_POSES,
-    vrsystem_address,
-)
+from bridge.protocols.vrchat import VRSYSTEM_POSES, vrsystem_address
 from bridge.runtime.service import Service
+from bridge.runtime.targets import LateTargets, wait_for_targets, wanted
 from bridge.sinks.base import Sink
+from bridge.sinks.registry import FoundTarget, SinkContext, sink_kinds
 from bridge.sources import open_source
 
 if TYPE_CHECKING:
     from bridge.net.osc_receiver import OscReceiver
-    from bridge.net.oscquery import Mdns, OscQueryAdvertiser, VRChatBrowser
+    from bridge.net.oscquery import Mdns, OscQueryAdvertiser
     from bridge.sinks.recorder import RecorderSink
-    from bridge.sinks.vrchat_osc import VRChatSink
 
 log = logging.getLogger(__name__)
 
@@ -60,16 +55,21 @@ class ServedPage(Protocol):
 
 @dataclass
 class Session:
-    """A built, not yet running, bridge. ``close()`` releases everything ``build`` opened."""
+    """A built, not yet running, bridge. ``close()`` releases everything ``build`` opened.
+    ``outputs``: the sinks each output of the config opened, by its name."""
 
     service: Service
-    vrchat: VRChatSink | None = None
+    outputs: dict[str, list[Sink]] = field(default_factory=dict)
     receiver: OscReceiver | None = None
     advertiser: OscQueryAdvertiser | None = None
     dashboard: ServedPage | None = None   # once the ui served the dashboard
     recorder: RecorderSink | None = None  # the recording asked for (record_to)
     notes: list[str] = field(default_factory=list)
     _closers: list[Callable[[], None]] = field(default_factory=list)
+
+    def output(self, name: str) -> Sink | None:
+        """The first sink output ``name`` opened (``vrchat``), None when it is off."""
+        return next(iter(self.outputs.get(name, [])), None)
 
     def on_close(self, close: Callable[[], None]) -> None:
         """Close ``close`` with the session (before what it opened itself)."""
@@ -100,47 +100,9 @@ def _tracker_nodes() -> list[Any]:
             for p in VRSYSTEM_POSES]
 
 
-class _Discovered:
-    """Carries a late OSCQuery discovery from zeroconf's thread to the tick, without a race:
-    a VRChat found before the service exists is kept and handed over when it does."""
-
-    def __init__(self, keep_port: int | None = None) -> None:
-        self._lock = threading.Lock()
-        self._keep_port = keep_port     # a port the user set: discovery gives the host only
-        self._service: Service | None = None
-        self._sink: VRChatSink | None = None
-        self._pending: tuple[str, int, str] | None = None
-
-    def found(self, host: str, port: int, name: str) -> None:
-        with self._lock:
-            if self._service is None:
-                self._pending = (host, port, name)
-                return
-            service, sink = self._service, self._sink
-        assert sink is not None
-        if self._keep_port is not None:
-            port = self._keep_port
-        note = oscquery_note(name, self._keep_port)
-        service.call_soon(lambda: sink.retarget(host, port, note))
-
-    def attach(self, service: Service, sink: VRChatSink) -> None:
-        with self._lock:
-            self._service, self._sink = service, sink
-            pending, self._pending = self._pending, None
-        if pending is not None and f"{pending[0]}:{self._keep_port or pending[1]}" != sink.target:
-            self.found(*pending)
-
-
-def oscquery_note(name: str, kept_port: int | None) -> str:
-    """Where the VRChat target came from when OSCQuery found it, for the user."""
-    if kept_port is None:
-        return _("OSCQuery: {name}").format(name=name)
-    return _("OSCQuery: {name}, port {port} as set").format(name=name, port=kept_port)
-
-
 def build_session(cfg: Config, *, calibration: Calibration | None = None,
-                  record_to: str | None = None, vrchat_target: tuple[str, int] | None = None,
-                  vrchat_note: str = "--vrchat",
+                  record_to: str | None = None,
+                  targets: dict[str, FoundTarget] | None = None,
                   extra_sinks: list[Sink] | None = None,
                   allow_uncalibrated: bool = False,
                   progress: Callable[[str], None] | None = None) -> Session:
@@ -148,6 +110,8 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
 
     Order: the source, the network services (ports may be taken), the sinks, the service, and
     the recording file last, so a failed start never truncates an existing recording.
+    ``targets``: where outputs send by name, given on the command line (``--vrchat``); the
+    others find theirs as their sections say (runtime/targets.py).
     """
 
     closers: list[Callable[[], None]] = []
@@ -164,13 +128,10 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                                "steps per foot), twists").format(
                                    steps=min(calibration.gait.steps)))
         mdns = browser = None
-        # VRChat keeps advertising 9000 when --osc moved its input port: a port the user set
-        # is kept, and discovery only finds the host
-        keep_port = (vrchat_target[1] if vrchat_target is not None
-                     else cfg.vrchat.port or None)
-        discovered = _Discovered(keep_port)
-        given = _vrchat_target(cfg, vrchat_target, vrchat_note)   # host None: not given
-        want_discovery = cfg.vrchat.enabled and cfg.oscquery.enabled and given[0] is None
+        kinds = sink_kinds()
+        given = dict(targets or {})
+        want = wanted(kinds, cfg.sinks, given) if cfg.oscquery.enabled else []
+        late = LateTargets(want)
         lan = _lan_plan(cfg) if cfg.oscquery.enabled else _LanPlan(None, False)
         if cfg.oscquery.enabled:
             from bridge.net.oscquery import Mdns
@@ -180,10 +141,10 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             if cfg.oscquery.interfaces != "loopback":
                 notes.append(_(MDNS_ALL_NOTE) if lan.host is not None
                              else warning_line(_(NO_LAN_WARNING)))
-        if want_discovery:
+        if want:
             from bridge.net.oscquery import VRChatBrowser
 
-            browser = VRChatBrowser(mdns, on_found=discovered.found,  # type: ignore[arg-type]
+            browser = VRChatBrowser(mdns, on_found=late.found,  # type: ignore[arg-type]
                                     is_local=lan.own, prefer=cfg.oscquery.prefer)
             closers.append(browser.close)
         receiver = adv = None
@@ -198,15 +159,13 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             adv = _advertise(receiver, mdns, lan, closers, notes)
         pose_sources = _pose_sources(cfg, receiver, closers, notes)
 
-        found: tuple[str, int, str] | None = None
-        if cfg.vrchat.enabled:
-            found = _find_vrchat(cfg, given, browser, keep_port, progress)
+        if browser is not None:
+            given.update(wait_for_targets(want, browser, cfg.oscquery.discovery_wait_s,
+                                          progress))
         sinks: list[Sink] = list(extra_sinks or [])
-        built = _build_sinks(cfg, found, closers, notes)
+        built = _build_sinks(cfg, given, closers, notes)
         for outputs in built.values():
             sinks += outputs
-        # OSCQuery may find VRChat later: the discovery retargets the sink its entry built
-        vrchat = cast("VRChatSink", built["vrchat"][0]) if built.get("vrchat") else None
         own_params = mode_params(cfg)
         ox, oy, oz = cfg.body.head_offset_m          # three, checked by the config
         service = Service(source, sinks, calibration=calibration, mode=cfg.estimator.mode,
@@ -239,11 +198,11 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                                estimator=service.pipeline.settings())
             closers.append(rec.close)
             service.sinks.append(rec)
-        if vrchat is not None:
-            discovered.attach(service, vrchat)
+        # OSCQuery may find VRChat later: the discovery retargets the sinks built for it
+        late.attach(service, built)
         # the VRChats found, for the user to choose from (the tray, the dashboard)
         service.discovery = browser
-        return Session(service, vrchat, receiver, adv, recorder=rec, notes=notes,
+        return Session(service, built, receiver, adv, recorder=rec, notes=notes,
                        _closers=closers)
     except BaseException:
         while closers:
@@ -254,61 +213,21 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         raise
 
 
-def _vrchat_target(cfg: Config, explicit: tuple[str, int] | None, note: str
-                   ) -> tuple[str | None, int, str]:
-    if explicit is not None:
-        return explicit[0], explicit[1], note
-    port = cfg.vrchat.port or DEFAULT_SEND_PORT
-    if cfg.vrchat.host:
-        return cfg.vrchat.host, port, N_("config")
-    return None, port, ""
-
-
-def duplicate_tracker_warning(cfg: Config) -> str | None:
-    """VRChat shows SteamVR trackers and OSC trackers side by side: say so when both are on."""
-    if cfg.vmt.enabled and cfg.vrchat.enabled and cfg.vrchat.trackers:
-        return warning_line(_(
-            "both SteamVR trackers (VMT) and VRChat OSC trackers are on; VRChat would show each "
-            "tracker twice. Set vrchat.trackers = false (VRChat keeps the locomotion input) or "
-            "turn VMT off."))
-    return None
-
-
-def _find_vrchat(cfg: Config, given: tuple[str | None, int, str],
-                 browser: VRChatBrowser | None, keep_port: int | None,
-                 progress: Callable[[str], None] | None) -> tuple[str, int, str]:
-    """Where VRChat's OSC input is, and how we know: the flags or the config, else OSCQuery
-    (waiting up to discovery_wait_s), else the default host."""
-    host, port, note = given
-    if browser is not None:
-        if progress is not None and cfg.oscquery.discovery_wait_s > 0:
-            progress(_("looking for VRChat with OSCQuery (up to {seconds:g} s)...")
-                     .format(seconds=cfg.oscquery.discovery_wait_s))
-        found = browser.wait(cfg.oscquery.discovery_wait_s)
-        if found is not None:
-            host, note = found[0], oscquery_note(found[2], keep_port)
-            if keep_port is None:
-                port = found[1]
-    if host is None:
-        host, note = DEFAULT_HOST, N_("default")
-    return host, port, note
-
-
-def _build_sinks(cfg: Config, vrchat_target: tuple[str, int, str] | None,
+def _build_sinks(cfg: Config, targets: dict[str, FoundTarget],
                  closers: list[Callable[[], None]], notes: list[str]) -> dict[str, list[Sink]]:
-    """Every output the config turns on, built by its SINK_KINDS entry in the registry's
-    order: by name, the sinks each entry opened."""
-    ctx = SinkContext(cfg.body, cfg.locomotion.params(), notes=notes)
-    if vrchat_target is not None:
-        ctx.vrchat_target = vrchat_target
+    """Every output the config turns on, built by its kind in the registry's order: by name,
+    the sinks each opened. Then each kind's word on outputs that get in each other's way."""
+    ctx = SinkContext(cfg.body, cfg.locomotion.params(), targets=targets, notes=notes)
     built: dict[str, list[Sink]] = {}
-    for name, kind in SINK_KINDS.items():
+    kinds = sink_kinds()
+    for name, kind in kinds.items():
         for sink in kind.build(cfg.section(name), ctx):
             closers.append(sink.close)
             built.setdefault(name, []).append(sink)
-    warning = duplicate_tracker_warning(cfg)
-    if warning:
-        notes.append(warning)
+    for kind in kinds.values():
+        warning = kind.warn(cfg.sinks) if kind.warn is not None else None
+        if warning:
+            notes.append(warning)
     return built
 
 

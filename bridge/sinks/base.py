@@ -294,6 +294,11 @@ class Sink:
     def set_locomotion(self, params: LocomotionParams) -> None:
         """Take new locomotion settings (live tuning); a sink that moves no avatar has none."""
 
+    def retarget(self, host: str, port: int, note: str = "") -> None:
+        """Send to ``host:port`` from now on; ``note`` says how it was found. A sink whose kind
+        finds its target by discovery (``SinkKind.finds``) implements it."""
+        raise NotImplementedError(f"{self.name} cannot change where it sends")
+
     def realign(self) -> None:
         """The user recentred on the headset: forget what was aligned to the old centre."""
 

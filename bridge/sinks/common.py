@@ -1,12 +1,17 @@
-"""Shared by the tracker sinks (VRChat, SteamVR through VMT, VMC): the in-place body poses and
-the check-and-hold of values before they are encoded."""
+"""Shared by the tracker sinks (VRChat, SteamVR through VMT, VMC): the user's body as the
+outputs know it ([body]), the in-place body poses and the check-and-hold of values before they
+are encoded."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 from bridge.core.frames import RigFrame
 from bridge.core.geometry import Pose, within
+from bridge.core.i18n import N_
+from bridge.core.keys import height, non_negative, opt, vector3
+from bridge.estimator.params import DEFAULT_HEIGHT_M
 
 FOOT_TRACKER_HEIGHT_M = 0.08  # a foot tracker sits on the ankle, above the sole
 # From a headset's pose (between the eyes) to the head-bone root, in the headset's own frame:
@@ -14,6 +19,17 @@ FOOT_TRACKER_HEIGHT_M = 0.08  # a foot tracker sits on the ankle, above the sole
 HEAD_ROOT_OFFSET_M = (0.0, -0.10, -0.08)
 MAX_ABS_VALUE = 1e5           # anything larger is not a pose (and would overflow a float32)
 MIN_QUAT_NORM2 = 1e-24        # quat_normalize's bound, squared: shorter has no direction
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """[body]: what the outputs share about the user's body."""
+
+    height_m: float = opt(DEFAULT_HEIGHT_M, height, N_("your standing height"))
+    foot_tracker_height_m: float = opt(FOOT_TRACKER_HEIGHT_M, non_negative,
+                                       N_("a foot tracker's height above the sole"))
+    head_offset_m: list[float] = opt(list(HEAD_ROOT_OFFSET_M), vector3,  # noqa: RUF009
+                              N_("headset -> head-bone root"))
 
 
 def lift(p: Pose, dy: float) -> Pose:

@@ -30,12 +30,14 @@ from typing import Any
 from bridge.core.errors import ConfigError
 from bridge.core.frames import RigFrame
 from bridge.core.geometry import Pose
-from bridge.core.i18n import _
+from bridge.core.i18n import _, ngettext
+from bridge.core.toml_text import toml_value
 from bridge.net.udp import UdpSender
 from bridge.protocols.osc import encode_bundle, encode_message
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import lift
 from bridge.sinks.locomotion import Axes, Locomotion, LocomotionParams
+from bridge.sinks.registry import SinkContext, SinkKind
 
 TYPES = ("float", "int", "bool")
 STALE_S = 0.3        # no frame for this long: values with a rest value go to it
@@ -280,3 +282,37 @@ class OscEndpointSink(Sink):
         self._closed = True
         self._guard(self._send_rest)
         self._sender.close()
+
+
+# -- [[sinks.endpoint]]: its tables and its factory -----------------------------------------------
+
+def build(specs: tuple[EndpointSpec, ...], ctx: SinkContext) -> list[Sink]:
+    out: list[Sink] = []
+    for spec in specs:
+        sink = OscEndpointSink(spec, ctx.locomotion)
+        out.append(sink)
+        ctx.notes.append(ngettext("OSC endpoint {name} -> {target} ({count} value)",
+                                  "OSC endpoint {name} -> {target} ({count} values)",
+                                  len(spec.values)).format(name=spec.name, target=sink.target,
+                                                           count=len(spec.values)))
+    return out
+
+
+def write_endpoints(specs: tuple[EndpointSpec, ...], key: str) -> list[str]:
+    """The TOML lines of ``specs`` as [[KEY]] tables (``config show``)."""
+    lines: list[str] = []
+    for e in specs:
+        lines += ["", f"[[{key}]]", f"name = {toml_value(e.name)}",
+                  f"host = {toml_value(e.host)}", f"port = {e.port}",
+                  f"rate_hz = {e.rate_hz!r}", f"frame = {toml_value(e.frame)}"]
+        for v in e.values:
+            lines += [f"[[{key}.value]]", f"address = {toml_value(v.address)}",
+                      f"source = {toml_value(v.source)}", f"type = {toml_value(v.type)}",
+                      f"scale = {v.scale!r}", f"offset = {v.offset!r}"]
+            lines += [f"{k} = {getattr(v, k)!r}" for k in ("min", "max", "rest")
+                      if getattr(v, k) is not None]
+    return lines
+
+
+KIND = SinkKind(build, parse_list=parse_endpoints, write_list=write_endpoints,
+                doc="docs/platforms.md")

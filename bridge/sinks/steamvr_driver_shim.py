@@ -20,15 +20,19 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
 
-from bridge.core.i18n import _
+from bridge.core.i18n import N_, _, warning_line
+from bridge.core.keys import non_negative, one_of, opt, port_number, port_or_zero
 from bridge.net.osc_receiver import OscReceiver
 from bridge.net.udp import UdpSender
 from bridge.protocols import vmt
 from bridge.protocols.osc import encode_bundle
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid
+from bridge.sinks.registry import OutputSection, SinkContext, SinkKind
 
 log = logging.getLogger(__name__)
 
@@ -193,3 +197,58 @@ class VMTSink(Sink):
 def _one_line(value: object, limit: int = 60) -> str:
     """A value the driver sent, made safe for the one-line status: no line breaks, bounded."""
     return " ".join(str(value).split())[:limit]
+
+
+# -- [sinks.vmt]: its keys and its factory --------------------------------------------------------
+
+def check_indices(v: list[Any]) -> str | None:
+    if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
+        return _("expected three whole numbers [hip, left foot, right foot]")
+    if any(not 0 <= i <= 57 for i in v) or len(set(v)) != 3:
+        return _("{value}: three different VMT indices from 0 to 57").format(value=v)
+    return None
+
+
+@dataclass(frozen=True)
+class VMTConfig(OutputSection):
+    enabled: bool = opt(False, doc=N_("SteamVR trackers through Virtual Motion Tracker"))
+    port: int = opt(vmt.DRIVER_PORT, port_number)
+    rate_hz: float = opt(0.0, non_negative, N_("0: every frame"))
+    indices: list[int] = opt(list(vmt.DEFAULT_INDICES), check_indices,  # noqa: RUF009
+                             N_("hip, left foot, right foot"))
+    enable: int = opt(vmt.ENABLE_TRACKER,
+                      lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
+                      N_("1 tracker, 7 VIVE-tracker compatible, 2/3/5/6 controllers"))
+    frame: str = opt("unity", one_of("unity", "driver"), N_("/VMT/Room/Unity or /VMT/Room/Driver"))
+    listen_port: int = opt(0, port_or_zero, N_("0: do not listen (VMT Manager needs 39571, "
+                                                 "where the driver reports); a port: read the "
+                                                 "driver's status there"))
+
+
+def build(s: VMTConfig, ctx: SinkContext) -> list[Sink]:
+    if not s.enabled:
+        return []
+    hip, left, right = s.indices                 # three, checked by check_indices
+    sink = VMTSink(s.host, s.port, indices=(hip, left, right), enable=s.enable,
+                   driver_frame=s.frame == "driver", listen_port=s.listen_port or None,
+                   rate_hz=s.rate_hz or None,
+                   foot_tracker_height_m=ctx.body.foot_tracker_height_m)
+    ctx.notes.append(_("SteamVR trackers through VMT -> {target}, indices {indices}").format(
+        target=sink.target, indices=s.indices))
+    return [sink]
+
+
+def shown_twice(sections: Mapping[str, Any]) -> str | None:
+    """VRChat shows SteamVR trackers and its OSC trackers side by side: say so when both are
+    on."""
+    ours, vrchat = sections.get("vmt"), sections.get("vrchat")
+    if (getattr(ours, "enabled", False) and getattr(vrchat, "enabled", False)
+            and getattr(vrchat, "trackers", False)):
+        return warning_line(_(
+            "both SteamVR trackers (VMT) and VRChat OSC trackers are on; VRChat would show each "
+            "tracker twice. Set vrchat.trackers = false (VRChat keeps the locomotion input) or "
+            "turn VMT off."))
+    return None
+
+
+KIND = SinkKind(build, VMTConfig, doc="docs/platforms.md", warn=shown_twice)

@@ -20,16 +20,19 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from bridge.core.frames import RigFrame
 from bridge.core.geometry import Pose
-from bridge.core.i18n import N_
+from bridge.core.i18n import N_, _
+from bridge.core.keys import non_negative, one_of, opt, port_or_zero
 from bridge.net.udp import UdpSender
 from bridge.protocols import vmc
 from bridge.protocols.osc import encode_bundle
 from bridge.protocols.vmc import DEFAULT_RATE_HZ, TARGET_PERFORMER, TARGETS
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import FOOT_TRACKER_HEIGHT_M, HoldLastValid, to_room
+from bridge.sinks.registry import OutputSection, SinkContext, SinkKind
 
 SERIALS = {"hip": "slipper-hip", "left_foot": "slipper-left-foot",
            "right_foot": "slipper-right-foot"}
@@ -136,3 +139,28 @@ class VMCSink(Sink):
 
     def close(self) -> None:
         self._sender.close()
+
+
+# -- [sinks.vmc]: its keys and its factory --------------------------------------------------------
+
+@dataclass(frozen=True)
+class VMCConfig(OutputSection):
+    enabled: bool = opt(False, doc=N_("VMC protocol for VTuber and avatar tools"))
+    port: int = opt(0, port_or_zero, N_("0: 39540 for a performer, 39539 for a marionette"))
+    rate_hz: float = opt(DEFAULT_RATE_HZ, non_negative)
+    target: str = opt(TARGET_PERFORMER, one_of(*TARGETS))
+    feet_bones: bool = opt(False, doc=N_("marionette: also send the feet's rotations (legs not "
+                                         "solved, see docs/platforms.md)"))
+
+
+def build(s: VMCConfig, ctx: SinkContext) -> list[Sink]:
+    if not s.enabled:
+        return []
+    sink = VMCSink(s.host, s.port or None, target=s.target, rate_hz=s.rate_hz or None,
+                   foot_tracker_height_m=ctx.body.foot_tracker_height_m,
+                   feet_bones=s.feet_bones)
+    ctx.notes.append(_("VMC -> {target} ({kind})").format(target=sink.target, kind=s.target))
+    return [sink]
+
+
+KIND = SinkKind(build, VMCConfig, doc="docs/platforms.md")

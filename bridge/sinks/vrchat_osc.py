@@ -20,9 +20,11 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from bridge.core.geometry import Pose, yaw_quat
 from bridge.core.i18n import N_, _
+from bridge.core.keys import non_negative, one_of, opt, port_or_default
 from bridge.estimator.params import DEFAULT_HEIGHT_M, HEAD_ROOT_RATIO, WAIST_HEIGHT_RATIO
 from bridge.net.udp import UdpSender
 from bridge.protocols.vrchat import (
@@ -49,6 +51,7 @@ from bridge.sinks.common import (
     HoldLastValid,
 )
 from bridge.sinks.locomotion import ZERO, Axes, Locomotion, LocomotionParams
+from bridge.sinks.registry import OSCQUERY, FoundTarget, OutputSection, SinkContext, SinkKind
 
 log = logging.getLogger(__name__)
 
@@ -320,3 +323,61 @@ class VRChatSink(Sink):
             # The axes latch in VRChat: leave them at 0, whatever happened before.
             self._guard(self._send_axes, ZERO, ZERO_REPEATS)
         self._sender.close()
+
+
+# -- [sinks.vrchat]: its keys and its factory -----------------------------------------------------
+
+def check_tracker_ids(v: list[Any]) -> str | None:
+    if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
+        return _("expected three whole numbers [hip, left foot, right foot]")
+    if any(not 1 <= i <= 8 for i in v) or len(set(v)) != 3:
+        return _("{value}: three different tracker numbers from 1 to 8").format(value=v)
+    return None
+
+
+@dataclass(frozen=True)
+class VRChatConfig(OutputSection):
+    enabled: bool = opt(True)
+    host: str = opt("", doc=N_("empty: find VRChat with OSCQuery, else 127.0.0.1"))
+    port: int = opt(0, port_or_default, N_(
+        "0: 9000, or the port OSCQuery finds VRChat on; another port is kept even then (VRChat "
+        "advertises 9000 after --osc moved it)"))
+    rate_hz: float = opt(0.0, non_negative, N_("0: every frame"))
+    trackers: bool = opt(True, doc=N_("send OSC trackers (false: locomotion input only, e.g. "
+                                      "with SteamVR trackers through VMT)"))
+    mode: str = opt(MODE_INPUT, one_of(*MODES))
+    head_yaw: str = opt(HEAD_YAW_SNAP, one_of(*HEAD_YAW_POLICIES))
+    tracker_ids: list[int] = opt([TRACKER_HIP, TRACKER_LEFT_FOOT,  # noqa: RUF009
+                                  TRACKER_RIGHT_FOOT], check_tracker_ids,
+                                 N_("hip, left foot, right foot"))
+
+
+NAME = "vrchat"
+
+
+def configured_target(s: VRChatConfig) -> FoundTarget:
+    """Where [sinks.vrchat] sends when no target was given or found: its host, else this PC;
+    its port, else VRChat's default."""
+    port = s.port or DEFAULT_SEND_PORT
+    if s.host:
+        return FoundTarget(s.host, port, N_("config"))
+    return FoundTarget(DEFAULT_HOST, port, N_("default"))
+
+
+def build(s: VRChatConfig, ctx: SinkContext) -> list[Sink]:
+    if not s.enabled:
+        return []
+    to = ctx.targets.get(NAME) or configured_target(s)
+    ox, oy, oz = ctx.body.head_offset_m          # three, checked by vector3
+    sink = VRChatSink(
+        to.host, to.port, mode=s.mode, rate_hz=s.rate_hz or None, height_m=ctx.body.height_m,
+        head_yaw=s.head_yaw, trackers=TrackerIds(*s.tracker_ids), locomotion=ctx.locomotion,
+        foot_tracker_height_m=ctx.body.foot_tracker_height_m,
+        head_offset_m=(ox, oy, oz), send_trackers=s.trackers, target_note=to.note)
+    ctx.notes.append((_("VRChat OSC -> {target} ({note}), {mode} mode") if s.trackers else
+                      _("VRChat OSC -> {target} ({note}), {mode} mode, locomotion only"))
+                     .format(target=f"{to.host}:{to.port}", note=_(to.note), mode=s.mode))
+    return [sink]
+
+
+KIND = SinkKind(build, VRChatConfig, doc="docs/vrchat.md", finds=OSCQUERY)

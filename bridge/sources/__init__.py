@@ -4,6 +4,15 @@ missing optional package breaks only the backend that needs it.
 ``sim://SCENARIO``, ``replay://FILE.csv``, ``serial://PORT?baud=N``, a bare serial port
 (``COM3``, ``/dev/ttyUSB0``) and pyserial's own URLs (``loop://``, ``socket://host:port``,
 ``rfc2217://``, ``hwgrep://``...) for the slipper device.
+
+Installed packages add schemes through the ``slipper_bridge.sources`` entry-point group (as
+python-can's ``can.interface``): the entry's name is the scheme, its value the opener, which
+takes the parsed URL (``bridge.sources.urls.SourceUrl``)::
+
+    [project.entry-points."slipper_bridge.sources"]
+    ramp = "ramp_source:open_ramp"          # ramp://?seconds=4
+
+A built-in scheme is never replaced by one installed.
 """
 
 from __future__ import annotations
@@ -29,6 +38,32 @@ BACKENDS: dict[str, tuple[str, str]] = {
 }
 
 
+ENTRY_POINT_GROUP = "slipper_bridge.sources"
+
+
+def _installed(scheme: str) -> Callable[..., Source] | None:
+    """The opener an installed package declares for ``scheme``, None when none does."""
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP, name=scheme):
+        try:
+            opener: Callable[..., Source] = ep.load()
+        except Exception as e:
+            raise ConfigError(_("{scheme}:// is installed by a package that fails to load "
+                                "({value}: {problem})").format(
+                                    scheme=scheme, value=ep.value, problem=e)) from None
+        return opener
+    return None
+
+
+def schemes() -> list[str]:
+    """Every source scheme: the built-in ones, then the installed ones."""
+    from importlib.metadata import entry_points
+
+    installed = sorted({ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)} - set(BACKENDS))
+    return [*BACKENDS, *installed]
+
+
 def open_source(url: str, **kw: object) -> Source:
     """Open the source named by ``url`` (``sim://tour``, ``replay://FILE.csv``, ``COM3``...)."""
     if "://" not in url and url.strip():
@@ -36,14 +71,17 @@ def open_source(url: str, **kw: object) -> Source:
 
         return open_bare_port(url.strip(), **kw)
     parsed = parse_source_url(url)
-    if parsed.scheme not in BACKENDS:
+    if parsed.scheme in BACKENDS:
+        module_name, func = BACKENDS[parsed.scheme]
+        opener: Callable[..., Source] | None = getattr(importlib.import_module(module_name), func)
+    else:
+        opener = _installed(parsed.scheme)
+    if opener is None:
         raise ConfigError(f"{url}: " + _(
             "unknown source type {scheme}; use one of {schemes} or a serial port name").format(
-                scheme=repr(parsed.scheme), schemes=", ".join(f"{s}://" for s in BACKENDS)))
-    module_name, func = BACKENDS[parsed.scheme]
-    module = importlib.import_module(module_name)
-    opener: Callable[..., Source] = getattr(module, func)
+                scheme=repr(parsed.scheme), schemes=", ".join(f"{s}://" for s in schemes())))
     return opener(parsed, **kw)
 
 
-__all__ = ["BACKENDS", "UNIT_COUNTS", "UNIT_KG", "LoadFrame", "Source", "open_source"]
+__all__ = ["BACKENDS", "ENTRY_POINT_GROUP", "UNIT_COUNTS", "UNIT_KG", "LoadFrame", "Source",
+           "open_source", "schemes"]

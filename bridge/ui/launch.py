@@ -5,19 +5,9 @@ while they do ends the start-up with one line and EXIT_INTERRUPTED, never a trac
 
 from __future__ import annotations
 
-import contextlib
 import sys
 
 from bridge.ui import signals
-
-
-def silence_stdout() -> None:
-    """The reader of the output went away: stdout goes to the null device, so that the
-    interpreter's last flush does not say so again."""
-    import os
-
-    with contextlib.suppress(OSError):
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 def _flush(rc: int) -> int:
@@ -27,7 +17,7 @@ def _flush(rc: int) -> int:
     try:
         sys.stdout.flush()
     except BrokenPipeError:
-        silence_stdout()
+        signals.silence_stdout()
         return signals.EXIT_BROKEN_PIPE
     except (OSError, ValueError, AttributeError):   # no stdout at all (pythonw), or closed
         pass

@@ -144,3 +144,12 @@ def _console_handler() -> None:
     # (Windows only; mypy reads this on Linux too)
     ctypes.windll.kernel32.SetConsoleCtrlHandler(  # type: ignore[attr-defined, unused-ignore]
         handler, True)
+
+
+def silence_stdout() -> None:
+    """The reader of the output went away: stdout goes to the null device, so that the
+    interpreter's last flush does not say so again."""
+    import os
+
+    with contextlib.suppress(OSError):
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -1,6 +1,6 @@
 """Values written as TOML text (``config show``, ``config init``): the one place that spells
 them, for the sections (config/edit.py) and the outputs kept as lists of tables
-(config/outputs.py)."""
+(sinks/osc_endpoints.py)."""
 
 from __future__ import annotations
 

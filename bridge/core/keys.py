@@ -1,5 +1,10 @@
-"""What a config value must be: the checks each key names, and ``check_value``, which applies
-its type and its check and names the key in the one-line error."""
+"""A configuration key (``opt``: its default, its check, a line of doc), the checks keys name,
+and ``check_value``, which applies a key's type and check and names the key in the one-line
+error.
+
+It sits in ``core`` so that any layer can declare its own keys: an output's section lives in
+its sink module (``bridge.sinks``), the configuration (``bridge.config``) reads and writes every
+section it is given."""
 
 from __future__ import annotations
 
@@ -88,14 +93,6 @@ def one_of(*choices: str) -> Callable[[str], str | None]:
     return check
 
 
-def tracker_ids(v: list[Any]) -> str | None:
-    if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
-        return _("expected three whole numbers [hip, left foot, right foot]")
-    if any(not 1 <= i <= 8 for i in v) or len(set(v)) != 3:
-        return _("{value}: three different tracker numbers from 1 to 8").format(value=v)
-    return None
-
-
 def vector3(v: list[Any]) -> str | None:
     if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                               and math.isfinite(x) and abs(x) < 1.0 for x in v):
@@ -115,14 +112,6 @@ def within(lo: float, hi: float, unit: str = "") -> Callable[[float], str | None
     def check(v: float) -> str | None:
         return None if lo <= v <= hi else f"{v}{unit} is outside {lo:g}-{hi:g}{unit}"
     return check
-
-
-def vmt_indices(v: list[Any]) -> str | None:
-    if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
-        return _("expected three whole numbers [hip, left foot, right foot]")
-    if any(not 0 <= i <= 57 for i in v) or len(set(v)) != 3:
-        return _("{value}: three different VMT indices from 0 to 57").format(value=v)
-    return None
 
 
 def check_value(where: str, f: Field[Any], value: Any) -> Any:
