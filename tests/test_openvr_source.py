@@ -161,6 +161,6 @@ def test_head_yaw_from_steamvr_reaches_the_rig(vr):
     svc.run()
     # the first headset pose recentred the slippers onto it: the anchor has the head's yaw,
     # and in the slippers' frame the head looks straight ahead
-    assert svc.anchor.yaw_deg == pytest.approx(30.0)
+    assert svc.room.pose.yaw_deg == pytest.approx(30.0)
     head = svc.stats.last_rig.measured.head
     assert head.yaw_deg == pytest.approx(0.0, abs=1e-6) and not math.isnan(head.position[1])

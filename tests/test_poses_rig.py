@@ -65,7 +65,7 @@ def _drive_and_go_stale(session, mock, listen):
     assert head == pytest.approx((0.0, 1.62 - 0.10, 0.0), abs=1e-3)
     rot = mock.values("/tracking/trackers/head/rotation")
     assert rot and rot[0][1] == pytest.approx(0.0, abs=1e-3)
-    assert "recentred on the headset: +35 deg" in svc.last_recenter
+    assert "recentred on the headset: +35 deg" in svc.room.last_recenter
     # the hip under the head, at the user's size below it, and over the feet
     hip = mock.last("/tracking/trackers/1/position")
     assert hip[1] == pytest.approx(1.62 - 0.10 - 1.70 * 0.34, abs=0.02)
@@ -114,15 +114,15 @@ def test_recentre_aligns_the_slippers_with_the_headset():
     assert svc.stats.last_rig.measured.head.yaw_deg == pytest.approx(25.0, abs=0.5)
     svc.commands.put(CMD_RECENTER)
     run_ticks(svc, 1.0)
-    assert svc.recenter_at is not None                        # counting down (3 s)
+    assert svc.room.recenter_at is not None                        # counting down (3 s)
     run_ticks(svc, 2.6)
-    assert svc.recenter_at is None and "recentred on the headset" in svc.last_recenter
+    assert svc.room.recenter_at is None and "recentred on the headset" in svc.room.last_recenter
     after = svc.stats.last_rig.measured.head
     # the head-bone root now stands over the slippers' origin, facing their forward
     assert after.yaw_deg == pytest.approx(0.0, abs=0.1)
     root = after.compose(Pose((0.0, -0.10, -0.08))).position
     assert root == pytest.approx((0.0, 1.52, 0.0), abs=1e-6)
-    assert "+60 deg" in svc.last_recenter
+    assert "+60 deg" in svc.room.last_recenter
     sender.join()
     session.close()
 

@@ -121,8 +121,8 @@ def test_menu_actions_drive_the_service(tmp_path: Path) -> None:
             _wait(lambda: len(mock.values(VERTICAL)) > n, what="input again")
 
             _entry(app, "Recentre").action()
-            _wait(lambda: app.service.last_recenter != "", what="a recentre")
-            assert "no headset pose" in app.service.last_recenter
+            _wait(lambda: app.service.room.last_recenter != "", what="a recentre")
+            assert "no headset pose" in app.service.room.last_recenter
 
             _entry(app, "Quit").action()
             assert app.join(10)

@@ -177,7 +177,7 @@ def test_tray_icon_shows_state_and_its_menu_drives_the_service(xorg: XProbe,
             _wait(lambda: abs(mock.last(VERTICAL)[0]) > 0.0, 5, "walking input again")
 
             _menu_item(app.icon, "Recentre")(app.icon)
-            _wait(lambda: app.service.last_recenter, 5, "a recentre")
+            _wait(lambda: app.service.room.last_recenter, 5, "a recentre")
 
             _menu_item(app.icon, "Quit")(app.icon)
             t.join(15)

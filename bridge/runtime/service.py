@@ -6,7 +6,6 @@ Without a calibration file the service takes a standing baseline first (Standing
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import queue
 import time
@@ -17,35 +16,33 @@ from pathlib import Path
 from typing import Any
 
 from bridge.calibration.baseline import BASELINE_S, StandingBaseline
-from bridge.calibration.capture import PHASE_DONE
 from bridge.core import i18n
 from bridge.core.calibration import Calibration
 from bridge.core.errors import CalibrationError
 from bridge.core.frames import LoadFrame, RigFrame, TrackedPoses
-from bridge.core.geometry import Pose, checked_pose
 from bridge.core.i18n import _
-from bridge.estimator import DEFAULT_MODE, ESTIMATORS, check_mode
+from bridge.estimator import DEFAULT_MODE, check_mode
 from bridge.estimator.base import Estimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
+from bridge.runtime.cell_log import CellLog
 from bridge.runtime.live_calibration import LiveCalibration
 from bridge.runtime.pipeline import Pipeline
+from bridge.runtime.room import RoomAnchor, poll_poses
+from bridge.runtime.snapshot import take_status
 from bridge.runtime.status import (
-    BaselineStatus,
-    CalibrationRun,
     Discovery,
-    OutputStatus,
     Status,
 )
+from bridge.runtime.timeline import SourceTimeline
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import HEAD_ROOT_OFFSET_M
 from bridge.sinks.locomotion import LocomotionParams
 from bridge.sources.base import UNIT_COUNTS, Source
-from bridge.sources.poses import NO_POSES, PoseSource, merge
+from bridge.sources.poses import NO_POSES, PoseSource
 
 log = logging.getLogger(__name__)
 
 READ_TIMEOUT_S = 0.1
-NOMINAL_DT_S = 0.0125          # a source that does not say its rate: the firmware's 80 Hz
 RATE_WINDOW_S = 1.0
 CMD_STOP = "stop"
 CMD_PAUSE = "pause"
@@ -53,9 +50,6 @@ CMD_RESUME = "resume"
 CMD_TOGGLE_PAUSE = "toggle pause"
 CMD_RECENTER = "recenter"
 RECENTER_COUNTDOWN_S = 3.0
-# A headset that appears (first pose, or back after this long) recentres at once: the slippers'
-# origin goes under the head and their forward along the headset's yaw.
-AUTO_RECENTER_AFTER_S = 2.0
 Command = str | Callable[[], None]
 
 
@@ -101,15 +95,9 @@ class Service:
             param_overrides=param_overrides, mode_params=mode_params,
             baseline_s=None if self.needs_calibration else baseline_s)
         self.pose_sources = list(pose_sources)
-        # Where the slippers' origin stands in the room, facing which way (a recentre sets it).
-        self.anchor = Pose()
-        self._anchor_inv = Pose()
-        self.recenter_at: float | None = None
-        self.last_recenter: str = ""
+        # where the slippers stand in the room, facing which way (a recentre sets it)
+        self.room = RoomAnchor(head_offset_m, auto=auto_recenter)
         self.room_poses = NO_POSES
-        self.auto_recenter = auto_recenter
-        self._head_offset = Pose(tuple(float(v) for v in head_offset_m))  # type: ignore[arg-type]
-        self._head_last_seen: float | None = None
         # Other threads reach the tick only through this queue: a command name, or a callable
         # run inside the tick (e.g. OSCQuery found VRChat: retarget the sink). A SimpleQueue,
         # whose put is reentrant: Ctrl-C's handler calls ``stop`` in the main thread, which may
@@ -117,8 +105,7 @@ class Service:
         # (a CI run hung 30 s on a Ctrl-C).
         self.commands: queue.SimpleQueue[Command] = queue.SimpleQueue()
         self.paused = False
-        self._cell_reasons: dict[int, str] = {}   # what was last logged of the load checks
-        self._occupied = True
+        self._cell_log = CellLog()
         self.calibrating: LiveCalibration | None = None
         self.last_calibration = ""      # how the last live calibration ended, for the status
         self.last_calibration_ok = False    # ... and whether it ended with a calibration
@@ -127,14 +114,13 @@ class Service:
         self.observers: list[Callable[[Callable[[], Status]], None]] = []
         # what finds VRChat on the network, if anything (the session sets it)
         self.discovery: Discovery | None = None
-        self._tick_no = 0
+        self.tick_no = 0
         # this tick's snapshot, by language: emptied when a tick starts, when it ends (the
         # observers get the finished tick's) and when the service closes
         self._status: dict[str, Status] = {}
         self.stats = ServiceStats()
-        self._t_offset = 0.0                 # added to source time after a jump back
-        self._t_last: float | None = None
-        self._clock = clock
+        self._timeline = SourceTimeline(source.rate_hz, source.describe())
+        self.clock = clock
         self._arrivals: deque[float] = deque()
         self._stop = False
 
@@ -292,7 +278,7 @@ class Service:
                 self._set_paused(cmd == CMD_PAUSE or (cmd == CMD_TOGGLE_PAUSE
                                                       and not self.paused))
             elif cmd == CMD_RECENTER:
-                self.recenter_at = self._clock() + RECENTER_COUNTDOWN_S
+                self.room.recenter_at = self.clock() + RECENTER_COUNTDOWN_S
             else:
                 log.warning("unknown command %r ignored", cmd)
 
@@ -308,18 +294,18 @@ class Service:
     # -- the tick -----------------------------------------------------------------------------
     def tick(self) -> bool:
         """Run one tick. Returns False when the service should stop."""
-        self._tick_no += 1
+        self.tick_no += 1
         self._status.clear()
         self._drain_commands()
         if self._stop:
             return False
         frame = self.source.read(READ_TIMEOUT_S)
-        now = self._clock()
+        now = self.clock()
         if frame is None:
             self._update_rate(now)
             # keep the pose sources serviced (SteamVR's quit event must be answered even while
             # the slippers are unplugged)
-            self.room_poses = self._poll_poses(None, now)
+            self.room_poses = poll_poses(self.pose_sources, None, now)
             for sink in self.sinks:
                 sink.idle()
             self._notify()
@@ -328,7 +314,8 @@ class Service:
         self.stats.last_frame_wall_s = now
         self._update_rate(now)
         self.stats.frames += 1
-        frame = self._monotonic(frame)
+        frame = self._timeline.place(frame)
+        self.stats.time_jumps = self._timeline.jumps
         if self.calibrating is not None:
             self._feed_calibration(frame)
         if self.source.unit != UNIT_COUNTS:
@@ -340,15 +327,13 @@ class Service:
             self._notify()
             return True
         self.stats.last_loads = tuple(loads)
-        self.room_poses = self._poll_poses(frame.poses, now)
-        if self.room_poses.head is not None:
-            if self.auto_recenter and (self._head_last_seen is None
-                                       or now - self._head_last_seen > AUTO_RECENTER_AFTER_S):
-                self.recenter_at = now
-            self._head_last_seen = now
-        if self.recenter_at is not None and now >= self.recenter_at:
-            self._do_recenter()
-        poses = self._to_slippers(self.room_poses)
+        self.room_poses = poll_poses(self.pose_sources, frame.poses, now)
+        self.room.watch(self.room_poses, now)
+        if self.room.due(now):
+            self.room.recenter(self.room_poses.head)
+            for s in self.sinks:
+                s.realign()
+        poses = self.room.to_slippers(self.room_poses, self._bad_pose)
         rig = None
         if self.calibrating is not None:
             # the user is stepping off and twisting on request: no estimate, but the cells'
@@ -362,30 +347,12 @@ class Service:
         # nothing moves); the recorder still gets the loads
         tick = Tick(t_s=frame.t_s, frame=frame, loads_kg=tuple(loads),
                     rig=rig if rig is None or rig.occupied else None, wall_s=now,
-                    poses=poses, anchor=self.anchor)
+                    poses=poses, anchor=self.room.pose)
         for sink in self.sinks:
             sink.write(tick)
         self.stats.ticks += 1
         self._notify()
         return True
-
-    def _monotonic(self, frame: LoadFrame) -> LoadFrame:
-        """Source time never goes backwards for the estimator, the sinks and a recording: a
-        jump back (a replay spliced from two files, a device that reset without saying so) is
-        counted, logged, and the timeline continues one nominal period after the last frame."""
-        t = frame.t_s + self._t_offset
-        last = self._t_last
-        if last is not None and t <= last:
-            dt = 1.0 / self.source.rate_hz if self.source.rate_hz else NOMINAL_DT_S
-            self.stats.time_jumps += 1
-            # (repeats are held back by the log's throttle, bridge.core.logs)
-            log.warning("%s: source time did not advance (%.3f s back); continuing from the "
-                        "last frame (%d such frames)", self.source.describe(), last - t,
-                        self.stats.time_jumps)
-            self._t_offset += last - t + dt
-            t = frame.t_s + self._t_offset
-        self._t_last = t
-        return frame if t == frame.t_s else dataclasses.replace(frame, t_s=t)
 
     def _estimate(self, loads: Sequence[float], t_s: float, status: int,
                   poses: TrackedPoses) -> RigFrame | None:
@@ -410,32 +377,11 @@ class Service:
             log.info("standing baseline taken: %.1f kg in all", sum(cal.standing_kg))
             for s in self.sinks:
                 s.on_calibration(cal.to_json_dict())
-        self._tell_cells()
+        self._cell_log.tell(self.pipeline)
         if not rigs:
             return None
         self.stats.last_rig = rigs[-1]
         return rigs[-1]
-
-    def _tell_cells(self) -> None:
-        """Logs a cell the loads show failing or back, and nobody standing or back (always:
-        the log's repeat filter never holds these back)."""
-        checks = self.pipeline.checks
-        if checks is None:
-            return
-        reasons = checks.reasons
-        if reasons != self._cell_reasons:
-            if reasons:
-                log.warning("load cells: %s", self.pipeline.describe_cells(),
-                            extra={"always": True})
-            else:
-                log.info("load cells: every cell reads as a working one again",
-                         extra={"always": True})
-            self._cell_reasons = reasons
-        if checks.occupied != self._occupied:
-            self._occupied = checks.occupied
-            log.info("somebody stands on the slippers" if checks.occupied else
-                     "nobody stands on the slippers: nothing moves the avatar",
-                     extra={"always": True})
 
     def _notify(self) -> None:
         # a snapshot a sink took during the tick (the status line) was taken before the
@@ -455,103 +401,16 @@ class Service:
         lang = i18n.current()      # a dashboard page's, inside i18n.speaking
         snap = self._status.get(lang)
         if snap is None:
-            snap = self._status[lang] = self._take_status()
+            snap = self._status[lang] = take_status(self)
         return snap
-
-    def _take_status(self) -> Status:
-        src, stats, now = self.source, self.stats, self._clock()
-        b = self.baseline
-        cal = self.calibration
-        live = self.calibrating
-        run = None
-        if live is not None:
-            st = live.status
-            if st.phase != PHASE_DONE:   # said in this snapshot's language
-                st = dataclasses.replace(st, instruction=live.capture.instruction(st.step))
-            run = CalibrationRun(st, tuple(live.capture.steps), live.failed)
-        poses = []
-        for ps in self.pose_sources:
-            text = ps.status()
-            if text:
-                poses.append((ps.name, text))
-        found = self.discovery
-        return Status(
-            tick=self._tick_no, wall_s=now, device=src.describe(),
-            activity=src.current_activity, link=src.status(), state_reason=src.state_reason,
-            device_ok=src.device_ok, finished=src.finished, error=src.error,
-            dropped_frames=src.dropped_frames, bad_frames=src.bad_frames,
-            crc_errors=src.crc_errors, frames=stats.frames, rate_in_hz=stats.rate_in_hz,
-            last_frame_wall_s=stats.last_frame_wall_s, loads_kg=stats.last_loads,
-            rig=stats.last_rig, mode=self.mode, ready=self.ready,
-            needs_calibration=self.needs_calibration,
-            standing_kg=tuple(cal.standing_kg) if cal is not None else None,
-            baseline=BaselineStatus(b.progress, b.seconds, b.problem) if b is not None else None,
-            cells=self.pipeline.describe_cells(), occupied=self.pipeline.occupied,
-            missing=self._missing(cal),
-            paused=self.paused,
-            recenter_in_s=(max(0.0, self.recenter_at - now) if self.recenter_at is not None
-                           else None),
-            calibrating=run, last_calibration=self.last_calibration,
-            last_calibration_ok=self.last_calibration_ok, poses=tuple(poses),
-            outputs=tuple(OutputStatus(s.name, s.state(), s.health(), s.paused, s.axes)
-                          for s in self.sinks if s.is_output),
-            vrchats=found.targets() if found is not None else (),
-            vrchat_prefer=found.prefer if found is not None else None)
-
-    def _missing(self, cal: Calibration | None) -> str:
-        """What the estimator mode lacks in the calibration in use, said in the snapshot's
-        language ("" when nothing, or before there is one)."""
-        if cal is None:
-            return ""
-        text = ESTIMATORS[self.mode].missing(cal, self.pipeline.mode_params.get(self.mode))
-        return _(text) if text else ""
 
     def recenter(self, countdown_s: float = RECENTER_COUNTDOWN_S) -> None:
         """Align the slippers' heading and origin with the headset after a countdown (the user
         looks straight ahead). Thread-safe."""
-        self.call_soon(lambda: setattr(self, "recenter_at", self._clock() + countdown_s))
+        self.call_soon(lambda: setattr(self.room, "recenter_at", self.clock() + countdown_s))
 
-    def _do_recenter(self) -> None:
-        self.recenter_at = None
-        head = self.room_poses.head
-        if head is None:
-            self.last_recenter = "no headset pose: only the VRChat alignment was reset"
-        else:
-            # under the head-bone root (the neck), not the eyes
-            x, _y, z = head.compose(self._head_offset).position
-            self.anchor = Pose.from_yaw(x, 0.0, z, head.yaw_deg)
-            self._anchor_inv = self.anchor.inverse()
-            self.last_recenter = (f"recentred on the headset: {head.yaw_deg:+.0f} deg at "
-                                  f"x {x:+.2f} z {z:+.2f} m")
-        log.info("%s", self.last_recenter)
-        for s in self.sinks:
-            s.realign()
-
-    def _poll_poses(self, frame_poses: TrackedPoses | None, now: float) -> TrackedPoses:
-        """Room-frame poses for this tick: the frame's own (a replay), then each source."""
-        poses = frame_poses
-        for src in self.pose_sources:
-            try:
-                got = src.poll(now)
-            except Exception as e:     # a pose source must never take the tick down
-                log.error("%s: %s", src.name, e)
-                continue
-            poses = merge(poses, got)
-        return poses or NO_POSES
-
-    def _to_slippers(self, p: TrackedPoses) -> TrackedPoses:
-        inv = self._anchor_inv
-
-        def conv(x: Pose | None) -> Pose | None:
-            if x is None:
-                return None
-            checked = checked_pose(x)     # NaN, inf, a zero-length rotation: no pose
-            if checked is None:
-                self.stats.bad_poses += 1
-                return None
-            return inv.compose(checked)
-
-        return TrackedPoses(conv(p.head), conv(p.left_hand), conv(p.right_hand))
+    def _bad_pose(self) -> None:
+        self.stats.bad_poses += 1
 
     def _update_rate(self, now: float) -> None:
         while self._arrivals and now - self._arrivals[0] > RATE_WINDOW_S:
@@ -560,11 +419,11 @@ class Service:
 
     def run(self, seconds: float | None = None) -> None:
         """Tick until stopped, the source ends, or ``seconds`` of wall time have passed."""
-        start = self._clock()
+        start = self.clock()
         self.stats.started_wall_s = start
         try:
             while self.tick():
-                if seconds is not None and self._clock() - start >= seconds:
+                if seconds is not None and self.clock() - start >= seconds:
                     break
         finally:
             self.close()
