@@ -6,37 +6,18 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from bridge.config import (
-    resolve,
-)
-from bridge.core.calibration import (
-    MAX_BODY_KG,
-    MIN_BODY_KG,
-    load_calibration,
-    save_calibration,
-)
+from bridge.config import resolve
+from bridge.core.calibration import MAX_BODY_KG, MIN_BODY_KG, load_calibration, save_calibration
 from bridge.core.errors import CalibrationError, ConfigError
-from bridge.core.i18n import (
-    _,
-)
+from bridge.core.i18n import _
 from bridge.core.paths import default_calibration_path
-from bridge.ui.signals import (
-    EXIT_USER_ERROR,
-)
-
-if TYPE_CHECKING:
-    pass
 from bridge.ui.cli.flags import check_writable, one_instance, refuse_to_replace
+from bridge.ui.signals import EXIT_USER_ERROR
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from bridge.calibration.capture import (
-        PHASE_CAPTURING,
-        PHASE_COUNTDOWN,
-        CalibrationCapture,
-    )
+    from bridge.calibration.capture import PHASE_CAPTURING, PHASE_COUNTDOWN, CalibrationCapture
     from bridge.sources import open_source
 
     if args.mass is not None and not (math.isfinite(args.mass)

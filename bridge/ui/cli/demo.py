@@ -6,27 +6,13 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from bridge.config import (
-    CONFIG_FILE,
-    defaults,
-    with_overrides,
-)
+from bridge.config import CONFIG_FILE, defaults, with_overrides
 from bridge.core.errors import BridgeError
-from bridge.core.i18n import (
-    N_,
-    _,
-    fill_cells,
-)
+from bridge.core.i18n import N_, _, fill_cells
 from bridge.sinks.registry import FoundTarget
-from bridge.ui.signals import (
-    stop_on_signals,
-)
-
-if TYPE_CHECKING:
-    pass
 from bridge.ui.cli.parser import DEMO_SOURCE
+from bridge.ui.signals import stop_on_signals
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

@@ -12,21 +12,10 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from bridge.config import (
-    CONFIG_FILE,
-    Config,
-    resolve,
-    with_overrides,
-)
-from bridge.core.calibration import (
-    Calibration,
-    load_calibration,
-)
+from bridge.config import CONFIG_FILE, Config, resolve, with_overrides
+from bridge.core.calibration import Calibration, load_calibration
 from bridge.core.errors import ConfigError
-from bridge.core.i18n import (
-    _,
-    set_language,
-)
+from bridge.core.i18n import _, set_language
 from bridge.core.paths import default_calibration_path
 from bridge.protocols import vmt, vrchat
 from bridge.sinks.registry import FoundTarget

@@ -9,33 +9,13 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from bridge.config import (
-    CONFIG_FILE,
-    Config,
-    resolve,
-    with_overrides,
-)
+from bridge.config import CONFIG_FILE, Config, resolve, with_overrides
 from bridge.core import i18n
-from bridge.core.calibration import (
-    Calibration,
-)
+from bridge.core.calibration import Calibration
 from bridge.core.errors import BridgeError, ConfigError
-from bridge.core.i18n import (
-    _,
-    fill_cells,
-    is_warning,
-    warning_line,
-)
+from bridge.core.i18n import _, fill_cells, is_warning, warning_line
 from bridge.core.paths import default_calibration_path
 from bridge.sinks.registry import FoundTarget
-from bridge.ui.signals import (
-    EXIT_RECORDING_STOPPED,
-    stop_on_signals,
-)
-
-if TYPE_CHECKING:
-    from bridge.runtime.instance import InstanceLock
-    from bridge.ui.status_line import StatusLine
 from bridge.ui.cli.flags import (
     calibration_file,
     calibration_for,
@@ -47,6 +27,11 @@ from bridge.ui.cli.flags import (
     refuse_to_replace,
     same_file,
 )
+from bridge.ui.signals import EXIT_RECORDING_STOPPED, stop_on_signals
+
+if TYPE_CHECKING:
+    from bridge.runtime.instance import InstanceLock
+    from bridge.ui.status_line import StatusLine
 
 log = logging.getLogger("bridge")
 

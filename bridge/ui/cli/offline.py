@@ -7,24 +7,16 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from bridge.config import (
-    load_config,
-)
-from bridge.core.calibration import (
-    load_calibration,
-)
+from bridge.config import load_config
+from bridge.core.calibration import load_calibration
 from bridge.core.errors import BridgeError, ConfigError
-from bridge.core.i18n import (
-    _,
-    ngettext,
-    warning_line,
-)
+from bridge.core.i18n import _, ngettext, warning_line
 from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.sources.sim import SCENARIOS
+from bridge.ui.cli.flags import refuse_to_replace, same_file
 
 if TYPE_CHECKING:
     from bridge.offline.replay import EstimatorSetup
-from bridge.ui.cli.flags import refuse_to_replace, same_file
 
 
 def cmd_replay(args: argparse.Namespace) -> int:

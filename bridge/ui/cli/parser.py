@@ -5,29 +5,16 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NoReturn
+from typing import NoReturn
 
 from bridge import __version__
-from bridge.config import (
-    CONFIG_FILE,
-    resolve,
-)
-from bridge.core.i18n import (
-    N_,
-    _,
-    wrap_cells,
-)
+from bridge.config import CONFIG_FILE, resolve
+from bridge.core.i18n import N_, _, wrap_cells
 from bridge.core.paths import default_calibration_path
 from bridge.estimator import DEFAULT_MODE, MODES
 from bridge.net.port_owner import DASHBOARD_PORT
 from bridge.protocols import vrchat
-from bridge.ui.signals import (
-    EXIT_USER_ERROR,
-)
-
-if TYPE_CHECKING:
-    pass
-
+from bridge.ui.signals import EXIT_USER_ERROR
 
 DEFAULT_SOURCE = "sim://tour"
 

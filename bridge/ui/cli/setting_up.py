@@ -6,27 +6,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from bridge.config import (
-    CONFIG_FILE,
-    defaults,
-    load_config,
-    resolve,
-    to_toml,
-)
-from bridge.core.i18n import (
-    _,
-    warning_line,
-)
+from bridge.config import CONFIG_FILE, defaults, load_config, resolve, to_toml
+from bridge.core.i18n import _, warning_line
 from bridge.estimator import DEFAULT_MODE
-from bridge.ui.signals import (
-    EXIT_USER_ERROR,
-)
-
-if TYPE_CHECKING:
-    pass
 from bridge.ui.cli.flags import refuse_to_replace
+from bridge.ui.signals import EXIT_USER_ERROR
 
 
 def cmd_ports(args: argparse.Namespace) -> int:

@@ -9,13 +9,10 @@ import logging
 import sys
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import N_, _
-
-if TYPE_CHECKING:
-    pass
 from bridge.ui.tray.app import APP_NAME, SEPARATOR, STOP_TIMEOUT_S, TITLE_MAX, TrayApp
 from bridge.ui.tray.platforms import (
     Direct,
