@@ -234,6 +234,7 @@ def test_adding_a_sink_is_its_module(tmp_path, monkeypatch, caplog):
 # What the ui and health may ask of the running service: its controls, and the status snapshot
 # (runtime/status.py) for everything they show.
 SERVICE_SURFACE = {"status", "observers", "stop", "recenter", "toggle_pause", "calibrate",
+                   "check_calibration",
                    "retry_calibration", "cancel_calibration", "retune", "call_soon",
                    "choose_vrchat"}
 

@@ -105,6 +105,10 @@ def test_calibrate_sim_refuses_to_replace_the_real_calibration(isolated_config):
     (["run", "--vrchat", "localhost:99999"], "99999 is not a port"),
     (["run", "--config", "missing.toml"], "no such config file"),
     (["calibrate", "--source", "sim://stand", "--mass", "4000", "--out", "c.json"], "--mass"),
+    (["calibrate", "--source", "sim://stand", "--mass", "400", "--out", "c.json"],
+     "--mass 400: give your body mass in kg (15-300)"),
+    (["calibrate", "--source", "sim://stand?paced=0", "--cell-mass", "5", "--out", "c.json"],
+     "--cell-mass needs a source of raw HX711 codes; sim://stand"),
     (["record", "--source", "sim://stand?paced=0&seconds=1", *QUIET, "no/such/dir/r.csv"],
      "No such file or directory"),
 ])

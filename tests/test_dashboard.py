@@ -252,6 +252,21 @@ def test_other_pages_cannot_drive_the_bridge(bridge):
     assert status == 400 and json.loads(body)["error"] == "walk: expected true or false"
 
 
+def test_the_wizards_masses_are_checked_as_calibrates_are(bridge):
+    """The page's two mass fields are ``calibrate --mass`` and ``--cell-mass``: a mass no
+    calibration can use is refused in one line naming the field, and nothing starts."""
+    def start(body):
+        status, _, raw = bridge.request("POST", "/api/calibration/start", body)
+        return status, json.loads(raw).get("error", "")
+    assert start({"mass_kg": "80"}) == (400, "mass_kg: expected a number of kg, or null")
+    status, error = start({"mass_kg": 900})
+    assert status == 400 and error.startswith("your body mass 900: give your body mass in kg")
+    status, error = start({"cell_mass_kg": 5})       # the simulated slippers give kg
+    assert status == 400 and error.startswith("the reference mass needs a source of raw HX711")
+    assert bridge.session.service.calibrating is None
+    assert start({"walk": False, "mass_kg": None, "cell_mass_kg": None}) == (200, "")
+
+
 def test_the_calibration_wizard_runs_through_the_api(bridge):
     _wait(lambda: bridge.session.service.estimator is not None, what="the estimator")
     status, _, _ = bridge.request("POST", "/api/calibration/start", {"walk": False})

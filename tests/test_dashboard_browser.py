@@ -98,6 +98,26 @@ def test_the_wizard_completes_in_the_page(page):
     assert errors == []
 
 
+def test_a_reference_mass_the_slippers_cannot_use_is_said_in_the_page(page):
+    """The wizard's mass fields are calibrate's --mass and --cell-mass: simulated slippers that
+    give kg refuse a reference mass, in one line under the wizard, and nothing starts."""
+    pg, bridge, errors = page
+    expect(pg.locator("#state")).to_have_text("running", timeout=15000)
+    pg.fill("#cal-cell-mass", "5")
+    pg.click("#cal-start")
+    expect(pg.locator("#cal-status")).to_contain_text(
+        "the reference mass needs a source of raw HX711 codes", timeout=10000)
+    # it stays to be read: the live snapshots (several a second) do not wipe it
+    n = int(_text(pg, "#frames"))
+    expect(pg.locator("#frames")).not_to_have_text(str(n), timeout=10000)
+    expect(pg.locator("#frames")).not_to_have_text(str(n + 1), timeout=10000)
+    expect(pg.locator("#cal-status")).to_contain_text("the reference mass needs", timeout=100)
+    assert bridge.session.service.calibrating is None
+    assert pg.locator("#cal-options").is_visible()
+    # the browser logs the refusal (the answer is a 400) and nothing else went wrong
+    assert [e for e in errors if "status of 400 (Bad Request)" not in e] == []
+
+
 def test_a_gain_typed_in_the_page_reaches_the_estimator(page):
     pg, bridge, errors = page
     svc = bridge.session.service

@@ -227,6 +227,50 @@ def test_calibrate_from_the_menu_without_a_calibration(tmp_path: Path) -> None:
             app.join()
 
 
+def test_the_menus_calibrate_gives_each_cell_its_own_scale(tmp_path: Path) -> None:
+    """``tray --cell-mass KG``: the menu's Calibrate runs the same capture as ``calibrate
+    --cell-mass`` (runtime/live_calibration.py): the reference mass over each of the 8 cells in
+    turn, then each cell has its own scale, as the simulated cells (up to 7 % apart) have."""
+    out = tmp_path / "calibration.json"
+    with MockVRChat("127.0.0.1", 0) as mock:
+        session = _session("sim://stand?units=counts&speed=8&first_run=0", mock.port)
+        app = _app(tmp_path, session, calibration_path=out, countdown_s=0.3,
+                   cell_mass_kg=5.0, user_mass_kg=80.0)
+        app.start_service()
+        try:
+            _entry(app, "Calibrate").action()
+            _wait(lambda: app.service.calibrating is not None, what="calibrating")
+            steps = list(app.service.calibrating.capture.steps)
+            assert steps[1:9] == [f"scale_{k}" for k in range(8)], steps
+            _wait(lambda: app.service.calibrating is None, 60, "the capture to end")
+            assert app.service.last_calibration.startswith("calibration complete"), \
+                app.service.last_calibration
+            true = session.service.source.device.true_scale_kg_per_count()
+            got = load_calibration(out).scale_kg_per_count
+            assert max(true) / min(true) > 1.05
+            for g, w in zip(got, true, strict=True):
+                assert g == pytest.approx(w, rel=0.01)
+        finally:
+            app.quit()
+            app.join()
+
+
+def test_a_reference_mass_for_kg_slippers_is_refused_in_one_line(tmp_path: Path) -> None:
+    from bridge.core.errors import ConfigError
+
+    with MockVRChat("127.0.0.1", 0) as mock:
+        session = _session("sim://stand?first_run=0", mock.port)
+        try:
+            with pytest.raises(ConfigError, match=r"^--cell-mass needs a source of raw HX711 "
+                                                  r"codes; .* gives kg already$"):
+                session.service.check_calibration(80.0, 5.0)
+            with pytest.raises(ConfigError, match=r"^--mass 900: give your body mass in kg"):
+                session.service.calibrate(None, user_mass_kg=900.0)
+            assert session.service.calibrating is None
+        finally:
+            session.close()
+
+
 def test_cancel_calibration_keeps_the_old_state(tmp_path: Path) -> None:
     with MockVRChat("127.0.0.1", 0) as mock:
         app = _app(tmp_path, _session("sim://stand", mock.port), countdown_s=30.0)

@@ -25,7 +25,7 @@ from bridge.estimator import DEFAULT_MODE, check_mode
 from bridge.estimator.base import Estimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
 from bridge.runtime.cell_log import CellLog
-from bridge.runtime.live_calibration import LiveCalibration
+from bridge.runtime.live_calibration import LiveCalibration, check_masses
 from bridge.runtime.pipeline import Pipeline
 from bridge.runtime.room import RoomAnchor, poll_poses
 from bridge.runtime.snapshot import take_status
@@ -191,12 +191,22 @@ class Service:
         self.commands.put(CMD_TOGGLE_PAUSE)
 
     # -- live calibration (thread-safe) ---------------------------------------------------------
-    def calibrate(self, save_to: Path | None, countdown_s: float = 3.0,
-                  walk: bool = True) -> None:
+    def calibrate(self, save_to: Path | None, countdown_s: float = 3.0, walk: bool = True,
+                  user_mass_kg: float | None = None, cell_mass_kg: float | None = None,
+                  names: tuple[str, str] = ("--mass", "--cell-mass")) -> None:
         """Start a guided calibration on this service's own source (the tray's and the
-        dashboard's Calibrate), saved to ``save_to`` (None: not saved, simulated slippers)."""
+        dashboard's Calibrate), saved to ``save_to`` (None: not saved, simulated slippers);
+        the masses as ``calibrate --mass`` and ``--cell-mass`` take them. A mass no
+        calibration can use is a ConfigError now, naming it as ``names`` do."""
+        self.check_calibration(user_mass_kg, cell_mass_kg, names)
         self.start_calibration(LiveCalibration(self.source, save_to, countdown_s=countdown_s,
-                                               walk=walk))
+                                               walk=walk, user_mass_kg=user_mass_kg,
+                                               cell_mass_kg=cell_mass_kg))
+
+    def check_calibration(self, user_mass_kg: float | None, cell_mass_kg: float | None,
+                          names: tuple[str, str] = ("--mass", "--cell-mass")) -> None:
+        """A ConfigError for masses ``calibrate`` would refuse on this source (any thread)."""
+        check_masses(self.source, user_mass_kg, cell_mass_kg, names)
 
     def start_calibration(self, live: LiveCalibration) -> None:
         """Capture a calibration from the running frames; outputs pause until it ends."""
@@ -204,6 +214,7 @@ class Service:
             if self.calibrating is not None:
                 self.calibrating.end()
             self.calibrating = live
+            live.begin()
             self.last_calibration, self.last_calibration_ok = "", False
             for s in self.sinks:
                 s.pause()
@@ -243,23 +254,11 @@ class Service:
             return
         if cal is None:
             return
-        live = self.calibrating
         self.pipeline.set_calibration(cal)
         self.needs_calibration = False
         for s in self.sinks:
             s.on_calibration(cal.to_json_dict())
-        kg = sum(cal.standing_kg)
-        if live.saved_to is not None:
-            self._end_calibration(
-                _("calibration complete: {kg:.1f} kg, saved to {file}").format(
-                    kg=kg, file=live.saved_to),
-                f"calibration complete: {kg:.1f} kg, saved to {live.saved_to}", ok=True)
-        else:
-            self._end_calibration(
-                _("calibration complete: {kg:.1f} kg, in use until the bridge stops "
-                  "(simulated slippers: not saved)").format(kg=kg),
-                f"calibration complete: {kg:.1f} kg, in use until the bridge stops "
-                "(simulated slippers: not saved)", ok=True)
+        self._end_calibration(*self.calibrating.outcome(), ok=True)
 
     def _drain_commands(self) -> None:
         while True:

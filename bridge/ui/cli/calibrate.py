@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from bridge.config import resolve
-from bridge.core.calibration import MAX_BODY_KG, MIN_BODY_KG, load_calibration, save_calibration
+from bridge.core.calibration import load_calibration
 from bridge.core.errors import CalibrationError, ConfigError
 from bridge.core.i18n import _
 from bridge.core.paths import default_calibration_path
@@ -17,13 +17,11 @@ from bridge.ui.signals import EXIT_USER_ERROR
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from bridge.calibration.capture import PHASE_CAPTURING, PHASE_COUNTDOWN, CalibrationCapture
+    from bridge.calibration.capture import PHASE_CAPTURING, PHASE_COUNTDOWN
+    from bridge.runtime.live_calibration import LiveCalibration, check_masses
     from bridge.sources import open_source
 
-    if args.mass is not None and not (math.isfinite(args.mass)
-                                      and MIN_BODY_KG <= args.mass <= MAX_BODY_KG):
-        raise ConfigError(_("--mass {mass:g}: give your body mass in kg ({lo:g}-{hi:g})")
-                          .format(mass=args.mass, lo=MIN_BODY_KG, hi=MAX_BODY_KG))
+    check_masses(None, args.mass, args.cell_mass)        # before anything is opened
     cfg = resolve(None)       # the user's config: its serial port and calibration file
     if args.source is None and not cfg.source.url.startswith(("sim://", "replay://")):
         args.source = cfg.source.url
@@ -58,26 +56,21 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
     check_writable(out, _("the calibration"))     # before the capture, not after it
     tty = sys.stdout.isatty()
-    if args.cell_mass is not None and not (math.isfinite(args.cell_mass)
-                                           and 0.2 <= args.cell_mass <= 200):
-        raise ConfigError(_("--cell-mass {mass:g}: give the reference mass in kg (0.2-200)")
-                          .format(mass=args.cell_mass))
     with one_instance(args, cfg), open_source(args.source) as source:
-        if args.cell_mass is not None and source.unit != "counts":
-            raise ConfigError(_("--cell-mass needs a source of raw HX711 codes; {source} "
-                                "gives kg already").format(source=args.source))
-        capture = CalibrationCapture(units=source.unit, user_mass_kg=args.mass,
-                                     countdown_s=args.countdown, cell_mass_kg=args.cell_mass,
-                                     walk=args.walk)
+        check_masses(source, args.mass, args.cell_mass)
+        # the same driver as the tray's and the dashboard's Calibrate (runtime/live_calibration)
+        live = LiveCalibration(source, out, countdown_s=args.countdown, user_mass_kg=args.mass,
+                               walk=args.walk, cell_mass_kg=args.cell_mass)
+        live.begin()
         last_key = None
-        while not capture.done:
-            source.follow_calibration_step(capture.step, args.cell_mass)
+        while not live.done:
             frame = source.read(0.2)
             if frame is None:
                 if source.finished:
                     break
                 continue
-            st = capture.feed(frame.values, frame.t_s, frame.status & 0xFF)
+            live.feed(frame)
+            st = live.status
             # On a terminal the countdown ticks in place; elsewhere one line per phase.
             # the walk's progress is its clean steps so far
             key = (st.step, st.phase, math.ceil(st.seconds_left) if tty else None, st.strides)
@@ -88,22 +81,16 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                     sys.stdout.write(("\n" if tty and last_key else "") + st.line() + "\n")
                 sys.stdout.flush()
                 last_key = key
-            if capture.failed:
+            if live.failed:
                 if source.follows_calibration or not sys.stdin.isatty():
                     return EXIT_USER_ERROR
                 input(_("Press Enter to retry this step (Ctrl-C to give up) "))
-                capture.retry()
+                live.retry()
         if tty:
             sys.stdout.write("\n")
-    if capture.result is None:
+    if live.result is None:
         print(_("calibration not finished; nothing was written"), file=sys.stderr)
         return EXIT_USER_ERROR
-    try:
-        save_calibration(capture.result, out)
-    except OSError as e:
-        raise CalibrationError(_("{file}: cannot write the calibration ({error}); the previous "
-                                 "calibration, if any, is unchanged").format(
-                                     file=out, error=e.strerror or e)) from None
     print(_("calibration written to {file}").format(file=out))
     if source.unit == "counts" and args.cell_mass is None:
         print(_("note: every cell got the nominal scale (times one common factor with --mass); "

@@ -186,13 +186,17 @@ def _run_tray(args: argparse.Namespace, cfg: Config, calibration: Calibration | 
               lock: InstanceLock) -> int:
     from bridge.core.paths import config_dir, log_dir
     from bridge.runtime.app import build_session
+    from bridge.runtime.live_calibration import check_masses
     from bridge.ui.tray import TrayApp, run_tray
 
+    check_masses(None, args.mass, args.cell_mass)       # before anything is opened
     session = build_session(cfg, calibration=calibration, targets=target,
                             extra_sinks=[status], allow_uncalibrated=True,
                             record_to=args.record)
     status.bind(session.service.status)
     try:                            # till the tray runs (and closes it), a signal closes it here
+        # the menu's Calibrate would refuse a reference mass for kg slippers: say so now
+        session.service.check_calibration(args.mass, args.cell_mass)
         url = serve_dashboard(session, cfg, args, calibration_path=cal_path)
         if url:
             lock.update(dashboard=url)
@@ -204,7 +208,8 @@ def _run_tray(args: argparse.Namespace, cfg: Config, calibration: Calibration | 
         app = TrayApp(session,
                       config_path=Path(cfg.path) if cfg.path else config_dir() / CONFIG_FILE,
                       log_folder=log_dir(), calibration_path=cal_path,
-                      countdown_s=args.countdown)
+                      countdown_s=args.countdown, user_mass_kg=args.mass,
+                      cell_mass_kg=args.cell_mass)
     except BaseException:
         session.close()
         raise

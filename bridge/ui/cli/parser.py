@@ -200,6 +200,11 @@ def build_parser() -> argparse.ArgumentParser:
     tray.add_argument("--countdown", type=COUNTDOWN, default=3.0, metavar="S",
                       help=_("calibration from the menu: seconds to get ready before each step "
                            "(default: %(default)s)"))
+    tray.add_argument("--mass", type=MASS, metavar="KG",
+                      help=_("calibration from the menu: your body mass, as calibrate --mass"))
+    tray.add_argument("--cell-mass", type=MASS, metavar="KG",
+                      help=_("calibration from the menu: a reference mass for each cell's own "
+                           "scale, as calibrate --cell-mass"))
 
     rec = sub.add_parser("record", help=_("record loads from a source to CSV (replay's input); "
                                         "sends nothing unless asked"),

@@ -59,6 +59,8 @@ PAGE_MESSAGES: tuple[str, ...] = (
     N_("Not running."),
     N_("No calibration: start one."),
     N_("Start calibration"),
+    N_("Your body mass (kg, optional)"),
+    N_("Reference mass for each cell (kg; slippers with raw HX711 codes)"),
     N_("Retry this step"),
     N_("Cancel"),
     N_("Tuning"),

@@ -10,7 +10,8 @@ Endpoints:
 - ``GET /api/state``: the latest snapshot; ``GET /api/stream``: the live one;
 - ``GET``/``POST /api/settings``: the tunable settings, applied live;
   ``POST /api/settings/save``: written to the config file;
-- ``POST /api/calibration/start`` (``{"walk": false}`` leaves the walk out), ``.../retry``,
+- ``POST /api/calibration/start`` (``{"walk": false}`` leaves the walk out; ``"mass_kg"`` and
+  ``"cell_mass_kg"`` are ``calibrate --mass`` and ``--cell-mass``), ``.../retry``,
   ``.../cancel``.
 
 Another page in the browser must not drive the bridge: requests must name this host in
@@ -178,8 +179,23 @@ class Dashboard:
             return True
 
     # -- actions ----------------------------------------------------------------------------------
-    def start_calibration(self, walk: bool) -> None:
-        self.service.calibrate(self.calibration_path, countdown_s=self.countdown_s, walk=walk)
+    def start_calibration(self, walk: bool, mass_kg: float | None = None,
+                          cell_mass_kg: float | None = None) -> None:
+        """The wizard's Start: the masses as ``calibrate --mass`` and ``--cell-mass`` take
+        them; one it cannot use is a ConfigError naming the page's field."""
+        self.service.calibrate(self.calibration_path, countdown_s=self.countdown_s, walk=walk,
+                               user_mass_kg=mass_kg, cell_mass_kg=cell_mass_kg,
+                               names=(_("your body mass"), _("the reference mass")))
+
+
+def _mass(options: dict[str, Any], key: str) -> float | None:
+    """A mass of the calibration's options: a number of kg, or absent or null for none."""
+    v = options.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ValueError(f"{key}: expected a number of kg, or null")
+    return float(v)
 
 
 def _read_asset(name: str) -> bytes:
@@ -356,10 +372,12 @@ class _Handler(LimitedRequestHandler):
             elif path == "/api/settings/save":
                 self._json(d.settings.save())
             elif path == "/api/calibration/start":
-                walk = body.get("walk", True) if isinstance(body, dict) else True
+                options = body if isinstance(body, dict) else {}
+                walk = options.get("walk", True)
                 if not isinstance(walk, bool):
                     raise ValueError("walk: expected true or false")
-                d.start_calibration(walk)
+                d.start_calibration(walk, _mass(options, "mass_kg"),
+                                    _mass(options, "cell_mass_kg"))
                 self._json({"ok": True})
             elif path == "/api/calibration/retry":
                 d.service.retry_calibration()

@@ -59,6 +59,7 @@ class TrayApp:
 
     def __init__(self, session: Session, *, config_path: Path, log_folder: Path,
                  calibration_path: Path | None, countdown_s: float = 3.0,
+                 user_mass_kg: float | None = None, cell_mass_kg: float | None = None,
                  recenter_countdown_s: float = RECENTER_COUNTDOWN_S,
                  opener: Callable[[Path], None] | None = None,
                  browser: Callable[[str], object] | None = None,
@@ -71,6 +72,8 @@ class TrayApp:
         self.log_folder = log_folder
         self.calibration_path = calibration_path
         self.countdown_s = countdown_s
+        # what the menu's Calibrate takes, as ``calibrate --mass`` and ``--cell-mass`` do
+        self.user_mass_kg, self.cell_mass_kg = user_mass_kg, cell_mass_kg
         self.recenter_countdown_s = recenter_countdown_s
         self.icon: Any = None                  # the pystray icon while run_tray runs
         self._opener = opener or open_path
@@ -188,7 +191,8 @@ class TrayApp:
         self.service.recenter(self.recenter_countdown_s)
 
     def calibrate(self) -> None:
-        self.service.calibrate(self.calibration_path, countdown_s=self.countdown_s)
+        self.service.calibrate(self.calibration_path, countdown_s=self.countdown_s,
+                               user_mass_kg=self.user_mass_kg, cell_mass_kg=self.cell_mass_kg)
 
     def retry_calibration(self) -> None:
         self.service.retry_calibration()

@@ -300,19 +300,24 @@ function drawCharts() {
 
 // ---- the calibration wizard --------------------------------------------------------------------
 const IDLE_INSTRUCTION = $("cal-instruction").textContent;
+// what the bridge answered to the last Start, Retry or Cancel that it refused: shown until the
+// next one, not overwritten by the next snapshot
+let calRefusal = "";
 
 function updateCalibration(cal) {
   const active = cal.active;
   $("cal-start").disabled = active;
+  $("cal-options").hidden = active;
   $("cal-cancel").hidden = !active;
   $("cal-retry").hidden = !(active && cal.failed);
   if (!active) {
     $("cal-instruction").textContent = t(IDLE_INSTRUCTION);
     $("cal-steps").innerHTML = "";
-    $("cal-status").textContent = cal.last || (cal.needed ? t("No calibration: start one.") : t("Not running."));
+    $("cal-status").textContent = calRefusal || cal.last || (cal.needed ? t("No calibration: start one.") : t("Not running."));
     $("cal-progress").style.width = cal.complete ? "100%" : "0";
     return;
   }
+  calRefusal = "";
   $("cal-instruction").textContent = cal.instruction;
   $("cal-status").textContent = cal.line;
   $("cal-progress").style.width = (100 * cal.progress) + "%";
@@ -331,9 +336,14 @@ async function post(path, body) {
   return data;
 }
 
-$("cal-start").onclick = () => post("/api/calibration/start", {})
-  .catch((e) => { $("cal-status").textContent = e.message; });
-const calError = (e) => { $("cal-status").textContent = e.message; };
+// the masses as calibrate --mass and --cell-mass take them; an empty field is none
+const massField = (id) => { const v = $(id).value.trim(); return v === "" ? null : Number(v); };
+const calError = (e) => { calRefusal = e.message; $("cal-status").textContent = e.message; };
+$("cal-start").onclick = () => {
+  calRefusal = "";
+  post("/api/calibration/start", {
+    mass_kg: massField("cal-mass"), cell_mass_kg: massField("cal-cell-mass") }).catch(calError);
+};
 $("cal-retry").onclick = () => post("/api/calibration/retry").catch(calError);
 $("cal-cancel").onclick = () => post("/api/calibration/cancel").catch(calError);
 
