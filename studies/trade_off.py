@@ -43,7 +43,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bridge.estimator.improved import ImprovedEstimator, ImprovedParams, population_prior
+from bridge.estimator.improved import ImprovedEstimator
+from bridge.estimator.improved_params import ImprovedParams, population_prior
 from bridge.offline.evaluation.folds import records, shared_data
 from bridge.offline.evaluation.heldout import (
     CONTACT_FRACTION,

@@ -4,7 +4,7 @@
 
 1. **The support foot alone.** In single support, the change of the support foot's pair twist
    (both its pairs agreeing) from its recent whole stances, as the improved mode reads it
-   (``ImprovedEstimator._readings`` against ``_Foot.recent``), outside any turn:
+   (``ImprovedEstimator._readings`` against ``Foot.recent``), outside any turn:
    - on the real walks of both folds (no twist there): the 99.5th percentile and the largest;
    - on the second load generator's users twisting while stepping: the largest in the first
      second of the twist, signed the way of the twist.

@@ -220,7 +220,7 @@ def vrchat_record(tag: str, address: str, port: int):
 
     from zeroconf import ServiceInfo
 
-    from bridge.net.oscquery import OSC_UDP, VRCHAT_PREFIX
+    from bridge.net.mdns import OSC_UDP, VRCHAT_PREFIX
 
     return ServiceInfo(OSC_UDP, f"{VRCHAT_PREFIX}{tag}.{OSC_UDP}",
                        addresses=[socket.inet_aton(address)], port=port,

@@ -71,6 +71,15 @@ def test_no_module_imports_a_layer_above_its_own():
     assert not upward, "imports that point up a layer:\n  " + "\n  ".join(upward)
 
 
+MAX_MODULE_LINES = 450     # issue 33: a module past this has more than one job
+
+
+def test_no_module_is_longer_than_one_job_allows():
+    long = {str(p.relative_to(ROOT)): n for p in sorted(PACKAGE.rglob("*.py"))
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES}
+    assert not long, f"modules over {MAX_MODULE_LINES} lines: {long}"
+
+
 def test_the_check_sees_an_import_that_points_up(tmp_path):
     # the check itself: an estimator module importing the runtime, inside a function
     bad = tmp_path / "bad.py"

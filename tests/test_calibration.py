@@ -6,12 +6,8 @@ import os
 
 import pytest
 
-from bridge.calibration.capture import (
-    PHASE_CAPTURING,
-    PHASE_COUNTDOWN,
-    PHASE_FAILED,
-    CalibrationCapture,
-)
+from bridge.calibration.capture import CalibrationCapture
+from bridge.calibration.steps import PHASE_CAPTURING, PHASE_COUNTDOWN, PHASE_FAILED
 from bridge.core.calibration import Calibration, load_calibration, save_calibration
 from bridge.core.errors import CalibrationError
 from bridge.sources.sim import SimSource, calibration_activity

@@ -180,7 +180,7 @@ def test_the_vrchat_chosen_in_the_page_gets_the_output_and_is_saved(browser, tmp
     # issue 31: the page lists the VRChats found (python-zeroconf records on loopback, as
     # VRChat's mDNS would announce them) and the one chosen gets the output; Save keeps it
     from bridge.devtools.mock_vrchat import MockVRChat
-    from bridge.net.oscquery import VRCHAT_PREFIX, Mdns
+    from bridge.net.mdns import VRCHAT_PREFIX, Mdns
     from tests.helpers import vrchat_record
 
     vertical = "/input/Vertical"

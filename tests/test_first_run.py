@@ -12,14 +12,8 @@ import sys
 
 import pytest
 
-from bridge.calibration.capture import (
-    STEP_STAND,
-    STEP_TWIST_LEFT,
-    STEP_TWIST_RIGHT,
-    STEP_WALK,
-    WALK_MIN_STEPS,
-    CalibrationCapture,
-)
+from bridge.calibration.capture import WALK_MIN_STEPS, CalibrationCapture
+from bridge.calibration.steps import STEP_STAND, STEP_TWIST_LEFT, STEP_TWIST_RIGHT, STEP_WALK
 from bridge.config import defaults
 from bridge.core.calibration import Calibration
 from bridge.estimator import DEFAULT_MODE

@@ -11,12 +11,14 @@ import json
 import numpy as np
 import pytest
 
-from bridge.calibration.capture import STEP_WALK, CalibrationCapture
+from bridge.calibration.capture import CalibrationCapture
+from bridge.calibration.steps import STEP_WALK
 from bridge.core.calibration import Calibration, load_calibration, save_calibration
 from bridge.core.errors import CalibrationError
 from bridge.estimator import create_estimator
 from bridge.estimator.filters import LowPass2
-from bridge.estimator.improved import ImprovedEstimator, ImprovedParams, population_prior
+from bridge.estimator.improved import ImprovedEstimator
+from bridge.estimator.improved_params import ImprovedParams, population_prior
 from bridge.estimator.stance import StanceMean, minmod, pair_lean, pair_signals, pair_twist
 from bridge.offline.evaluation import REALISTIC, SUITE, calibrate_sim, run_case, run_record
 from bridge.offline.evaluation.heldout import max_turn_deg, user_cases
@@ -261,7 +263,8 @@ def test_calibration_with_walk_stores_the_walking_neutral_and_sharpens_the_turn(
     plain = create_estimator(Calibration.from_standing(cal.standing_kg), "improved")
     assert isinstance(est, ImprovedEstimator) and isinstance(plain, ImprovedEstimator)
     assert est.gait_profile() is not None      # seeded: the user's own neutral from the start
-    assert est._twist_on < plain._twist_on     # the user's own (quieter) gait sets the level
+    # the user's own (quieter) gait sets the level (the estimator's read-out, observe())
+    assert est.observe()["twist_levels"][0] < plain.observe()["twist_levels"][0]
 
 
 def test_the_walk_step_fails_clearly_when_the_user_does_not_step():

@@ -14,16 +14,9 @@ from zeroconf import ServiceBrowser, ServiceStateChange
 
 from bridge.config import defaults, with_overrides
 from bridge.devtools.mock_vrchat import MockVRChat
-from bridge.net.oscquery import (
-    OSC_JSON,
-    OSC_UDP,
-    VRCHAT_PREFIX,
-    Mdns,
-    OscNode,
-    OscQueryAdvertiser,
-    VRChatBrowser,
-    unique_name,
-)
+from bridge.net.mdns import OSC_JSON, OSC_UDP, VRCHAT_PREFIX, Mdns
+from bridge.net.oscquery import OscNode, OscQueryAdvertiser, unique_name
+from bridge.net.vrchat_browser import VRChatBrowser
 from bridge.runtime.app import build_session
 from tests.helpers import vrchat_record, wait_for
 

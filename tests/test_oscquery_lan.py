@@ -210,7 +210,7 @@ def test_a_second_vrchat_on_the_network_does_not_take_the_output(tmp_path):
     from zeroconf import IPVersion, ServiceInfo, Zeroconf
 
     from bridge.devtools.mock_vrchat import MockVRChat
-    from bridge.net.oscquery import OSC_UDP, VRCHAT_PREFIX
+    from bridge.net.mdns import OSC_UDP, VRCHAT_PREFIX
 
     require_netns()
     quest_name = f"{VRCHAT_PREFIX}QUEST1"

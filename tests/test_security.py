@@ -17,7 +17,7 @@ from bridge.config import defaults, env_overrides, load_config, with_overrides
 from bridge.core.errors import ConfigError
 from bridge.net.exposure import exposure_warning
 from bridge.net.http_limits import MAX_HEADER_BYTES, MAX_REQUEST_LINE
-from bridge.net.oscquery import MDNS_GROUP, MDNS_PORT
+from bridge.net.mdns import MDNS_GROUP, MDNS_PORT
 from bridge.runtime.app import MDNS_ALL_NOTE, build_session
 from bridge.ui.dashboard import Dashboard
 from bridge.ui.dashboard.launch import start_dashboard

@@ -439,7 +439,7 @@ def test_the_menu_lists_the_vrchats_found_and_sends_to_the_one_chosen(tmp_path: 
     # issue 31: two VRChats advertise (python-zeroconf records on loopback, as VRChat's mDNS
     # would); the menu lists both, marks the one the output goes to, and a click moves it,
     # zeroing the axes of the one it leaves
-    from bridge.net.oscquery import VRCHAT_PREFIX, Mdns
+    from bridge.net.mdns import VRCHAT_PREFIX, Mdns
     from tests.helpers import vrchat_record
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as first, \

@@ -41,7 +41,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bridge.core.atomic import atomic_open
-from bridge.estimator.improved import ImprovedEstimator, ImprovedParams
+from bridge.estimator.improved import ImprovedEstimator
+from bridge.estimator.improved_params import ImprovedParams
 from bridge.offline.evaluation.folds import TUNE, records, shared_data
 from bridge.offline.replay import estimate_rows
 

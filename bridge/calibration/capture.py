@@ -19,6 +19,22 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from bridge.calibration.steps import (
+    INSTRUCTIONS,
+    PHASE_CAPTURING,
+    PHASE_COUNTDOWN,
+    PHASE_DONE,
+    PHASE_FAILED,
+    STEP_NAMES,
+    STEP_STAND,
+    STEP_TARE,
+    STEP_TWIST_LEFT,
+    STEP_TWIST_RIGHT,
+    STEP_WALK,
+    TWIST_MESSAGES,
+    scale_cell,
+    scale_step,
+)
 from bridge.core.calibration import (
     HX711_MAX_CODE,
     HX711_MIN_CODE,
@@ -30,73 +46,12 @@ from bridge.core.calibration import (
     GaitProfile,
 )
 from bridge.core.errors import CalibrationError
-from bridge.core.i18n import N_, _, ngettext
+from bridge.core.i18n import _, ngettext
 from bridge.core.sensors import N_CELLS, cell_label
 from bridge.estimator.cog import twist
 
 if TYPE_CHECKING:
     from bridge.estimator.improved import ImprovedEstimator
-
-STEP_TARE = "tare"
-STEP_STAND = "stand"
-STEP_TWIST_RIGHT = "twist_right"
-STEP_TWIST_LEFT = "twist_left"
-STEP_WALK = "step_in_place"
-
-INSTRUCTIONS = {
-    STEP_TARE: N_("Step off both slippers and leave them empty on the floor."),
-    STEP_STAND: N_("Stand still on both slippers, weight even on both feet."),
-    STEP_TWIST_RIGHT: N_("Keep both feet down and twist your body to the right as far as is "
-                         "comfortable; hold it."),
-    STEP_TWIST_LEFT: N_("Keep both feet down and twist your body to the left as far as is "
-                        "comfortable; hold it."),
-    STEP_WALK: N_("Walk in place at your usual pace, as if walking forward, facing straight "
-                  "ahead: lift each foot clear, do not turn or lean."),
-}
-# each step's name as the user reads it (in English, the step's own name, as always)
-STEP_NAMES = {STEP_TARE: N_("tare"), STEP_STAND: N_("stand"),
-              STEP_TWIST_RIGHT: N_("twist_right"), STEP_TWIST_LEFT: N_("twist_left"),
-              STEP_WALK: N_("step_in_place")}
-SCALE_PREFIX = "scale_"   # scale_0 .. scale_7: the reference mass over cell k
-
-
-def scale_step(k: int) -> str:
-    return f"{SCALE_PREFIX}{k}"
-
-
-def scale_cell(step: str) -> int | None:
-    """The cell a scale step is about (None for other steps)."""
-    return int(step[len(SCALE_PREFIX):]) if step.startswith(SCALE_PREFIX) else None
-
-
-# (right foot?, twisting right?, the wrong sign?) -> the whole sentence
-_TWIST_MESSAGES = {
-    (True, True, False): N_("the right slipper barely registered the right twist "
-                           "({kg:+.2f} kg); twist further and hold it"),
-    (True, True, True): N_("the right slipper barely registered the right twist "
-                          "({kg:+.2f} kg); the reading has the wrong sign: are the "
-                          "slippers swapped?"),
-    (True, False, False): N_("the right slipper barely registered the left twist "
-                            "({kg:+.2f} kg); twist further and hold it"),
-    (True, False, True): N_("the right slipper barely registered the left twist "
-                           "({kg:+.2f} kg); the reading has the wrong sign: are the "
-                           "slippers swapped?"),
-    (False, True, False): N_("the left slipper barely registered the right twist "
-                            "({kg:+.2f} kg); twist further and hold it"),
-    (False, True, True): N_("the left slipper barely registered the right twist "
-                           "({kg:+.2f} kg); the reading has the wrong sign: are the "
-                           "slippers swapped?"),
-    (False, False, False): N_("the left slipper barely registered the left twist "
-                             "({kg:+.2f} kg); twist further and hold it"),
-    (False, False, True): N_("the left slipper barely registered the left twist "
-                            "({kg:+.2f} kg); the reading has the wrong sign: are the "
-                            "slippers swapped?"),
-}
-
-PHASE_COUNTDOWN = "countdown"
-PHASE_CAPTURING = "capturing"
-PHASE_FAILED = "failed"
-PHASE_DONE = "done"
 
 COUNTDOWN_S = 3.0
 CAPTURE_S = {STEP_TARE: 2.0, STEP_STAND: 3.0, STEP_TWIST_RIGHT: 3.0, STEP_TWIST_LEFT: 3.0,
@@ -452,7 +407,7 @@ class CalibrationCapture:
         for value, right_foot, stand in ((best[0], True, foot_r), (best[1], False, foot_l)):
             if sign * value < MIN_TWIST_FRACTION * stand:
                 wrong = sign * value < -MIN_TWIST_FRACTION * stand
-                raise CalibrationError(_(_TWIST_MESSAGES[(right_foot, sign > 0, wrong)]).format(
+                raise CalibrationError(_(TWIST_MESSAGES[(right_foot, sign > 0, wrong)]).format(
                     kg=value))
         if step == STEP_TWIST_RIGHT:
             self._twist_right = best

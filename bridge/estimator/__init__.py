@@ -8,7 +8,8 @@ from bridge.core.calibration import Calibration
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
 from bridge.estimator.base import Estimator, EstimatorMode
-from bridge.estimator.improved import ImprovedEstimator, ImprovedParams
+from bridge.estimator.improved import ImprovedEstimator
+from bridge.estimator.improved_params import ImprovedParams
 from bridge.estimator.paper import PaperEstimator
 from bridge.estimator.params import EstimatorParams
 

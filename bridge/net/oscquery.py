@@ -1,4 +1,5 @@
-"""OSCQuery: advertise our OSC receive port so VRChat sends us its poses, and find VRChat.
+"""OSCQuery: advertise our OSC receive port so VRChat sends us its poses (finding VRChat is
+net/vrchat_browser.py, the mDNS both use net/mdns.py).
 
 A small layer over python-zeroconf rather than a dependency on a young OSCQuery package: what we
 need is two mDNS service records and one read-only HTTP JSON tree.
@@ -24,34 +25,28 @@ addresses (needed to receive multicast); it drops mDNS packets over 8966 bytes i
 from __future__ import annotations
 
 import contextlib
-import importlib
 import json
 import logging
 import secrets
 import socket
-import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote, urlsplit
 
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import N_, _
 from bridge.net.http_limits import LimitedRequestHandler, LocalHTTPServer
+from bridge.net.mdns import LOOPBACK, OSC_JSON, OSC_UDP, Mdns
 from bridge.net.port_owner import bind_failure
 
 if TYPE_CHECKING:
-    from zeroconf import Zeroconf
+    pass
 
 log = logging.getLogger(__name__)
 
-OSC_UDP = "_osc._udp.local."
-OSC_JSON = "_oscjson._tcp.local."
-VRCHAT_PREFIX = "VRChat-Client-"
-LOOPBACK = "127.0.0.1"
-INTERFACE_CHOICES = ("loopback", "all")
 ACCESS_NONE, ACCESS_READ, ACCESS_WRITE, ACCESS_READWRITE = 0, 1, 2, 3
 # the attributes the OSCQuery proposal defines (HOST_INFO is answered on its own)
 ATTRIBUTES = frozenset({"FULL_PATH", "CONTENTS", "TYPE", "ACCESS", "VALUE", "RANGE",
@@ -156,89 +151,6 @@ class _OscQueryHttpServer(LocalHTTPServer):
                      client_address[0])
             return False
         return True
-
-
-MDNS_PORT = 5353
-
-
-MDNS_GROUP = "224.0.0.251"
-_ZEROCONF_LOCK = threading.Lock()
-
-
-def _loopback_sockets(*_args: Any, **_kw: Any) -> tuple[socket.socket, list[socket.socket]]:
-    """python-zeroconf's sockets, kept to loopback (issue 32). Its own listen socket binds
-    0.0.0.0:5353, which takes unicast from the whole network and, with the kernel's default
-    IP_MULTICAST_ALL, multicast for every group any program joined on any interface. Here the
-    listen socket binds the mDNS group's address (only datagrams sent to the group) with
-    IP_MULTICAST_ALL off (only the membership it holds, on loopback), and the respond socket
-    127.0.0.1:5353, with the options zeroconf gives its own. Not on Windows, which cannot bind a
-    group address: there zeroconf's own sockets stay (docs/security.md)."""
-    def reusable() -> socket.socket:
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        if hasattr(socket, "SO_REUSEPORT"):
-            with contextlib.suppress(OSError):
-                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
-        return s
-
-    member = socket.inet_aton(MDNS_GROUP) + socket.inet_aton(LOOPBACK)
-    listen = reusable()
-    respond = reusable()
-    try:
-        multicast_all = getattr(socket, "IP_MULTICAST_ALL", None)     # Linux
-        if multicast_all is not None:
-            listen.setsockopt(socket.IPPROTO_IP, multicast_all, 0)
-        listen.bind((MDNS_GROUP, MDNS_PORT))
-        listen.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, member)
-        respond.bind((LOOPBACK, MDNS_PORT))
-        respond.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF,
-                           socket.inet_aton(LOOPBACK))
-        respond.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 255)
-        respond.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
-    except OSError:
-        listen.close()
-        respond.close()
-        raise
-    return listen, [respond]
-
-
-def _zeroconf(interfaces: str) -> Zeroconf:  # (imported lazily)
-    from zeroconf import InterfaceChoice, IPVersion, Zeroconf
-
-    if interfaces not in INTERFACE_CHOICES:
-        raise ValueError(f"mDNS interfaces must be one of {', '.join(INTERFACE_CHOICES)}")
-    choice = [LOOPBACK] if interfaces == "loopback" else InterfaceChoice.All
-    try:
-        if interfaces == "loopback" and sys.platform != "win32":
-            # its socket factory, for this one instance (private: no types for it)
-            core: Any = importlib.import_module("zeroconf._core")
-
-            with _ZEROCONF_LOCK:
-                made = core.create_sockets
-                core.create_sockets = _loopback_sockets
-                try:
-                    return Zeroconf(interfaces=choice, ip_version=IPVersion.V4Only)
-                finally:
-                    core.create_sockets = made
-        return Zeroconf(interfaces=choice, ip_version=IPVersion.V4Only)
-    except OSError as e:
-        raise ConfigError(bind_failure(
-            "0.0.0.0", MDNS_PORT, "udp", e, _("set oscquery.enabled = false and give VRChat's "
-                                              "address with sinks.vrchat.host"),
-            _("OSCQuery discovery"), lead=N_("cannot listen for mDNS on {where}"))) from None
-
-
-class Mdns:
-    """One Zeroconf instance shared by the advertiser and the browser of a process."""
-
-    def __init__(self, interfaces: str = "loopback") -> None:
-        self.zc = _zeroconf(interfaces)
-        self._closed = False
-
-    def close(self) -> None:
-        if not self._closed:
-            self._closed = True
-            self.zc.close()
 
 
 class OscQueryAdvertiser:
@@ -351,192 +263,7 @@ class OscQueryAdvertiser:
             srv.server_close()
 
 
-MAX_HOST_INFO = 64 * 1024      # a peer's HOST_INFO is a few hundred bytes
-
-
-def fetch_host_info(host: str, port: int, timeout_s: float) -> tuple[str, int] | None:
-    """(OSC_IP, OSC_PORT) from the OSCQuery server at host:port (HOST_INFO), or None when it
-    does not answer, answers with something else, or names no UDP port. OSC_IP may be empty
-    (not given). The peer is any machine on the network: bounded, checked, never trusted."""
-    import ipaddress
-    import urllib.request
-
-    try:
-        with urllib.request.urlopen(f"http://{host}:{port}/?HOST_INFO",
-                                    timeout=timeout_s) as r:
-            data = json.loads(r.read(MAX_HOST_INFO + 1)[:MAX_HOST_INFO])
-    except (OSError, ValueError):
-        return None
-    if not isinstance(data, dict):
-        return None
-    osc_port, osc_ip = data.get("OSC_PORT"), data.get("OSC_IP", "")
-    transport = data.get("OSC_TRANSPORT", "UDP")
-    if (not isinstance(osc_port, int) or isinstance(osc_port, bool)
-            or not 0 < osc_port < 65536 or transport != "UDP" or not isinstance(osc_ip, str)):
-        return None
-    if osc_ip:
-        try:
-            ipaddress.IPv4Address(osc_ip)
-        except ValueError:
-            return None
-    return osc_ip, osc_port
-
-
 def unique_name(prefix: str) -> str:
     return f"{prefix}{secrets.token_hex(3).upper()}"
 
 
-class FoundVRChat(NamedTuple):
-    """A VRChat seen on the network: where its OSC input is, whether it runs on this PC, and
-    whether it is the one the output goes to."""
-
-    name: str
-    host: str
-    port: int
-    here: bool
-    chosen: bool
-
-
-class VRChatBrowser:
-    """Browses ``_osc._udp`` and ``_oscjson._tcp`` for ``VRChat-Client-*`` and reports where to
-    send: the one the user chose (``prefer``, a name as ``targets`` lists it) while it is seen,
-    else the VRChat on this PC whenever one runs here (``is_local`` of its address), else the
-    one found last.
-
-    Every VRChat on the network advertises itself (a Quest in the same house too), so the first
-    or the newest is not the user's: issue 31 found a second VRChat taking the output. Services
-    that are updated (a new port) or removed (VRChat closed) change the choice as well; a removed
-    target with nothing else found stays the target (VRChat restarting comes back there). Where a
-    VRChat's ``_oscjson._tcp`` record is seen, its HOST_INFO (OSC_IP, OSC_PORT) says where its
-    OSC input is, as vrc-oscquery-lib reads it; that wins over its ``_osc._udp`` record, and a
-    VRChat seen only that way is found too.
-
-    ``on_found(host, port, name)`` runs in zeroconf's thread (or the HOST_INFO reader's)
-    whenever the choice changes: hand it to the tick through the service's command queue, never
-    act on it there.
-    """
-
-    def __init__(self, mdns: Mdns, on_found: Callable[[str, int, str], None] | None = None,
-                 resolve_timeout_ms: int = 1500,
-                 is_local: Callable[[str], bool] | None = None, prefer: str = "") -> None:
-        # on_found is given here, before browsing starts, so no discovery can slip past it.
-        from zeroconf import ServiceBrowser
-
-        self.mdns = mdns
-        self._on_found = on_found
-        self._timeout_ms = resolve_timeout_ms
-        self._is_local = is_local or (lambda host: host.startswith("127."))
-        self.prefer = prefer
-        self.found: tuple[str, int, str] | None = None
-        # each VRChat seen and not removed, by its name, from either record: where to send
-        self._udp: dict[str, tuple[str, int]] = {}
-        self._json: dict[str, tuple[str, int]] = {}
-        self._stamp: dict[str, int] = {}        # when each was last seen (order of finding)
-        self._seq = 0
-        self._present = False       # whether ``found`` is among them (False: gone, or none yet)
-        self._lock = threading.Lock()
-        self._event = threading.Event()
-        self._browser = ServiceBrowser(mdns.zc, OSC_UDP, handlers=[self._changed])
-        self._json_browser = ServiceBrowser(mdns.zc, OSC_JSON, handlers=[self._changed])
-
-    @property
-    def seen(self) -> dict[str, tuple[str, int, str]]:
-        """Every VRChat seen and not removed, oldest first: {name: (host, port, name)}, its
-        HOST_INFO's OSC address where read, else its ``_osc._udp`` record's."""
-        with self._lock:
-            return self._seen()
-
-    def _seen(self) -> dict[str, tuple[str, int, str]]:
-        names = sorted(set(self._udp) | set(self._json), key=lambda n: self._stamp.get(n, 0))
-        out = {}
-        for n in names:
-            host, port = self._json[n] if n in self._json else self._udp[n]
-            out[n] = (host, port, n)
-        return out
-
-    def _changed(self, zeroconf: Any, service_type: str, name: str,
-                 state_change: Any) -> None:
-        from zeroconf import ServiceStateChange
-
-        if not name.startswith(VRCHAT_PREFIX):
-            return
-        # the name is the peer's: one line, bounded, before it reaches a status line or log
-        label = " ".join(name.split(".")[0].split())[:64]
-        table = self._udp if service_type == OSC_UDP else self._json
-        if state_change is ServiceStateChange.Removed:
-            with self._lock:
-                table.pop(label, None)
-            log.info("OSCQuery: %s (%s) is gone", label, service_type)
-            self._choose()
-            return
-        info = zeroconf.get_service_info(service_type, name, timeout=self._timeout_ms)
-        if info is None or not info.parsed_addresses():
-            log.info("OSCQuery: %s found but could not be resolved", name)
-            return
-        host = info.parsed_addresses()[0]   # VRChat uses the first A record; so do we
-        if service_type == OSC_UDP:
-            self._put(self._udp, label, host, int(info.port))
-            return
-        # its OSCQuery tree: HOST_INFO names its OSC input; read off zeroconf's thread
-        threading.Thread(target=self._read_host_info, args=(label, host, int(info.port)),
-                         name="oscquery-host-info", daemon=True).start()
-
-    def _read_host_info(self, label: str, host: str, http_port: int) -> None:
-        info = fetch_host_info(host, http_port, self._timeout_ms / 1000.0)
-        if info is None:
-            log.info("OSCQuery: %s's HOST_INFO at %s:%d could not be read", label, host,
-                     http_port)
-            return
-        osc_ip, osc_port = info
-        # an unspecified address is the record's own, and so is a loopback one from another
-        # machine (its own loopback, not ours)
-        if osc_ip in ("", "0.0.0.0") or (osc_ip.startswith("127.") and not self._is_local(host)):
-            osc_ip = host
-        self._put(self._json, label, osc_ip, osc_port)
-
-    def _put(self, table: dict[str, tuple[str, int]], label: str, host: str, port: int) -> None:
-        with self._lock:
-            table[label] = (host, port)
-            self._seq += 1
-            self._stamp[label] = self._seq
-        log.info("OSCQuery: found %s at %s:%d", label, host, port)
-        self._choose()
-
-    def targets(self) -> tuple[FoundVRChat, ...]:
-        """Every VRChat seen, oldest first, for the user to choose from (the tray, the
-        dashboard)."""
-        with self._lock:
-            found, seen = self.found, self._seen().values()
-        return tuple(FoundVRChat(n, h, p, self._is_local(h), (h, p, n) == found)
-                     for h, p, n in seen)
-
-    def choose(self, name: str) -> None:
-        """Send to the VRChat called ``name`` while it is seen ("": this PC's, else the newest),
-        from now on; ``on_found`` runs if that changes the target."""
-        with self._lock:
-            self.prefer = name
-        self._choose()
-
-    def _choose(self) -> None:
-        with self._lock:
-            found = list(self._seen().values())
-            local = [f for f in found if self._is_local(f[0])]
-            chosen = [f for f in found if f[2] == self.prefer]
-            best = (chosen or local or found)[-1] if found else self.found
-            present = best in found
-            back = present and not self._present     # the target, gone and come back
-            self._present = present
-            if best is None or (best == self.found and not back):
-                return
-            self.found = best
-        self._event.set()
-        if self._on_found is not None:
-            self._on_found(*best)
-
-    def wait(self, timeout_s: float) -> tuple[str, int, str] | None:
-        self._event.wait(timeout_s)
-        return self.found
-
-    def close(self) -> None:
-        self._browser.cancel()
-        self._json_browser.cancel()

@@ -26,8 +26,9 @@ from bridge.sinks.registry import FoundTarget, SinkContext, sink_kinds
 from bridge.sources import open_source
 
 if TYPE_CHECKING:
+    from bridge.net.mdns import Mdns
     from bridge.net.osc_receiver import OscReceiver
-    from bridge.net.oscquery import Mdns, OscQueryAdvertiser
+    from bridge.net.oscquery import OscQueryAdvertiser
     from bridge.sinks.recorder import RecorderSink
 
 log = logging.getLogger(__name__)
@@ -134,7 +135,7 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         late = LateTargets(want)
         lan = _lan_plan(cfg) if cfg.oscquery.enabled else _LanPlan(None, False)
         if cfg.oscquery.enabled:
-            from bridge.net.oscquery import Mdns
+            from bridge.net.mdns import Mdns
 
             mdns = Mdns(cfg.oscquery.interfaces if lan.host is not None else "loopback")
             closers.append(mdns.close)
@@ -142,7 +143,7 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                 notes.append(_(MDNS_ALL_NOTE) if lan.host is not None
                              else warning_line(_(NO_LAN_WARNING)))
         if want:
-            from bridge.net.oscquery import VRChatBrowser
+            from bridge.net.vrchat_browser import VRChatBrowser
 
             browser = VRChatBrowser(mdns, on_found=late.found,  # type: ignore[arg-type]
                                     is_local=lan.own, prefer=cfg.oscquery.prefer)

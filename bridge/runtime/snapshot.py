@@ -8,7 +8,7 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING
 
-from bridge.calibration.capture import PHASE_DONE
+from bridge.calibration.steps import PHASE_DONE
 from bridge.core.calibration import Calibration
 from bridge.core.i18n import _
 from bridge.estimator import ESTIMATORS

@@ -19,12 +19,12 @@ from typing import Protocol
 
 from bridge.calibration.capture import CaptureStatus
 from bridge.core.frames import RigFrame
-from bridge.net.oscquery import FoundVRChat
+from bridge.net.vrchat_browser import FoundVRChat
 from bridge.sinks.locomotion import Axes
 
 
 class Discovery(Protocol):
-    """What found the outputs' targets on the network (net/oscquery.VRChatBrowser): the ones
+    """What found the outputs' targets on the network (net/vrchat_browser.VRChatBrowser): the ones
     it sees, and the user's choice among them."""
 
     prefer: str

@@ -2,7 +2,7 @@
 given on the command line, else found by discovery before the sinks are built, and found again
 later (a VRChat started after the bridge, or restarted elsewhere).
 
-Today's one discovery is OSCQuery's (``bridge.net.oscquery.VRChatBrowser``: the VRChat clients
+Today's one discovery is OSCQuery's (``bridge.net.vrchat_browser.VRChatBrowser``: the VRChat clients
 on this PC and its network). An output wants it when no target is given for it and its section
 leaves ``host`` empty; a ``port`` the section sets is kept even then, as VRChat keeps
 advertising 9000 after ``--osc`` moved its input port. The factory itself says what a section
@@ -21,7 +21,7 @@ from bridge.core.i18n import _
 from bridge.sinks.registry import OSCQUERY, FoundTarget, SinkKind
 
 if TYPE_CHECKING:
-    from bridge.net.oscquery import VRChatBrowser
+    from bridge.net.vrchat_browser import VRChatBrowser
     from bridge.runtime.service import Service
     from bridge.sinks.base import Sink
 

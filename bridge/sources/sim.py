@@ -16,13 +16,13 @@ import random
 from collections.abc import Iterator
 from typing import Any
 
-from bridge.calibration.capture import (
+from bridge.calibration.capture import CalibrationCapture
+from bridge.calibration.steps import (
     STEP_STAND,
     STEP_TARE,
     STEP_TWIST_LEFT,
     STEP_TWIST_RIGHT,
     STEP_WALK,
-    CalibrationCapture,
     scale_cell,
 )
 from bridge.core.calibration import NOMINAL_COUNTS_PER_KG, Calibration

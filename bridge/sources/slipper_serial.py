@@ -7,22 +7,18 @@
 The tick's own thread reads the port: it decodes frames (bridge.protocols.slipper), turns the
 device's sequence numbers into steady sample times (SampleClock) and returns LoadFrames of raw
 HX711 codes. When the port goes away (unplugged) it says so, and a background thread reopens it
-with backoff until it returns; the service keeps ticking meanwhile (and VRChat's axes go to 0
-on the idle ticks).
+with backoff until it returns (sources/serial_link.py: opening, reading, backoff); the service
+keeps ticking meanwhile (and VRChat's axes go to 0 on the idle ticks).
 Garbage, CRC errors, sequence gaps and channels that stop reporting are counted, never raised.
 """
 
 from __future__ import annotations
 
-import errno
 import logging
-import os
-import select
-import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any
 
 from bridge.core.errors import ConfigError
 from bridge.core.frames import SATURATED_SHIFT, LoadFrame
@@ -39,6 +35,15 @@ from bridge.protocols.slipper import (
 )
 from bridge.sources.base import UNIT_COUNTS, Source
 from bridge.sources.sample_clock import SampleClock
+from bridge.sources.serial_link import (
+    PortOpener,
+    SerialPort,
+    backoff,
+    close_quietly,
+    port_reader,
+    reason,
+    serial_for_url,
+)
 from bridge.sources.urls import SourceUrl, parse_source_url
 
 log = logging.getLogger(__name__)
@@ -48,10 +53,8 @@ NOMINAL_RATE_HZ = 80.0
 QUEUE_LEN = 64                 # a hard cap; the age limit below normally acts first
 MAX_AGE_S = 0.05               # a frame that waited this long is skipped when a newer one waits:
                                # a slow tick skips frames (counted) instead of falling behind
-READ_CHUNK = 4096
 READ_TIMEOUT_S = 0.02
 IDENTIFY_TIMEOUT_S = 1.0
-BACKOFF_S = (0.25, 0.5, 1.0, 2.0, 4.0)
 
 # an HX711 code on a rail (INT24_MIN, INT24_MAX of the protocol): saturated, or a floating input
 SILENCE_S = 1.0          # an open port that gives no valid frame for this long is reopened
@@ -70,25 +73,6 @@ STATE_NAMES = {STATE_CONNECTING: N_("connecting"), STATE_STREAMING: N_("streamin
                STATE_SILENT: N_("silent"), STATE_LOST: N_("lost")}
 
 
-class SerialPort(Protocol):
-    """What the source needs of a port: pyserial's ``Serial`` (any of its URL handlers), or a
-    test's fake. ``in_waiting`` is read where the port has it."""
-
-    def read(self, size: int = 1) -> bytes: ...
-
-    def write(self, data: bytes, /) -> int | None: ...
-
-    def close(self) -> None: ...
-
-
-def _serial_for_url(url: str, baud: int) -> SerialPort:
-    import serial
-
-    port: SerialPort = serial.serial_for_url(url, baudrate=baud, timeout=READ_TIMEOUT_S,
-                                             write_timeout=0.5)
-    return port
-
-
 class SlipperSerialSource(Source):
     """Reads in the caller's thread; only opening a port (which may block for seconds on a
     Bluetooth COM port or an rfc2217 server) runs in a short-lived thread.
@@ -104,7 +88,7 @@ class SlipperSerialSource(Source):
 
     def __init__(self, port: str, baud: int = DEFAULT_BAUD, url: str | None = None,
                  reconnect: bool = True, clock: Callable[[], float] = time.monotonic,
-                 open_port: Callable[[str, int], SerialPort] = _serial_for_url,
+                 open_port: Callable[[str, int], SerialPort] = serial_for_url,
                  wait_for_device: bool = False) -> None:
         super().__init__(url or port)
         self.port = port
@@ -137,15 +121,11 @@ class SlipperSerialSource(Source):
         self._read: Callable[[float], bytes] | None = None
         self._asked = self._last_frame = 0.0
         self._connections = 0
-        self._attempt = 0                        # failed opens in a row: the backoff step
-        self._lock = threading.Lock()
-        self._opened = threading.Condition(self._lock)
-        self._handed: SerialPort | None = None   # a port the opener thread opened
-        self._opener: threading.Thread | None = None
-        self._opening = False                    # an opener thread is at work (under _lock)
-        self._stop = threading.Event()
+        # opening (which may block for seconds) runs in a short-lived thread: serial_link.py
+        self._opener = PortOpener(port, baud, open_port, reconnect,
+                                  lambda why: self._set_state(STATE_LOST, why))
         if wait_for_device:
-            self._start_opener(delay_s=0.0)
+            self._opener.start(delay_s=0.0)
         else:
             # Open once now, so a mistyped or absent port is a clear error at start-up; later
             # losses (unplugging) are retried in the background.
@@ -155,7 +135,7 @@ class SlipperSerialSource(Source):
                 raise ConfigError(_(
                     "cannot open the serial port {port}: {reason} ('slipper-bridge ports' lists "
                     "the serial ports; add ?wait=1 to wait for the device)").format(
-                        port=port, reason=_reason(e))) from None
+                        port=port, reason=reason(e))) from None
 
     # -- reading (the caller's thread) --------------------------------------------------------
     def _read_internal(self, timeout_s: float | None) -> LoadFrame | None:
@@ -178,7 +158,7 @@ class SlipperSerialSource(Source):
                         self.queue_drops += 1
                 return q.popleft()[1]
             left = end - time.monotonic()
-            if left <= 0 or self.finished or self._stop.is_set():
+            if left <= 0 or self.finished or self._opener.stopped.is_set():
                 return None
             if self._ser is None:
                 self._wait_for_port(left)
@@ -210,13 +190,13 @@ class SlipperSerialSource(Source):
         except _Silent as e:
             self._lost(STATE_SILENT, str(e))
         except Exception as e:   # unplugged: SerialException / OSError from read
-            self._lost(STATE_LOST, _reason(e))
+            self._lost(STATE_LOST, reason(e))
 
     def _adopt(self, ser: SerialPort) -> None:
         """Start streaming from a freshly opened port: a new connection is a new stream (no
         half frame, no sequence to continue), and source time goes on from the last one."""
         self._ser = ser
-        self._read = _reader(ser)
+        self._read = port_reader(ser)
         self._connections += 1
         if self._connections > 1:
             self.reconnects += 1
@@ -230,7 +210,7 @@ class SlipperSerialSource(Source):
         try:
             ser.write(IDENTIFY_REQUEST)
         except Exception as e:
-            self._lost(STATE_LOST, _reason(e))
+            self._lost(STATE_LOST, reason(e))
 
     def _lost(self, state: str, reason: str) -> None:
         self._set_state(state, reason)
@@ -242,67 +222,25 @@ class SlipperSerialSource(Source):
         # Back off unless the connection really streamed: a port that opens and fails at once
         # (a socket:// peer that hangs up) must not spin.
         if streamed:
-            self._attempt = 0
-            self._start_opener(delay_s=0.0)
+            self._opener.attempt = 0
+            self._opener.start(delay_s=0.0)
         else:
-            self._start_opener(delay_s=_backoff(self._attempt))
-            self._attempt += 1
+            self._opener.start(delay_s=backoff(self._opener.attempt))
+            self._opener.attempt += 1
 
     def _wait_for_port(self, timeout_s: float) -> None:
-        with self._opened:
-            if self._handed is None:
-                self._opened.wait(timeout_s)
-            ser, self._handed = self._handed, None
+        opener = self._opener
+        ser = opener.take(timeout_s)
         if ser is not None:
-            if self._stop.is_set():
-                _close_quietly(ser, self.port)
+            if opener.stopped.is_set():
+                close_quietly(ser, self.port)
             else:
                 self._adopt(ser)
-        else:
-            with self._lock:
-                idle = not self._opening and self._handed is None
-            if idle and not self.finished and not self._stop.is_set():
-                if not self.reconnect:
-                    self.finished = True            # the opener gave up (reconnect=False)
-                else:                               # nobody is opening: start again
-                    self._start_opener(_backoff(self._attempt))
-
-    # -- opening (a short-lived thread) -------------------------------------------------------
-    def _start_opener(self, delay_s: float) -> None:
-        with self._lock:
-            if self._opening:
-                return
-            self._opening = True
-        self._opener = threading.Thread(target=self._open_loop, args=(delay_s,),
-                                        name=f"open {self.port}", daemon=True)
-        self._opener.start()
-
-    def _open_loop(self, delay_s: float) -> None:
-        attempt = self._attempt
-        ser = None
-        try:
-            if self._stop.wait(delay_s):
-                return
-            while not self._stop.is_set():
-                try:
-                    ser = self._open_port(self.port, self.baud)
-                    return
-                except Exception as e:
-                    self._set_state(STATE_LOST, _reason(e))
-                    if not self.reconnect:
-                        return
-                    self._stop.wait(_backoff(attempt))
-                    attempt += 1
-        finally:
-            with self._opened:
-                self._opening = False
-                if ser is not None and self._stop.is_set():
-                    # close() gave up waiting for a slow open (a Bluetooth COM port): the
-                    # port is closed here, not left open till the process ends
-                    _close_quietly(ser, self.port)
-                elif ser is not None:
-                    self._handed = ser
-                self._opened.notify_all()
+        elif opener.idle() and not self.finished and not opener.stopped.is_set():
+            if not self.reconnect:
+                self.finished = True            # the opener gave up (reconnect=False)
+            else:                               # nobody is opening: start again
+                opener.start(backoff(opener.attempt))
 
     # -- the tick side ------------------------------------------------------------------------
     def describe(self) -> str:
@@ -354,15 +292,7 @@ class SlipperSerialSource(Source):
     def close(self) -> None:
         """Call from the thread that reads (the service closes its source in its own tick
         thread); from another thread, stop the service instead."""
-        self._stop.set()
-        with self._opened:
-            self._opened.notify_all()
-        if self._opener is not None:
-            self._opener.join(timeout=5)
-        with self._opened:
-            handed, self._handed = self._handed, None
-        if handed is not None:
-            _close_quietly(handed, self.port)
+        self._opener.close()
         self._close_port()
 
     def _set_state(self, state: str, reason: str = "") -> None:
@@ -382,7 +312,7 @@ class SlipperSerialSource(Source):
     def _close_port(self) -> None:
         ser, self._ser, self._read = self._ser, None, None
         if ser is not None:
-            _close_quietly(ser, self.port)
+            close_quietly(ser, self.port)
 
     def _feed(self, data: bytes, now: float) -> None:
         for frame in self.decoder.feed(data):
@@ -431,67 +361,6 @@ class SlipperSerialSource(Source):
             q.popleft()
             self.queue_drops += 1
         q.append((arrival, frame))
-
-
-def _backoff(attempt: int) -> float:
-    """The wait before the next open after ``attempt`` failed ones."""
-    return BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)]
-
-
-def _close_quietly(ser: SerialPort, port: str) -> None:
-    try:
-        ser.close()
-    except Exception as e:
-        log.debug("closing %s: %s", port, e)
-
-
-def _reader(ser: SerialPort) -> Callable[[float], bytes]:
-    """A function that waits up to the given time for bytes and returns what has arrived.
-
-    A POSIX serial port (a USB adapter, a pty) is read straight from its descriptor: one
-    select and one read per wake-up take everything that is there. pyserial's ``read`` makes
-    two passes with an ioctl, a select and a read for each frame, which at 100 frames/s was a
-    third of the bridge's CPU. Every other port (Windows, socket://, loop://, rfc2217://) goes
-    through pyserial.
-    """
-    try:
-        from serial.serialposix import Serial as PosixSerial
-    except ImportError:           # Windows: no serialposix
-        PosixSerial = None
-    # exactly the POSIX class: subclasses (spy:// logs what it reads) keep their own read
-    port: Any = ser               # pyserial has no types: its fd is read as it is
-    fd = port.fd if PosixSerial is not None and type(ser) is PosixSerial else None
-    if fd is not None:
-
-        def read_fd(timeout_s: float) -> bytes:
-            ready, _w, _x = select.select((fd,), (), (), timeout_s)
-            if not ready:
-                return b""
-            try:
-                data = os.read(fd, READ_CHUNK)
-            except OSError as e:
-                if e.errno in (errno.EAGAIN, errno.EINTR):
-                    return b""
-                raise
-            if not data:     # readable with nothing to read: the device is gone (Linux)
-                raise OSError(errno.EIO, "device reports readiness to read but returned no "
-                              "data (device disconnected?)")
-            return data
-
-        return read_fd
-
-    def read_pyserial(timeout_s: float) -> bytes:   # the port's own timeout applies
-        waiting = getattr(ser, "in_waiting", 0)
-        if not waiting and timeout_s <= 0:
-            return b""                # only asked what is there already
-        return ser.read(waiting or 1)
-
-    return read_pyserial
-
-
-def _reason(e: BaseException) -> str:
-    text = str(e) or type(e).__name__
-    return text.splitlines()[0][:120]
 
 
 def is_serial_target(text: str) -> bool:

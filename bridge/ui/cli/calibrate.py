@@ -17,7 +17,7 @@ from bridge.ui.signals import EXIT_USER_ERROR
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from bridge.calibration.capture import PHASE_CAPTURING, PHASE_COUNTDOWN
+    from bridge.calibration.steps import PHASE_CAPTURING, PHASE_COUNTDOWN
     from bridge.runtime.live_calibration import LiveCalibration, check_masses
     from bridge.sources import open_source
 

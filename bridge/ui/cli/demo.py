@@ -107,13 +107,8 @@ def cmd_mock_vrchat(args: argparse.Namespace) -> int:
     adv = mdns = None
     with mock, stop_on_signals(lambda: stop.update(now=True)):
         if args.oscquery:
-            from bridge.net.oscquery import (
-                VRCHAT_PREFIX,
-                Mdns,
-                OscNode,
-                OscQueryAdvertiser,
-                unique_name,
-            )
+            from bridge.net.mdns import VRCHAT_PREFIX, Mdns
+            from bridge.net.oscquery import OscNode, OscQueryAdvertiser, unique_name
             from bridge.protocols.vrchat import known_tracker_addresses
 
             mdns = Mdns(args.oscquery_interfaces)
