@@ -35,8 +35,7 @@ def main() -> int:
     cfg = with_overrides(defaults(), source={"url": "sim://tour?loop=1"},
                          vrchat={"enabled": False}, oscquery={"enabled": False},
                          poses={"openvr": "off", "vrchat": False})
-    session = build_session(cfg)
-    session.status.enabled = False
+    session = build_session(cfg)       # no terminal status line: the ui adds that one
     with TemporaryDirectory() as tmp:
         dash = Dashboard(session.service, cfg, Path(tmp) / "config.toml", None, 0).start()
         costs: list[int] = []

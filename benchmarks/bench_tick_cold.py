@@ -64,43 +64,41 @@ def main() -> int:
     (tmp / "config.toml").write_text(config_toml(
         'url = "sim://stand"', {n: s.getsockname()[1] for n, s in zip(names, rx, strict=True)}))
     cal = RAW_CALIBRATION
-    with open(os.devnull, "w") as devnull:
-        session = build_session(load_config(tmp / "config.toml"), calibration=cal,
-                                status_stream=devnull)
-        svc = session.service
-        svc.source.close()
-        svc.source = Frames()
+    session = build_session(load_config(tmp / "config.toml"), calibration=cal)
+    svc = session.service
+    svc.source.close()
+    svc.source = Frames()
 
-        def drain() -> None:
-            for s in rx:
-                try:
-                    while True:
-                        s.recv(65535)
-                except BlockingIOError:
-                    pass
+    def drain() -> None:
+        for s in rx:
+            try:
+                while True:
+                    s.recv(65535)
+            except BlockingIOError:
+                pass
 
-        def median_tick(gap_s: float) -> float:
-            cpu = []
-            for k in range(args.ticks):
-                if gap_s:
-                    time.sleep(gap_s)
-                c0 = time.thread_time()
-                svc.tick()
-                cpu.append(time.thread_time() - c0)
-                if gap_s or k % 20 == 0:
-                    drain()
-            return 1e6 * statistics.median(cpu)
-
-        for _ in range(300):          # warm-up: the estimator's baseline state, the caches
+    def median_tick(gap_s: float) -> float:
+        cpu = []
+        for k in range(args.ticks):
+            if gap_s:
+                time.sleep(gap_s)
+            c0 = time.thread_time()
             svc.tick()
-        drain()
-        all_sinks = list(svc.sinks)
-        for label, sinks in (("VRChat + VMT + VMC", all_sinks), ("no sinks", all_sinks[:1])):
-            svc.sinks = sinks
-            print(f"  {label:18s} tick CPU median: hot {median_tick(0.0):6.0f} us, "
-                  f"cold (after 10 ms asleep) {median_tick(0.01):6.0f} us")
-        svc.sinks = all_sinks
-        session.close()
+            cpu.append(time.thread_time() - c0)
+            if gap_s or k % 20 == 0:
+                drain()
+        return 1e6 * statistics.median(cpu)
+
+    for _ in range(300):          # warm-up: the estimator's baseline state, the caches
+        svc.tick()
+    drain()
+    all_sinks = list(svc.sinks)
+    for label, sinks in (("VRChat + VMT + VMC", all_sinks), ("no sinks", all_sinks[:1])):
+        svc.sinks = sinks
+        print(f"  {label:18s} tick CPU median: hot {median_tick(0.0):6.0f} us, "
+              f"cold (after 10 ms asleep) {median_tick(0.01):6.0f} us")
+    svc.sinks = all_sinks
+    session.close()
     # the kernel's share: the three datagrams alone, on connected loopback sockets
     tx = []
     for r in rx:

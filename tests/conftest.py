@@ -47,7 +47,7 @@ SLOW_MODULES = frozenset({
     "test_dashboard_browser", "test_tray_xvfb", "test_oscquery_lan", "test_liveview_tmux",
     "test_firmware_sim", "test_firmware_host", "test_first_run", "test_faults_process",
     "test_vrchat_for_real", "test_one_instance", "test_fuzz_atheris", "test_heldout",
-    "test_realdata",
+    "test_realdata", "test_benchmarks_run",
 })
 
 
