@@ -93,6 +93,19 @@ def one_of(*choices: str) -> Callable[[str], str | None]:
     return check
 
 
+def three_roles(lo: int, hi: int, out_of_range: str) -> Callable[[list[Any]], str | None]:
+    """A check of three different whole numbers from ``lo`` to ``hi``, one per tracker role
+    (hip, left foot, right foot); ``out_of_range`` (a message id with ``{value}``) says what
+    they must be."""
+    def check(v: list[Any]) -> str | None:
+        if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
+            return _("expected three whole numbers [hip, left foot, right foot]")
+        if any(not lo <= i <= hi for i in v) or len(set(v)) != 3:
+            return _(out_of_range).format(value=v)
+        return None
+    return check
+
+
 def vector3(v: list[Any]) -> str | None:
     if len(v) != 3 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                               and math.isfinite(x) and abs(x) < 1.0 for x in v):

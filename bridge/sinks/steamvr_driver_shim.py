@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bridge.core.i18n import N_, _, warning_line
-from bridge.core.keys import non_negative, one_of, opt, port_number, port_or_zero
+from bridge.core.keys import non_negative, one_of, opt, port_number, port_or_zero, three_roles
 from bridge.net.osc_receiver import OscReceiver
 from bridge.net.udp import UdpSender
 from bridge.protocols import vmt
@@ -201,20 +201,14 @@ def _one_line(value: object, limit: int = 60) -> str:
 
 # -- [sinks.vmt]: its keys and its factory --------------------------------------------------------
 
-def check_indices(v: list[Any]) -> str | None:
-    if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
-        return _("expected three whole numbers [hip, left foot, right foot]")
-    if any(not 0 <= i <= 57 for i in v) or len(set(v)) != 3:
-        return _("{value}: three different VMT indices from 0 to 57").format(value=v)
-    return None
-
-
 @dataclass(frozen=True)
 class VMTConfig(OutputSection):
     enabled: bool = opt(False, doc=N_("SteamVR trackers through Virtual Motion Tracker"))
     port: int = opt(vmt.DRIVER_PORT, port_number)
     rate_hz: float = opt(0.0, non_negative, N_("0: every frame"))
-    indices: list[int] = opt(list(vmt.DEFAULT_INDICES), check_indices,  # noqa: RUF009
+    indices: list[int] = opt(list(vmt.DEFAULT_INDICES),  # noqa: RUF009
+                             three_roles(0, 57, N_("{value}: three different VMT indices from "
+                                                   "0 to 57")),
                              N_("hip, left foot, right foot"))
     enable: int = opt(vmt.ENABLE_TRACKER,
                       lambda v: None if 1 <= v <= 7 else f"{v}: choose a VMT mode 1..7",
@@ -228,7 +222,7 @@ class VMTConfig(OutputSection):
 def build(s: VMTConfig, ctx: SinkContext) -> list[Sink]:
     if not s.enabled:
         return []
-    hip, left, right = s.indices                 # three, checked by check_indices
+    hip, left, right = s.indices                 # three, checked by three_roles
     sink = VMTSink(s.host, s.port, indices=(hip, left, right), enable=s.enable,
                    driver_frame=s.frame == "driver", listen_port=s.listen_port or None,
                    rate_hz=s.rate_hz or None,

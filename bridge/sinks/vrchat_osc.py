@@ -20,11 +20,10 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 from bridge.core.geometry import Pose, yaw_quat
 from bridge.core.i18n import N_, _
-from bridge.core.keys import non_negative, one_of, opt, port_or_default
+from bridge.core.keys import non_negative, one_of, opt, port_or_default, three_roles
 from bridge.estimator.params import DEFAULT_HEIGHT_M, HEAD_ROOT_RATIO, WAIST_HEIGHT_RATIO
 from bridge.net.udp import UdpSender
 from bridge.protocols.vrchat import (
@@ -327,14 +326,6 @@ class VRChatSink(Sink):
 
 # -- [sinks.vrchat]: its keys and its factory -----------------------------------------------------
 
-def check_tracker_ids(v: list[Any]) -> str | None:
-    if len(v) != 3 or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
-        return _("expected three whole numbers [hip, left foot, right foot]")
-    if any(not 1 <= i <= 8 for i in v) or len(set(v)) != 3:
-        return _("{value}: three different tracker numbers from 1 to 8").format(value=v)
-    return None
-
-
 @dataclass(frozen=True)
 class VRChatConfig(OutputSection):
     enabled: bool = opt(True)
@@ -348,7 +339,9 @@ class VRChatConfig(OutputSection):
     mode: str = opt(MODE_INPUT, one_of(*MODES))
     head_yaw: str = opt(HEAD_YAW_SNAP, one_of(*HEAD_YAW_POLICIES))
     tracker_ids: list[int] = opt([TRACKER_HIP, TRACKER_LEFT_FOOT,  # noqa: RUF009
-                                  TRACKER_RIGHT_FOOT], check_tracker_ids,
+                                  TRACKER_RIGHT_FOOT],
+                                 three_roles(1, 8, N_("{value}: three different tracker "
+                                                      "numbers from 1 to 8")),
                                  N_("hip, left foot, right foot"))
 
 
