@@ -26,9 +26,7 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
-import platform
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -38,7 +36,7 @@ import time
 import tty
 from pathlib import Path
 
-from loopback_sinks import RAW_CALIBRATION, config_toml
+from harness import RAW_CALIBRATION, config_toml, machine_line, receivers
 
 from bridge.core.calibration import save_calibration
 from bridge.protocols.slipper import encode_samples
@@ -95,18 +93,13 @@ def main() -> int:
     sinks = [] if args.sinks == "none" else args.sinks.split(",")
     if not set(sinks) <= set(SINKS):
         ap.error(f"--sinks: choose from {','.join(SINKS)} or none")
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, {platform.system()} {platform.release()}")
+    print(machine_line())
 
     master, slave = os.openpty()
     tty.setraw(slave)
     port_path = os.ttyname(slave)
-    rx = {}
-    for name in SINKS:           # all three receivers exist; the config turns sinks on
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        s.settimeout(0.2)
-        rx[name] = s
+    # all three receivers exist; the config turns sinks on
+    rx = dict(zip(SINKS, receivers(len(SINKS), timeout_s=0.2), strict=True))
     tmp = Path(tempfile.mkdtemp(prefix="slipper-budget-"))
     save_calibration(RAW_CALIBRATION, tmp / "cal.json")
     (tmp / "config.toml").write_text(config_toml(

@@ -10,13 +10,13 @@ perf_counter_ns over simulated walking, and the end-to-end throughput of ``repla
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from harness import machine_line
 
 from bridge.core.calibration import Calibration
 from bridge.estimator import MODES, create_estimator
@@ -60,8 +60,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
 
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}, {platform.system()}")
+    print(machine_line())
     rows = sim_rows("walk_forward", args.seconds)
     for mode in MODES:
         samples = bench_step(rows, args.repeats, mode)

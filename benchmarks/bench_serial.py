@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import socket
 import statistics
 import sys
 import threading
 import time
 import tty
+
+from harness import machine_line
 
 from bridge.core.calibration import Calibration
 from bridge.protocols.slipper import FrameDecoder, encode_samples
@@ -104,8 +105,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0)
     args = ap.parse_args()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, {platform.system()}")
+    print(machine_line())
     print(f"decode: {bench_decode():.2f} us per frame (FrameDecoder.feed, one frame per call)")
     lat, n_w, n_r = bench_latency(args.seconds)
     print(f"frame on pty -> OSC bundle received: median {statistics.median(lat):.2f} ms, "

@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import socket
 import tempfile
 import threading
 import time
 from pathlib import Path
+
+from harness import machine_line, receivers
 
 from bridge.runtime.service import Service
 from bridge.sinks.recorder import RecorderSink
@@ -40,16 +41,11 @@ def main() -> int:
     ap.add_argument("--hours", type=float, default=1.0)
     args = ap.parse_args()
     n = int(args.hours * 3600 * 100)
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}")
+    print(machine_line())
     stop = threading.Event()
     rx, threads = [], []
     got = [0, 0, 0]
-    for k in range(3):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        s.settimeout(0.2)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    for k, s in enumerate(receivers(3, timeout_s=0.2, buffer_bytes=4 << 20)):
         rx.append(s)
 
         def drain(sock: socket.socket = s, i: int = k) -> None:

@@ -15,15 +15,13 @@ between hot and cold is what a wake-up costs beyond the work itself on this mach
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import socket
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from loopback_sinks import RAW_CALIBRATION, config_toml
+from harness import RAW_CALIBRATION, config_toml, drain, machine_line, receivers
 
 from bridge.config import load_config
 from bridge.core.frames import LoadFrame
@@ -51,14 +49,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=400)
     args = ap.parse_args()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, {platform.system()} {platform.release()}")
-    rx = []
-    for _ in range(3):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        s.setblocking(False)
-        rx.append(s)
+    print(machine_line())
+    rx = receivers(3)
     tmp = Path(tempfile.mkdtemp(prefix="slipper-cold-"))
     names = ("vrchat", "vmt", "vmc")
     (tmp / "config.toml").write_text(config_toml(
@@ -69,13 +61,6 @@ def main() -> int:
     svc.source.close()
     svc.source = Frames()
 
-    def drain() -> None:
-        for s in rx:
-            try:
-                while True:
-                    s.recv(65535)
-            except BlockingIOError:
-                pass
 
     def median_tick(gap_s: float) -> float:
         cpu = []
@@ -86,12 +71,12 @@ def main() -> int:
             svc.tick()
             cpu.append(time.thread_time() - c0)
             if gap_s or k % 20 == 0:
-                drain()
+                drain(rx)
         return 1e6 * statistics.median(cpu)
 
     for _ in range(300):          # warm-up: the estimator's baseline state, the caches
         svc.tick()
-    drain()
+    drain(rx)
     all_sinks = list(svc.sinks)
     for label, sinks in (("VRChat + VMT + VMC", all_sinks), ("no sinks", all_sinks[:1])):
         svc.sinks = sinks

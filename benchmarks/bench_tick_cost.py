@@ -25,13 +25,14 @@ import sys
 import time
 from pathlib import Path
 
+from harness import drain, receivers
+
 ROOT = Path(__file__).resolve().parents[1]
 WARMUP_TICKS = 2000     # the baseline and the first steps: not what a running bridge does
 
 
 def _ticks(n: int, sinks: list[str]) -> None:
     """The measured body: ``n`` ticks after the warm-up (run in a child process)."""
-    import socket
 
     try:
         from bridge.runtime.service import Service
@@ -42,30 +43,18 @@ def _ticks(n: int, sinks: list[str]) -> None:
     from bridge.sinks.vrchat_osc import VRChatSink
     from bridge.sources.sim import SimSource
 
-    rx = []
-    for _ in range(3):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        s.setblocking(False)
-        rx.append(s)
+    rx = receivers(3)
     ports = [s.getsockname()[1] for s in rx]
     make = {"vrchat": lambda: VRChatSink("127.0.0.1", ports[0]),
             "vmt": lambda: VMTSink("127.0.0.1", ports[1], listen_port=None),
             "vmc": lambda: VMCSink("127.0.0.1", ports[2], rate_hz=None)}
     svc = Service(SimSource("tour", paced=False, loop=True), [make[k]() for k in sinks])
 
-    def drain() -> None:
-        for s in rx:
-            try:
-                while True:
-                    s.recv(65536)
-            except BlockingIOError:
-                pass
 
     for i in range(WARMUP_TICKS + n):
         svc.tick()
         if i % 100 == 0:
-            drain()
+            drain(rx)
 
 
 def _count(pythonpath: Path, n: int, sinks: list[str], perf: str | None) -> float:

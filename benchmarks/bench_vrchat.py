@@ -10,13 +10,13 @@ the bundle size.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import socket
 import statistics
 import sys
 import threading
 import time
+
+from harness import machine_line
 
 from bridge.core.frames import LoadFrame
 from bridge.offline.replay import estimate_rows
@@ -66,8 +66,7 @@ def main() -> int:
     t.join()
     rx.close()
     samples.sort()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, {platform.system()}")
+    print(machine_line())
     print(f"VRChat sink tick (convert + check + encode + send): median "
           f"{statistics.median(samples):.1f} us, p99 {samples[int(0.99 * (len(samples) - 1))]:.1f}"
           f" us over {len(samples)} ticks; bundle {statistics.median(sizes):.0f} bytes; "

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import select
 import time
 import tty
+
+from harness import machine_line
 
 from bridge.protocols.slipper import encode_samples
 
@@ -69,8 +70,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--rate", type=float, default=100.0)
     args = ap.parse_args()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, {platform.system()} {platform.release()}")
+    print(machine_line())
     for mode in ("select", "pyserial"):
         n, used = measure(mode, args.rate, args.seconds)
         print(f"  {mode:8s} {n} wake-ups with data in {args.seconds:g} s: CPU "

@@ -37,7 +37,7 @@ SHORT_RUNS: dict[str, list[str]] = {
     "tracker_speeds.py": ["--scenarios", "walk_forward", "--mode", "input"],
 }
 STARTED_ONLY = ("user_behaviours.py", "cell_faults.py")
-HELPERS = ("loopback_sinks.py",)        # imported by the benchmarks, not one itself
+HELPERS = ("harness.py",)        # imported by the benchmarks, not one itself
 
 
 def _run(script: Path, args: list[str]) -> subprocess.CompletedProcess[str]:
