@@ -11,7 +11,6 @@ import queue
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,10 +28,7 @@ from bridge.runtime.live_calibration import LiveCalibration, check_masses
 from bridge.runtime.pipeline import Pipeline
 from bridge.runtime.room import RoomAnchor, poll_poses
 from bridge.runtime.snapshot import take_status
-from bridge.runtime.status import (
-    Discovery,
-    Status,
-)
+from bridge.runtime.status import Discovery, ServiceStats, Status
 from bridge.runtime.timeline import SourceTimeline
 from bridge.sinks.base import Sink, Tick
 from bridge.sinks.common import HEAD_ROOT_OFFSET_M
@@ -51,20 +47,6 @@ CMD_TOGGLE_PAUSE = "toggle pause"
 CMD_RECENTER = "recenter"
 RECENTER_COUNTDOWN_S = 3.0
 Command = str | Callable[[], None]
-
-
-@dataclass
-class ServiceStats:
-    ticks: int = 0
-    frames: int = 0
-    rate_in_hz: float = 0.0
-    last_rig: RigFrame | None = None
-    last_loads: tuple[float, ...] | None = None   # kg, the last frame's (dashboard)
-    started_wall_s: float = 0.0
-    last_frame_wall_s: float | None = None
-    time_jumps: int = 0          # frames whose source time went backwards (re-timed)
-    estimator_errors: int = 0    # estimator steps that raised (logged; estimator restarted)
-    bad_poses: int = 0           # headset/controller poses dropped as invalid
 
 
 class Service:

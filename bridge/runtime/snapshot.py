@@ -6,16 +6,59 @@ once per tick and language, when a reader first asks (``Service.status``)."""
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import Protocol
 
+from bridge.calibration.baseline import StandingBaseline
 from bridge.calibration.steps import PHASE_DONE
 from bridge.core.calibration import Calibration
 from bridge.core.i18n import _
 from bridge.estimator import ESTIMATORS
-from bridge.runtime.status import BaselineStatus, CalibrationRun, OutputStatus, Status
+from bridge.runtime.live_calibration import LiveCalibration
+from bridge.runtime.pipeline import Pipeline
+from bridge.runtime.room import RoomAnchor
+from bridge.runtime.status import (
+    BaselineStatus,
+    CalibrationRun,
+    Discovery,
+    OutputStatus,
+    ServiceStats,
+    Status,
+)
+from bridge.sinks.base import Sink
+from bridge.sources.base import Source
+from bridge.sources.poses import PoseSource
 
-if TYPE_CHECKING:
-    from bridge.runtime.service import Service
+
+class Service(Protocol):
+    """What the snapshot reads of the running service (runtime/service.py), and nothing else."""
+
+    source: Source
+    stats: ServiceStats
+    clock: Callable[[], float]
+    tick_no: int
+    pipeline: Pipeline
+    calibrating: LiveCalibration | None
+    pose_sources: list[PoseSource]
+    discovery: Discovery | None
+    needs_calibration: bool
+    paused: bool
+    room: RoomAnchor
+    last_calibration: str
+    last_calibration_ok: bool
+    sinks: list[Sink]
+
+    @property
+    def baseline(self) -> StandingBaseline | None: ...
+
+    @property
+    def calibration(self) -> Calibration | None: ...
+
+    @property
+    def mode(self) -> str: ...
+
+    @property
+    def ready(self) -> bool: ...
 
 
 def take_status(svc: Service) -> Status:

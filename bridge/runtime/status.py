@@ -115,3 +115,19 @@ class Status:
             if o.axes is not None:
                 return o.name, o.axes
         return None
+
+
+@dataclass
+class ServiceStats:
+    """What the service counted, frame by frame (the snapshot reads it)."""
+
+    ticks: int = 0
+    frames: int = 0
+    rate_in_hz: float = 0.0
+    last_rig: RigFrame | None = None
+    last_loads: tuple[float, ...] | None = None   # kg, the last frame's (dashboard)
+    started_wall_s: float = 0.0
+    last_frame_wall_s: float | None = None
+    time_jumps: int = 0          # frames whose source time went backwards (re-timed)
+    estimator_errors: int = 0    # estimator steps that raised (logged; estimator restarted)
+    bad_poses: int = 0           # headset/controller poses dropped as invalid
