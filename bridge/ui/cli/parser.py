@@ -99,6 +99,13 @@ def _add_live_args(p: argparse.ArgumentParser, source_help: str) -> None:
     _add_estimator_args(p)
 
 
+def _add_record_args(p: argparse.ArgumentParser) -> None:
+    """``run``'s and ``tray``'s recording, which only replaces a file when asked."""
+    p.add_argument("--record", metavar="FILE.csv", help=_("also record the loads to FILE.csv"))
+    p.add_argument("--force", action="store_true",
+                   help=_("replace the --record file if it exists"))
+
+
 def _default_source() -> str:
     """What --source defaults to, as the help should say it: the config file's source (with
     the file), else the built-in one. A config that cannot be read says nothing here; the
@@ -187,16 +194,12 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help=_("run the bridge live"))
     _add_live_args(run, _("a serial port, sim://SCENARIO, replay://FILE.csv (default: "
                           "{source})").format(source=_default_source()))
-    run.add_argument("--record", metavar="FILE.csv", help=_("also record the loads to FILE.csv"))
-    run.add_argument("--force", action="store_true",
-                     help=_("replace the --record file if it exists"))
+    _add_record_args(run)
 
     tray = sub.add_parser("tray", help=_("run the bridge in the background with a tray icon and "
                                        "menu (extra 'tray')"))
     _add_live_args(tray, _("default: {source}").format(source=_default_source()))
-    tray.add_argument("--record", metavar="FILE.csv", help=_("also record the loads to FILE.csv"))
-    tray.add_argument("--force", action="store_true",
-                      help=_("replace the --record file if it exists"))
+    _add_record_args(tray)
     tray.add_argument("--countdown", type=COUNTDOWN, default=3.0, metavar="S",
                       help=_("calibration from the menu: seconds to get ready before each step "
                            "(default: %(default)s)"))
