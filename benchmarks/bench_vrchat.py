@@ -54,7 +54,7 @@ def main() -> int:
     samples = []
     clock = time.perf_counter_ns
     for rig in rigs:
-        tick = Tick(rig.t_s, frame, frame.values, rig)
+        tick = Tick(rig.t_s, frame, frame.values, rig, rig.t_s)
         t0 = clock()
         sink.write(tick)
         samples.append((clock() - t0) / 1000.0)

@@ -515,8 +515,9 @@ def test_without_a_terminal_the_notes_and_a_plain_status_line_still_come():
 
     now = [0.0]
     out2 = io.StringIO()            # not a terminal
-    line2 = StatusLine(out2, clock=lambda: now[0])
-    svc2 = Service(SimSource("stand", seconds=12.0, paced=False), [line2])
+    line2 = StatusLine(out2)
+    svc2 = Service(SimSource("stand", seconds=12.0, paced=False), [line2],
+                   clock=lambda: now[0])
     line2.bind(svc2.status)
     ticks = 0
     while svc2.tick():

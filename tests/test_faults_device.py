@@ -288,7 +288,7 @@ def test_a_live_run_that_takes_its_own_baseline_is_its_replay_row_for_row(tmp_pa
     keep = Keep()
     live = Service(IteratorSource("sim", frames(), paced=False), [keep],
                    mode=mode)
-    live.sinks.append(RecorderSink(path, source_url="sim"))
+    live.add_sink(RecorderSink(path, source_url="sim"))
     while live.tick():
         pass
     live.close()

@@ -114,7 +114,7 @@ class SinkSuite:
                           lfoot_in_place=Pose((0.0, math.inf, 0.0)),
                           body=Pose((math.nan, 0.0, 0.0)))
             for i, rig in enumerate((good, bad, bad, good)):
-                sink.write(Tick(i * 0.1, frame, frame.values, rig))
+                sink.write(Tick(i * 0.1, frame, frame.values, rig, i * 0.1))
             sink.close()
             cap.settle()
             floats = [a for m in cap.messages for a in m[3] if isinstance(a, float)]
@@ -137,15 +137,16 @@ class SinkSuite:
     def test_a_quiet_spell_is_not_a_receiver_and_a_receiver_is(self):
         """Issue 32: the health went back to "ok" 3 s after the last refusal, whenever the sink
         had nothing to send (VRChat's flipped every 30 s with nobody listening). Now only
-        datagrams that go out unrefused say a receiver is back. The sink's clock is the
-        test's; the sockets are real."""
+        datagrams that go out unrefused say a receiver is back. The service's clock (which
+        its sinks read) is the test's; the sockets are real."""
         from bridge.sinks.base import HEALTH_NO_RECEIVER, HEALTH_OK
         from tests.helpers import closed_udp_port
 
         port = closed_udp_port()
         now = [0.0]
-        sink = self.make(port, clock=lambda: now[0])
-        svc = Service(SimSource("walk_forward", seconds=3.0, paced=False), [sink])
+        sink = self.make(port)
+        svc = Service(SimSource("walk_forward", seconds=3.0, paced=False), [sink],
+                      clock=lambda: now[0])
         try:
             while svc.tick() and not sink.refused:
                 pass
@@ -308,9 +309,10 @@ def test_a_sink_nobody_watches_keeps_its_memory_bounded():
 
     now = [0.0]
     sink = Null(clock=lambda: now[0])
+    frame = LoadFrame(0.0, (8.75,) * 8)
     for k in range(20000):                     # 200 s at 100 frames/s
         now[0] = k * 0.01
-        sink.write(None)   # type: ignore[arg-type]  # Null ignores the tick
+        sink.write(Tick(now[0], frame, frame.values, None, now[0]))
     assert sink.written == 20000
     assert len(sink._out_times) <= RATE_WINDOW_S / 0.01 + 1
     assert sink.rate_out_hz == pytest.approx(100.0, abs=1.0)
@@ -325,7 +327,7 @@ def test_a_tick_computes_each_body_form_once_and_keeps_them_apart():
     est = create_estimator(Calibration.from_standing([8.75] * 8))
     rig = est.step([8.75] * 8, 0.0)
     frame = LoadFrame(0.0, (8.75,) * 8)
-    tick = Tick(0.0, frame, frame.values, rig, anchor=Pose((1.0, 0.0, 2.0)))
+    tick = Tick(0.0, frame, frame.values, rig, 0.0, anchor=Pose((1.0, 0.0, 2.0)))
     low, high = tick.trackers(0.0), tick.room_trackers(1.0)
     assert isinstance(tick.body, BodyPoses) and isinstance(tick.travelled_body, BodyPoses)
     assert tick.trackers(0.0) is low and tick.room_trackers(1.0) is high     # computed once
@@ -333,5 +335,5 @@ def test_a_tick_computes_each_body_form_once_and_keeps_them_apart():
     assert low["left_foot"].position[1] == pytest.approx(tick.body.left_foot.position[1])
     assert high["left_foot"].position[1] == pytest.approx(low["left_foot"].position[1] + 1.0)
     assert high["hip"].position[0] == pytest.approx(low["hip"].position[0] + 1.0)  # the anchor
-    none = Tick(0.0, frame, frame.values, None)
+    none = Tick(0.0, frame, frame.values, None, 0.0)
     assert none.body is None and none.trackers(0.08) is None and none.room_trackers(0.08) is None

@@ -359,7 +359,7 @@ def test_a_failing_sink_shows_as_error(tmp_path: Path) -> None:
 
     with MockVRChat("127.0.0.1", 0) as mock:
         session = _session("sim://stand", mock.port)
-        session.service.sinks.append(Broken())
+        session.service.add_sink(Broken())
         app = _app(tmp_path, session)
         app.start_service()
         try:

@@ -117,10 +117,10 @@ def test_vmt_status_notices_a_silent_driver():
     try:
         SimpleUDPClient("127.0.0.1", listen).send_message("/VMT/Out/Alive", ["0.15", "x"])
         wait_for(lambda: sink.receiver.received >= 1, 10, "the driver's Alive to arrive")
-        sink.idle()
+        sink.idle(clock[0])
         assert "alive" in sink.state()
         clock[0] = 5.0                       # nothing from the driver for 5 s
-        sink.idle()
+        sink.idle(clock[0])
         assert "stopped answering" in sink.state()
     finally:
         sink.close()
@@ -179,7 +179,7 @@ def test_vmt_disables_its_trackers_on_pause_and_on_source_loss():
         sink = VMTSink("127.0.0.1", driver.port, listen_port=None)
         sink.write(_tick(0.0))
         time.sleep(0.4)
-        sink.idle()
+        sink.idle(time.monotonic())
         driver.settle()
         assert [m[1] for m in driver.values("/VMT/Room/Unity")][-3:] == [0, 0, 0]
         sink.close()
@@ -193,7 +193,7 @@ def _tick(t):
 
     est = create_estimator(Calibration.from_standing([8.75] * 8))
     frame = LoadFrame(t, (8.75,) * 8)
-    return Tick(t, frame, frame.values, est.step([8.75] * 8, t))
+    return Tick(t, frame, frame.values, est.step([8.75] * 8, t), t)
 
 
 def test_vmt_works_without_its_status_port(tmp_path):

@@ -163,12 +163,12 @@ def test_a_nan_pose_is_never_sent_the_last_valid_one_is():
 
         frame = LoadFrame(0.0, (8.75,) * 8)
         good = _rig(est, 0.0)
-        sink.write(Tick(0.0, frame, frame.values, good))
+        sink.write(Tick(0.0, frame, frame.values, good, 0.0))
         # the poses a tracker sink reads: the shown body's (estimator/in_place.py)
         bad = replace(_rig(est, 0.01), waist_in_place=Pose((math.nan, 0.9, 0.0)))
-        sink.write(Tick(0.01, frame, frame.values, bad))
+        sink.write(Tick(0.01, frame, frame.values, bad, 0.01))
         inf = replace(_rig(est, 0.02), lfoot_in_place=Pose((0.0, math.inf, 0.0)))
-        sink.write(Tick(0.02, frame, frame.values, inf))
+        sink.write(Tick(0.02, frame, frame.values, inf, 0.02))
         sink.close()
         settle(mock)
         assert mock.invalid == 0
@@ -259,9 +259,10 @@ def test_the_alignment_is_sent_again_on_resume():
 
     with MockVRChat("127.0.0.1", 0, keep_history=True) as mock:
         clock = [0.0]
-        sink = VRChatSink("127.0.0.1", mock.port, clock=lambda: clock[0])
-        svc = Service(SimSource("stand", seconds=20.0, paced=False), [sink])
-        for _ in range(1200):                 # 12 s of the sink's clock
+        sink = VRChatSink("127.0.0.1", mock.port)
+        svc = Service(SimSource("stand", seconds=20.0, paced=False), [sink],
+                      clock=lambda: clock[0])
+        for _ in range(1200):                 # 12 s of the service's clock
             clock[0] += 0.01
             svc.tick()
         settle(mock)
@@ -299,7 +300,7 @@ def test_with_a_headset_the_head_is_its_pose_every_tick_and_the_yaw_only_at_star
         for i in range(ticks):
             clock[0] = i * 0.01
             rig = est.step([8.75] * 8, i * 0.01, TrackedPoses(head=hmd))
-            sink.write(Tick(i * 0.01, frame, frame.values, rig))
+            sink.write(Tick(i * 0.01, frame, frame.values, rig, i * 0.01))
         sink.close()
         settle(mock)
         rots = mock.values("/tracking/trackers/head/rotation")
@@ -363,15 +364,15 @@ def test_bad_travel_and_degenerate_poses_are_held_not_sent():
         sink = VRChatSink("127.0.0.1", mock.port)
         est = create_estimator(Calibration.from_standing([8.75] * 8))
         frame = LoadFrame(0.0, (8.75,) * 8)
-        sink.write(Tick(0.0, frame, frame.values, _rig(est, 0.0)))
+        sink.write(Tick(0.0, frame, frame.values, _rig(est, 0.0), 0.0))
         zero_q = replace(_rig(est, 0.01),
                          rfoot_in_place=Pose((0.1, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)))
-        sink.write(Tick(0.01, frame, frame.values, zero_q))
+        sink.write(Tick(0.01, frame, frame.values, zero_q, 0.01))
         huge = replace(_rig(est, 0.02), waist_in_place=Pose((1e30, 0.9, 0.0)))
-        sink.write(Tick(0.02, frame, frame.values, huge))
+        sink.write(Tick(0.02, frame, frame.values, huge, 0.02))
         nan_travel = replace(_rig(est, 0.03), travel=Pose((math.nan, 0.0, 0.0)),
                              heading_deg=math.nan)
-        sink.write(Tick(0.03, frame, frame.values, nan_travel))
+        sink.write(Tick(0.03, frame, frame.values, nan_travel, 0.03))
         sink.close()
         settle(mock)
         assert mock.invalid == 0 and sink.errors == 0

@@ -198,7 +198,7 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
                                calibration=calibration.to_json_dict() if calibration else None,
                                estimator=service.pipeline.settings())
             closers.append(rec.close)
-            service.sinks.append(rec)
+            service.add_sink(rec)
         # OSCQuery may find VRChat later: the discovery retargets the sinks built for it
         late.attach(service, built)
         # the VRChats found, for the user to choose from (the tray, the dashboard)

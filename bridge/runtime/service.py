@@ -70,7 +70,10 @@ class Service:
                 "{source} gives raw HX711 codes but there is no calibration with a tare; run "
                 "'slipper-bridge calibrate'").format(source=source.describe()))
         self.source = source
-        self.sinks = list(sinks)
+        self.clock = clock         # the one clock of the tick, its sinks and its snapshot
+        self.sinks: list[Sink] = []
+        for s in sinks:
+            self.add_sink(s)
         # baseline -> cell health -> estimator, the same path a replay takes (runtime/pipeline)
         self.pipeline = Pipeline(
             calibration, mode=mode, params=params, height_m=height_m,
@@ -102,9 +105,13 @@ class Service:
         self._status: dict[str, Status] = {}
         self.stats = ServiceStats()
         self._timeline = SourceTimeline(source.rate_hz, source.describe())
-        self.clock = clock
         self._arrivals: deque[float] = deque()
         self._stop = False
+
+    def add_sink(self, sink: Sink) -> None:
+        """Feed ``sink`` from the next tick on; it reads the service's clock from now on."""
+        sink.use_clock(self.clock)
+        self.sinks.append(sink)
 
     # what the pipeline holds (the status snapshot reads them)
     @property
@@ -288,7 +295,7 @@ class Service:
             # the slippers are unplugged)
             self.room_poses = poll_poses(self.pose_sources, None, now)
             for sink in self.sinks:
-                sink.idle()
+                sink.idle(now)
             self._notify()
             return not self.source.finished
         self._arrivals.append(now)

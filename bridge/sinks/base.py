@@ -51,7 +51,9 @@ class Tick:
     frame: LoadFrame
     loads_kg: tuple[float, ...]
     rig: RigFrame | None
-    wall_s: float = 0.0          # monotonic wall time the frame was read
+    # the service's clock (monotonic, s) when the frame was read: every sink's "now" for this
+    # tick, so that no sink reads a clock of its own while it writes
+    wall_s: float
     poses: TrackedPoses | None = None   # headset/controllers as measured, slipper frame
     anchor: Pose | None = None          # where the slippers' frame stands in the room
     # what the sinks asked for so far (a plain dict, not functools.cached_property: on Python
@@ -138,6 +140,11 @@ class Sink:
         self._out_times: deque[float] = deque()
         self._sent_at_refusal = 0
 
+    def use_clock(self, clock: Callable[[], float]) -> None:
+        """The clock of the service that runs this sink: the one its status and health read
+        between ticks (a tick's own time comes with it: ``Tick.wall_s``, ``idle(now)``)."""
+        self._clock = clock
+
     @property
     def target(self) -> str:
         """Where it sends, "host:port" ("" for a sink that sends nowhere)."""
@@ -171,15 +178,16 @@ class Sink:
                 self._next_t + period, tick.t_s - period)
         if self._guard(self._write, tick):
             self.written += 1
-            now = self._clock()
+            now = tick.wall_s
             self._out_times.append(now)
             # trimmed here too, not only when someone reads the rate: a run that nobody watches
             # (no status line, no tray) grew by 32 bytes per write, 46 MB an hour with 4 sinks
             self._trim(now)
 
-    def idle(self) -> None:
-        """Called when a tick had no new frame (source stalled or slow)."""
-        self._guard(self._idle)
+    def idle(self, now: float) -> None:
+        """Called when a tick had no new frame (source stalled or slow); ``now`` is the
+        service's clock."""
+        self._guard(self._idle, now)
 
     def pause(self) -> None:
         if not self.paused:
@@ -216,7 +224,7 @@ class Sink:
             self._log_error(self._clock())
             return False
 
-    def _idle(self) -> None:
+    def _idle(self, now: float) -> None:
         pass
 
     def on_calibration(self, calibration: dict[str, Any]) -> None:

@@ -233,7 +233,7 @@ class OscEndpointSink(Sink):
             msgs.append(self._message(v, x))
         if msgs:
             self._sender.send(encode_bundle(msgs))
-        self._last_write = self._clock()
+        self._last_write = tick.wall_s
         self._resting = False
 
     @staticmethod
@@ -260,8 +260,8 @@ class OscEndpointSink(Sink):
             self._loco.reset()
             self._sender.send_repeated(encode_bundle(msgs), REST_REPEATS)
 
-    def _idle(self) -> None:
-        if self._last_write is not None and self._clock() - self._last_write >= STALE_S:
+    def _idle(self, now: float) -> None:
+        if self._last_write is not None and now - self._last_write >= STALE_S:
             self._send_rest()
 
     def _pause(self) -> None:

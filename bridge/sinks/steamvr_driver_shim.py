@@ -143,7 +143,7 @@ class VMTSink(Sink):
     # -- Sink hooks -----------------------------------------------------------------------------
     def _write(self, tick: Tick) -> None:
         self._read_driver()
-        self._last_write_wall = self._clock()
+        self._last_write_wall = tick.wall_s
         rig = tick.rig
         if rig is None:
             return
@@ -161,10 +161,10 @@ class VMTSink(Sink):
         if msgs:
             self._sender.send(encode_bundle(msgs))
 
-    def _idle(self) -> None:
+    def _idle(self, now: float) -> None:
         self._read_driver()
         last = self._last_write_wall
-        if self._driven and last is not None and self._clock() - last >= STALE_S:
+        if self._driven and last is not None and now - last >= STALE_S:
             log.info("VMT: no frames for %.1f s; trackers disabled", STALE_S)
             self._disable_all()
 

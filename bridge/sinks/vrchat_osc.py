@@ -191,7 +191,7 @@ class VRChatSink(Sink):
     # -- Sink hooks -----------------------------------------------------------------------------
     def _write(self, tick: Tick) -> None:
         rig = tick.rig
-        now = self._clock()
+        now = tick.wall_s
         self._last_write_wall = now
         if rig is None:   # the estimator is still taking its baseline
             if self._axes_sent_nonzero:
@@ -286,11 +286,11 @@ class VRChatSink(Sink):
         self._axes_sent(axes, self._clock())
         self._sender.send_repeated(data, repeats)
 
-    def _idle(self) -> None:
+    def _idle(self, now: float) -> None:
         if self.mode != MODE_INPUT or not self._axes_sent_nonzero:
             return
         last = self._last_write_wall
-        if last is None or self._clock() - last >= STALE_S:
+        if last is None or now - last >= STALE_S:
             log.info("VRChat OSC: no frames for %.1f s; locomotion set to 0", STALE_S)
             self.locomotion.reset()
             self._send_axes(ZERO, ZERO_REPEATS)

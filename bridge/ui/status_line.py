@@ -100,21 +100,20 @@ class StatusLine(Sink):
         """Read the status from ``status`` (``Service.status``)."""
         self._status = status
 
-    def _idle(self) -> None:
-        self._redraw()       # a stalled device must show as such, not freeze the old line
+    def _idle(self, now: float) -> None:
+        self._redraw(now)    # a stalled device must show as such, not freeze the old line
 
     def _write(self, tick: Tick) -> None:
-        self._redraw()
+        self._redraw(tick.wall_s)
 
-    def _redraw(self) -> None:
+    def _redraw(self, now: float) -> None:
         if self._status is None:
             return
         if self.plain:
-            self._plain_line()
+            self._plain_line(now)
             return
         if not self.enabled:
             return
-        now = self._clock()
         if now < self._next:
             return
         self._next = now + STATUS_PERIOD_S
@@ -122,8 +121,7 @@ class StatusLine(Sink):
             self._view = LiveBlock(self.stream, force=True)
         self._view.draw("\n".join(status_lines(self._status())))
 
-    def _plain_line(self) -> None:
-        now = self._clock()
+    def _plain_line(self, now: float) -> None:
         if self._plain_next is None:        # the first one a period after the start
             self._plain_next = now + PLAIN_PERIOD_S
         if now < self._plain_next or self._status is None:
