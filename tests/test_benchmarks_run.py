@@ -32,6 +32,7 @@ SHORT_RUNS: dict[str, list[str]] = {
     "bench_soak.py": ["--hours", "0.0005"],
     "bench_tick_cold.py": ["--ticks", "20"],
     "bench_tick_cost.py": ["--ticks", "50"],
+    "bench_tick_profile.py": ["--ticks", "50", "--top", "5"],
     "bench_vrchat.py": ["--ticks", "50"],
     "bench_wake_floor.py": ["--seconds", "1"],
     "tracker_speeds.py": ["--scenarios", "walk_forward", "--mode", "input"],
