@@ -85,12 +85,11 @@ class StatusLine(Sink):
 
     def __init__(self, stream: TextIO | None = None, force: bool = False,
                  clock: Callable[[], float] = time.monotonic, plain: bool = True) -> None:
-        super().__init__()
+        super().__init__(clock=clock)
         self.stream = stream or sys.stderr
         self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
         # no terminal, but somewhere to write (None under pythonw): the plain lines
         self.plain = plain and not self.enabled and self.stream is not None
-        self._clock = clock
         self._next = 0.0
         self._plain_next: float | None = None
         self._status: Callable[[], Status] | None = None
