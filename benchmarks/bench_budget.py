@@ -13,9 +13,18 @@ Figures:
 - **Latency per sink**: from a frame's last byte to the first datagram of that sink that arrives
   after it, before the next frame. It includes the pty, the reader thread, the tick, encoding,
   the send and this process's wake-up, so it is an upper bound on "inside the bridge".
-- **CPU** of the bridge process, user + sys, read from /proc over the run after a 5 s warm-up
-  (imports and start-up are not counted), as a share of one core.
+- **CPU** of the bridge process, read from /proc over the run after a 5 s warm-up (imports and
+  start-up are not counted), as a share of one core: the scheduler's run time in nanoseconds
+  (schedstat), with the user/sys split from the coarser clock ticks.
 - **Frames**: written, estimated (the bridge's own count), and the sinks' datagrams.
+- **The wake floor, in the same run**: two more processes read ptys of their own in the
+  leanest loop Python allows (``bench_wake_floor.py --child``), fed the same frames at the same
+  instants: one only reads (the floor issue 33 holds the bridge to, within 3 times), one also
+  sends three 300-byte datagrams a frame (the floor of any bridge with three outputs), one
+  decodes each frame and sends the three outputs' datagrams made by this project's codecs (the
+  floor of any CPython bridge that speaks these protocols: no estimator, no checks). Their
+  CPU is taken over the same window, so the ratio does not move with the machine's state the
+  way two separate runs do (7.6 % and 4.8 % for the bridge, minutes apart, on this VM).
 
 ``--load`` keeps one core busy in another process while it runs: the output must still follow
 the input (a frame late is dropped, not queued).
@@ -27,6 +36,7 @@ import argparse
 import multiprocessing
 import os
 import signal
+import socket
 import statistics
 import subprocess
 import sys
@@ -41,6 +51,7 @@ from harness import RAW_CALIBRATION, config_toml, machine_line, receivers
 from bridge.core.calibration import save_calibration
 from bridge.protocols.slipper import encode_samples
 
+HERE = Path(__file__).resolve().parent
 SINKS = ("vrchat", "vmt", "vmc")
 WARMUP_S = 5.0
 
@@ -58,19 +69,29 @@ def cpu_split_s(pid: int) -> tuple[float, float]:
 
 
 def cpu_s(pid: int) -> float:
-    """User + sys seconds of ``pid`` so far."""
-    return sum(cpu_split_s(pid))
+    """Seconds ``pid`` has run on a CPU so far, all its threads: the scheduler's own count in
+    nanoseconds (/proc/PID/task/*/schedstat) where the kernel keeps it, else user + sys in
+    clock ticks (10 ms: a floor of 0.4 % over 10 s is 4 ticks, too coarse to divide by)."""
+    try:
+        return sum(int((t / "schedstat").read_text().split()[0])
+                   for t in Path(f"/proc/{pid}/task").iterdir()) / 1e9
+    except (OSError, ValueError, IndexError):
+        return sum(cpu_split_s(pid))
 
 
 def thread_cpu_s(pid: int) -> dict[int, float]:
-    """User + sys seconds of each thread of ``pid`` (the main thread's id is ``pid``)."""
+    """Seconds on a CPU of each thread of ``pid`` (the main thread's id is ``pid``)."""
     out = {}
     for task in Path(f"/proc/{pid}/task").iterdir():
         try:
-            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        out[int(task.name)] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+            out[int(task.name)] = int((task / "schedstat").read_text().split()[0]) / 1e9
+        except (OSError, ValueError, IndexError):
+            try:
+                fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            out[int(task.name)] = ((int(fields[11]) + int(fields[12]))
+                                   / os.sysconf("SC_CLK_TCK"))
     return out
 
 
@@ -98,6 +119,22 @@ def main() -> int:
     master, slave = os.openpty()
     tty.setraw(slave)
     port_path = os.ttyname(slave)
+    # the floor's two processes, each on a pty of its own; the second sends to receivers of
+    # its own that a thread here drains
+    floor_rx = receivers(2 * len(SINKS), timeout_s=0.2)
+    floors = {}
+    for label, ports, extra in (
+            ("reads", [], []),
+            ("reads and sends three", [s.getsockname()[1] for s in floor_rx[:3]], []),
+            ("decodes, encodes the three outputs and sends them",
+             [s.getsockname()[1] for s in floor_rx[3:]], ["--encode"])):
+        m, sl = os.openpty()
+        tty.setraw(sl)
+        cmd = [sys.executable, str(HERE / "bench_wake_floor.py"), "--child", os.ttyname(sl),
+               *extra]
+        for port in ports:
+            cmd += ["--send", str(port)]
+        floors[label] = (m, sl, subprocess.Popen(cmd))
     # all three receivers exist; the config turns sinks on
     rx = dict(zip(SINKS, receivers(len(SINKS), timeout_s=0.2), strict=True))
     tmp = Path(tempfile.mkdtemp(prefix="slipper-budget-"))
@@ -123,7 +160,15 @@ def main() -> int:
     proc = subprocess.Popen([sys.executable, "-m", "bridge", "run", "--config",
                              str(tmp / "config.toml")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    def discard(s: socket.socket) -> None:
+        while not stop.is_set():
+            try:
+                s.recv(65535)
+            except TimeoutError:
+                continue
+
     threads = [threading.Thread(target=receive, args=(n,), daemon=True) for n in SINKS]
+    threads += [threading.Thread(target=discard, args=(s,), daemon=True) for s in floor_rx]
     for t in threads:
         t.start()
     burner = None
@@ -146,14 +191,19 @@ def main() -> int:
     for i in range(n_total):
         while (now := time.perf_counter()) < t_next:
             time.sleep(min(0.0005, t_next - now))
-        os.write(master, encode_samples(i & 0xFFFF, [100_000 + (i % 7) * 50] * 8))
+        frame = encode_samples(i & 0xFFFF, [100_000 + (i % 7) * 50] * 8)
+        os.write(master, frame)
         writes.append(time.perf_counter())
+        for m, _sl, _p in floors.values():
+            os.write(m, frame)
         t_next += period
         if cpu0 is None and i >= WARMUP_S * args.rate:
             cpu0, measured_from = cpu_s(proc.pid), i
             split0 = cpu_split_s(proc.pid)
             threads0 = thread_cpu_s(proc.pid)
+            floor0 = {k: cpu_s(f[2].pid) for k, f in floors.items()}
     cpu1 = cpu_s(proc.pid)
+    floor1 = {k: cpu_s(f[2].pid) for k, f in floors.items()}
     split1 = cpu_split_s(proc.pid)
     threads1 = thread_cpu_s(proc.pid)
     if spy is not None:
@@ -169,6 +219,12 @@ def main() -> int:
         burner.join(5)
     os.close(master)
     os.close(slave)
+    for m, sl, p in floors.values():
+        os.close(m)
+        os.close(sl)
+        p.wait(10)
+    for s in floor_rx:
+        s.close()
     assert measured_from is not None and cpu0 is not None
 
     w = writes[measured_from:]
@@ -187,7 +243,7 @@ def main() -> int:
               f"{pct(lat, 0.99):.2f} ms, max {max(lat):.2f} ms; {len(lat)} of {len(w)} frames "
               f"answered within their period ({len(arr)} datagrams in all)")
     used = cpu1 - cpu0
-    print(f"  CPU of the bridge process: {used:.2f} s user+sys over {args.seconds:g} s = "
+    print(f"  CPU of the bridge process: {used:.3f} s on a CPU over {args.seconds:g} s = "
           f"{100 * used / args.seconds:.2f} % of one core (user "
           f"{100 * (split1[0] - split0[0]) / args.seconds:.2f} %, sys "
           f"{100 * (split1[1] - split0[1]) / args.seconds:.2f} %)")
@@ -195,6 +251,19 @@ def main() -> int:
     print("  by thread: " + ", ".join(
         f"{'main' if k == proc.pid else 'thread'} {100 * c / args.seconds:.2f} %"
         for c, k in per_thread if c > 0))
+    floor = {k: 100 * (floor1[k] - floor0[k]) / args.seconds for k in floors}
+    for k, v in floor.items():
+        print(f"  the wake floor beside it, a process that {k}: {v:.2f} % of one core, "
+              f"{v * 1e4 / args.rate:.0f} us a frame")
+    bare = floor["reads"]
+    share = 100 * used / args.seconds
+    if bare > 0:
+        edge = floor["decodes, encodes the three outputs and sends them"]
+        print(f"  the bridge over the floor: {share / bare:.1f} times (issue 33's target: 3); "
+              f"the protocols alone, over the floor: {edge / bare:.1f} times; the bridge "
+              f"over the protocols alone: {share / edge:.1f} times")
+    else:
+        print("  the floor used no measurable CPU")
     summary = [line for line in out.splitlines() if line.startswith("stopped after")]
     print(f"  bridge: {summary[-1] if summary else err.strip()[-300:]}")
     print(f"  frames written: {len(writes)}")

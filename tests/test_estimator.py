@@ -7,10 +7,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bridge.core.calibration import Calibration
-from bridge.core.frames import TrackedPoses
+from bridge.core.frames import LoadFrame, TrackedPoses
 from bridge.core.geometry import Pose
 from bridge.core.sensors import mirror_loads
 from bridge.estimator import create_estimator
+from bridge.runtime.room import RoomAnchor
+from bridge.runtime.service import Service
+from bridge.sources.base import IteratorSource
 from tests.helpers import sim_frames
 
 
@@ -74,20 +77,34 @@ def test_same_input_gives_the_same_output():
     assert runs[0] == runs[1]
 
 
-def test_a_corrupt_sample_is_counted_and_held_not_propagated():
+def test_a_corrupt_sample_never_reaches_the_estimator():
+    # Loads are checked once, where they come in (issue 33): the source drops a frame with a
+    # NaN cell and counts it; the estimator reads the frames around it as a stream that lost
+    # one, so the avatar neither jumps nor freezes.
     rows = _walk_loads(seed=2, seconds=3.0)
     cal = Calibration.from_standing([8.75] * 8)
-    clean, dirty = create_estimator(cal), create_estimator(cal)
-    for i, (t, loads) in enumerate(rows):
-        a = clean.step(loads, t)
-        bad = list(loads)
-        if i == 150:
-            bad[3] = math.nan
-        b = dirty.step(bad, t)
-        assert all(math.isfinite(v) for v in b.waist.position)
-    assert dirty.invalid_frames == 1 and clean.invalid_frames == 0
-    # one held sample shifts the estimate by no more than a centimetre
-    assert math.dist(a.waist.position, b.waist.position) < 0.01
+
+    def run(corrupt: bool) -> tuple[list, IteratorSource]:
+        def frames():
+            for i, (t, loads) in enumerate(rows):
+                v = list(loads)
+                if corrupt and i == 150:
+                    v[3] = math.nan
+                yield LoadFrame(t, tuple(v), seq=i)
+
+        src = IteratorSource("test://", frames(), paced=False)
+        rigs: list = []
+        svc = Service(src, [], calibration=cal)
+        svc.observers.append(lambda status: rigs.append(svc.stats.last_rig))
+        svc.run()
+        return rigs, src
+
+    clean, _src = run(False)
+    dirty, src = run(True)
+    assert src.bad_frames == 1 and len(dirty) == len(clean) - 1
+    assert all(math.isfinite(v) for r in dirty for v in r.waist.position)
+    # one lost sample shifts the estimate by no more than a centimetre
+    assert math.dist(clean[-1].waist.position, dirty[-1].waist.position) < 0.01
 
 
 def test_head_and_hands_ride_on_the_waist_rig():
@@ -111,10 +128,14 @@ def test_head_and_hands_ride_on_the_waist_rig():
     rest = w.compose(Pose((0.0, -h, 0.0))).compose(Pose((-0.22, h, 0.05)))
     assert r.left_hand.position == pytest.approx(rest.position)
     assert r.measured.head == head and r.measured.left_hand is None
-    # a NaN pose is dropped, not passed on: the head falls back to its rest pose over the waist
-    r = est.step(rows[-1][1], rows[-1][0] + 0.01,
-                 TrackedPoses(head=Pose((math.nan, 1.6, 0.0))))
-    assert r.measured.head is None and r.head.is_finite()
+    # a NaN pose is dropped where it comes in (the room, before the estimator), and counted:
+    # the head falls back to its rest pose over the waist
+    dropped = []
+    room = RoomAnchor((0.0, -0.10, -0.08))
+    poses = room.to_slippers(TrackedPoses(head=Pose((math.nan, 1.6, 0.0))),
+                             lambda: dropped.append(1))
+    r = est.step(rows[-1][1], rows[-1][0] + 0.01, poses)
+    assert dropped == [1] and r.measured.head is None and r.head.is_finite()
     assert r.head.position[1] == pytest.approx(1.70 * 0.87, abs=0.05)
 
 

@@ -171,13 +171,14 @@ class Calibration:
         return (sum(self.standing_kg[k] for k in RIGHT_FOOT),
                 sum(self.standing_kg[k] for k in LEFT_FOOT))
 
-    def counts_to_kg(self, counts: Sequence[float]) -> list[float]:
-        """Apply tare and scale to 8 raw HX711 codes."""
+    def counts_to_kg(self, counts: Sequence[float]) -> tuple[float, ...]:
+        """Apply tare and scale to 8 raw HX711 codes: the frame's loads in kg, the one
+        conversion they go through (every stage after reads this tuple as it is)."""
         if self.offset_counts is None or self.scale_kg_per_count is None:
             raise CalibrationError(_(
                 "this calibration has no tare: run 'slipper-bridge calibrate'"))
-        return [(c - o) * s for c, o, s in
-                zip(counts, self.offset_counts, self.scale_kg_per_count, strict=True)]
+        return tuple([(c - o) * s for c, o, s in
+                      zip(counts, self.offset_counts, self.scale_kg_per_count, strict=True)])
 
     @staticmethod
     def from_standing(standing_kg: Sequence[float], note: str = "") -> Calibration:

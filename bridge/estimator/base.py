@@ -28,10 +28,12 @@ class Estimator(Protocol):
     calibration: Calibration
     params: EstimatorParams
     frames: int              # frames stepped
-    invalid_frames: int      # frames whose loads were not finite (the last good ones held)
 
     def step(self, loads_kg: Sequence[float], t_s: float,
-             poses: TrackedPoses | None = None) -> RigFrame: ...
+             poses: TrackedPoses | None = None) -> RigFrame:
+        """One frame: 8 finite loads in kg and finite poses, as the edges leave them (a
+        source, the recording reader, the room: docs/architecture.md, "One frame's path")."""
+        ...
 
     def set_untrusted_cells(self, mask: int) -> None:
         """Bit k set: cell k's load is not a reading but a fill from its foot's other cells

@@ -17,7 +17,6 @@ Order of updates in one frame (``step``):
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -103,21 +102,19 @@ class PaperEstimator:
         self._was_down_r = self._was_down_l = True
         self._support: str | None = None  # last single-support foot: "r" or "l"
         self._in_place = InPlaceFeet(half)
-        self._last_loads: list[float] | None = None
-        self.invalid_frames = 0
         self.frames = 0
 
     # ----------------------------------------------------------------------------------------
     def step(self, loads_kg: Sequence[float], t_s: float,
              poses: TrackedPoses | None = None) -> RigFrame:
+        # Loads and poses are checked where they come in, once: a frame's loads by its source
+        # (sources/base.py drops and counts a non-finite one), a recording's rows by the reader
+        # (protocols/csv_formats.py), the headset's and controllers' poses by the room
+        # (runtime/room.py) or the reader. So ``loads_kg`` are 8 finite kg here, as a tuple
+        # of floats (Calibration.counts_to_kg), a list, or whatever rows a study builds.
         if len(loads_kg) != N_CELLS:
             raise ValueError(f"expected {N_CELLS} loads, got {len(loads_kg)}")
-        loads = list(map(float, loads_kg))
-        if not all(map(math.isfinite, loads)):
-            # A corrupt sample must not poison the moving average: hold the last good one.
-            self.invalid_frames += 1
-            loads = self._last_loads if self._last_loads is not None else list(self._nl)
-        self._last_loads = loads
+        loads = loads_kg
         self.frames += 1
         p = self.params
         cells_r, cells_l = loads[0:4], loads[4:8]
@@ -202,7 +199,7 @@ class PaperEstimator:
         # A part that is not tracked (no headset, a stale stream) falls back to its rest pose
         # carried by the waist: the head over the waist, the hands hanging at its sides.
         rig_tf = waist.compose(self._waist_rest_inv)
-        measured = _finite(poses)
+        measured = poses if poses is not None else _UNTRACKED
         m_head, m_lh, m_rh = measured.head, measured.left_hand, measured.right_hand
         head = (compose_rig(rig_tf, m_head) if m_head is not None
                 else rig_tf.compose(self._rest_head))
@@ -283,18 +280,3 @@ class PaperEstimator:
 
 # no headset or controllers (one immutable instance for every frame without them)
 _UNTRACKED = TrackedPoses()
-
-
-def _finite(poses: TrackedPoses | None) -> TrackedPoses:
-    """The measured poses with every missing or non-finite part as None."""
-    if poses is None:
-        return _UNTRACKED
-    head, lh, rh = poses.head, poses.left_hand, poses.right_hand
-    if ((head is None or head.is_finite()) and (lh is None or lh.is_finite())
-            and (rh is None or rh.is_finite())):
-        return poses    # already so (immutable: the frame can hold it as it is)
-
-    def ok(p: Pose | None) -> Pose | None:
-        return p if p is not None and p.is_finite() else None
-
-    return TrackedPoses(ok(head), ok(lh), ok(rh))

@@ -306,15 +306,16 @@ class Service:
         self.stats.time_jumps = self._timeline.jumps
         if self.calibrating is not None:
             self._feed_calibration(frame)
+        # the frame's loads in kg, made once: every stage after reads this tuple
         if self.source.unit != UNIT_COUNTS:
             loads = frame.values
         elif self.calibration is not None and self.calibration.offset_counts is not None:
-            loads = tuple(self.calibration.counts_to_kg(frame.values))
+            loads = self.calibration.counts_to_kg(frame.values)
         else:             # raw codes and no calibration yet: nothing to estimate from
             self.stats.ticks += 1
             self._notify()
             return True
-        self.stats.last_loads = tuple(loads)
+        self.stats.last_loads = loads
         self.room_poses = poll_poses(self.pose_sources, frame.poses, now)
         self.room.watch(self.room_poses, now)
         if self.room.due(now):
@@ -333,7 +334,7 @@ class Service:
         # replay of a recording needs no anchor to reproduce the live run
         # nobody on the slippers: no output gets an estimate (the avatar's axes go to 0 and
         # nothing moves); the recorder still gets the loads
-        tick = Tick(t_s=frame.t_s, frame=frame, loads_kg=tuple(loads),
+        tick = Tick(t_s=frame.t_s, frame=frame, loads_kg=loads,
                     rig=rig if rig is None or rig.occupied else None, wall_s=now,
                     poses=poses, anchor=self.room.pose)
         for sink in self.sinks:

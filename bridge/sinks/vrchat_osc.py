@@ -195,7 +195,7 @@ class VRChatSink(Sink):
         self._last_write_wall = now
         if rig is None:   # the estimator is still taking its baseline
             if self._axes_sent_nonzero:
-                self._send_axes(ZERO)
+                self._send_axes(ZERO, now=now)
             return
         enc = self._enc
         msgs: list[bytes] = []
@@ -277,13 +277,13 @@ class VRChatSink(Sink):
                 enc.axis_message(AXIS_HORIZONTAL, axes.horizontal),
                 enc.axis_message(AXIS_LOOK_HORIZONTAL, axes.look_horizontal)]
 
-    def _send_axes(self, axes: Axes, repeats: int = 1) -> None:
+    def _send_axes(self, axes: Axes, repeats: int = 1, now: float | None = None) -> None:
         """Send the axes ``repeats`` times; an error on one send (say a port-unreachable left
         over from an earlier datagram) does not stop the others. Raises the last error if no
-        send went out."""
+        send went out. ``now``: the tick's time (None outside a tick: a pause, a retarget)."""
         data = self._enc.bundle(self._axis_messages(axes))
         self.axes = axes
-        self._axes_sent(axes, self._clock())
+        self._axes_sent(axes, self._clock() if now is None else now)
         self._sender.send_repeated(data, repeats)
 
     def _idle(self, now: float) -> None:
@@ -293,7 +293,7 @@ class VRChatSink(Sink):
         if last is None or now - last >= STALE_S:
             log.info("VRChat OSC: no frames for %.1f s; locomotion set to 0", STALE_S)
             self.locomotion.reset()
-            self._send_axes(ZERO, ZERO_REPEATS)
+            self._send_axes(ZERO, ZERO_REPEATS, now)
 
     def _pause(self) -> None:
         if self.mode == MODE_INPUT:
