@@ -176,7 +176,11 @@ class Sink:
             period = 1.0 / self.rate_hz
             self._next_t = tick.t_s + period if self._next_t is None else max(
                 self._next_t + period, tick.t_s - period)
-        if self._guard(self._write, tick):
+        try:                                # _guard's try, inlined on the tick's path
+            self._write(tick)
+        except Exception as e:
+            self._failed(e)
+        else:
             self.written += 1
             now = tick.wall_s
             self._out_times.append(now)
@@ -203,7 +207,13 @@ class Sink:
         try:
             fn(*args)
             return True
-        except ConnectionError:
+        except Exception as e:
+            self._failed(e)
+            return False
+
+    def _failed(self, e: Exception) -> None:
+        """Count and log a failed call of the backend; it never takes the tick down."""
+        if isinstance(e, ConnectionError):
             # refused / reset (Windows reports a closed UDP port as a reset): nobody listens,
             # which is where a user starts (VRChat not running yet), not a fault of ours
             now = self._clock()
@@ -215,14 +225,12 @@ class Sink:
             self.refused_t = now
             self._sent_at_refusal = self.datagrams_sent() or 0
             self.last_error_refused = True
-            return False
-        except Exception as e:  # a sink must never take the tick down
-            self.errors += 1
-            self.last_error = f"{type(e).__name__}: {e}"
-            self.last_error_t = self._clock()
-            self.last_error_refused = False
-            self._log_error(self._clock())
-            return False
+            return
+        self.errors += 1
+        self.last_error = f"{type(e).__name__}: {e}"
+        self.last_error_t = self._clock()
+        self.last_error_refused = False
+        self._log_error(self._clock())
 
     def _idle(self, now: float) -> None:
         pass

@@ -4,6 +4,7 @@ are encoded."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -89,12 +90,18 @@ class HoldLastValid:
         self.held = 0
 
     def check(self, role: str, pose: Pose | None) -> Pose | None:
-        if pose is not None and sendable(pose):
+        if pose is None:
+            return None
+        # sendable(pose), written out: the tracker sinks check 13 poses a tick
+        x, y, z = pose.position
+        qx, qy, qz, qw = pose.rotation
+        n2 = qx * qx + qy * qy + qz * qz + qw * qw
+        if (abs(x) < MAX_ABS_VALUE and abs(y) < MAX_ABS_VALUE and abs(z) < MAX_ABS_VALUE
+                and MIN_QUAT_NORM2 < n2 < math.inf):
             self._last[role] = pose
             return pose
-        if pose is not None:
-            self.held += 1
-        return self._last.get(role) if pose is not None else None
+        self.held += 1
+        return self._last.get(role)
 
     def roles(self) -> list[str]:
         return list(self._last)
