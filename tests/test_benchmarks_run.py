@@ -39,6 +39,9 @@ SHORT_RUNS: dict[str, list[str]] = {
 }
 STARTED_ONLY = ("user_behaviours.py", "cell_faults.py")
 HELPERS = ("harness.py",)        # imported by the benchmarks, not one itself
+# what a short run must print besides figures
+SAYS = {"bench_budget.py": ("a process that reads:", "a process that decodes, encodes",
+                            "the bridge over the floor:")}
 
 
 def _run(script: Path, args: list[str]) -> subprocess.CompletedProcess[str]:
@@ -57,6 +60,8 @@ def test_a_benchmark_runs_for_a_few_ticks(name: str) -> None:
     r = _run(ROOT / "benchmarks" / name, SHORT_RUNS[name])
     assert r.returncode == 0, f"{name} failed:\n{r.stderr[-3000:]}"
     assert any(ch.isdigit() for ch in r.stdout), f"{name} printed no figures:\n{r.stdout}"
+    for words in SAYS.get(name, ()):
+        assert words in r.stdout, f"{name} did not say {words!r}:\n{r.stdout}"
 
 
 @pytest.mark.parametrize("script", [*(f"benchmarks/{n}" for n in STARTED_ONLY),
