@@ -4,7 +4,6 @@ are encoded."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -92,12 +91,7 @@ class HoldLastValid:
     def check(self, role: str, pose: Pose | None) -> Pose | None:
         if pose is None:
             return None
-        # sendable(pose), written out: the tracker sinks check 13 poses a tick
-        x, y, z = pose.position
-        qx, qy, qz, qw = pose.rotation
-        n2 = qx * qx + qy * qy + qz * qz + qw * qw
-        if (abs(x) < MAX_ABS_VALUE and abs(y) < MAX_ABS_VALUE and abs(z) < MAX_ABS_VALUE
-                and MIN_QUAT_NORM2 < n2 < math.inf):
+        if within(pose, MAX_ABS_VALUE, MIN_QUAT_NORM2):     # sendable(pose)
             self._last[role] = pose
             return pose
         self.held += 1
