@@ -103,7 +103,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bridge.core.calibration import Calibration
 from bridge.core.frames import SATURATED_SHIFT, RigFrame
-from bridge.core.sensors import N_CELLS, cell_label
+from bridge.core.layout import SLIPPERS
 from bridge.estimator.improved import ImprovedEstimator
 from bridge.offline.evaluation.heldout import (
     LET_GO_SETTLE_S,
@@ -221,7 +221,7 @@ Rows = list[tuple]
 def creeping(rows: Rows, seed: int) -> Rows:
     """``rows`` with each cell's zero creeping at its own drawn rate from t = 0."""
     rng = random.Random(seed * 389 + 17)
-    rates = [rng.uniform(-CREEP_KG_PER_MIN, CREEP_KG_PER_MIN) for _ in range(N_CELLS)]
+    rates = [rng.uniform(-CREEP_KG_PER_MIN, CREEP_KG_PER_MIN) for _ in range(SLIPPERS.n)]
     return [(t, [v + r * t / 60.0 for v, r in zip(loads, rates, strict=True)])
             for t, loads in rows]
 
@@ -334,7 +334,7 @@ def one_user(seed: int) -> dict:
         for kind, flagged in FAULTS:
             key = f"{kind}_{'flagged' if flagged else 'unflagged'}"
             per_cell = [max_turn_deg(est(faulty(walk, k, kind, flagged, t_fault)), t_fault)
-                        for k in range(N_CELLS)]
+                        for k in range(SLIPPERS.n)]
             v[key] = max(per_cell)
             for k, turn in enumerate(per_cell):
                 v[f"{key}_{k}"] = turn
@@ -494,7 +494,7 @@ def faults_per_cell(users: Sequence[dict]) -> str:
     lines = ["row 5 per cell: worst turn over users (deg), "
              + ", ".join(names) + " under each way"]
     lines.append(f"{'cell':24s} " + "  ".join(f"{w:>27s}" for w in ways))
-    for k in range(N_CELLS):
+    for k in range(SLIPPERS.n):
         cells = []
         for w in ways:
             vals = []
@@ -502,7 +502,8 @@ def faults_per_cell(users: Sequence[dict]) -> str:
                 key = f"{kind}_{'flagged' if flagged else 'unflagged'}_{k}"
                 vals.append(_fmt(max(u[w][key] for u in users)))
             cells.append(" ".join(f"{x:>6s}" for x in vals))
-        lines.append(f"{f'L{k} ' + cell_label(k):24s} " + "  ".join(f"{c:>27s}" for c in cells))
+        name = f"{SLIPPERS.names[k]} {SLIPPERS.label(k)}"
+        lines.append(f"{name:24s} " + "  ".join(f"{c:>27s}" for c in cells))
     return "\n".join(lines)
 
 

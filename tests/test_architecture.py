@@ -95,7 +95,7 @@ def test_the_check_sees_an_import_that_points_up(tmp_path):
 RAMP_MODULE = '''"""A source of its own: the user stands on both slippers, ``seconds`` long."""
 
 from bridge.core.frames import LoadFrame
-from bridge.sources.base import IteratorSource
+from bridge.sources.base import UNIT_KG, IteratorSource, SourceInfo
 
 
 def open_ramp(url, **kw):
@@ -104,6 +104,10 @@ def open_ramp(url, **kw):
     url.reject_unused()
     frames = (LoadFrame(i / 100.0, (kg,) * 8, seq=i) for i in range(round(seconds * 100)))
     return IteratorSource(url.text, frames, paced=False)
+
+
+# what it is, before it is opened: loads in kg, and not the user's slippers
+open_ramp.describe = lambda url: SourceInfo(device=False, unit=UNIT_KG)
 '''
 
 
@@ -125,6 +129,8 @@ def test_adding_a_source_is_its_module_and_one_entry_point(tmp_path, monkeypatch
     _install(tmp_path, "ramp_source", "[slipper_bridge.sources]\nramp = ramp_source:open_ramp\n")
     monkeypatch.syspath_prepend(str(tmp_path))                                # 2. installed
     assert "ramp" in sources.schemes()
+    info = sources.describe_source("ramp://?seconds=4")         # asked of it, not guessed
+    assert not info.device and not info.needs_tare
     src = sources.open_source("ramp://?seconds=4")
     svc = Service(src, [])
     while svc.tick():

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from bridge.core.calibration import Calibration
 from bridge.core.frames import LoadFrame, TrackedPoses
 from bridge.core.geometry import Pose
-from bridge.core.sensors import mirror_loads
+from bridge.core.layout import SLIPPERS
 from bridge.estimator import create_estimator
 from bridge.runtime.room import RoomAnchor
 from bridge.runtime.service import Service
@@ -20,7 +20,7 @@ from tests.helpers import sim_frames
 def mirrored_calibration(c: Calibration) -> Calibration:
     """The calibration of a mirror-image user: cells mirrored, twist maxima swapped and negated."""
     return Calibration(
-        standing_kg=tuple(mirror_loads(c.standing_kg)),
+        standing_kg=tuple(SLIPPERS.mirrored(c.standing_kg)),
         twist_right_kg=(-c.twist_left_kg[1], -c.twist_left_kg[0]),
         twist_left_kg=(-c.twist_right_kg[1], -c.twist_right_kg[0]),
     )
@@ -52,7 +52,7 @@ def test_mirroring_the_loads_mirrors_x_and_yaw(seq, nl, tw_r, tw_l):
             (nl[4 + k] * 2 if down_l else 0.0) + cells_l[k] for k in range(4)]
         t = i * 0.0125
         a = est.step(loads, t)
-        b = mir.step(mirror_loads(loads), t)
+        b = mir.step(SLIPPERS.mirrored(loads), t)
         assert (b.contact_r, b.contact_l) == (a.contact_l, a.contact_r)
         ax, ay, az = a.waist.position
         bx, by, bz = b.waist.position

@@ -14,7 +14,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 import hardware_doc  # noqa: E402
 
-from bridge.core.sensors import CELL_NAMES  # noqa: E402
+from bridge.core.layout import SLIPPERS  # noqa: E402
 
 
 def test_the_wiring_diagram_is_drawn_from_the_pin_table():
@@ -34,7 +34,7 @@ def test_the_pin_table_is_the_firmwares():
     rows = hardware_doc.pin_table(doc)
     dout = [r for r in rows if r[0].endswith("DOUT")]
     # channel k is cell Lk, in the sensor map's order
-    assert [r[0].split()[0] for r in dout] == list(CELL_NAMES)
+    assert [r[0].split()[0] for r in dout] == list(SLIPPERS.names)
     ino = (ROOT / "firmware" / "slipper" / "slipper.ino").read_text()
     # the firmware reads channels 0..5 on PC0..PC5 and 6, 7 on PB0, PB1; SCK PD2, RATE PD3
     assert "#define PORTC_MASK 0x3Fu" in ino and "#define PORTB_MASK 0x03u" in ino

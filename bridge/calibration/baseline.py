@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from bridge.core.calibration import Calibration
 from bridge.core.errors import CalibrationError
 from bridge.core.i18n import _
-from bridge.core.sensors import N_CELLS
+from bridge.core.layout import SLIPPERS, SensorLayout
 
 BASELINE_S = 2.0
 # The total may wobble this much (standard deviation, kg) for the window to count as standing still.
@@ -30,8 +30,10 @@ class StandingBaseline:
     it was.
     """
 
-    def __init__(self, seconds: float = BASELINE_S, require_still: bool = True) -> None:
+    def __init__(self, seconds: float = BASELINE_S, require_still: bool = True,
+                 layout: SensorLayout = SLIPPERS) -> None:
         self.seconds = seconds
+        self.layout = layout
         self.require_still = require_still
         self.problem: str | None = None
         self.still_std_kg = 0.0
@@ -39,7 +41,7 @@ class StandingBaseline:
 
     def _restart(self) -> None:
         self.held: list[tuple[float, Sequence[float]]] = []
-        self._sums = [0.0] * N_CELLS
+        self._sums = [0.0] * self.layout.n
         self._total_sum = self._total_sq = 0.0
         self._t0: float | None = None
         self.progress = 0.0
@@ -48,8 +50,9 @@ class StandingBaseline:
         if self._t0 is None:
             self._t0 = t_s
         self.held.append((t_s, loads_kg))
-        for k in range(N_CELLS):
-            self._sums[k] += loads_kg[k]
+        sums = self._sums
+        for k in range(len(sums)):
+            sums[k] += loads_kg[k]
         total = sum(loads_kg)
         self._total_sum += total
         self._total_sq += total * total
@@ -77,7 +80,8 @@ class StandingBaseline:
             return None
         try:
             return Calibration.from_standing(mean, note=f"baseline: mean of first "
-                                                        f"{self.seconds:g} s")
+                                                        f"{self.seconds:g} s",
+                                             layout=self.layout)
         except CalibrationError as e:
             if not self.require_still:
                 raise CalibrationError(

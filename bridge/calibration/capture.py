@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from bridge.calibration.cell_scale import solve_scales
 from bridge.calibration.steps import (
     INSTRUCTIONS,
     PHASE_CAPTURING,
@@ -47,7 +48,7 @@ from bridge.core.calibration import (
 )
 from bridge.core.errors import CalibrationError
 from bridge.core.i18n import _, ngettext
-from bridge.core.sensors import N_CELLS, cell_label
+from bridge.core.layout import MODEL_LEFT, MODEL_RIGHT, RIGHT, SLIPPERS, SensorLayout
 from bridge.estimator.cog import twist
 
 if TYPE_CHECKING:
@@ -66,8 +67,6 @@ MIN_TWIST_FRACTION = 0.03     # a twist must move at least this share of the foo
 TWIST_MIN_FOOT_FRACTION = 0.4  # both feet stay down while twisting
 MASS_TOLERANCE = 0.25         # stand total vs. the mass the user gave
 SCALE_MIN_SHARE = 0.3         # the reference mass must move its foot's cells by this much
-MAX_CONDITION = 50.0          # of a foot's 4x4 scale system; above it the cells are not separable
-SCALE_NOMINAL_FACTOR = 3.0    # a solved scale must lie within 3x of the nominal one
 TWIST_SMOOTH = 5              # samples averaged when finding the twist extreme
 
 
@@ -114,14 +113,17 @@ class CalibrationCapture:
     def __init__(self, units: str = "kg", user_mass_kg: float | None = None,
                  countdown_s: float = COUNTDOWN_S, capture_s: dict[str, float] | None = None,
                  counts_per_kg: float = NOMINAL_COUNTS_PER_KG,
-                 cell_mass_kg: float | None = None, walk: bool = True) -> None:
+                 cell_mass_kg: float | None = None, walk: bool = True,
+                 layout: SensorLayout = SLIPPERS) -> None:
         if units not in ("kg", "counts"):
             raise ValueError("units must be 'kg' or 'counts'")
         if cell_mass_kg is not None and (units != "counts" or not cell_mass_kg > 0):
             raise ValueError("a per-cell scale needs a raw-count source and a positive mass")
         self.units = units
         self.cell_mass_kg = cell_mass_kg
-        scale_steps = [scale_step(k) for k in range(N_CELLS)] if cell_mass_kg else []
+        self.layout = layout
+        n = layout.n
+        scale_steps = [scale_step(k) for k in range(n)] if cell_mass_kg else []
         self.steps = ([STEP_TARE] if units == "counts" else []) + scale_steps + [
             STEP_STAND, *([STEP_WALK] if walk else []), STEP_TWIST_RIGHT, STEP_TWIST_LEFT]
         self.nominal_scale = 1.0 / counts_per_kg
@@ -129,8 +131,8 @@ class CalibrationCapture:
         self.user_mass_kg = user_mass_kg
         self.countdown_s = countdown_s
         self.capture_s = dict(CAPTURE_S, **(capture_s or {}))
-        self.scale = [1.0 / counts_per_kg] * N_CELLS if units == "counts" else [1.0] * N_CELLS
-        self.offset = [0.0] * N_CELLS
+        self.scale = [1.0 / counts_per_kg] * n if units == "counts" else [1.0] * n
+        self.offset = [0.0] * n
         self.result: Calibration | None = None
         self._index = 0
         self._phase = PHASE_COUNTDOWN
@@ -182,7 +184,7 @@ class CalibrationCapture:
             return _(INSTRUCTIONS[step])
         return _("Step off. Put the {mass:g} kg reference mass right over the {cell} cell and "
                  "nothing else on the slippers.").format(mass=self.cell_mass_kg,
-                                                         cell=cell_label(k))
+                                                         cell=self.layout.label(k))
 
     def retry(self) -> None:
         """Repeat the step that failed (from its countdown)."""
@@ -197,7 +199,9 @@ class CalibrationCapture:
         if self._phase in (PHASE_DONE, PHASE_FAILED):
             return self.status
         if faults and self._phase == PHASE_CAPTURING:
-            cells = [f"L{k} ({cell_label(k)})" for k in range(N_CELLS) if faults & (1 << k)]
+            names = self.layout.names
+            cells = [f"{names[k]} ({self.layout.label(k)})" for k in range(self.layout.n)
+                     if faults & (1 << k)]
             self._fail(_("{cells} gave no reading during this step; check the wiring of that "
                          "cell and its amplifier").format(cells=", ".join(cells)))
             return self.status
@@ -231,7 +235,8 @@ class CalibrationCapture:
         from bridge.estimator.improved import ImprovedEstimator
 
         assert self._standing is not None
-        return ImprovedEstimator(Calibration.from_standing(self._standing), walk_calibration=True)
+        return ImprovedEstimator(Calibration.from_standing(self._standing, layout=self.layout),
+                                 walk_calibration=True)
 
     def _walk_steps(self) -> int:
         """Clean steps of the walk so far, of the foot that took fewer (a stance the learner
@@ -294,12 +299,12 @@ class CalibrationCapture:
                     or m <= HX711_MIN_CODE + SATURATION_MARGIN_CODES):
                 raise CalibrationError(_("{cell} sits at the HX711 limit ({code:.0f}): the "
                                          "amplifier is saturated; check that cell's wiring")
-                                       .format(cell=cell_label(k), code=m))
+                                       .format(cell=self.layout.label(k), code=m))
             std_kg = statistics.pstdev(col) * self.scale[k]
             if std_kg > TARE_MAX_STD_KG:
                 raise CalibrationError(_("{cell} moved by {kg:.2f} kg while the slippers should "
                                          "be empty; leave them untouched and retry")
-                                       .format(cell=cell_label(k), kg=std_kg))
+                                       .format(cell=self.layout.label(k), kg=std_kg))
         self.offset = [statistics.fmean(c) for c in cols]
 
     def _check_scale(self, k: int) -> None:
@@ -307,12 +312,13 @@ class CalibrationCapture:
         assert self.cell_mass_kg is not None
         counts = [statistics.fmean(c) - o for c, o in
                   zip(zip(*self._samples, strict=True), self.offset, strict=True)]
-        foot = range(0, 4) if k < 4 else range(4, 8)
-        others = range(4, 8) if k < 4 else range(0, 4)
+        layout = self.layout
+        right = layout.foot_of(k) == RIGHT
+        foot, others = layout.feet if right else layout.feet[::-1]
         moved = sum(abs(counts[j]) for j in foot) * self.nominal_scale
         if moved < SCALE_MIN_SHARE * self.cell_mass_kg:
             raise CalibrationError((_("the right slipper barely moved ({kg:.2f} kg); is the "
-                                      "mass on it?") if k < 4 else
+                                      "mass on it?") if right else
                                     _("the left slipper barely moved ({kg:.2f} kg); is the "
                                       "mass on it?")).format(kg=moved))
         if sum(abs(counts[j]) for j in others) * self.nominal_scale > 0.5 * moved:
@@ -323,35 +329,13 @@ class CalibrationCapture:
             raise CalibrationError(_(
                 "the mass over {cell} ({name}) loaded {other_name} ({other}) most: are {name} "
                 "and {other_name} swapped in the wiring, or is the mass off the cell?").format(
-                    cell=cell_label(k), name=f"L{k}", other=cell_label(loaded),
-                    other_name=f"L{loaded}"))
+                    cell=layout.label(k), name=layout.names[k], other=layout.label(loaded),
+                    other_name=layout.names[loaded]))
         self._scale_rows[k] = [counts[j] for j in foot]
-        if k != N_CELLS - 1:
+        if k != layout.n - 1:
             return
-        import numpy as np
-
-        scale = list(self.scale)
-        for first in (0, 4):
-            a = np.array([self._scale_rows[first + i] for i in range(4)])
-            cond = float(np.linalg.cond(a))
-            if not math.isfinite(cond) or cond > MAX_CONDITION:
-                raise CalibrationError(
-                    _("the right slipper's cells could not be told apart (the mass spread "
-                      "evenly); put it right over each cell, or calibrate each cell before "
-                      "mounting it") if first == 0 else
-                    _("the left slipper's cells could not be told apart (the mass spread "
-                      "evenly); put it right over each cell, or calibrate each cell before "
-                      "mounting it"))
-            g = np.linalg.solve(a, np.full(4, self.cell_mass_kg))
-            for i, gi in enumerate(g):
-                ratio = abs(gi) / self.nominal_scale
-                if not 1 / SCALE_NOMINAL_FACTOR <= ratio <= SCALE_NOMINAL_FACTOR:
-                    raise CalibrationError(_(
-                        "{cell}: a scale of {scale:.3g} kg per code is {ratio:.1f}x the nominal "
-                        "one; check that cell and its amplifier").format(
-                            cell=cell_label(first + i), scale=gi, ratio=ratio))
-                scale[first + i] = float(gi)
-        self.scale = scale
+        self.scale = solve_scales(self._scale_rows, layout, self.scale, self.nominal_scale,
+                                  self.cell_mass_kg)
 
     def _check_stand(self) -> None:
         kg = [self._kg(s) for s in self._samples]
@@ -373,27 +357,30 @@ class CalibrationCapture:
                                          "{mass:.1f} kg; check the scale").format(
                                              kg=total, mass=self.user_mass_kg))
         nl = [statistics.fmean(c) for c in zip(*kg, strict=True)]
-        right = sum(nl[0:4]) / sum(nl)
+        right = sum(nl[k] for k in self.layout.feet[RIGHT]) / sum(nl)
         lo, hi = STAND_FOOT_SHARE
         if not lo <= right <= hi:
             raise CalibrationError(_("{share:.0%} of your weight is on the right foot; stand "
                                      "with it even on both feet and retry").format(share=right))
         # Dead or saturated cells are caught by the file's own validation.
-        Calibration.from_standing(nl)
+        Calibration.from_standing(nl, layout=self.layout)
         self._standing = nl
 
     def _check_twist(self, step: str) -> None:
         assert self._standing is not None
         sign = 1.0 if step == STEP_TWIST_RIGHT else -1.0
         nl = self._standing
-        foot_r, foot_l = sum(nl[0:4]), sum(nl[4:8])
-        kg = [self._kg(s) for s in self._samples]
+        # the twist of each foot in the foot model (estimator/cog.py's ``twist``)
+        to_feet = self.layout.to_feet
+        model = to_feet(nl)
+        foot_r, foot_l = sum(model[MODEL_RIGHT]), sum(model[MODEL_LEFT])
+        kg = [to_feet(self._kg(s)) for s in self._samples]
         for s in kg:
-            if (sum(s[0:4]) < TWIST_MIN_FOOT_FRACTION * foot_r
-                    or sum(s[4:8]) < TWIST_MIN_FOOT_FRACTION * foot_l):
+            if (sum(s[MODEL_RIGHT]) < TWIST_MIN_FOOT_FRACTION * foot_r
+                    or sum(s[MODEL_LEFT]) < TWIST_MIN_FOOT_FRACTION * foot_l):
                 raise CalibrationError(_("a foot left the ground; keep both feet down while "
                                          "twisting and retry"))
-        d = [(twist(s[0:4]), twist(s[4:8])) for s in kg]
+        d = [(twist(s[MODEL_RIGHT]), twist(s[MODEL_LEFT])) for s in kg]
         n = max(1, min(TWIST_SMOOTH, len(d)))
         best: tuple[float, float] | None = None
         best_score = -math.inf
@@ -423,6 +410,7 @@ class CalibrationCapture:
             user_mass_kg=self.user_mass_kg,
             gait=self._gait,
             note="captured by slipper-bridge calibrate",
+            layout=self.layout.name,
         )
 
     def _check_walk(self) -> None:

@@ -19,7 +19,7 @@ from typing import Any
 from bridge.core.atomic import atomic_write_text
 from bridge.core.errors import CalibrationError
 from bridge.core.i18n import N_, _, ngettext
-from bridge.core.sensors import LEFT_FOOT, N_CELLS, RIGHT_FOOT, cell_label
+from bridge.core.layout import LAYOUTS, SLIPPERS, SensorLayout, unknown_layout
 
 FORMAT_NAME = "slipper-bridge-calibration"
 FORMAT_VERSION = 1
@@ -147,9 +147,11 @@ class GaitProfile:
 
 @dataclass(frozen=True)
 class Calibration:
-    """Per-user, per-slipper calibration. Loads are in kg after tare."""
+    """Per-user, per-device calibration. Loads are in kg after tare, one per cell of the
+    device's sensor layout (``layout``: core/layout.py; the slippers' eight unless it says
+    otherwise)."""
 
-    standing_kg: tuple[float, ...]                 # NL_k, k = 0..7
+    standing_kg: tuple[float, ...]                 # NL_k, one per cell (k = 0..7 slippers)
     twist_right_kg: tuple[float, float]            # (dR, dL) at a full right twist, both > 0
     twist_left_kg: tuple[float, float]             # (dR, dL) at a full left twist, both < 0
     offset_counts: tuple[float, ...] | None = None         # tare: raw code with empty slippers
@@ -158,6 +160,7 @@ class Calibration:
     created: str = field(default_factory=_now_iso)
     note: str = ""
     gait: GaitProfile | None = None
+    layout: str = SLIPPERS.name
 
     def __post_init__(self) -> None:
         errors = validate_fields(self)
@@ -166,13 +169,17 @@ class Calibration:
 
     # -- derived ---------------------------------------------------------------------------
     @property
+    def sensor_layout(self) -> SensorLayout:
+        return LAYOUTS[self.layout]
+
+    @property
     def foot_standing_kg(self) -> tuple[float, float]:
         """(right, left) total standing load."""
-        return (sum(self.standing_kg[k] for k in RIGHT_FOOT),
-                sum(self.standing_kg[k] for k in LEFT_FOOT))
+        right, left = self.sensor_layout.feet
+        return (sum(self.standing_kg[k] for k in right), sum(self.standing_kg[k] for k in left))
 
     def counts_to_kg(self, counts: Sequence[float]) -> tuple[float, ...]:
-        """Apply tare and scale to 8 raw HX711 codes: the frame's loads in kg, the one
+        """Apply tare and scale to a frame's raw HX711 codes: the frame's loads in kg, the one
         conversion they go through (every stage after reads this tuple as it is)."""
         if self.offset_counts is None or self.scale_kg_per_count is None:
             raise CalibrationError(_(
@@ -181,13 +188,15 @@ class Calibration:
                       zip(counts, self.offset_counts, self.scale_kg_per_count, strict=True)])
 
     @staticmethod
-    def from_standing(standing_kg: Sequence[float], note: str = "") -> Calibration:
+    def from_standing(standing_kg: Sequence[float], note: str = "",
+                      layout: SensorLayout = SLIPPERS) -> Calibration:
         """A calibration from a standing baseline alone; twist maxima take the defaults."""
         nl = tuple(float(v) for v in standing_kg)
-        r = DEFAULT_TWIST_FRACTION * sum(nl[k] for k in RIGHT_FOOT)
-        lf = DEFAULT_TWIST_FRACTION * sum(nl[k] for k in LEFT_FOOT)
+        right, left = layout.feet
+        r = DEFAULT_TWIST_FRACTION * sum(nl[k] for k in right)
+        lf = DEFAULT_TWIST_FRACTION * sum(nl[k] for k in left)
         return Calibration(standing_kg=nl, twist_right_kg=(r, lf), twist_left_kg=(-r, -lf),
-                           note=note)
+                           note=note, layout=layout.name)
 
     # -- serialisation -------------------------------------------------------------------
     def to_json_dict(self) -> dict[str, Any]:
@@ -195,6 +204,8 @@ class Calibration:
             "format": FORMAT_NAME,
             "version": FORMAT_VERSION,
             "created": self.created,
+            # the slippers' calibrations say nothing: every file before issue 34 is theirs
+            **({"layout": self.layout} if self.layout != SLIPPERS.name else {}),
             "standing_kg": list(self.standing_kg),
             "twist_right_kg": list(self.twist_right_kg),
             "twist_left_kg": list(self.twist_left_kg),
@@ -225,24 +236,29 @@ class Calibration:
                     expected=FORMAT_VERSION, found=repr(version)))
         known = {"format", "version", "created", "standing_kg", "twist_right_kg",
                  "twist_left_kg", "offset_counts", "scale_kg_per_count", "user_mass_kg", "note",
-                 "gait"}
+                 "gait", "layout"}
         unknown = sorted(set(d) - known)
         if unknown:
             raise CalibrationError(f"{unknown[0]}: " + _("unknown field"))
         for key in ("standing_kg", "twist_right_kg", "twist_left_kg"):
             if key not in d:
                 raise CalibrationError(f"{key}: " + _("missing"))
+        layout = d.get("layout", SLIPPERS.name)
+        if layout not in LAYOUTS:
+            raise CalibrationError("layout: " + unknown_layout(layout))
+        n = LAYOUTS[layout].n
         return Calibration(
-            standing_kg=_numbers(d, "standing_kg", N_CELLS),
+            standing_kg=_numbers(d, "standing_kg", n),
             twist_right_kg=_numbers(d, "twist_right_kg", 2),  # type: ignore[arg-type]
             twist_left_kg=_numbers(d, "twist_left_kg", 2),  # type: ignore[arg-type]
-            offset_counts=_numbers(d, "offset_counts", N_CELLS) if "offset_counts" in d else None,
-            scale_kg_per_count=(_numbers(d, "scale_kg_per_count", N_CELLS)
+            offset_counts=_numbers(d, "offset_counts", n) if "offset_counts" in d else None,
+            scale_kg_per_count=(_numbers(d, "scale_kg_per_count", n)
                                 if "scale_kg_per_count" in d else None),
             user_mass_kg=_number(d, "user_mass_kg") if "user_mass_kg" in d else None,
             created=str(d.get("created", "")),
             note=str(d.get("note", "")),
             gait=GaitProfile.from_json_dict(d["gait"]) if "gait" in d else None,
+            layout=layout,
         )
 
 
@@ -295,6 +311,10 @@ _WRONG_SIGN = {
 def validate_fields(c: Calibration) -> list[str]:
     """Every problem with a calibration, each as 'field: problem' (empty list = valid)."""
     errs: list[str] = []
+    layout = LAYOUTS.get(c.layout)
+    if layout is None:
+        return ["layout: " + unknown_layout(c.layout)]
+    n_cells = layout.n
 
     def vec(name: str, v: Sequence[float] | None, n: int) -> bool:
         if v is None:
@@ -309,12 +329,12 @@ def validate_fields(c: Calibration) -> list[str]:
                 return False
         return True
 
-    if vec("standing_kg", c.standing_kg, N_CELLS):
+    if vec("standing_kg", c.standing_kg, n_cells):
         nl = c.standing_kg
         total = sum(nl)
         # A dead cell is judged against the mean (several dead cells drag the median down), a
         # saturated one against the median (which one runaway cell cannot drag up).
-        mean = total / N_CELLS
+        mean = total / n_cells
         typical = statistics.median(nl)
         if not MIN_BODY_KG <= total <= MAX_BODY_KG:
             errs.append("standing_kg: " + _(
@@ -326,17 +346,17 @@ def validate_fields(c: Calibration) -> list[str]:
                 if x < DEAD_CELL_FRACTION * mean:
                     errs.append(f"standing_kg[{k}]: " + _(
                         "{cell} reads {kg:.2f} kg while the mean cell reads {mean:.1f} kg; the "
-                        "cell looks dead or unplugged").format(cell=cell_label(k), kg=x,
+                        "cell looks dead or unplugged").format(cell=layout.label(k), kg=x,
                                                                mean=mean))
                 elif x > SATURATED_CELL_FACTOR * typical:
                     errs.append(f"standing_kg[{k}]: " + _(
                         "{cell} reads {kg:.1f} kg, over {factor:.0f}x a typical cell "
                         "({typical:.1f} kg); the cell looks saturated or miswired").format(
-                            cell=cell_label(k), kg=x, factor=SATURATED_CELL_FACTOR,
+                            cell=layout.label(k), kg=x, factor=SATURATED_CELL_FACTOR,
                             typical=typical))
     feet = None
     if not errs:
-        feet = (sum(c.standing_kg[k] for k in RIGHT_FOOT), sum(c.standing_kg[k] for k in LEFT_FOOT))
+        feet = tuple(sum(c.standing_kg[k] for k in f) for f in layout.feet)
     for name, v, sign in (("twist_right_kg", c.twist_right_kg, 1.0),
                           ("twist_left_kg", c.twist_left_kg, -1.0)):
         if vec(name, v, 2):
@@ -353,14 +373,14 @@ def validate_fields(c: Calibration) -> list[str]:
                           "({standing:.1f} kg); every bit of noise would turn the avatar: "
                           "calibrate the twists again")).format(
                             kg=abs(x), share=MIN_TWIST_FRACTION, standing=feet[i]))
-    if vec("offset_counts", c.offset_counts, N_CELLS):
+    if vec("offset_counts", c.offset_counts, n_cells):
         for k, x in enumerate(c.offset_counts or ()):
             if (x >= HX711_MAX_CODE - SATURATION_MARGIN_CODES
                     or x <= HX711_MIN_CODE + SATURATION_MARGIN_CODES):
                 errs.append(f"offset_counts[{k}]: " + _(
                     "{cell} sits at the HX711 limit ({code:.0f}); the amplifier is saturated "
-                    "(check the cell's wiring)").format(cell=cell_label(k), code=x))
-    if vec("scale_kg_per_count", c.scale_kg_per_count, N_CELLS):
+                    "(check the cell's wiring)").format(cell=layout.label(k), code=x))
+    if vec("scale_kg_per_count", c.scale_kg_per_count, n_cells):
         lo, hi = SCALE_RANGE
         for k, x in enumerate(c.scale_kg_per_count or ()):
             if not lo <= abs(x) <= hi:

@@ -1,6 +1,6 @@
 """Centres of gravity from load differences: the paper's eqs (1)-(6).
 
-All functions take the 8 loads in kg after tare (sensor map in bridge/sensors.py), the calibrated
+All functions take the foot model's 8 loads in kg after tare (core/layout.py), the calibrated
 standing loads ``nl`` (NL_k) and a gain triple (x, y, z) in metres per kg. They return (x, y, z)
 in the internal frame: +x right, +y up, +z forward.
 """

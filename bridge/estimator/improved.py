@@ -49,6 +49,7 @@ from bridge.core.calibration import Calibration, GaitProfile
 from bridge.core.frames import PHASE_AIR, PHASE_DOUBLE, PHASE_LEFT, PHASE_RIGHT
 from bridge.core.geometry import Vec3
 from bridge.core.i18n import N_
+from bridge.core.layout import MODEL_LEFT, MODEL_RIGHT
 from bridge.estimator.contact import ContactDetector, ContactParams
 from bridge.estimator.filters import LowPass2Bank
 from bridge.estimator.improved_foot import Foot, Triple, triple
@@ -122,7 +123,7 @@ class ImprovedEstimator(PaperEstimator):
         self._calibrated = gait is not None and gait.signals == 2
         self._may_turn = self._calibrated or p.turn_without_walk
         self._untrusted = False     # a cell is a fill from its foot's others (set_untrusted_cells)
-        nl = calibration.standing_kg
+        nl = self._nl                    # the foot model's standing loads (paper.py)
         if self._calibrated:
             assert gait is not None
             starts = (triple(gait.pattern[0][0]), triple(gait.pattern[1][0]))
@@ -138,8 +139,8 @@ class ImprovedEstimator(PaperEstimator):
             raise ValueError("improved: need 0 <= side_off < side_on")
         levels = turn_levels(p, prior, gait if self._calibrated else None)
         self.lean = LeanReader(p)       # the lean, before and after its dead zones
-        self._feet = {"r": Foot("r", nl[0:4], starts[0], steps[0], p),
-                      "l": Foot("l", nl[4:8], starts[1], steps[1], p)}
+        self._feet = {"r": Foot("r", nl[MODEL_RIGHT], starts[0], steps[0], p),
+                      "l": Foot("l", nl[MODEL_LEFT], starts[1], steps[1], p)}
         self._fr, self._fl = self._feet["r"], self._feet["l"]
         self._frame_t: float | None = None
         self._dt = 0.0          # this frame's period (0.05 s at most)

@@ -30,7 +30,7 @@ from bridge.core.frames import (
     TrackedPoses,
 )
 from bridge.core.geometry import Pose, Vec3, rotate_xz
-from bridge.core.sensors import N_CELLS
+from bridge.core.layout import MODEL_LEFT, MODEL_RIGHT
 from bridge.estimator.cog import all_cog, foot_cog, twist
 from bridge.estimator.contact import ContactDetector
 from bridge.estimator.filters import MovingAverage3
@@ -74,12 +74,17 @@ class PaperEstimator:
         if mode_params is not None and type(self) is PaperEstimator:
             raise ValueError("the paper mode has no parameters of its own")
         self.calibration = calibration
-        nl = calibration.standing_kg
+        # the device's cells in the foot model the equations read (core/layout.py): the
+        # slippers' loads as they are, a board's spread over each foot's corners
+        layout = calibration.sensor_layout
+        self._n_cells = layout.n
+        self._to_feet = layout.to_feet
+        nl = layout.to_feet(calibration.standing_kg)
         self.params = params or EstimatorParams.defaults_for(nl)
         p = self.params
         self._nl = tuple(nl)
-        self._nl_r = self._nl[0:4]
-        self._nl_l = self._nl[4:8]
+        self._nl_r = self._nl[MODEL_RIGHT]
+        self._nl_l = self._nl[MODEL_LEFT]
         stand_r, stand_l = calibration.foot_standing_kg
         self._contact_r = ContactDetector(stand_r, p.contact)
         self._contact_l = ContactDetector(stand_l, p.contact)
@@ -112,12 +117,12 @@ class PaperEstimator:
         # (protocols/csv_formats.py), the headset's and controllers' poses by the room
         # (runtime/room.py) or the reader. So ``loads_kg`` are 8 finite kg here, as a tuple
         # of floats (Calibration.counts_to_kg), a list, or whatever rows a study builds.
-        if len(loads_kg) != N_CELLS:
-            raise ValueError(f"expected {N_CELLS} loads, got {len(loads_kg)}")
-        loads = loads_kg
+        if len(loads_kg) != self._n_cells:
+            raise ValueError(f"expected {self._n_cells} loads, got {len(loads_kg)}")
+        loads = self._to_feet(loads_kg)
         self.frames += 1
         p = self.params
-        cells_r, cells_l = loads[0:4], loads[4:8]
+        cells_r, cells_l = loads[MODEL_RIGHT], loads[MODEL_LEFT]
 
         # 1. Centres of gravity, eqs 1-6.
         cog = all_cog(loads, self._nl, p.all_gain)

@@ -18,7 +18,7 @@ from bridge.core.calibration import Calibration
 from bridge.core.errors import BridgeError, CalibrationError, ConfigError, CsvFormatError
 from bridge.core.frames import RigFrame, TrackedPoses
 from bridge.core.i18n import _
-from bridge.core.sensors import N_CELLS
+from bridge.core.layout import MODEL_CELLS
 from bridge.estimator import DEFAULT_MODE, ESTIMATORS, check_mode
 from bridge.estimator.params import DEFAULT_HEIGHT_M, NOMINAL_CELL_KG, EstimatorParams
 from bridge.protocols.csv_formats import (
@@ -232,7 +232,7 @@ def recorded_setup(recording: Path) -> EstimatorSetup | None:
         overrides: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                                      for k, v in params.items()}
         # what the estimator would refuse is refused here, with the sidecar's name
-        EstimatorParams.defaults_for([NOMINAL_CELL_KG] * N_CELLS, float(height), **overrides)
+        EstimatorParams.defaults_for([NOMINAL_CELL_KG] * MODEL_CELLS, float(height), **overrides)
         own = est.get("mode_params", {})
         if not isinstance(own, dict) or not all(isinstance(v, dict) for v in own.values()):
             raise ConfigError(_("mode_params: expected a table of tables"))

@@ -21,11 +21,18 @@ from bridge.core.errors import CsvFormatError
 from bridge.core.frames import RigFrame, TrackedPoses
 from bridge.core.geometry import Pose, quat_normalize
 from bridge.core.i18n import _
-from bridge.core.sensors import CELL_NAMES
+from bridge.core.layout import SLIPPERS, SensorLayout
 
 log = logging.getLogger(__name__)
 
-INPUT_COLUMNS: tuple[str, ...] = ("t", *CELL_NAMES)
+
+
+def input_columns(layout: SensorLayout) -> tuple[str, ...]:
+    """A recording's time and load columns for a device of ``layout``: t, then its cells."""
+    return ("t", *layout.names)
+
+
+INPUT_COLUMNS: tuple[str, ...] = input_columns(SLIPPERS)
 POSE_PARTS: tuple[tuple[str, str], ...] = (("head", "head"), ("lhand", "left_hand"),
                                             ("rhand", "right_hand"))
 POSE_FIELDS = ("x", "y", "z", "qx", "qy", "qz", "qw")

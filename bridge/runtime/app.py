@@ -15,7 +15,6 @@ from bridge.config import Config, defaults
 from bridge.config.schema import mode_params
 from bridge.core.calibration import Calibration
 from bridge.core.i18n import N_, _, warning_line
-from bridge.core.sensors import N_CELLS
 from bridge.estimator import ESTIMATORS, create_estimator
 from bridge.estimator.params import NOMINAL_CELL_KG
 from bridge.protocols.vrchat import VRSYSTEM_POSES, vrsystem_address
@@ -184,7 +183,9 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
         own = own_params.get(cfg.estimator.mode)
         # what the mode's own checks refuse (a level set on one side only, against the other
         # side's from the walk or the prior) is one line now, not a failure in the tick
-        create_estimator(calibration or Calibration.from_standing([NOMINAL_CELL_KG] * N_CELLS),
+        layout = service.source.layout
+        create_estimator(calibration or Calibration.from_standing(
+                             [NOMINAL_CELL_KG] * layout.n, layout=layout),
                          cfg.estimator.mode, None, own)
         missing = ESTIMATORS[cfg.estimator.mode].missing(calibration, own)
         if missing and not service.needs_calibration:
@@ -196,7 +197,7 @@ def build_session(cfg: Config, *, calibration: Calibration | None = None,
             rec = RecorderSink(record_to, source_url=cfg.source.url, rate_hz=source.rate_hz,
                                raw=source.unit == "counts",
                                calibration=calibration.to_json_dict() if calibration else None,
-                               estimator=service.pipeline.settings())
+                               estimator=service.pipeline.settings(), layout=source.layout)
             closers.append(rec.close)
             service.add_sink(rec)
         # OSCQuery may find VRChat later: the discovery retargets the sinks built for it

@@ -26,20 +26,18 @@ from collections.abc import Sequence
 
 from bridge.core.frames import SATURATED_SHIFT
 from bridge.core.i18n import _
-from bridge.core.sensors import LEFT_FOOT, N_CELLS, RIGHT_FOOT, cell_names
+from bridge.core.layout import SLIPPERS, SensorLayout
 
 DEAD_AFTER = 5                      # frames in a row without a reading: ~60 ms at 80 Hz
-FEET = (RIGHT_FOOT, LEFT_FOOT)
-# within a foot (toe-right, heel-right, heel-left, toe-left): the two diagonals of the twist
-_DIAGONAL = (1, -1, 1, -1)
 
 
 class CellHealth:
     """Tracks the cells frame by frame. ``update`` returns the mask of cells not to trust."""
 
-    def __init__(self, dead_after: int = DEAD_AFTER) -> None:
+    def __init__(self, dead_after: int = DEAD_AFTER, layout: SensorLayout = SLIPPERS) -> None:
         self.dead_after = dead_after
-        self._missing = [0] * N_CELLS        # consecutive frames without a reading
+        self.layout = layout
+        self._missing = [0] * layout.n       # consecutive frames without a reading
         self.dead = 0
         self.saturated = 0
 
@@ -53,7 +51,7 @@ class CellHealth:
             return 0
         faults = status & 0xFF
         dead = 0
-        for k in range(N_CELLS):
+        for k in range(self.layout.n):
             if faults & (1 << k):
                 self._missing[k] += 1
                 if self._missing[k] >= self.dead_after:
@@ -69,13 +67,15 @@ class CellHealth:
         bad = self.bad
         if not bad:
             return ""
-        return _("estimating {cells} from the foot's other cells").format(cells=cell_names(bad))
+        return _("estimating {cells} from the foot's other cells").format(
+            cells=self.layout.describe(bad))
 
     def fill(self, loads: Sequence[float], standing_kg: Sequence[float], bad: int
              ) -> tuple[float, ...]:
         """``loads`` with each bad cell replaced (see the module docstring)."""
         out = list(loads)
-        for cells in FEET:
+        layout = self.layout
+        for cells in layout.feet:
             good = [k for k in cells if not bad & (1 << k)]
             if len(good) == len(cells):
                 continue
@@ -86,14 +86,16 @@ class CellHealth:
             g_now = sum(loads[k] for k in good)
             g_standing = sum(standing_kg[k] for k in good)
             scale = g_now / g_standing if g_standing > 0 else 0.0
-            if len(good) == len(cells) - 1:
+            if layout.corners and len(good) == len(cells) - 1:
                 # One cell missing: three cells fix the foot's load and centre of pressure; the
                 # fourth is what leaves the twist (the diagonal difference) as it was standing.
-                # So the fill follows a lean, and that foot only stops reporting twists.
+                # So the fill follows a lean, and that foot only stops reporting twists. (A
+                # layout without a cell at each corner has no twist to keep: the share below.)
                 (k,) = (c for c in cells if bad & (1 << c))
-                sign = _DIAGONAL[cells.index(k)]
-                d_stand = sum(_DIAGONAL[i] * standing_kg[c] for i, c in enumerate(cells))
-                d_good = sum(_DIAGONAL[cells.index(c)] * loads[c] for c in good)
+                diagonal = [layout.cells[c].end * layout.cells[c].side for c in cells]
+                sign = diagonal[cells.index(k)]
+                d_stand = sum(diagonal[i] * standing_kg[c] for i, c in enumerate(cells))
+                d_good = sum(diagonal[cells.index(c)] * loads[c] for c in good)
                 out[k] = max(0.0, sign * (d_stand * scale - d_good))
                 continue
             for k in cells:

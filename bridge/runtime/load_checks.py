@@ -46,7 +46,7 @@ import math
 from collections.abc import Sequence
 
 from bridge.core.i18n import _
-from bridge.core.sensors import LEFT_FOOT, N_CELLS, RIGHT_FOOT, cell_label
+from bridge.core.layout import SLIPPERS, SensorLayout
 
 DEAD_SHARE = 0.10        # of the foot's mean cell load: "nothing"
 LOADED_SHARE = 0.50      # what the plane of its neighbours must put on it
@@ -76,11 +76,23 @@ REASON_FROZEN = "frozen"
 REASON_NOISY = "noisy"
 REASON_IMPLAUSIBLE = "implausible"
 
-# within a foot (toe-right, heel-right, heel-left, toe-left): for each cell, the other cell on
-# its side, the other at its end, and the diagonal one
-_SIDE = (1, 0, 3, 2)
-_END = (3, 2, 1, 0)
-_DIAG = (2, 3, 0, 1)
+
+
+def _planes(layout: SensorLayout) -> tuple[tuple[int, int, int], ...] | None:
+    """For each cell, the other cell on its side of its foot, the other at its end, and the
+    diagonal one: the plane of the sole through them. None for a layout without a cell at
+    each corner of a foot (a balance board): no plane to judge a cell by."""
+    if not layout.corners:
+        return None
+    cells = layout.cells
+
+    def at(k: int, end: int, side: int) -> int:
+        (j,) = (j for j, c in enumerate(cells)
+                if c.foot == cells[k].foot and c.end == end and c.side == side)
+        return j
+
+    return tuple((at(k, -c.end, c.side), at(k, c.end, -c.side), at(k, -c.end, -c.side))
+                 for k, c in enumerate(cells))
 
 
 class _Cell:
@@ -106,17 +118,19 @@ class LoadChecks:
     """Frame by frame, the cells the loads show not to measure the foot (``bad``, a mask like
     the device's), why (``reasons``), and whether anybody stands (``occupied``)."""
 
-    def __init__(self, standing_kg: Sequence[float]) -> None:
+    def __init__(self, standing_kg: Sequence[float], layout: SensorLayout = SLIPPERS) -> None:
+        self.layout = layout
         self.standing = tuple(float(v) for v in standing_kg)
         self.body_kg = sum(self.standing)
-        self.feet = (RIGHT_FOOT, LEFT_FOOT)
+        self.feet = layout.feet
+        self._plane = _planes(layout)
         self.foot_kg = tuple(sum(self.standing[k] for k in f) for f in self.feet)
         # per cell: the lowest plausible reading, and its foot's other cells' standing load
         self._low = tuple(-max(NEGATIVE_KG, NEGATIVE_SHARE * v) for v in self.standing)
         self._high = MAX_BODY_SHARE * self.body_kg
-        self._others_kg = tuple(self.foot_kg[0 if k in RIGHT_FOOT else 1] - self.standing[k]
-                                for k in range(N_CELLS))
-        self._cells = [_Cell() for _k in range(N_CELLS)]
+        self._others_kg = tuple(self.foot_kg[layout.foot_of(k)] - self.standing[k]
+                                for k in range(layout.n))
+        self._cells = [_Cell() for _k in range(layout.n)]
         self._t: float | None = None
         self._empty_s = 0.0
         self.held = False          # too little weight on the slippers to read a step from
@@ -143,9 +157,10 @@ class LoadChecks:
         bad = 0
         k_rough = 1.0 - math.exp(-dt / NOISE_TAU_S) if dt > 0 else 0.0
         isfinite = math.isfinite
+        plane = self._plane
         for f, foot in enumerate(self.feet):
-            total = loads[foot[0]] + loads[foot[1]] + loads[foot[2]] + loads[foot[3]]
-            mean = total / 4.0
+            total = sum([loads[k] for k in foot])
+            mean = total / len(foot)
             standing = total >= STANCE_SHARE * self.foot_kg[f]
             whole = True
             for k in foot:           # first every cell's roughness: the noise rule compares them
@@ -167,7 +182,7 @@ class LoadChecks:
                 continue
             # a foot with a cell already known bad has no plane and no sum to judge the others
             # by: only the rules a cell meets alone go on there
-            for i, k in enumerate(foot):
+            for k in foot:
                 c = cells[k]
                 if known_bad >> k & 1:
                     continue
@@ -187,9 +202,9 @@ class LoadChecks:
                     if standing:
                         if x >= ALIVE_SHARE * mean:
                             c.dead_s = 0.0
-                        elif x < DEAD_SHARE * mean and (
-                                loads[foot[_SIDE[i]]] + loads[foot[_END[i]]]
-                                - loads[foot[_DIAG[i]]] >= LOADED_SHARE * mean):
+                        elif x < DEAD_SHARE * mean and plane is not None and (
+                                loads[plane[k][0]] + loads[plane[k][1]]
+                                - loads[plane[k][2]] >= LOADED_SHARE * mean):
                             c.dead_s += dt
                             if c.dead_s >= DEAD_S and not c.reason:
                                 c.reason = REASON_DEAD
@@ -221,7 +236,7 @@ class LoadChecks:
     # -- the rules ---------------------------------------------------------------------------
     def _occupancy(self, loads: Sequence[float], dt: float, untrusted: int) -> None:
         if untrusted:
-            good = [k for k in range(N_CELLS) if not untrusted & (1 << k)
+            good = [k for k in range(self.layout.n) if not untrusted & (1 << k)
                     and math.isfinite(loads[k])]
             share_kg = sum(self.standing[k] for k in good)
             if share_kg <= 0 or any(all(k not in good for k in f) for f in self.feet):
@@ -264,4 +279,6 @@ class LoadChecks:
         """The failing cells and why, in a few words ("" when none)."""
         words = {REASON_DEAD: _("reads nothing"), REASON_FROZEN: _("stuck at one value"),
                  REASON_NOISY: _("noisy"), REASON_IMPLAUSIBLE: _("reads an impossible load")}
-        return "; ".join(f"L{k} ({cell_label(k)}) {words[r]}" for k, r in self.reasons.items())
+        layout = self.layout
+        return "; ".join(f"{layout.names[k]} ({layout.label(k)}) {words[r]}"
+                         for k, r in self.reasons.items())

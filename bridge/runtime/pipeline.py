@@ -26,8 +26,10 @@ from typing import Any
 
 from bridge.calibration.baseline import BASELINE_S, StandingBaseline
 from bridge.core.calibration import Calibration
+from bridge.core.errors import CalibrationError
 from bridge.core.frames import RigFrame, TrackedPoses
 from bridge.core.i18n import _
+from bridge.core.layout import SLIPPERS, SensorLayout
 from bridge.estimator import DEFAULT_MODE, check_mode, create_estimator
 from bridge.estimator.base import Estimator
 from bridge.estimator.params import DEFAULT_HEIGHT_M, EstimatorParams
@@ -49,12 +51,13 @@ class Pipeline:
                  param_overrides: dict[str, Any] | None = None,
                  mode_params: dict[str, dict[str, Any]] | None = None,
                  baseline_s: float | None = BASELINE_S, require_still: bool = True,
-                 factory: Factory | None = None) -> None:
+                 factory: Factory | None = None, layout: SensorLayout = SLIPPERS) -> None:
         """``baseline_s`` None: no standing baseline, the pipeline waits for ``set_calibration``
         (raw HX711 codes need a tare first). ``params`` fixes the estimator's parameters;
         otherwise they are the defaults for the user's standing loads, ``height_m`` and the
-        config's ``param_overrides``."""
+        config's ``param_overrides``. ``layout``: the cells of the rows (the source's)."""
         check_mode(mode)
+        self.layout = layout
         self.mode = mode
         self.params = params
         self.height_m = height_m
@@ -62,14 +65,14 @@ class Pipeline:
         # each mode's own parameters by mode name (the config's [improved] for "improved")
         self.mode_params = dict(mode_params or {})
         self.factory = factory
-        self.health = CellHealth()
+        self.health = CellHealth(layout=layout)
         # the cells the loads show failing, and whether anybody stands (from a calibration on)
         self.checks: LoadChecks | None = None
         self._told_bad = 0        # the untrusted cells the estimator was last told of
         self._last: RigFrame | None = None   # the last estimate, held while nobody stands
         self.calibration: Calibration | None = None
         self.estimator: Estimator | None = None
-        self.baseline = (StandingBaseline(baseline_s, require_still)
+        self.baseline = (StandingBaseline(baseline_s, require_still, layout)
                          if calibration is None and baseline_s is not None else None)
         self._held: list[_Held] = []
         if calibration is not None:
@@ -93,7 +96,8 @@ class Pipeline:
 
     def params_for(self, calibration: Calibration) -> EstimatorParams:
         return self.params or EstimatorParams.defaults_for(
-            calibration.standing_kg, self.height_m, **self.param_overrides)
+            calibration.sensor_layout.to_feet(calibration.standing_kg), self.height_m,
+            **self.param_overrides)
 
     def _build(self, calibration: Calibration) -> Estimator:
         params = self.params_for(calibration)
@@ -105,7 +109,14 @@ class Pipeline:
     # -- changes from outside (the service applies them in its tick) ---------------------------
     def set_calibration(self, calibration: Calibration) -> None:
         """Estimate from ``calibration`` on (a new one, captured live): the estimator restarts
-        with the feet at rest, and a baseline still being taken is dropped."""
+        with the feet at rest, and a baseline still being taken is dropped. A calibration of
+        another layout than the rows' is refused."""
+        if calibration.layout != self.layout.name:
+            raise CalibrationError(_(
+                "this calibration is of {theirs} ({their_title}), but the source gives "
+                "{ours} ({our_title}); calibrate this device").format(
+                    theirs=calibration.layout, their_title=_(calibration.sensor_layout.title),
+                    ours=self.layout.name, our_title=_(self.layout.title)))
         self.calibration = calibration
         self.estimator = self._build(calibration)
         self._started(calibration)
@@ -115,7 +126,7 @@ class Pipeline:
     def _started(self, calibration: Calibration) -> None:
         self._told_bad = 0
         self._last = None
-        self.checks = LoadChecks(calibration.standing_kg)
+        self.checks = LoadChecks(calibration.standing_kg, calibration.sensor_layout)
 
     def restart(self) -> None:
         """A fresh estimator from the calibration in use (after a failure)."""

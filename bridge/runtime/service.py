@@ -78,7 +78,7 @@ class Service:
         self.pipeline = Pipeline(
             calibration, mode=mode, params=params, height_m=height_m,
             param_overrides=param_overrides, mode_params=mode_params,
-            baseline_s=None if self.needs_calibration else baseline_s)
+            baseline_s=None if self.needs_calibration else baseline_s, layout=source.layout)
         self.pose_sources = list(pose_sources)
         # where the slippers stand in the room, facing which way (a recentre sets it)
         self.room = RoomAnchor(head_offset_m, auto=auto_recenter)

@@ -87,6 +87,7 @@ def take_status(svc: Service) -> Status:
         dropped_frames=src.dropped_frames, bad_frames=src.bad_frames,
         crc_errors=src.crc_errors, frames=stats.frames, rate_in_hz=stats.rate_in_hz,
         last_frame_wall_s=stats.last_frame_wall_s, loads_kg=stats.last_loads,
+        layout=src.layout,
         rig=stats.last_rig, mode=svc.mode, ready=svc.ready,
         needs_calibration=svc.needs_calibration,
         standing_kg=tuple(cal.standing_kg) if cal is not None else None,

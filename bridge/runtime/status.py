@@ -19,6 +19,7 @@ from typing import Protocol
 
 from bridge.calibration.capture import CaptureStatus
 from bridge.core.frames import RigFrame
+from bridge.core.layout import SensorLayout
 from bridge.net.vrchat_browser import FoundVRChat
 from bridge.sinks.locomotion import Axes
 
@@ -85,7 +86,8 @@ class Status:
     frames: int
     rate_in_hz: float
     last_frame_wall_s: float | None
-    loads_kg: tuple[float, ...] | None     # the last frame's
+    loads_kg: tuple[float, ...] | None     # the last frame's, one per cell of ``layout``
+    layout: SensorLayout                   # the source's cells (core/layout.py)
     rig: RigFrame | None                   # the last estimate
     # the estimate
     mode: str

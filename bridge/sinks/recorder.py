@@ -27,8 +27,8 @@ from bridge import __version__
 from bridge.core.atomic import atomic_write_text
 from bridge.core.errors import BridgeError
 from bridge.core.i18n import _
-from bridge.core.sensors import N_CELLS
-from bridge.protocols.csv_formats import INPUT_COLUMNS, POSE_COLUMNS, pose_cells
+from bridge.core.layout import SLIPPERS, SensorLayout
+from bridge.protocols.csv_formats import POSE_COLUMNS, input_columns, pose_cells
 from bridge.sinks.base import Sink, Tick
 
 # 2: the sidecar has the estimator's settings (issue 30)
@@ -52,7 +52,8 @@ class RecorderSink(Sink):
     def __init__(self, path: str | os.PathLike[str], source_url: str = "",
                  rate_hz: float | None = None, raw: bool = False,
                  calibration: dict[str, Any] | None = None,
-                 estimator: dict[str, Any] | None = None) -> None:
+                 estimator: dict[str, Any] | None = None,
+                 layout: SensorLayout = SLIPPERS) -> None:
         super().__init__()
         self.path = Path(path)
         self.raw = raw
@@ -65,9 +66,11 @@ class RecorderSink(Sink):
             "rate_hz": rate_hz, "units": "kg", "calibration": calibration,
             "estimator": estimator, "estimator_changes": [], "frames": 0, "complete": False,
         }
-        cols = [*INPUT_COLUMNS, "seq", "status", *POSE_COLUMNS]
+        if layout is not SLIPPERS:      # a slippers' recording says nothing, as before
+            self.meta["layout"] = layout.name
+        cols = [*input_columns(layout), "seq", "status", *POSE_COLUMNS]
         if raw:
-            cols += [f"raw{k}" for k in range(N_CELLS)]
+            cols += [f"raw{k}" for k in range(layout.n)]
         header = ",".join(cols) + "\n"
         try:
             self._f = self.path.open("w", newline="", encoding="utf-8")

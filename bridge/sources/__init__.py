@@ -12,7 +12,10 @@ takes the parsed URL (``bridge.sources.urls.SourceUrl``)::
     [project.entry-points."slipper_bridge.sources"]
     ramp = "ramp_source:open_ramp"          # ramp://?seconds=4
 
-A built-in scheme is never replaced by one installed.
+A built-in scheme is never replaced by one installed. What a source is before it is opened
+(``describe_source``: its sensor layout, whether it is the user's own device, its unit) comes
+from its backend's describer; an installed opener may carry one as its ``describe``
+attribute, and one without is taken for a device of the slippers' layout giving raw codes.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from collections.abc import Callable
 from bridge.core.errors import ConfigError
 from bridge.core.frames import LoadFrame
 from bridge.core.i18n import _
-from bridge.sources.base import UNIT_COUNTS, UNIT_KG, Source
+from bridge.sources.base import UNIT_COUNTS, UNIT_KG, Source, SourceInfo
 from bridge.sources.urls import parse_source_url
 
 _SERIAL = ("bridge.sources.slipper_serial", "open_serial")
@@ -37,6 +40,12 @@ BACKENDS: dict[str, tuple[str, str]] = {
     **{s: _SERIAL for s in PYSERIAL_SCHEMES},
 }
 
+
+# scheme -> (module, describer function): what the source is, from its URL alone
+DESCRIBERS: dict[str, tuple[str, str]] = {
+    "sim": ("bridge.sources.sim", "describe_sim"),
+    "replay": ("bridge.sources.replay", "describe_replay"),
+}
 
 ENTRY_POINT_GROUP = "slipper_bridge.sources"
 
@@ -83,5 +92,32 @@ def open_source(url: str, **kw: object) -> Source:
     return opener(parsed, **kw)
 
 
-__all__ = ["BACKENDS", "ENTRY_POINT_GROUP", "UNIT_COUNTS", "UNIT_KG", "LoadFrame", "Source",
-           "open_source", "schemes"]
+def describe_source(url: str) -> SourceInfo:
+    """What the source ``url`` names is, without opening it: the command line asks this
+    instead of guessing from the scheme (a serial port and any unknown scheme: the user's
+    slippers, giving raw codes)."""
+    if "://" not in url:
+        return SourceInfo()                    # a bare serial port: the slippers
+    try:
+        parsed = parse_source_url(url)
+    except ConfigError:
+        return SourceInfo()                    # opening it will say what is wrong
+    if parsed.scheme in DESCRIBERS:
+        module_name, func = DESCRIBERS[parsed.scheme]
+        describe: Callable[..., SourceInfo] = getattr(importlib.import_module(module_name), func)
+        return describe(parsed)
+    if parsed.scheme not in BACKENDS:
+        try:
+            opener = _installed(parsed.scheme)
+        except ConfigError:
+            opener = None
+        own = getattr(opener, "describe", None)
+        if callable(own):
+            info = own(parsed)
+            if isinstance(info, SourceInfo):
+                return info
+    return SourceInfo()
+
+
+__all__ = ["BACKENDS", "DESCRIBERS", "ENTRY_POINT_GROUP", "UNIT_COUNTS", "UNIT_KG", "LoadFrame",
+           "Source", "SourceInfo", "describe_source", "open_source", "schemes"]

@@ -1,7 +1,11 @@
-"""The Source role: something that yields timestamped frames of 8 loads.
+"""The Source role: something that yields timestamped frames of loads, one per cell of its
+sensor layout (``layout``: the slippers' eight unless it says otherwise).
 
 The base class owns the shared work (timeout loop, validation, counting bad frames, pacing);
 a backend fills in ``_read_internal``. Bad frames are counted and skipped, never raised.
+What a source is before it is opened (its layout, whether it is the user's own device, its
+unit) is a ``SourceInfo``: the command line asks it of a URL (``sources.describe_source``)
+instead of guessing from the scheme.
 """
 
 from __future__ import annotations
@@ -9,13 +13,30 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 
 from bridge.core.calibration import Calibration
 from bridge.core.frames import LoadFrame
-from bridge.core.sensors import N_CELLS
+from bridge.core.layout import SLIPPERS, SensorLayout
 
 UNIT_KG = "kg"
 UNIT_COUNTS = "counts"
+
+
+@dataclass(frozen=True)
+class SourceInfo:
+    """What a source is, known from its URL before it is opened."""
+
+    layout: SensorLayout = SLIPPERS
+    # the user's own hardware: its calibration is the user's file, and a calibration of it
+    # replaces that file (not a simulation's, nor a recording's)
+    device: bool = True
+    # UNIT_COUNTS: raw converter codes, which need a calibration with a tare to be loads
+    unit: str = UNIT_COUNTS
+
+    @property
+    def needs_tare(self) -> bool:
+        return self.unit == UNIT_COUNTS
 
 
 class Source:
@@ -23,6 +44,8 @@ class Source:
 
     unit: str = UNIT_KG
     rate_hz: float | None = None
+    # the cells its frames give, in order (core/layout.py)
+    layout: SensorLayout = SLIPPERS
     # a simulated user who does what each calibration step asks (``follow_calibration_step``)
     follows_calibration: bool = False
     # what a simulated user is doing now, for the status line (None: no simulated user)
@@ -46,7 +69,7 @@ class Source:
             frame = self._read_internal(remaining)
             if frame is None:
                 return None
-            if (len(frame.values) == N_CELLS and math.isfinite(frame.t_s)
+            if (len(frame.values) == self.layout.n and math.isfinite(frame.t_s)
                     and all(math.isfinite(v) for v in frame.values)):
                 self.frames_read += 1
                 return frame

@@ -13,7 +13,7 @@ from bridge.core.errors import ConfigError, CsvFormatError
 from bridge.core.frames import LoadFrame
 from bridge.core.i18n import _
 from bridge.protocols.csv_formats import read_load_csv
-from bridge.sources.base import IteratorSource
+from bridge.sources.base import UNIT_KG, IteratorSource, SourceInfo
 from bridge.sources.urls import SourceUrl
 
 
@@ -48,6 +48,11 @@ class ReplaySource(IteratorSource):
             if not self.loop:
                 return
             offset += last_t + 0.01
+
+
+def describe_replay(url: SourceUrl) -> SourceInfo:
+    """A recording: not the user's device, loads in kg."""
+    return SourceInfo(device=False, unit=UNIT_KG)
 
 
 def open_replay(url: SourceUrl, **kw: object) -> ReplaySource:

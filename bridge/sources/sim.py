@@ -29,8 +29,8 @@ from bridge.core.calibration import NOMINAL_COUNTS_PER_KG, Calibration
 from bridge.core.errors import ConfigError
 from bridge.core.frames import LoadFrame
 from bridge.core.i18n import _
-from bridge.core.sensors import N_CELLS
-from bridge.sources.base import UNIT_COUNTS, UNIT_KG, IteratorSource
+from bridge.core.layout import SLIPPERS
+from bridge.sources.base import UNIT_COUNTS, UNIT_KG, IteratorSource, SourceInfo
 from bridge.sources.sim_model import ACTIVITIES, Activity, Realism, SimModel
 from bridge.sources.urls import SourceUrl
 
@@ -88,9 +88,10 @@ class SimDevice:
 
     def __init__(self, seed: int) -> None:
         rng = random.Random(seed * 7919 + 17)
-        self.offset_counts = tuple(float(rng.randint(-400_000, 400_000)) for _k in range(N_CELLS))
+        n = SLIPPERS.n
+        self.offset_counts = tuple(float(rng.randint(-400_000, 400_000)) for _k in range(n))
         self.counts_per_kg = tuple(NOMINAL_COUNTS_PER_KG * rng.uniform(0.93, 1.07)
-                                   for _k in range(N_CELLS))
+                                   for _k in range(n))
 
     def encode(self, kg: list[float]) -> tuple[float, ...]:
         return tuple(float(round(o + v * s)) for v, o, s in
@@ -196,6 +197,12 @@ class SimSource(IteratorSource):
                 values = self.device.encode(kg) if self.unit == UNIT_COUNTS else tuple(kg)
                 yield LoadFrame(t_s=t, values=values, seq=n & 0xFFFF)
                 n += 1
+
+
+def describe_sim(url: SourceUrl) -> SourceInfo:
+    """Simulated slippers: not the user's device; raw codes with ``units=counts``."""
+    counts = url.params.get("units") == UNIT_COUNTS
+    return SourceInfo(device=False, unit=UNIT_COUNTS if counts else UNIT_KG)
 
 
 def open_sim(url: SourceUrl, **kw: Any) -> SimSource:

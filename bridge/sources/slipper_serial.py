@@ -23,7 +23,6 @@ from typing import Any
 from bridge.core.errors import ConfigError
 from bridge.core.frames import SATURATED_SHIFT, LoadFrame
 from bridge.core.i18n import N_, _
-from bridge.core.sensors import N_CELLS, cell_names
 from bridge.protocols.slipper import (
     FLAG_BOOT,
     IDENTIFY_REQUEST,
@@ -107,10 +106,10 @@ class SlipperSerialSource(Source):
         self.state_reason = ""
         self.reconnects = 0
         self.queue_drops = 0
-        self.channel_faults = [0] * N_CELLS
+        self.channel_faults = [0] * self.layout.n
         self.faulty_now = 0           # bit k: channel k gave no reading in the latest frame
         self.saturated_now = 0        # bit k: channel k's code is on the converter's rail
-        self.channel_saturations = [0] * N_CELLS
+        self.channel_saturations = [0] * self.layout.n
         self.duplicates = 0
         self._t0: float | None = None
         self._t_last: float | None = None
@@ -283,10 +282,11 @@ class SlipperSerialSource(Source):
         if self.reconnects:
             parts.append(_("{count} reconnects").format(count=self.reconnects))
         if self.faulty_now:
-            parts.append(_("no reading from {cells}").format(cells=cell_names(self.faulty_now)))
+            parts.append(_("no reading from {cells}").format(
+                cells=self.layout.describe(self.faulty_now)))
         if self.saturated_now:
             parts.append(_("{cells} saturated (a broken wire?)").format(
-                cells=cell_names(self.saturated_now)))
+                cells=self.layout.describe(self.saturated_now)))
         return ", ".join(parts)
 
     def close(self) -> None:
@@ -340,7 +340,7 @@ class SlipperSerialSource(Source):
             self._t0 = t - self._t_offset
         self.faulty_now = f.faults
         if f.faults:
-            for k in range(N_CELLS):
+            for k in range(self.layout.n):
                 if f.faults & (1 << k):
                     self.channel_faults[k] += 1
         saturated = 0

@@ -30,6 +30,7 @@ import numpy as np
 from bridge.core.calibration import Calibration
 from bridge.core.frames import RigFrame
 from bridge.core.i18n import _
+from bridge.core.layout import SLIPPERS
 from bridge.estimator.improved import ImprovedEstimator
 from bridge.offline.evaluation.suite import (
     _at,
@@ -161,7 +162,8 @@ def first_liftoff_s(rows: Sequence[tuple[float, Sequence[float]]], t0: float,
                     mass_kg: float) -> float:
     """When the first foot's total falls below the contact reference after ``t0``."""
     for t, v in rows:
-        if t >= t0 and min(sum(v[0:4]), sum(v[4:8])) < CONTACT_FRACTION * mass_kg:
+        if t >= t0 and min(sum(v[k] for k in f) for f in SLIPPERS.feet) < (
+                CONTACT_FRACTION * mass_kg):
             return t - t0
     return math.inf
 

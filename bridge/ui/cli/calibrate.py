@@ -19,11 +19,11 @@ from bridge.ui.signals import EXIT_USER_ERROR
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from bridge.calibration.steps import PHASE_CAPTURING, PHASE_COUNTDOWN
     from bridge.runtime.live_calibration import LiveCalibration, check_masses
-    from bridge.sources import open_source
+    from bridge.sources import describe_source, open_source
 
     check_masses(None, args.mass, args.cell_mass)        # before anything is opened
     cfg = resolve(None)       # the user's config: its serial port and calibration file
-    if args.source is None and not cfg.source.url.startswith(("sim://", "replay://")):
+    if args.source is None and describe_source(cfg.source.url).device:
         args.source = cfg.source.url
     if args.source is None:
         from bridge.sources.serial_ports import find_slippers
@@ -44,14 +44,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                 load_calibration(out)
             except (CalibrationError, OSError):
                 refuse_to_replace(out, args.force)
-    elif cfg.source.calibration and not args.source.startswith("sim://"):
+    elif cfg.source.calibration and describe_source(args.source).device:
         out = Path(cfg.source.calibration)
         out.parent.mkdir(parents=True, exist_ok=True)
     else:
-        if args.source.startswith("sim://"):
-            raise ConfigError(_("a calibration of simulated slippers would replace your real "
-                                "one in {path}; pass --out FILE").format(
-                                    path=default_calibration_path()))
+        if not describe_source(args.source).device:
+            raise ConfigError(_("{source} is not your own device: its calibration would "
+                                "replace your real one in {path}; pass --out FILE").format(
+                                    source=args.source, path=default_calibration_path()))
         out = default_calibration_path()
         out.parent.mkdir(parents=True, exist_ok=True)
     check_writable(out, _("the calibration"))     # before the capture, not after it

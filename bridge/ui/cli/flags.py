@@ -19,6 +19,7 @@ from bridge.core.i18n import _, set_language
 from bridge.core.paths import default_calibration_path
 from bridge.protocols import vmt, vrchat
 from bridge.sinks.registry import FoundTarget
+from bridge.sources import describe_source
 
 if TYPE_CHECKING:
     from bridge.runtime.instance import InstanceLock
@@ -90,7 +91,7 @@ def calibration_for(args: argparse.Namespace, cfg: Config) -> Calibration | None
     if named:
         return load_calibration(named, "--calibration" if args.calibration
                                 else "source.calibration")
-    if "units=counts" in source_url or not source_url.startswith(("sim://", "replay://")):
+    if describe_source(source_url).needs_tare:
         path = default_calibration_path()
         if path.exists():
             note(f"calibration: {path}")

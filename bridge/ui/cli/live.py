@@ -16,6 +16,7 @@ from bridge.core.errors import BridgeError, ConfigError
 from bridge.core.i18n import _, fill_cells, is_warning, warning_line
 from bridge.core.paths import default_calibration_path
 from bridge.sinks.registry import FoundTarget
+from bridge.sources import describe_source
 from bridge.ui.cli.flags import (
     calibration_file,
     calibration_for,
@@ -41,7 +42,7 @@ def serve_dashboard(session: object, cfg: Config, args: argparse.Namespace,
     from bridge.core.paths import config_dir
     from bridge.ui.dashboard.launch import start_dashboard
 
-    if calibration_path is None and not cfg.source.url.startswith(("sim://", "replay://")):
+    if calibration_path is None and describe_source(cfg.source.url).device:
         cal_file = calibration_file(args, cfg)
         calibration_path = Path(cal_file) if cal_file else default_calibration_path()
     return start_dashboard(session, cfg,  # type: ignore[arg-type]
@@ -166,7 +167,7 @@ def _tray_locked(args: argparse.Namespace, cfg: Config, lock: InstanceLock) -> i
     from bridge.ui.status_line import StatusLine
 
     calibration = calibration_for(args, cfg)
-    simulated = cfg.source.url.startswith(("sim://", "replay://"))
+    simulated = not describe_source(cfg.source.url).device
     # a calibration from the menu replaces the file in use (or the user's), never with a
     # calibration of simulated slippers unless --calibration names where it goes
     cal_file = calibration_file(args, cfg)

@@ -10,6 +10,7 @@ from pathlib import Path
 from bridge.config import CONFIG_FILE, defaults, load_config, resolve, to_toml
 from bridge.core.i18n import _, warning_line
 from bridge.estimator import DEFAULT_MODE
+from bridge.sources import describe_source
 from bridge.ui.cli.flags import refuse_to_replace
 from bridge.ui.signals import EXIT_USER_ERROR
 
@@ -93,7 +94,7 @@ def cmd_steamvr(args: argparse.Namespace) -> int:
     from bridge.ui import autostart
 
     url = resolve(None).source.url
-    if args.action == "install" and url.startswith(("sim://", "replay://")):
+    if args.action == "install" and not describe_source(url).device:
         print(warning_line(_(
             "the configured source is {url}, not your slippers: SteamVR would start a "
             "simulated walk. Set [source] url to their port in {file} ('slipper-bridge ports' "

@@ -21,6 +21,7 @@ from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any
 
 from bridge.core import i18n
+from bridge.core.layout import MODEL_LEFT, MODEL_RIGHT
 from bridge.estimator.stance import centre_of_pressure
 from bridge.runtime.health import NO_FRAMES_AFTER_S, assess
 from bridge.runtime.status import Status
@@ -130,6 +131,8 @@ def snapshot(status: Status, now: float) -> dict[str, Any]:
                    "bad": status.bad_frames, "crc": status.crc_errors,
                    "status": status.link},
         "loads": [_r(v, 3) for v in loads] if loads is not None else None,
+        # which cell each load is ("slippers": L0-L7; core/layout.py)
+        "layout": {"name": status.layout.name, "cells": list(status.layout.names)},
         "standing": [_r(v, 3) for v in standing] if standing is not None else None,
         "cop": None, "rig": None, "axes": None,
         "sinks": [{"name": o.name, "state": "paused" if o.paused else o.state,
@@ -143,7 +146,8 @@ def snapshot(status: Status, now: float) -> dict[str, Any]:
     }
     if loads is not None:
         cop = []
-        for cells in (loads[0:4], loads[4:8]):
+        model = status.layout.to_feet(loads)         # each foot's corners (core/layout.py)
+        for cells in (model[MODEL_RIGHT], model[MODEL_LEFT]):
             c = centre_of_pressure(cells)
             cop.append(None if c is None or sum(cells) < 1.0 else [_r(c[0]), _r(c[1])])
         out["cop"] = {"r": cop[0], "l": cop[1]}

@@ -1,0 +1,165 @@
+"""The sensor layout as data (issue 34, part 1): the slippers' layout is the paper's numbering,
+and a layout with fewer cells gives the estimator's foot model what it measured, no more."""
+
+import math
+
+import pytest
+
+from bridge.core.layout import BOARD, HEEL, LEFT, RIGHT, SLIPPERS, TOES, Cell, SensorLayout
+from bridge.estimator.cog import foot_cog, twist
+
+
+def test_the_slippers_are_the_papers_numbering():
+    assert SLIPPERS.names == ("L0", "L1", "L2", "L3", "L4", "L5", "L6", "L7")
+    assert SLIPPERS.feet == ((0, 1, 2, 3), (4, 5, 6, 7))
+    # mirroring the body: the right slipper's toe-right is the left slipper's toe-left
+    assert SLIPPERS.mirror == (7, 6, 5, 4, 3, 2, 1, 0)
+    assert SLIPPERS.corners
+    loads = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
+    assert SLIPPERS.to_feet(loads) is loads          # the foot model itself: nothing copied
+    assert SLIPPERS.describe(0b0110_0000) == "L5, L6 (left heel-right, left heel-left)"
+
+
+def test_a_board_gives_each_foot_its_toes_and_its_heel_and_no_twist():
+    tl, tr, bl, br = 12.0, 20.0, 30.0, 9.0
+    model = BOARD.to_feet((tl, tr, bl, br))
+    right, left = model[0:4], model[4:8]
+    # what the board measured is kept: each foot's weight and its toe-heel balance
+    assert sum(right) == pytest.approx(tr + br) and sum(left) == pytest.approx(tl + bl)
+    nl = (0.0,) * 4
+    gain = (1.0, 1.0, 1.0)
+    # ... and read as the slippers read the same foot: its toes' load on both toe cells
+    slipper_right = (tr / 2, br / 2, br / 2, tr / 2)
+    assert foot_cog(right, nl, gain) == pytest.approx(foot_cog(slipper_right, nl, gain))
+    assert foot_cog(right, nl, gain)[2] == pytest.approx((tr - br) / 2)
+    assert foot_cog(left, nl, gain)[2] == pytest.approx((tl - bl) / 2)
+    # what it cannot measure reads as nothing: no side balance, no twist within a foot
+    assert foot_cog(right, nl, gain)[0] == 0.0 and twist(right) == 0.0 and twist(left) == 0.0
+    assert not BOARD.corners
+    # mirrored, the left toes read what the right toes did
+    assert BOARD.mirrored((tl, tr, bl, br)) == [tr, tl, br, bl]
+    assert BOARD.feet == ((1, 3), (0, 2))
+
+
+def test_a_layout_that_leaves_a_corner_or_a_mirror_image_out_is_refused():
+    half = (Cell("A", "a", RIGHT, TOES, 0), Cell("B", "b", RIGHT, HEEL, 0))
+    with pytest.raises(ValueError, match="mirror"):
+        SensorLayout("half", "half a board", half)
+    no_heels = (Cell("A", "a", RIGHT, TOES, 0), Cell("B", "b", LEFT, TOES, 0))
+    with pytest.raises(ValueError, match="corner"):
+        SensorLayout("toes", "toes only", no_heels)
+
+
+def test_spreading_keeps_a_frame_finite_and_its_total():
+    loads = (3.5, 0.0, 41.25, 7.0)
+    model = BOARD.to_feet(loads)
+    assert len(model) == 8 and all(math.isfinite(v) for v in model)
+    assert sum(model) == pytest.approx(sum(loads))
+
+
+# -- everything else asks the layout ------------------------------------------------------------
+def _board_frames(seconds: float, stepping: bool = False):
+    """A 70 kg user on a board: each foot's weight on its toes and heel, 55 % on the heels;
+    stepping in place lifts one foot at a time from the 2nd second on."""
+    from bridge.core.frames import LoadFrame
+
+    n = int(seconds * 100)
+    for i in range(n):
+        t = i * 0.01
+        right = left = 35.0
+        if stepping and t >= 2.0:
+            phase = (t - 2.0) % 1.0
+            if phase < 0.35:
+                right, left = 3.0, 67.0
+            elif 0.5 <= phase < 0.85:
+                right, left = 67.0, 3.0
+        # TL, TR, BL, BR
+        yield LoadFrame(t, (0.45 * left, 0.45 * right, 0.55 * left, 0.55 * right), seq=i)
+
+
+class _BoardSource:
+    """An IteratorSource of the board's layout (the real board source is issue 34, part 2)."""
+
+    @staticmethod
+    def open(frames):
+        from bridge.sources.base import IteratorSource
+
+        src = IteratorSource("test-board://", frames, paced=False)
+        src.layout = BOARD
+        return src
+
+
+def test_a_source_of_another_layout_runs_through_the_whole_pipeline(tmp_path):
+    # the service, the baseline, the load checks, the cell health, the estimator, the status
+    # and a recording all take the source's four cells as they come
+    from bridge.runtime.service import Service
+    from bridge.sinks.recorder import RecorderSink
+
+    src = _BoardSource.open(_board_frames(6.0, stepping=True))
+    rec = RecorderSink(tmp_path / "board.csv", layout=BOARD)
+    svc = Service(src, [rec])
+    while svc.tick():
+        pass
+    rec.close()
+    assert src.frames_read == 600 and src.bad_frames == 0 and svc.ready
+    cal = svc.pipeline.calibration
+    assert cal is not None and cal.layout == "board" and len(cal.standing_kg) == 4
+    assert cal.foot_standing_kg == pytest.approx((35.0, 35.0), abs=0.5)
+    rig = svc.stats.last_rig
+    assert rig is not None and all(math.isfinite(v) for v in rig.waist.position)
+    status = svc.status()
+    assert status.layout is BOARD and len(status.loads_kg) == 4 and not status.cells
+    header = (tmp_path / "board.csv").read_text().splitlines()[0]
+    assert header.startswith("t,TL,TR,BL,BR,seq,status")
+    # and a frame of the slippers' eight cells is no frame of this source's: counted, skipped
+    from bridge.core.frames import LoadFrame
+
+    wrong = _BoardSource.open(iter([LoadFrame(0.0, (8.75,) * 8)]))
+    assert wrong.read(0.0) is None and wrong.bad_frames == 1
+
+
+def test_stepping_on_the_board_reads_as_steps():
+    # what the board measures of a step (the weight moving from one half to the other) is
+    # what the estimator reads a step from: both feet leave the ground in turn
+    from bridge.runtime.service import Service
+
+    src = _BoardSource.open(_board_frames(8.0, stepping=True))
+    svc = Service(src, [])
+    lifted = {"r": 0, "l": 0}
+    svc.observers.append(lambda status: (
+        (rig := svc.stats.last_rig) is not None
+        and (lifted.__setitem__("r", lifted["r"] + (not rig.contact_r)),
+             lifted.__setitem__("l", lifted["l"] + (not rig.contact_l)))))
+    while svc.tick():
+        pass
+    assert lifted["r"] > 100 and lifted["l"] > 100
+
+
+def test_a_calibration_of_another_layout_is_refused_in_one_line():
+    from bridge.core.calibration import Calibration
+    from bridge.core.errors import CalibrationError
+    from bridge.runtime.pipeline import Pipeline
+
+    board = Calibration.from_standing((15.75, 15.75, 19.25, 19.25), layout=BOARD)
+    with pytest.raises(CalibrationError, match=r"of board .* the source gives slippers"):
+        Pipeline(board)
+    # a board's calibration file says so, a slippers' one says nothing (as before issue 34)
+    assert board.to_json_dict()["layout"] == "board"
+    assert "layout" not in Calibration.from_standing((8.75,) * 8).to_json_dict()
+    again = Calibration.from_json_dict(board.to_json_dict())
+    assert again.layout == "board" and again.standing_kg == board.standing_kg
+    with pytest.raises(CalibrationError, match="layout: unknown sensor layout 'insoles'"):
+        Calibration.from_json_dict({**board.to_json_dict(), "layout": "insoles"})
+
+
+def test_what_a_source_is_comes_from_its_backend_not_its_scheme():
+    from bridge.sources import describe_source
+
+    for port in ("COM3", "/dev/ttyUSB0", "serial:///dev/ttyACM0", "socket://10.0.0.2:7000"):
+        info = describe_source(port)
+        assert info.device and info.needs_tare and info.layout is SLIPPERS, port
+    sim = describe_source("sim://tour")
+    assert not sim.device and not sim.needs_tare
+    assert describe_source("sim://stand?units=counts").needs_tare
+    replay = describe_source("replay://walk.csv")
+    assert not replay.device and not replay.needs_tare
