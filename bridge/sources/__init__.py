@@ -1,7 +1,8 @@
 """Sources of load frames, chosen by URL. Backends are imported only when asked for, so a
 missing optional package breaks only the backend that needs it.
 
-``sim://SCENARIO``, ``replay://FILE.csv``, ``serial://PORT?baud=N``, a bare serial port
+``sim://SCENARIO``, ``replay://FILE.csv``, ``board://`` (a Wii Balance Board, through
+hidapi), ``serial://PORT?baud=N``, a bare serial port
 (``COM3``, ``/dev/ttyUSB0``) and pyserial's own URLs (``loop://``, ``socket://host:port``,
 ``rfc2217://``, ``hwgrep://``...) for the slipper device.
 
@@ -36,6 +37,7 @@ PYSERIAL_SCHEMES = ("loop", "socket", "rfc2217", "hwgrep", "spy", "alt", "cp2110
 BACKENDS: dict[str, tuple[str, str]] = {
     "sim": ("bridge.sources.sim", "open_sim"),
     "replay": ("bridge.sources.replay", "open_replay"),
+    "board": ("bridge.sources.board_hid", "open_board"),
     "serial": _SERIAL,
     **{s: _SERIAL for s in PYSERIAL_SCHEMES},
 }
@@ -45,6 +47,7 @@ BACKENDS: dict[str, tuple[str, str]] = {
 DESCRIBERS: dict[str, tuple[str, str]] = {
     "sim": ("bridge.sources.sim", "describe_sim"),
     "replay": ("bridge.sources.replay", "describe_replay"),
+    "board": ("bridge.sources.board_hid", "describe_board"),
 }
 
 ENTRY_POINT_GROUP = "slipper_bridge.sources"

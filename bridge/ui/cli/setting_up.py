@@ -16,14 +16,17 @@ from bridge.ui.signals import EXIT_USER_ERROR
 
 
 def cmd_ports(args: argparse.Namespace) -> int:
+    from bridge.sources.board_hid import list_boards
     from bridge.sources.serial_ports import list_ports, probe, probe_why
 
     targets = args.port or None
     rows = list_ports() if targets is None else []
+    boards = (list_boards() or []) if targets is None else []
     if targets is None and not rows:
         print(_("no serial ports found (are the slippers plugged in? on Linux, is your user in "
                 "the 'dialout' group?)"))
-        return 0
+    for line in boards:                  # balance boards: Bluetooth HID, not serial ports
+        print(line)
     for info in rows:
         line = f"{info.device:16s} {info.vid_pid:9s} {info.description}"
         if not args.no_probe:
