@@ -83,6 +83,24 @@ def test_the_page_shows_the_live_bridge(page):
     assert errors == []
 
 
+@pytest.mark.parametrize("page", ["sim://board?loop=1"], indirect=True)
+def test_a_board_is_drawn_as_a_board(page):
+    # issue 34: the page asks the frame's layout; a board's four cells, two per foot
+    pg, _, errors = page
+    expect(pg.locator("#state")).to_have_text("running", timeout=15000)
+    expect(pg.locator("#loads-key")).to_have_text("TL TR BL BR", timeout=15000)
+    assert 40 < float(_text(pg, "#loads-sum")) < 100
+    # each foot's half of the drawing: its toes above its heel, across the whole width
+    # (a slipper's four cells leave a gap down the middle of each foot)
+    gap = pg.evaluate("""() => {
+        const c = document.getElementById('slippers'), g = c.getContext('2d');
+        const x = c.width / 2 - 30 - 55;              // the middle of the left foot
+        const d = g.getImageData(x - 1, 60, 3, 1).data;
+        return d[3] + d[7] + d[11]; }""")
+    assert gap > 0
+    assert errors == []
+
+
 @pytest.mark.parametrize("page", ["sim://tour?loop=1&speed=4"], indirect=True)
 def test_the_wizard_completes_in_the_page(page):
     pg, bridge, errors = page

@@ -163,3 +163,36 @@ def test_what_a_source_is_comes_from_its_backend_not_its_scheme():
     assert describe_source("sim://stand?units=counts").needs_tare
     replay = describe_source("replay://walk.csv")
     assert not replay.device and not replay.needs_tare
+
+
+def test_a_board_recording_replays_live_and_offline_with_its_own_columns(tmp_path):
+    # issue 34, part 4: record writes a board's columns; replay:// and replay read them back
+    from bridge.offline.replay import replay_file
+    from bridge.runtime.service import Service
+    from bridge.sinks.recorder import RecorderSink
+    from bridge.sources import describe_source, open_source
+
+    src = open_source("sim://board/walk_forward?paced=0&seconds=6")
+    assert src.layout is BOARD and describe_source("sim://board").layout is BOARD
+    rec = RecorderSink(tmp_path / "walk.csv", layout=src.layout)
+    Service(src, [rec]).run()
+    rec.close()
+    assert (tmp_path / "walk.csv").read_text().startswith("t,TL,TR,BL,BR,")
+    again = open_source(f"replay://{tmp_path / 'walk.csv'}?paced=0")
+    assert again.layout is BOARD
+    assert describe_source(f"replay://{tmp_path / 'walk.csv'}").layout is BOARD
+    first = again.read(0.0)
+    assert first is not None and len(first.values) == 4
+    again.close()
+    summary = replay_file(tmp_path / "walk.csv", tmp_path / "out.csv")
+    # the simulated user walks forward on the board: steps with both feet, and travels
+    assert summary.calibration.layout == "board"
+    assert summary.steps_r >= 3 and summary.steps_l >= 3 and summary.travel_m > 1.0
+
+
+def test_a_simulated_board_has_no_raw_codes():
+    from bridge.core.errors import ConfigError
+    from bridge.sources import open_source
+
+    with pytest.raises(ConfigError, match="gives kg: it has no raw codes"):
+        open_source("sim://board?units=counts")

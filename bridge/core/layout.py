@@ -74,6 +74,8 @@ class SensorLayout:
     corners: bool = field(init=False)
     # for each foot-model corner: the layout's cell under it and the share of its load
     _spread: tuple[tuple[int, float], ...] = field(init=False, repr=False)
+    # for each cell: the foot-model corners it covers
+    _gather: tuple[tuple[int, ...], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         cells = self.cells
@@ -101,6 +103,8 @@ class SensorLayout:
                 k = under[0]
                 spread.append((k, 1.0 if cells[k].side else 0.5))
         put(self, "_spread", tuple(spread))
+        put(self, "_gather", tuple(tuple(i for i, (j, _s) in enumerate(spread) if j == k)
+                                   for k in range(len(cells))))
         put(self, "corners", all(share == 1.0 for _k, share in spread)
             and [k for k, _s in spread] == list(range(MODEL_CELLS)))
 
@@ -120,6 +124,11 @@ class SensorLayout:
     def mirrored(self, loads: Sequence[float]) -> list[float]:
         """Loads as they would read if the user's body were mirrored left <-> right."""
         return [loads[self.mirror[k]] for k in range(self.n)]
+
+    def from_feet(self, model: Sequence[float]) -> tuple[float, ...]:
+        """What this device reads under feet whose foot-model loads are ``model``: each
+        cell carries the corners it covers (a simulated user on another device)."""
+        return tuple([sum([model[i] for i in corners]) for corners in self._gather])
 
     def to_feet(self, loads: Sequence[float]) -> Sequence[float]:
         """A frame's loads in the foot model (see the module's docstring): the same sequence

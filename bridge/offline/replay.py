@@ -18,7 +18,7 @@ from bridge.core.calibration import Calibration
 from bridge.core.errors import BridgeError, CalibrationError, ConfigError, CsvFormatError
 from bridge.core.frames import RigFrame, TrackedPoses
 from bridge.core.i18n import _
-from bridge.core.layout import MODEL_CELLS
+from bridge.core.layout import MODEL_CELLS, SLIPPERS, SensorLayout
 from bridge.estimator import DEFAULT_MODE, ESTIMATORS, check_mode
 from bridge.estimator.params import DEFAULT_HEIGHT_M, NOMINAL_CELL_KG, EstimatorParams
 from bridge.protocols.csv_formats import (
@@ -26,6 +26,7 @@ from bridge.protocols.csv_formats import (
     OUTPUT_EXTRA_COLUMNS,
     output_row,
     read_load_csv,
+    recording_layout,
 )
 from bridge.runtime.pipeline import Factory, Pipeline
 from bridge.sinks.recorder import meta_path
@@ -74,6 +75,7 @@ def estimate_rows(rows: Iterable[Row],
                   factory: Factory | None = None,
                   param_overrides: dict[str, Any] | None = None,
                   mode_params: dict[str, dict[str, Any]] | None = None,
+                  layout: SensorLayout = SLIPPERS,
                   ) -> Iterator[RigFrame]:
     """Estimate every (t_s, loads_kg) row, one RigFrame per row, in one pass, through the
     pipeline the live service runs (bridge.runtime.pipeline).
@@ -86,11 +88,12 @@ def estimate_rows(rows: Iterable[Row],
     estimate.
     ``factory`` builds the estimator instead of ``mode`` (tools that look inside one);
     ``param_overrides`` are the config's [estimator] keys (``EstimatorConfig.param_overrides``).
+    ``layout``: the rows' cells (the slippers' eight, or a board recording's four).
     """
     pipe = Pipeline(calibration, mode=mode, params=params,
                     height_m=DEFAULT_HEIGHT_M if height_m is None else height_m,
                     param_overrides=param_overrides, mode_params=mode_params,
-                    require_still=False, factory=factory)
+                    require_still=False, factory=factory, layout=layout)
     told = False
 
     def tell() -> None:
@@ -158,11 +161,13 @@ def replay_file(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str
     t_first = 0.0
     next_progress = started + 1.0
     source_rows = ((r.t_s, r.loads_kg, r.poses, r.status) for r in read_load_csv(src))
+    layout = recording_layout(src)
     with atomic_open(dst) as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow([*OUTPUT_COLUMNS, *OUTPUT_EXTRA_COLUMNS])
         for rig in estimate_rows(source_rows, calibration, mode, params, took, height_m,
-                                 param_overrides=param_overrides, mode_params=mode_params):
+                                 param_overrides=param_overrides, mode_params=mode_params,
+                                 layout=layout):
             w.writerow(output_row(rig))
             if rows == 0:
                 t_first = rig.t_s

@@ -13,7 +13,7 @@ import csv
 import logging
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,7 +21,7 @@ from bridge.core.errors import CsvFormatError
 from bridge.core.frames import RigFrame, TrackedPoses
 from bridge.core.geometry import Pose, quat_normalize
 from bridge.core.i18n import _
-from bridge.core.layout import SLIPPERS, SensorLayout
+from bridge.core.layout import LAYOUTS, SLIPPERS, SensorLayout
 
 log = logging.getLogger(__name__)
 
@@ -33,6 +33,26 @@ def input_columns(layout: SensorLayout) -> tuple[str, ...]:
 
 
 INPUT_COLUMNS: tuple[str, ...] = input_columns(SLIPPERS)
+
+
+def header_layout(names: Sequence[str]) -> SensorLayout:
+    """The device a recording's header names: the layout whose cells are all columns of it
+    (the slippers' when none is: the reader then names the columns it misses)."""
+    for layout in LAYOUTS.values():
+        if all(c in names for c in layout.names):
+            return layout
+    return SLIPPERS
+
+
+def recording_layout(path: str | os.PathLike[str]) -> SensorLayout:
+    """The layout of the recording at ``path`` from its header alone (the slippers' for a
+    file that cannot be read: reading it says why)."""
+    try:
+        with Path(path).open(newline="", encoding="utf-8-sig") as f:
+            header = next(csv.reader(f), [])
+    except (OSError, csv.Error, UnicodeDecodeError):
+        return SLIPPERS
+    return header_layout([h.strip() for h in header])
 POSE_PARTS: tuple[tuple[str, str], ...] = (("head", "head"), ("lhand", "left_hand"),
                                             ("rhand", "right_hand"))
 POSE_FIELDS = ("x", "y", "z", "qx", "qy", "qz", "qw")
@@ -92,15 +112,16 @@ def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
             raise CsvFormatError(f"{p}:1: " + _("unreadable header ({reason})").format(reason=e)
                                  ) from None
         names = [h.strip() for h in header]
+        columns = input_columns(header_layout(names))
         idx = []
-        for col in INPUT_COLUMNS:
+        for col in columns:
             if names.count(col) > 1:
                 raise CsvFormatError(f"{p}:1: " + _("column {column} appears {count} times").format(
                     column=repr(col), count=names.count(col)))
             if col not in names:
                 raise CsvFormatError(f"{p}:1: " + _("missing column {column} (the header needs "
                                                     "{header})").format(
-                    column=repr(col), header=",".join(INPUT_COLUMNS)))
+                    column=repr(col), header=",".join(columns)))
             idx.append(names.index(col))
         pose_idx = {part: [names.index(f"{prefix}_{f}") for f in POSE_FIELDS]
                     for prefix, part in POSE_PARTS
@@ -124,7 +145,8 @@ def read_load_csv(path: str | os.PathLike[str]) -> Iterator[LoadRow]:
             if not row or all(not c.strip() for c in row):
                 continue
             try:
-                parsed = _parse_row(p, line, row, idx, need, prev_t, pose_idx, status_idx)
+                parsed = _parse_row(p, line, row, columns, idx, need, prev_t, pose_idx,
+                                    status_idx)
             except CsvFormatError as e:
                 if _at_end(reader):
                     _cut_warning(p, line, str(e).split(": ", 2)[-1])
@@ -144,15 +166,15 @@ def _cut_warning(p: Path, line: int, what: str) -> None:
                 "a pulled cable? Replaying the rows before it", p, line, what)
 
 
-def _parse_row(p: Path, line: int, row: list[str], idx: list[int], need: int,
-               prev_t: float | None, pose_idx: dict[str, list[int]], status_idx: int | None
-               ) -> LoadRow:
+def _parse_row(p: Path, line: int, row: list[str], columns: Sequence[str], idx: list[int],
+               need: int, prev_t: float | None, pose_idx: dict[str, list[int]],
+               status_idx: int | None) -> LoadRow:
     if len(row) < need:
         raise CsvFormatError(f"{p}:{line}: " + _(
             "the row has {fields} fields, the header asks for at least {need}").format(
                 fields=len(row), need=need))
     vals = []
-    for col, i in zip(INPUT_COLUMNS, idx, strict=True):
+    for col, i in zip(columns, idx, strict=True):
         cell = row[i].strip()
         try:
             v = float(cell)

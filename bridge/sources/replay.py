@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from bridge.core.errors import ConfigError, CsvFormatError
 from bridge.core.frames import LoadFrame
 from bridge.core.i18n import _
-from bridge.protocols.csv_formats import read_load_csv
+from bridge.protocols.csv_formats import read_load_csv, recording_layout
 from bridge.sources.base import UNIT_KG, IteratorSource, SourceInfo
 from bridge.sources.urls import SourceUrl
 
@@ -22,6 +22,7 @@ class ReplaySource(IteratorSource):
                  url: str | None = None, **kw: object) -> None:
         self.path = path
         self.loop = loop
+        self.layout = recording_layout(path)       # its header's: the slippers' or a board's
         # Read the first row now so a missing or malformed file fails at open, not mid-run.
         first = next(read_load_csv(path), None)
         if first is None:
@@ -51,8 +52,8 @@ class ReplaySource(IteratorSource):
 
 
 def describe_replay(url: SourceUrl) -> SourceInfo:
-    """A recording: not the user's device, loads in kg."""
-    return SourceInfo(device=False, unit=UNIT_KG)
+    """A recording: not the user's device, loads in kg, of the device its header names."""
+    return SourceInfo(layout=recording_layout(url.target), device=False, unit=UNIT_KG)
 
 
 def open_replay(url: SourceUrl, **kw: object) -> ReplaySource:

@@ -7,6 +7,12 @@ scenario; default endless, ``tour`` has its own script), ``seed``, ``noise_kg``,
 ``loop`` (repeat the script) and ``first_run`` (1: a run without a calibration file starts
 from the simulated user's own first-run calibration, stand, walk and twists; 0: from a standing
 baseline, or waiting for a calibration with raw codes, as a user who skipped it).
+
+``sim://board`` and ``sim://board/SCENARIO`` put the same simulated user on a Wii Balance Board
+(core/layout.py's ``BOARD``): each corner of the board carries what the slippers' cells under
+that part of the foot carry (``SensorLayout.from_feet``), in kg (a board's factory calibration
+needs no tare, so ``units=counts`` is refused). A board's first run takes a standing baseline:
+its own first-run calibration is issue 34, part 3.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from bridge.core.calibration import NOMINAL_COUNTS_PER_KG, Calibration
 from bridge.core.errors import ConfigError
 from bridge.core.frames import LoadFrame
 from bridge.core.i18n import _
-from bridge.core.layout import SLIPPERS
+from bridge.core.layout import BOARD, SLIPPERS, SensorLayout
 from bridge.sources.base import UNIT_COUNTS, UNIT_KG, IteratorSource, SourceInfo
 from bridge.sources.sim_model import ACTIVITIES, Activity, Realism, SimModel
 from bridge.sources.urls import SourceUrl
@@ -111,8 +117,13 @@ class SimSource(IteratorSource):
                  mass_kg: float = 70.0, units: str = UNIT_KG, paced: bool = True,
                  loop: bool = False, url: str | None = None, realism: Realism | None = None,
                  script: list[tuple[str, float | None]] | None = None,
-                 first_run: bool = True, **kw: object) -> None:
+                 first_run: bool = True, layout: SensorLayout = SLIPPERS,
+                 **kw: object) -> None:
         self.scenario = scenario
+        self.layout = layout
+        if layout is not SLIPPERS and units == UNIT_COUNTS:
+            raise ConfigError(_("a simulated {device} gives kg: it has no raw codes "
+                                "(units=counts)").format(device=_(layout.title)))
         # an explicit script (activity, seconds) replaces the scenario's (evaluate uses it)
         self.script = list(script) if script else scenario_script(scenario, seconds)
         for name, _seconds in self.script:
@@ -153,7 +164,7 @@ class SimSource(IteratorSource):
         ``slipper-bridge calibrate`` runs it, done by this simulated user on a twin of these
         slippers (same seed, mass, noise and realism) as fast as it computes, at this source's
         rate: what its ``calibrate`` would write. None if a step fails (it should not)."""
-        if not self.first_run:
+        if not self.first_run or self.layout is not SLIPPERS:
             return None
         mass_kg, noise_kg, seed, realism = self._twin
         model = SimModel(mass_kg=mass_kg, noise_kg=noise_kg, seed=seed, realism=realism)
@@ -194,19 +205,35 @@ class SimSource(IteratorSource):
                     self.current_activity = name
                     act = ACTIVITIES[name]
                 kg = self.model.sample(t, act)
-                values = self.device.encode(kg) if self.unit == UNIT_COUNTS else tuple(kg)
+                if self.unit == UNIT_COUNTS:
+                    values = self.device.encode(kg)
+                elif self.layout is SLIPPERS:
+                    values = tuple(kg)
+                else:
+                    values = self.layout.from_feet(kg)
                 yield LoadFrame(t_s=t, values=values, seq=n & 0xFFFF)
                 n += 1
 
 
+def _device(target: str) -> tuple[SensorLayout, str]:
+    """``board`` or ``board/SCENARIO``: the board and the scenario; else the slippers."""
+    head, _sep, rest = target.partition("/")
+    if head == BOARD.name:
+        return BOARD, rest or "tour"
+    return SLIPPERS, target or "tour"
+
+
 def describe_sim(url: SourceUrl) -> SourceInfo:
-    """Simulated slippers: not the user's device; raw codes with ``units=counts``."""
+    """Simulated slippers (or a board): not the user's device; raw codes with
+    ``units=counts``."""
     counts = url.params.get("units") == UNIT_COUNTS
-    return SourceInfo(device=False, unit=UNIT_COUNTS if counts else UNIT_KG)
+    return SourceInfo(layout=_device(url.target)[0], device=False,
+                      unit=UNIT_COUNTS if counts else UNIT_KG)
 
 
 def open_sim(url: SourceUrl, **kw: Any) -> SimSource:
-    scenario = url.target or "tour"
+    layout, scenario = _device(url.target)
+    kw.setdefault("layout", layout)
     seconds_raw = url.params.get("seconds")
     seconds = url.take_float("seconds", 0.0, 0.01, 1e7) if seconds_raw is not None else None
     src = SimSource(

@@ -179,23 +179,31 @@ function esc(t) {
   return String(t).replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" }[c]));
 }
 
-// ---- the slippers from above -----------------------------------------------------------------
+// ---- the slippers (or the board) from above ----------------------------------------------------
+// each foot's cells as [index in the frame, column (0 left, 1 right half), row (0 toes, 1 heel),
+// width in halves], by the source's sensor layout (bridge/core/layout.py)
+const FOOT_CELLS = {
+  // toe-right, heel-right, heel-left, toe-left under each slipper, the right one first
+  slippers: { L: [[4, 1, 0, 1], [5, 1, 1, 1], [6, 0, 1, 1], [7, 0, 0, 1]],
+              R: [[0, 1, 0, 1], [1, 1, 1, 1], [2, 0, 1, 1], [3, 0, 0, 1]] },
+  // TL, TR, BL, BR: the toes and the heel of each foot, across its half of the board
+  board: { L: [[0, 0, 0, 2], [2, 0, 1, 2]], R: [[1, 0, 0, 2], [3, 0, 1, 2]] },
+};
+
 function drawSlippers(s) {
   const c = $("slippers"), g = c.getContext("2d");
   g.clearRect(0, 0, c.width, c.height);
   const w = 110, h = 240, top = 30;
-  const feet = [["L", c.width / 2 - 30 - w, 4, s.cop ? s.cop.l : null, s.rig ? s.rig.contact.l : null],
-                ["R", c.width / 2 + 30, 0, s.cop ? s.cop.r : null, s.rig ? s.rig.contact.r : null]];
-  for (const [name, x0, first, cop, down] of feet) {
-    // cells: toe-right, heel-right, heel-left, toe-left -> quadrants
-    const quad = [[1, 0], [1, 1], [0, 1], [0, 0]];
-    for (let k = 0; k < 4; k++) {
-      const i = first + k;
+  const cells = FOOT_CELLS[s.layout ? s.layout.name : "slippers"] || FOOT_CELLS.slippers;
+  const feet = [["L", c.width / 2 - 30 - w, cells.L, s.cop ? s.cop.l : null, s.rig ? s.rig.contact.l : null],
+                ["R", c.width / 2 + 30, cells.R, s.cop ? s.cop.r : null, s.rig ? s.rig.contact.r : null]];
+  const n = s.loads ? s.loads.length : 8;
+  for (const [name, x0, foot, cop, down] of feet) {
+    for (const [i, qx, qy, qw] of foot) {
       const load = s.loads ? s.loads[i] : 0;
-      const ref = s.standing ? s.standing[i] : (s.loads ? s.loads.reduce((a, b) => a + b, 0) / 8 : 1);
+      const ref = s.standing ? s.standing[i] : (s.loads ? s.loads.reduce((a, b) => a + b, 0) / n : 1);
       g.fillStyle = loadColour(ref > 0 ? load / ref : 0);
-      const [qx, qy] = quad[k];
-      g.fillRect(x0 + qx * w / 2 + 2, top + qy * h / 2 + 2, w / 2 - 4, h / 2 - 4);
+      g.fillRect(x0 + qx * w / 2 + 2, top + qy * h / 2 + 2, qw * w / 2 - 4, h / 2 - 4);
       g.fillStyle = "#0b0d10";
       g.font = "12px system-ui";
       g.fillText(fmt(load, 1), x0 + qx * w / 2 + 10, top + qy * h / 2 + 20);
@@ -288,7 +296,8 @@ function drawChart(id, series, colours) {
 }
 
 function drawCharts() {
-  const loads = [...Array(8).keys()].map((k) =>
+  const last = history.length ? history[history.length - 1].loads : null;
+  const loads = [...Array(last ? last.length : 8).keys()].map((k) =>
     history.filter((h) => h.loads).map((h) => [h.t, h.loads[k]]));
   drawChart("chart-loads", loads, LOAD_COLOURS);
   const withCog = history.filter((h) => h.cog);
@@ -464,6 +473,7 @@ function frame() {
   if (dirty && snap) {
     dirty = false;
     updateText(snap);
+    drawKey(snap.layout ? snap.layout.cells : null);
     drawSlippers(snap);
     drawTop(snap);
     drawCharts();
@@ -471,11 +481,21 @@ function frame() {
   requestAnimationFrame(frame);
 }
 
-CELL_NAMES.forEach((n, i) => {      // DOM styles, not style attributes: the page's CSP
-  const k = document.createElement("span");
-  k.textContent = "L" + i + " "; k.title = n; k.style.color = LOAD_COLOURS[i];
-  $("loads-key").appendChild(k);
-});
+// the loads chart's key: the source's cells by name (the slippers' L0..L7 until one says)
+let keyCells = null;
+function drawKey(cells) {
+  const names = cells || CELL_NAMES.map((_n, i) => "L" + i);
+  if (keyCells && keyCells.join() === names.join()) return;
+  keyCells = names;
+  $("loads-key").replaceChildren();
+  names.forEach((name, i) => {      // DOM styles, not style attributes: the page's CSP
+    const k = document.createElement("span");
+    k.textContent = name + " "; k.style.color = LOAD_COLOURS[i];
+    if (!cells || names.length === CELL_NAMES.length) k.title = CELL_NAMES[i];
+    $("loads-key").appendChild(k);
+  });
+}
+drawKey(null);
 $("lang").addEventListener("change", () => {
   localStorage.setItem("slipper-bridge-language", $("lang").value);
   loadLanguage($("lang").value);
