@@ -17,13 +17,15 @@ unplugged slipper cable is: one line, and the source looks for it again in the b
 (sources/serial_link.py's ``PortOpener``, with its backoff), source time going on. With two
 boards on, the first is read and the line names the others (``?serial=ADDRESS`` picks one).
 
-On Linux the kernel's hid-wiimote driver also offers a paired board as an input device; this
-source talks to the board itself through hidapi (hidraw) on every system.
+On Linux the kernel's hid-wiimote driver also offers a paired board as an input device, and
+``board://`` reads that one when it is there (sources/board_evdev.py); this source is the one
+for Windows and macOS, and for Linux without the driver (``?via=hid``).
 """
 
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from collections.abc import Callable
 from typing import Any, Protocol
@@ -353,9 +355,18 @@ def describe_board(url: SourceUrl) -> SourceInfo:
     return SourceInfo(layout=BOARD, device=True, unit=UNIT_KG)
 
 
-def open_board(url: SourceUrl, **kw: Any) -> BoardSource:
-    """``board://`` (the first board found) or ``board://?serial=ADDRESS``; ``turned=1``."""
+def open_board(url: SourceUrl, **kw: Any) -> Source:
+    """``board://`` (the first board found) or ``board://?serial=ADDRESS``; ``turned=1``;
+    ``via=hid`` or ``via=evdev`` (default: Linux's own driver when it has a board and no
+    ``serial`` is named, else hidapi)."""
     serial = url.params.pop("serial", None) or None
     turned = url.take_bool("turned", False)
+    via = url.take_choice("via", "auto", ("auto", "hid", "evdev"))
     url.reject_unused()
+    if "api" not in kw and (via == "evdev" or (
+            via == "auto" and serial is None and sys.platform.startswith("linux"))):
+        from bridge.sources.board_evdev import EvdevBoardSource, find_board_inputs
+
+        if via == "evdev" or find_board_inputs():
+            return EvdevBoardSource(url.text, turned=turned)
     return BoardSource(url.text, serial=serial, turned=turned, **kw)
