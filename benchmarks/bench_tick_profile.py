@@ -1,6 +1,7 @@
 """Benchmark (not a test): where one tick's time goes, by module (issue 33, part 4).
 
     python benchmarks/bench_tick_profile.py [--ticks 5000] [--top 25]
+    python benchmarks/bench_tick_profile.py --no-profile [--ticks 2000]
 
 The real service with the VRChat, VMT and VMC sinks sending to loopback receivers, fed raw
 frames from memory (no port, as ``bench_tick_cold.py``), run under cProfile after a warm-up.
@@ -8,6 +9,10 @@ It prints the profiled time per tick by module (each function's own time, summed
 file), then the functions that take the most. cProfile's own cost weighs on code with many
 small calls, so the shares say where to look, not what a change will save: measure that with
 ``bench_tick_cold.py`` and ``bench_budget.py``.
+
+``--no-profile`` times the same ticks without the profiler instead: seven runs of ``--ticks``
+ticks back to back, the thread's CPU per tick, their minimum and median (how each change of
+issue 33's part 4 was measured, docs/performance.md).
 """
 
 from __future__ import annotations
@@ -15,7 +20,9 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
+import statistics
 import tempfile
+import time
 from pathlib import Path
 
 from bench_tick_cold import Frames
@@ -39,6 +46,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=5000)
     ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--no-profile", action="store_true",
+                    help="time the ticks without cProfile (7 runs: min and median)")
     args = ap.parse_args()
     print(machine_line())
     rx = receivers(3)
@@ -53,6 +62,21 @@ def main() -> int:
     for _ in range(WARMUP_TICKS):
         svc.tick()
     drain(rx)
+    if args.no_profile:
+        runs = []
+        for _run in range(7):
+            c0 = time.thread_time()
+            for k in range(args.ticks):
+                svc.tick()
+                if k % 20 == 0:
+                    drain(rx)
+            runs.append((time.thread_time() - c0) / args.ticks * 1e6)
+        session.close()
+        for s in rx:
+            s.close()
+        print(f"7 x {args.ticks} ticks, VRChat + VMT + VMC, hot: min {min(runs):.1f} us, "
+              f"median {statistics.median(runs):.1f} us a tick")
+        return 0
     profile = cProfile.Profile()
     profile.enable()
     for k in range(args.ticks):

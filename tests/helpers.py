@@ -233,3 +233,13 @@ def vrchat_at(port: int, host: str = "127.0.0.1") -> dict:
     from bridge.sinks.registry import FoundTarget
 
     return {"vrchat": FoundTarget(host, port, "--vrchat")}
+
+
+def read_frames(src, n: int, timeout_s: float = 3.0) -> list:
+    """Up to ``n`` frames read from ``src`` within ``timeout_s`` of wall time."""
+    out, end = [], time.monotonic() + timeout_s
+    while len(out) < n and time.monotonic() < end:
+        f = src.read(0.05)
+        if f is not None:
+            out.append(f)
+    return out

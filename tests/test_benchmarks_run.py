@@ -71,3 +71,9 @@ def test_a_long_measurement_starts(script: str) -> None:
     r = _run(ROOT / script, ["--help"])
     assert r.returncode == 0, f"{script} does not start:\n{r.stderr[-3000:]}"
     assert "usage:" in r.stdout
+
+
+def test_the_tick_is_timed_without_the_profiler_too():
+    r = _run(ROOT / "benchmarks" / "bench_tick_profile.py", ["--no-profile", "--ticks", "20"])
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "ticks, VRChat + VMT + VMC, hot: min" in r.stdout, r.stdout

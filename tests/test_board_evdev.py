@@ -11,6 +11,7 @@ import pytest
 
 from bridge.core.layout import BOARD
 from bridge.sources.board_evdev import INPUT_NAME, EvdevBoardSource, find_board_inputs
+from tests.helpers import read_frames
 
 EVENT = struct.Struct("@llHHi")        # struct input_event, as <linux/input.h> lays it out
 EV_SYN, EV_ABS = 0, 3
@@ -44,14 +45,6 @@ def kernel(tmp_path):
     return sys_input, dev_input, power
 
 
-def _frames(src, n, timeout_s=3.0):
-    out, end = [], time.monotonic() + timeout_s
-    while len(out) < n and time.monotonic() < end:
-        f = src.read(0.05)
-        if f is not None:
-            out.append(f)
-    return out
-
 
 def test_the_kernels_board_is_found_by_its_name(kernel):
     sys_input, dev_input, _power = kernel
@@ -63,13 +56,13 @@ def test_the_drivers_reports_are_the_users_weight_in_kg(kernel):
     # the driver's side holds the node open (a FIFO without a writer would read as gone)
     writer = os.open(dev_input / "event7", os.O_RDWR | os.O_NONBLOCK)
     src = EvdevBoardSource(sys_input=sys_input, dev_input=dev_input, sys_power=power)
-    assert _frames(src, 1, timeout_s=0.2) == []          # opened: nothing written yet
+    assert read_frames(src, 1, timeout_s=0.2) == []          # opened: nothing written yet
     try:
         # a partial record across two writes is put back together
         data = b"".join(report(16.0, 19.5, 15.0, 19.5) for _ in range(10))
         os.write(writer, data[:37])
         os.write(writer, data[37:])
-        frames = _frames(src, 10)
+        frames = read_frames(src, 10)
         assert len(frames) == 10 and src.layout is BOARD
         # TL, TR, BL, BR: the user's left toes, right toes, left heel, right heel
         assert frames[-1].values == pytest.approx((15.0, 16.0, 19.5, 19.5))
@@ -85,13 +78,13 @@ def test_a_board_switched_off_is_found_again_and_time_goes_on(kernel):
     src = EvdevBoardSource(sys_input=sys_input, dev_input=dev_input, sys_power=power)
     assert src.read(0.1) is None and src.device_ok
     os.write(writer, b"".join(report(17.5, 17.5, 17.5, 17.5) for _ in range(5)))
-    before = _frames(src, 5)
+    before = read_frames(src, 5)
     # switched off: the kernel removes the input device (its node and its sysfs entry), and
     # a reader holding it open reads its end
     os.rename(sys_input / "event7", sys_input.parent / "gone")
     os.rename(dev_input / "event7", dev_input.parent / "gone-node")
     os.close(writer)
-    assert _frames(src, 1, timeout_s=0.3) == []
+    assert read_frames(src, 1, timeout_s=0.3) == []
     assert not src.device_ok and "the kernel offers no balance board" in src.status()
     os.rename(sys_input.parent / "gone", sys_input / "event7")           # back on
     os.rename(dev_input.parent / "gone-node", dev_input / "event7")
@@ -101,7 +94,7 @@ def test_a_board_switched_off_is_found_again_and_time_goes_on(kernel):
         after = []
         while not after and time.monotonic() < end:
             os.write(writer, report(17.5, 17.5, 17.5, 17.5))
-            after = _frames(src, 1, timeout_s=0.1)
+            after = read_frames(src, 1, timeout_s=0.1)
         assert after and src.reconnects == 1 and after[0].t_s > before[-1].t_s
     finally:
         os.close(writer)
@@ -111,7 +104,7 @@ def test_a_board_switched_off_is_found_again_and_time_goes_on(kernel):
 def test_no_board_is_one_line_and_the_source_keeps_looking(tmp_path, caplog):
     src = EvdevBoardSource(sys_input=tmp_path, dev_input=tmp_path, sys_power=tmp_path)
     try:
-        assert _frames(src, 1, timeout_s=0.2) == []
+        assert read_frames(src, 1, timeout_s=0.2) == []
         assert "the kernel offers no balance board" in src.status()
         assert caplog.text.count("the kernel offers no balance board") == 1   # said once
     finally:

@@ -14,18 +14,11 @@ from bridge.protocols import wiimote
 from bridge.sources import describe_source, open_source
 from bridge.sources.board_hid import BoardSource
 from tests.fake_board import CAL_0, CAL_17, CAL_34, FakeBoard, FakeHid
+from tests.helpers import read_frames
 
 # the user's load on each corner, kg: top-right, bottom-right, top-left, bottom-left
 STANDING = [16.0, 19.5, 15.0, 19.5]
 
-
-def _frames(src, n, timeout_s=2.0):
-    out, end = [], time.monotonic() + timeout_s
-    while len(out) < n and time.monotonic() < end:
-        f = src.read(0.05)
-        if f is not None:
-            out.append(f)
-    return out
 
 
 def test_the_factory_calibration_turns_readings_into_kg():
@@ -47,7 +40,7 @@ def test_a_board_streams_the_users_weight_in_its_layout():
     board.kg = list(STANDING)
     src = BoardSource(api=FakeHid(board))
     try:
-        frames = _frames(src, 50)
+        frames = read_frames(src, 50)
         assert len(frames) == 50 and src.layout is BOARD and src.unit == "kg"
         # TL, TR, BL, BR: the user's left toes, right toes, left heel, right heel
         assert frames[-1].values == pytest.approx((15.0, 16.0, 19.5, 19.5), abs=0.02)
@@ -66,7 +59,7 @@ def test_standing_the_other_way_round_is_an_option():
     board.kg = list(STANDING)
     src = open_source("board://?turned=1", api=FakeHid(board))
     try:
-        f = _frames(src, 5)[-1]
+        f = read_frames(src, 5)[-1]
         # turned: the board's bottom edge is under the toes, its left under the right foot
         assert f.values == pytest.approx((19.5, 19.5, 16.0, 15.0), abs=0.02)
     finally:
@@ -78,9 +71,9 @@ def test_the_power_button_does_not_stop_the_stream():
     board.kg = list(STANDING)
     src = BoardSource(api=FakeHid(board))
     try:
-        assert len(_frames(src, 10)) == 10
+        assert len(read_frames(src, 10)) == 10
         board.press_power()          # a status report: the board stops reporting till asked
-        assert len(_frames(src, 10)) == 10
+        assert len(read_frames(src, 10)) == 10
         assert board.writes.count(bytes((0x12, 0x04, 0x34))) == 2
     finally:
         src.close()
@@ -91,14 +84,14 @@ def test_a_board_switched_off_and_on_again_is_found_again_and_time_goes_on(caplo
     board.kg = list(STANDING)
     src = BoardSource(api=FakeHid(board))
     try:
-        before = _frames(src, 20)
+        before = read_frames(src, 20)
         with caplog.at_level(logging.WARNING):
             board.on = False
-            assert _frames(src, 1, timeout_s=0.3) == []
+            assert read_frames(src, 1, timeout_s=0.3) == []
         assert "balance board: read error; looking for it again" in caplog.text
         assert not src.device_ok and "looking for it" in src.status()
         board.on = True
-        after = _frames(src, 20, timeout_s=5.0)
+        after = read_frames(src, 20, timeout_s=5.0)
         assert len(after) == 20 and src.reconnects == 1 and board.opened == 2
         assert after[0].t_s > before[-1].t_s
     finally:
@@ -110,14 +103,14 @@ def test_a_board_out_of_range_is_a_lost_link_not_a_hang():
     board.kg = list(STANDING)
     src = BoardSource(api=FakeHid(board))
     try:
-        assert len(_frames(src, 5)) == 5
+        assert len(read_frames(src, 5)) == 5
         board.silent = True
         end = time.monotonic() + 5.0
         while src.device_ok and time.monotonic() < end:
             src.read(0.05)
         assert not src.device_ok and "no report for 1 s" in src.status()
         board.silent = False
-        assert len(_frames(src, 5, timeout_s=5.0)) == 5
+        assert len(read_frames(src, 5, timeout_s=5.0)) == 5
     finally:
         src.close()
 
@@ -126,7 +119,7 @@ def test_a_wii_remote_is_refused_in_one_line_and_a_second_board_is_named(caplog)
     remote = FakeBoard(serial="00:1f:32:00:00:09", extension=False, product="")
     src = BoardSource(api=FakeHid(remote))
     try:
-        assert _frames(src, 1, timeout_s=0.5) == []
+        assert read_frames(src, 1, timeout_s=0.5) == []
         assert src.status() == ("board lost (this is a Wii Remote, not a balance board); "
                                 "looking for it")
     finally:
@@ -137,14 +130,14 @@ def test_a_wii_remote_is_refused_in_one_line_and_a_second_board_is_named(caplog)
     with caplog.at_level(logging.WARNING):
         src = BoardSource(api=FakeHid(first, second))
         try:
-            assert len(_frames(src, 3)) == 3
+            assert len(read_frames(src, 3)) == 3
         finally:
             src.close()
     assert "reading 00:1f:32:00:00:01, not 00:1f:32:00:00:02" in caplog.text
     assert first.opened == 1 and second.opened == 0
     src = open_source("board://?serial=00:1F:32:00:00:02", api=FakeHid(first, second))
     try:
-        assert len(_frames(src, 3)) == 3 and second.opened == 1
+        assert len(read_frames(src, 3)) == 3 and second.opened == 1
     finally:
         src.close()
 
@@ -181,7 +174,7 @@ def test_the_real_hidapi_is_asked_and_finds_no_board_here():
     assert find_boards(hid) == []
     src = BoardSource(api=hid)
     try:
-        assert _frames(src, 1, timeout_s=0.5) == []
+        assert read_frames(src, 1, timeout_s=0.5) == []
         assert "no balance board found" in src.status()
     finally:
         src.close()

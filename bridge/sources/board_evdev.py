@@ -33,6 +33,7 @@ from bridge.core.frames import LoadFrame
 from bridge.core.i18n import _
 from bridge.core.layout import BOARD
 from bridge.sources.base import UNIT_KG, Source
+from bridge.sources.board_hid import BoardFrames
 from bridge.sources.serial_link import backoff
 
 log = logging.getLogger(__name__)
@@ -100,9 +101,7 @@ class EvdevBoardSource(Source):
         self._next_open = 0.0
         self.reconnects = 0
         self._connections = 0
-        self._t0: float | None = None
-        self._t_last: float | None = None
-        self._t_offset = 0.0
+        self._frames = BoardFrames(turned)
         self.state_reason = ""
         self.device: Path | None = None
 
@@ -132,8 +131,7 @@ class EvdevBoardSource(Source):
         self._connections += 1
         if self._connections > 1:
             self.reconnects += 1
-        self._t_offset = self._t_last + 1.0 / RATE_HZ if self._t_last is not None else 0.0
-        self._t0 = None
+        self._frames.new_connection()
         self._buf = b""
         self.state_reason = ""
         log.info("%s", _("balance board {serial} connected").format(serial=self.device))
@@ -182,20 +180,11 @@ class EvdevBoardSource(Source):
             if kind == EV_ABS and code in AXES:
                 self._axes[AXES[code]] = value
             elif kind == EV_SYN and code == SYN_REPORT:
-                self._pending.append(self._frame())
+                self._pending.append(self._frames.frame(
+                    (self._axes[0] * KG_PER_UNIT, self._axes[1] * KG_PER_UNIT,
+                     self._axes[2] * KG_PER_UNIT, self._axes[3] * KG_PER_UNIT),
+                    self._clock(), self.frames_read + len(self._pending)))
         self._buf = buf[n * EVENT.size:]
-
-    def _frame(self) -> LoadFrame:
-        tr, br, tl, bl = (v * KG_PER_UNIT for v in self._axes)
-        kg = (br, bl, tr, tl) if self.turned else (tl, tr, bl, br)    # BOARD: TL, TR, BL, BR
-        now = self._clock()
-        if self._t0 is None:
-            self._t0 = now - self._t_offset
-        t = now - self._t0
-        if self._t_last is not None and t <= self._t_last:
-            t = self._t_last + 1e-6
-        self._t_last = t
-        return LoadFrame(t_s=t, values=kg, seq=self.frames_read & 0xFFFF)
 
     # -- the tick side ------------------------------------------------------------------------
     @property

@@ -77,6 +77,38 @@ class BoardNotFound(OSError):
     pass
 
 
+class BoardFrames:
+    """A board's readings as frames of its layout, for either way of reading it (hidapi here,
+    the kernel's driver in board_evdev.py): the corners in the user's order (``turned``: the
+    user stands facing the power button), and source time from the arrivals, going on across
+    reconnects."""
+
+    def __init__(self, turned: bool) -> None:
+        self.turned = turned
+        self._t0: float | None = None
+        self._t_last: float | None = None
+        self._t_offset = 0.0
+
+    def new_connection(self) -> None:
+        """A new link: its first frame comes one period after the last one of the old."""
+        self._t_offset = self._t_last + 1.0 / RATE_HZ if self._t_last is not None else 0.0
+        self._t0 = None
+
+    def frame(self, corners_kg: tuple[float, float, float, float], now: float,
+              seq: int) -> LoadFrame:
+        """``corners_kg``: top-right, bottom-right, top-left, bottom-left (the board's own
+        order); the frame's values: TL, TR, BL, BR (core/layout.py's ``BOARD``)."""
+        tr, br, tl, bl = corners_kg
+        kg = (br, bl, tr, tl) if self.turned else (tl, tr, bl, br)
+        if self._t0 is None:
+            self._t0 = now - self._t_offset
+        t = now - self._t0
+        if self._t_last is not None and t <= self._t_last:
+            t = self._t_last + 1e-6
+        self._t_last = t
+        return LoadFrame(t_s=t, values=kg, seq=seq & 0xFFFF)
+
+
 def _hidapi() -> HidApi:
     try:
         import hid
@@ -228,9 +260,7 @@ class BoardSource(Source):
         self.battery_bars: int | None = None
         self.link: BoardLink | None = None
         self._connections = 0
-        self._t_offset = 0.0
-        self._t0: float | None = None
-        self._t_last: float | None = None
+        self._frames = BoardFrames(turned)
         self._last_report = 0.0
         self._opener = PortOpener("board", 0, lambda _p, _b: open_board_link(api, serial, clock),
                                   reconnect, lambda why: self._set_state(STATE_LOST, why))
@@ -261,7 +291,7 @@ class BoardSource(Source):
             self._last_report = now
             self.battery_bars = wiimote.battery_bars(report.battery,
                                                      link.calibration.battery_reference)
-            return self._frame(link, report, now)
+            return self._frames.frame(link.calibration.kg(report.raw), now, self.frames_read)
         if isinstance(report, Status):
             # a status report (the power button, a battery change) stops the reports: ask again
             self._last_report = now
@@ -273,17 +303,6 @@ class BoardSource(Source):
         if now - self._last_report > SILENCE_S:
             self._lost(_("no report for {seconds:g} s").format(seconds=SILENCE_S))
         return None
-
-    def _frame(self, link: BoardLink, report: BoardData, now: float) -> LoadFrame:
-        tr, br, tl, bl = link.calibration.kg(report.raw)
-        kg = (br, bl, tr, tl) if self.turned else (tl, tr, bl, br)    # BOARD: TL, TR, BL, BR
-        if self._t0 is None:
-            self._t0 = now - self._t_offset
-        t = now - self._t0
-        if self._t_last is not None and t <= self._t_last:
-            t = self._t_last + 1e-6
-        self._t_last = t
-        return LoadFrame(t_s=t, values=kg, seq=self.frames_read & 0xFFFF)
 
     def _wait_for_board(self, timeout_s: float) -> None:
         link = self._opener.take(timeout_s)
@@ -300,8 +319,7 @@ class BoardSource(Source):
         if self._connections > 1:
             self.reconnects += 1
         self._opener.attempt = 0
-        self._t_offset = self._t_last + 1.0 / RATE_HZ if self._t_last is not None else 0.0
-        self._t0 = None
+        self._frames.new_connection()
         self._last_report = self._clock()
         self._set_state(STATE_STREAMING, "")
         log.info("%s", _("balance board {serial} connected").format(serial=link.serial or "?"))
