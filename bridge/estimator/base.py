@@ -31,8 +31,9 @@ class Estimator(Protocol):
 
     def step(self, loads_kg: Sequence[float], t_s: float,
              poses: TrackedPoses | None = None) -> RigFrame:
-        """One frame: 8 finite loads in kg and finite poses, as the edges leave them (a
-        source, the recording reader, the room: docs/architecture.md, "One frame's path")."""
+        """One frame: a finite load in kg for each cell of the calibration's layout, and
+        finite poses, as the edges leave them (a source, the recording reader, the room:
+        docs/architecture.md, "One frame's path")."""
         ...
 
     def set_untrusted_cells(self, mask: int) -> None:

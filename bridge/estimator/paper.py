@@ -115,8 +115,9 @@ class PaperEstimator:
         # Loads and poses are checked where they come in, once: a frame's loads by its source
         # (sources/base.py drops and counts a non-finite one), a recording's rows by the reader
         # (protocols/csv_formats.py), the headset's and controllers' poses by the room
-        # (runtime/room.py) or the reader. So ``loads_kg`` are 8 finite kg here, as a tuple
-        # of floats (Calibration.counts_to_kg), a list, or whatever rows a study builds.
+        # (runtime/room.py) or the reader. So ``loads_kg`` are finite kg here, one per cell
+        # of the calibration's layout, as a tuple of floats (Calibration.counts_to_kg), a
+        # list, or whatever rows a study builds.
         if len(loads_kg) != self._n_cells:
             raise ValueError(f"expected {self._n_cells} loads, got {len(loads_kg)}")
         loads = self._to_feet(loads_kg)

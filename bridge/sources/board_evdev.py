@@ -48,6 +48,7 @@ SYS_INPUT = Path("/sys/class/input")
 DEV_INPUT = Path("/dev/input")
 SYS_POWER = Path("/sys/class/power_supply")
 RATE_HZ = 100.0
+BATTERY_READ_S = 5.0
 
 
 def find_board_inputs(sys_input: Path | None = None, dev_input: Path | None = None
@@ -88,12 +89,14 @@ class EvdevBoardSource(Source):
                  clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__(url)
         self.path = path
-        self.turned = turned
         self._sys_input = sys_input or SYS_INPUT
         self._dev_input = dev_input or DEV_INPUT
         self._sys_power = sys_power or SYS_POWER
         self._clock = clock
         self._fd: int | None = None
+        # the battery as last read from sysfs, and when: the status is asked up to 60 times a
+        # second (the dashboard), the battery changes over hours
+        self._battery: tuple[float, int | None] | None = None
         self._buf = b""
         self._axes = [0, 0, 0, 0]
         self._pending: list[LoadFrame] = []
@@ -196,7 +199,10 @@ class EvdevBoardSource(Source):
             return _("board lost ({why}); looking for it").format(
                 why=self.state_reason or "?") if self.state_reason else _(
                 "looking for the balance board")
-        pct = battery_percent(self._sys_power)
+        now = time.monotonic()
+        if self._battery is None or now - self._battery[0] >= BATTERY_READ_S:
+            self._battery = (now, battery_percent(self._sys_power))
+        pct = self._battery[1]
         return _("board streaming") + ("" if pct is None else f", {pct} %") + (
             ", " + _("{count} reconnects").format(count=self.reconnects)
             if self.reconnects else "")

@@ -251,13 +251,12 @@ class BoardSource(Source):
                  reconnect: bool = True) -> None:
         super().__init__(url)
         self.serial = serial
-        self.turned = turned
         self._clock = clock
         api = api or _hidapi()
         self.state = STATE_LOOKING
         self.state_reason = ""
         self.reconnects = 0
-        self.battery_bars: int | None = None
+        self._battery: int | None = None     # the last report's battery byte
         self.link: BoardLink | None = None
         self._connections = 0
         self._frames = BoardFrames(turned)
@@ -289,8 +288,7 @@ class BoardSource(Source):
         now = self._clock()
         if isinstance(report, BoardData):
             self._last_report = now
-            self.battery_bars = wiimote.battery_bars(report.battery,
-                                                     link.calibration.battery_reference)
+            self._battery = report.battery
             return self._frames.frame(link.calibration.kg(report.raw), now, self.frames_read)
         if isinstance(report, Status):
             # a status report (the power button, a battery change) stops the reports: ask again
@@ -349,10 +347,19 @@ class BoardSource(Source):
     def device_ok(self) -> bool:
         return self.state == STATE_STREAMING
 
+    @property
+    def battery_bars(self) -> int | None:
+        """0 to 4 bars from the last report (None before one), read when asked, not per
+        report."""
+        link = self.link
+        if self._battery is None or link is None:
+            return None
+        return wiimote.battery_bars(self._battery, link.calibration.battery_reference)
+
     def status(self) -> str:
         if self.state == STATE_STREAMING:
-            bars = "" if self.battery_bars is None else ", " + _(
-                "battery {bars}/4").format(bars=self.battery_bars)
+            level = self.battery_bars
+            bars = "" if level is None else ", " + _("battery {bars}/4").format(bars=level)
             return _("board streaming") + bars + (
                 ", " + _("{count} reconnects").format(count=self.reconnects)
                 if self.reconnects else "")
