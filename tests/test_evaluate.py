@@ -46,3 +46,24 @@ def test_a_bad_records_folder_is_one_line(tmp_path):
                         str(tmp_path)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "no gaitpdb records" in r.stderr
+
+
+def test_evaluate_on_a_board_prints_each_boards_suite_and_the_board_users(tmp_path):
+    """``evaluate --board`` (issue 34): the suite on a rigid, a middling and a soft board, and
+    the board users of the held-out population against the slippers' targets; without real
+    records (an empty --data), no real rows."""
+    empty = tmp_path / "data"
+    empty.mkdir()
+    r = subprocess.run([sys.executable, "-m", "bridge", "evaluate", "--board", "--users", "1",
+                        "--data", str(empty)], capture_output=True, text=True, timeout=300,
+                       cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout
+    for warp in ("warp 0.0", "warp 0.5", "warp 1.0"):
+        assert sum(warp in line for line in out.splitlines()) == len(SUITE)
+    turns = [line for line in out.splitlines() if line.startswith("turn right")]
+    assert len(turns) == 3 and all(float(line.split()[-4]) > 45.0 for line in turns)
+    assert "worst over a population of 1 board users" in out
+    assert "a twist let go, stepping on: turn 1-2 s after" in out
+    assert "real walks through a board" not in out
+    assert "board of warp 0.0: " in r.stderr                # where it is, while it runs

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from bridge.core.layout import BOARD, HEEL, LEFT, RIGHT, SLIPPERS, TOES, Cell, SensorLayout
-from bridge.estimator.cog import foot_cog, twist
+from bridge.estimator.cog import twist
 
 
 def test_the_slippers_are_the_papers_numbering():
@@ -20,25 +20,64 @@ def test_the_slippers_are_the_papers_numbering():
     assert SLIPPERS.describe(0b0110_0000) == "L5, L6 (left heel-right, left heel-left)"
 
 
-def test_a_board_gives_each_foot_its_toes_and_its_heel_and_no_twist():
+def _foot(load, toes_minus_heel, side=0.0):
+    """One foot in the foot model (toe-right, heel-right, heel-left, toe-left)."""
+    f, m, s = load, toes_minus_heel, side
+    return [(f + m + s) / 4, (f - m + s) / 4, (f - m - s) / 4, (f + m - s) / 4]
+
+
+def test_a_board_keeps_the_load_and_its_centre_and_has_no_twist_within_a_foot():
     tl, tr, bl, br = 12.0, 20.0, 30.0, 9.0
     model = BOARD.to_feet((tl, tr, bl, br))
     right, left = model[0:4], model[4:8]
-    # what the board measured is kept: each foot's weight and its toe-heel balance
-    assert sum(right) == pytest.approx(tr + br) and sum(left) == pytest.approx(tl + bl)
-    nl = (0.0,) * 4
+    # what any board measures for sure is kept: the total and the centre of pressure
+    assert sum(model) == pytest.approx(tl + tr + bl + br)
+    nl = (0.0,) * 8
     gain = (1.0, 1.0, 1.0)
-    # ... and read as the slippers read the same foot: its toes' load on both toe cells
-    slipper_right = (tr / 2, br / 2, br / 2, tr / 2)
-    assert foot_cog(right, nl, gain) == pytest.approx(foot_cog(slipper_right, nl, gain))
-    assert foot_cog(right, nl, gain)[2] == pytest.approx((tr - br) / 2)
-    assert foot_cog(left, nl, gain)[2] == pytest.approx((tl - bl) / 2)
-    # what it cannot measure reads as nothing: no side balance, no twist within a foot
-    assert foot_cog(right, nl, gain)[0] == 0.0 and twist(right) == 0.0 and twist(left) == 0.0
+    from bridge.core.plate import K_Z
+    from bridge.estimator.cog import all_cog
+
+    # fore-aft: toes minus heels of the whole body, in the foot model's units (core/plate.py)
+    assert all_cog(model, nl, gain)[2] == pytest.approx((tl + tr - bl - br) / K_Z / 4)
+    # what it cannot measure reads as nothing: no twist within a foot
+    assert twist(right) == pytest.approx(0.0) and twist(left) == pytest.approx(0.0)
     assert not BOARD.corners
     # mirrored, the left toes read what the right toes did
     assert BOARD.mirrored((tl, tr, bl, br)) == [tr, tl, br, bl]
     assert BOARD.feet == ((1, 3), (0, 2))
+
+
+@pytest.mark.parametrize("warp", [0.0, 0.5, 1.0])
+def test_a_lifted_foot_reads_lifted_on_a_stiff_board_too(warp):
+    """A rigid board puts a quarter of a one-footed user's weight on the far cells (the foot
+    stands nearer the middle than the cells are): read as cells under feet, that foot never
+    left the ground. Read through the plate, it did, and the standing foot's heel-to-toe
+    balance is its own on any board."""
+    from bridge.core.plate import USER_STANCE, Plate
+
+    board = Plate(USER_STANCE, warp).from_feet(_foot(70.0, 12.0) + _foot(0.0, 0.0))
+    tl, _tr, bl, _br = board
+    if warp == 0.0:
+        assert (tl + bl) / sum(board) > 0.2      # what the cells under the lifted foot carry
+    model = BOARD.to_feet(board)
+    right, left = model[0:4], model[4:8]
+    assert sum(left) == pytest.approx(0.0, abs=1e-9)
+    assert sum(right) == pytest.approx(70.0)
+    assert (right[0] + right[3]) - (right[1] + right[2]) == pytest.approx(12.0)
+
+
+def test_an_even_stance_reads_each_foots_toe_heel_balance_where_the_board_shows_it():
+    """The board's turning gesture (left toes and right heel) with both feet down shows only
+    as the plate's warp: read in full on a soft board, not at all on a rigid one."""
+    from bridge.core.plate import USER_STANCE, Plate
+
+    feet = _foot(35.0, -6.0) + _foot(35.0, 6.0)
+    for warp, seen in ((1.0, 6.0), (0.0, 0.0)):
+        model = BOARD.to_feet(Plate(USER_STANCE, warp).from_feet(feet))
+        m_r = model[0] + model[3] - model[1] - model[2]
+        m_l = model[4] + model[7] - model[5] - model[6]
+        assert (m_l - m_r) / 2 == pytest.approx(seen)
+        assert sum(model[0:4]) == pytest.approx(35.0) and sum(model[4:8]) == pytest.approx(35.0)
 
 
 def test_a_layout_that_leaves_a_corner_or_a_mirror_image_out_is_refused():

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 from bridge.calibration.cell_scale import solve_scales
 from bridge.calibration.steps import (
+    BOARD_TWIST_HIDDEN,
     INSTRUCTIONS,
     PHASE_CAPTURING,
     PHASE_COUNTDOWN,
@@ -32,10 +33,10 @@ from bridge.calibration.steps import (
     STEP_TWIST_LEFT,
     STEP_TWIST_RIGHT,
     STEP_WALK,
-    TWIST_MESSAGES,
     scale_cell,
     scale_step,
 )
+from bridge.calibration.twists import read_twist
 from bridge.core.calibration import (
     HX711_MAX_CODE,
     HX711_MIN_CODE,
@@ -44,12 +45,11 @@ from bridge.core.calibration import (
     NOMINAL_COUNTS_PER_KG,
     SATURATION_MARGIN_CODES,
     Calibration,
-    GaitProfile,
 )
 from bridge.core.errors import CalibrationError
+from bridge.core.gait import GaitProfile
 from bridge.core.i18n import _, ngettext
-from bridge.core.layout import MODEL_LEFT, MODEL_RIGHT, RIGHT, SLIPPERS, SensorLayout
-from bridge.estimator.cog import twist
+from bridge.core.layout import RIGHT, SLIPPERS, SensorLayout
 
 if TYPE_CHECKING:
     from bridge.estimator.improved import ImprovedEstimator
@@ -63,11 +63,8 @@ SETTLE_AFTER_WALK_S = 1.5     # the least countdown after the walk: stop and sta
 TARE_MAX_STD_KG = 0.5         # the empty slippers must be still
 STAND_MAX_STD_KG = 3.0        # the total may wobble this much while standing still
 STAND_FOOT_SHARE = (0.3, 0.7)
-MIN_TWIST_FRACTION = 0.03     # a twist must move at least this share of the foot's load
-TWIST_MIN_FOOT_FRACTION = 0.4  # both feet stay down while twisting
 MASS_TOLERANCE = 0.25         # stand total vs. the mass the user gave
 SCALE_MIN_SHARE = 0.3         # the reference mass must move its foot's cells by this much
-TWIST_SMOOTH = 5              # samples averaged when finding the twist extreme
 
 
 @dataclass(frozen=True)
@@ -142,6 +139,8 @@ class CalibrationCapture:
         self._message = ""
         self._standing: list[float] | None = None
         self._twist_right: tuple[float, float] | None = None
+        # what the user should know of a calibration that succeeded (a line each)
+        self.notes: list[str] = []
         self._times: list[float] = []
         self._walker: ImprovedEstimator | None = None   # the walk's learner, while it captures
         self._gait: GaitProfile | None = None           # what the walk taught
@@ -368,34 +367,11 @@ class CalibrationCapture:
 
     def _check_twist(self, step: str) -> None:
         assert self._standing is not None
-        sign = 1.0 if step == STEP_TWIST_RIGHT else -1.0
         nl = self._standing
-        # the twist of each foot in the foot model (estimator/cog.py's ``twist``)
-        to_feet = self.layout.to_feet
-        model = to_feet(nl)
-        foot_r, foot_l = sum(model[MODEL_RIGHT]), sum(model[MODEL_LEFT])
-        kg = [to_feet(self._kg(s)) for s in self._samples]
-        for s in kg:
-            if (sum(s[MODEL_RIGHT]) < TWIST_MIN_FOOT_FRACTION * foot_r
-                    or sum(s[MODEL_LEFT]) < TWIST_MIN_FOOT_FRACTION * foot_l):
-                raise CalibrationError(_("a foot left the ground; keep both feet down while "
-                                         "twisting and retry"))
-        d = [(twist(s[MODEL_RIGHT]), twist(s[MODEL_LEFT])) for s in kg]
-        n = max(1, min(TWIST_SMOOTH, len(d)))
-        best: tuple[float, float] | None = None
-        best_score = -math.inf
-        for i in range(len(d) - n + 1):
-            dr = sum(x[0] for x in d[i:i + n]) / n
-            dl = sum(x[1] for x in d[i:i + n]) / n
-            score = sign * (dr / foot_r + dl / foot_l)
-            if score > best_score:
-                best_score, best = score, (dr, dl)
-        assert best is not None
-        for value, right_foot, stand in ((best[0], True, foot_r), (best[1], False, foot_l)):
-            if sign * value < MIN_TWIST_FRACTION * stand:
-                wrong = sign * value < -MIN_TWIST_FRACTION * stand
-                raise CalibrationError(_(TWIST_MESSAGES[(right_foot, sign > 0, wrong)]).format(
-                    kg=value))
+        best, hidden = read_twist(self.layout, nl, [self._kg(s) for s in self._samples],
+                                  step == STEP_TWIST_RIGHT)
+        if hidden:
+            self.notes.append(_(BOARD_TWIST_HIDDEN[step == STEP_TWIST_RIGHT]))
         if step == STEP_TWIST_RIGHT:
             self._twist_right = best
             return

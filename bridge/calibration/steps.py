@@ -61,6 +61,31 @@ TWIST_MESSAGES = {
                             "slippers swapped?"),
 }
 
+# a board that hid a twist with both feet down (a right twist?)
+BOARD_TWIST_HIDDEN = {
+    True: N_("the board hid most of the right twist with both feet down (a stiff board); its "
+             "default size is used, and turning while stepping reads whole stances, which any "
+             "board shows"),
+    False: N_("the board hid most of the left twist with both feet down (a stiff board); its "
+              "default size is used, and turning while stepping reads whole stances, which "
+              "any board shows"),
+}
+# a board's twist read the wrong way on a foot (right foot?, a right twist?)
+BOARD_TWIST_WRONG = {
+    (True, True): N_("the right foot moved towards its toes in the right twist ({kg:+.2f} "
+                     "kg), the wrong way: do you stand the other way round on the board "
+                     "(board://?turned=1)?"),
+    (False, True): N_("the left foot moved towards its heel in the right twist ({kg:+.2f} "
+                      "kg), the wrong way: do you stand the other way round on the board "
+                      "(board://?turned=1)?"),
+    (True, False): N_("the right foot moved towards its heel in the left twist ({kg:+.2f} "
+                      "kg), the wrong way: do you stand the other way round on the board "
+                      "(board://?turned=1)?"),
+    (False, False): N_("the left foot moved towards its toes in the left twist ({kg:+.2f} "
+                       "kg), the wrong way: do you stand the other way round on the board "
+                       "(board://?turned=1)?"),
+}
+
 PHASE_COUNTDOWN = "countdown"
 PHASE_CAPTURING = "capturing"
 PHASE_FAILED = "failed"

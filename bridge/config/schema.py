@@ -48,7 +48,8 @@ _LOCO = LocomotionParams()
 class SourceConfig:
     url: str = opt("sim://tour", doc=N_("sim://SCENARIO, replay://FILE.csv or a serial port"))
     calibration: str = opt("", doc=N_("calibration file; empty: the one 'calibrate' writes "
-                                      "(serial slippers), a standing baseline (sim, replay)"))
+                                      "(serial slippers, a balance board: each its own), a "
+                                      "standing baseline (sim, replay)"))
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,10 @@ layout. ``SensorLayout.to_feet`` gives a frame's loads in that model: the slippe
 they are; a layout with fewer cells under a foot spreads each cell's load evenly over the
 corners it covers, so a foot's total, its toe-heel balance and its side balance are what the
 device measured, and what it cannot measure (a twist within a foot without a cell at each
-corner) reads as zero. ``corners`` says whether a layout measures every corner itself.
+corner) reads as zero. ``corners`` says whether a layout measures every corner itself. A
+layout whose cells carry a plate both feet stand on (a balance board) reads its feet through
+the plate's physics instead (``plate``, core/plate.py): cells at a board's corners are not
+under the feet.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from bridge.core.i18n import N_, _
+from bridge.core.plate import Plate
 
 RIGHT, LEFT = 0, 1          # a cell's foot: the user's right or left
 TOES, HEEL = 1, -1          # a cell's end of its foot
@@ -64,6 +68,8 @@ class SensorLayout:
     name: str                  # "slippers", "board": a recording's and a calibration's word
     title: str                 # what it is, in words (marked for translation)
     cells: tuple[Cell, ...]
+    # the plate both feet stand on, for a board (its cells are not under the feet)
+    plate: Plate | None = None
     n: int = field(init=False)
     names: tuple[str, ...] = field(init=False)
     # the cells under each foot, right foot first, each in the layout's order
@@ -132,9 +138,12 @@ class SensorLayout:
 
     def to_feet(self, loads: Sequence[float]) -> Sequence[float]:
         """A frame's loads in the foot model (see the module's docstring): the same sequence
-        for a layout that is the model, else eight loads spread from its cells."""
+        for a layout that is the model, else eight loads read through its plate or spread
+        from its cells."""
         if self.corners:
             return loads
+        if self.plate is not None:
+            return self.plate.to_feet(loads)
         return tuple([loads[k] * share for k, share in self._spread])
 
 
@@ -157,7 +166,8 @@ BOARD = SensorLayout(
     (Cell("TL", N_("left toes"), LEFT, TOES, 0),
      Cell("TR", N_("right toes"), RIGHT, TOES, 0),
      Cell("BL", N_("left heel"), LEFT, HEEL, 0),
-     Cell("BR", N_("right heel"), RIGHT, HEEL, 0)))
+     Cell("BR", N_("right heel"), RIGHT, HEEL, 0)),
+    plate=Plate())
 
 LAYOUTS: dict[str, SensorLayout] = {SLIPPERS.name: SLIPPERS, BOARD.name: BOARD}
 

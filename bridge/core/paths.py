@@ -31,5 +31,10 @@ def log_dir() -> Path:
     return _folder("SLIPPER_BRIDGE_LOG_DIR", platformdirs.user_log_dir)
 
 
-def default_calibration_path() -> Path:
-    return config_dir() / CALIBRATION_FILE
+def default_calibration_path(layout: str = "slippers") -> Path:
+    """The user's calibration of a device of ``layout`` (core/layout.py's name): the
+    slippers' ``calibration.json``, another's ``calibration-NAME.json`` (a board and the
+    slippers each keep their own)."""
+    if layout == "slippers":
+        return config_dir() / CALIBRATION_FILE
+    return config_dir() / f"calibration-{layout}.json"

@@ -45,25 +45,22 @@ import math
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
-from bridge.core.calibration import Calibration, GaitProfile
+from bridge.core.calibration import Calibration
 from bridge.core.frames import PHASE_AIR, PHASE_DOUBLE, PHASE_LEFT, PHASE_RIGHT
+from bridge.core.gait import GaitProfile
 from bridge.core.geometry import Vec3
 from bridge.core.i18n import N_
 from bridge.core.layout import MODEL_LEFT, MODEL_RIGHT
+from bridge.core.plate import K_X
 from bridge.estimator.contact import ContactDetector, ContactParams
 from bridge.estimator.filters import LowPass2Bank
-from bridge.estimator.improved_foot import Foot, Triple, triple
+from bridge.estimator.improved_board import StanceLearner
+from bridge.estimator.improved_foot import Foot, Triple, learn_neutral, triple
 from bridge.estimator.improved_lean import LeanReader
-from bridge.estimator.improved_params import ImprovedParams, population_prior
+from bridge.estimator.improved_params import ImprovedParams, board_prior, population_prior
 from bridge.estimator.improved_turn import STEP_S, TurnReader, turn_levels, twist_max
 from bridge.estimator.paper import MIN_TOTAL_KG, PaperEstimator
 from bridge.estimator.params import EstimatorParams
-from bridge.estimator.stance import (
-    COP_V,
-    X_HEEL,
-    X_TOE,
-    pair_twist,
-)
 from bridge.estimator.twist import toward
 
 # a stance needs this many frames to stand for the next one's fore-aft (``LeanReader.holds``)
@@ -115,6 +112,8 @@ class ImprovedEstimator(PaperEstimator):
         self.improved = p = improved or ImprovedParams()
         self._learn_common = walk_calibration
         prior = population_prior()
+        if not calibration.sensor_layout.corners:
+            prior = board_prior(prior)      # a board's levels (improved_params.py)
         body = sum(calibration.foot_standing_kg)
         contact = ContactParams(p.contact_on, p.contact_off, 0.0)
         self._contact_r = ContactDetector(body, contact)
@@ -137,10 +136,23 @@ class ImprovedEstimator(PaperEstimator):
                       p.side_off if p.side_off is not None else prior.side_off)
         if not 0 <= self._side[1] < self._side[0]:
             raise ValueError("improved: need 0 <= side_off < side_on")
-        levels = turn_levels(p, prior, gait if self._calibrated else None)
-        self.lean = LeanReader(p)       # the lean, before and after its dead zones
-        self._feet = {"r": Foot("r", nl[MODEL_RIGHT], starts[0], steps[0], p),
-                      "l": Foot("l", nl[MODEL_LEFT], starts[1], steps[1], p)}
+        levels = turn_levels(p, prior, gait if self._calibrated else None,
+                             own=not calibration.sensor_layout.corners)
+        plate = calibration.plate
+        self._plate = plate
+        # a board's walk calibration learns where the feet stand (``gait_profile``)
+        self._stance = (StanceLearner(plate) if plate is not None and walk_calibration
+                        else None)
+        board = None
+        if plate is not None:
+            ratio = plate.stance / K_X
+            stood = LeanReader(p, (ratio, 0.0)).body_side_now(nl[MODEL_RIGHT], nl[MODEL_LEFT])
+            board = (ratio, stood)
+        self.lean = LeanReader(p, board)    # the lean, before and after its dead zones
+        # a foot of toes and heel only (a board) turns on the board's gesture (Foot.twist_of)
+        self._toe_heel = toe_heel = not calibration.sensor_layout.corners
+        self._feet = {"r": Foot("r", nl[MODEL_RIGHT], starts[0], steps[0], p, toe_heel),
+                      "l": Foot("l", nl[MODEL_LEFT], starts[1], steps[1], p, toe_heel)}
         self._fr, self._fl = self._feet["r"], self._feet["l"]
         self._frame_t: float | None = None
         self._dt = 0.0          # this frame's period (0.05 s at most)
@@ -195,8 +207,8 @@ class ImprovedEstimator(PaperEstimator):
         for key, m in (("r", rr), ("l", rl)):
             f = self._feet[key]
             out[f"reading_{key}"] = m
-            out[f"change_{key}"] = (pair_twist(*(a - b for a, b in zip(m[:2], f.rel(
-                f.recent)[:2], strict=True))) if f.recent is not None else None)
+            out[f"change_{key}"] = (f.twist_of(tuple(a - b for a, b in zip(m, f.rel(
+                f.recent), strict=True))) if f.recent is not None else None)
             out[f"stance_{key}"] = f.in_stance
         return out
 
@@ -210,7 +222,16 @@ class ImprovedEstimator(PaperEstimator):
         return GaitProfile(stance_s=(self._stance_s(fr), self._stance_s(fl)),
                            pattern=((tuple(fr.offset),), (tuple(fl.offset),)),
                            steps=(fr.steps, fl.steps), twist_noise=self.twist_noise(),
-                           signals=2)
+                           signals=2, board_stance=self._board_stance())
+
+    def _board_stance(self) -> float | None:
+        """A board's stance: the walk's (improved_board.py), else the calibration's."""
+        if self._plate is None:
+            return None
+        learnt = self._stance.stance(self._side[0]) if self._stance is not None else None
+        if learnt is not None:
+            return learnt
+        return self._plate.stance if self.calibration.gait is not None else None
 
     def twist_noise(self) -> float:
         """The rms of the cross-foot twist reading over the steps seen so far."""
@@ -303,20 +324,9 @@ class ImprovedEstimator(PaperEstimator):
         o = (other.rel(other.stance.last) if other.stance.last is not None
              else other.hold_value())
         a = p.differ_rate if p.differ_rate == 0 else max(p.differ_rate, 1.0 / (f.steps + 1))
-        # In the pairs' own terms: the twist (toe and heel pair in opposite senses), the
-        # sideways shift (both the same way) and fore-aft. Of each, only the half in which
-        # this foot differs from the other is learned: a turn and a lean are the body's and
-        # show on both feet; roll-over and placement are each foot's own, mostly mirrored.
-        tw, tw_o = (m[X_TOE] - m[X_HEEL]) / 2.0, (o[X_TOE] - o[X_HEEL]) / 2.0
-        sd, sd_o = (m[X_TOE] + m[X_HEEL]) / 2.0, (o[X_TOE] + o[X_HEEL]) / 2.0
-        d_tw, d_sd = a * (tw - tw_o) / 2.0, a * (sd - sd_o) / 2.0
-        d_v = a * (m[COP_V] - o[COP_V]) / 2.0
-        if self._learn_common:
-            # the calibration's stepping in place: nothing the feet share is a turn or a lean
-            d_tw, d_sd, d_v = a * tw, a * sd, a * m[COP_V]
-        f.offset[X_TOE] += d_tw + d_sd
-        f.offset[X_HEEL] += d_sd - d_tw
-        f.offset[COP_V] += d_v
+        body = (self.lean.body_side_stride(self._fr, self._fl)
+                if self._toe_heel and self._learn_common else None)
+        learn_neutral(f, m, o, a, self._learn_common, self._toe_heel, body)
         f.steps += 1
 
     def _update_standing(self, t_s: float) -> None:
@@ -369,6 +379,9 @@ class ImprovedEstimator(PaperEstimator):
         fr.load, fl.load = total_r, total_l
         self._observe(fr, fl, cells_r, total_r, phase in (PHASE_DOUBLE, PHASE_RIGHT), t_s)
         self._observe(fl, fr, cells_l, total_l, phase in (PHASE_DOUBLE, PHASE_LEFT), t_s)
+        if (self._stance is not None and total_r + total_l > MIN_TOTAL_KG
+                and phase in (PHASE_RIGHT, PHASE_LEFT)):
+            self._stance.add(cells_r, cells_l, total_r, total_l)
         self._update_standing(t_s)
         rr, rl = self._readings()
         self.lean.update(fr, fl, rr, rl, self._stood and fr.stance.last is None

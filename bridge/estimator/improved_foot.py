@@ -5,13 +5,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from bridge.core.plate import K_X
 from bridge.estimator.filters import LowPass2Bank
 from bridge.estimator.improved_params import ImprovedParams
 from bridge.estimator.stance import (
+    COP_V,
     PAIR_MIN_SHARE,
+    X_HEEL,
+    X_TOE,
     StanceMean,
     pair_lean,
     pair_signals,
+    pair_twist,
+    toe_heel_twist,
 )
 
 Triple = tuple[float, float, float]
@@ -28,8 +34,12 @@ class Foot:
     """One foot: its neutral, its stance means and its standing reading."""
 
     def __init__(self, key: str, standing: Sequence[float], offset: Triple, steps: int,
-                 p: ImprovedParams) -> None:
+                 p: ImprovedParams, toe_heel: bool = False) -> None:
+        """``toe_heel``: the foot has only its toes and its heel (a balance board), so a
+        twist is read from its fore-aft balance (``twist_of``)."""
         self.key = key                  # "r" or "l"
+        self.toe_heel = toe_heel
+        self._right = key == "r"
         self.standing_kg = sum(standing)
         # what the foot's signals need to count, and a stance's load before any ended (kg s)
         self.min_load_kg = p.min_load_fraction * self.standing_kg
@@ -70,6 +80,7 @@ class Foot:
         self.last_rel: Triple | None = None     # rel(stance.last)
         self.recent_rel: Triple | None = None   # rel(recent)
         self.previous_lean: float | None = None
+        self.previous_twist: float | None = None    # ... and its twist (a board's, twist_of)
         self.stances_changed()
 
     def stances_changed(self) -> None:
@@ -84,6 +95,16 @@ class Foot:
         before = last if self.in_stance else self.stance.before
         self.previous_lean = (None if before is None
                               else pair_lean(*self.rel(before)[:2]))
+        if self.toe_heel:
+            self.previous_twist = None if before is None else self.twist_of(self.rel(before))
+
+    def twist_of(self, m: Sequence[float]) -> float:
+        """The twist a reading ``m`` (x_toe, x_heel, v) of this foot says (+ right): its two
+        pairs in opposite senses, or on a foot of toes and heel only, its fore-aft balance
+        (stance.py's ``toe_heel_twist``)."""
+        if self.toe_heel:
+            return toe_heel_twist(m[COP_V], self._right)
+        return pair_twist(m[X_TOE], m[X_HEEL])
 
     def rel(self, m: Sequence[float], walking: bool = True) -> Triple:
         """``m`` (x_toe, x_heel, v) relative to how the foot stood, and to its walking neutral
@@ -129,3 +150,36 @@ class Foot:
         # fore-aft, a stance reads its heel first and its toe last: only a whole one counts
         return (now[0] - self.stand[0] - o[0] if now[0] is not None else before[0],
                 now[1] - self.stand[1] - o[1] if now[1] is not None else before[1], before[2])
+
+
+def learn_neutral(f: Foot, m: Triple, o: Triple, a: float, common: bool, toe_heel: bool,
+                  body: float | None) -> None:
+    """Learn foot ``f``'s walking neutral from its stance just ended (``m``, against its
+    neutral) and the other foot's last (``o``), at rate ``a``: only the part in which the feet
+    differ, or in a walk calibration (``common``) all of it. ``toe_heel``: a board's foot,
+    whose walk calibration learns the body's side over the stride (``body``) instead."""
+    # In the pairs' own terms: the twist (toe and heel pair in opposite senses), the
+    # sideways shift (both the same way) and fore-aft. Of each, only the half in which
+    # this foot differs from the other is learned: a turn and a lean are the body's and
+    # show on both feet; roll-over and placement are each foot's own, mostly mirrored.
+    tw, tw_o = (m[X_TOE] - m[X_HEEL]) / 2.0, (o[X_TOE] - o[X_HEEL]) / 2.0
+    sd, sd_o = (m[X_TOE] + m[X_HEEL]) / 2.0, (o[X_TOE] + o[X_HEEL]) / 2.0
+    d_tw, d_sd = a * (tw - tw_o) / 2.0, a * (sd - sd_o) / 2.0
+    # On a board the feet's fore-aft difference is the turning gesture (Foot.twist_of) and
+    # their sum the lean: the body's both, so none of it is learned while walking.
+    d_v = 0.0 if toe_heel else a * (m[COP_V] - o[COP_V]) / 2.0
+    if common:
+        # the calibration's stepping in place: nothing the feet share is a turn or a lean
+        d_tw, d_sd, d_v = a * tw, a * sd, a * m[COP_V]
+    if toe_heel:
+        # A board's feet have no pairs of their own: their side balance is the plate's,
+        # read as the body's (improved_lean.py), and nothing turns on it. What the walk
+        # calibration teaches is how the body's side sits over a stride of stepping
+        # straight (a user who stands 53/47 may step 50/50), kept as each foot's side
+        # neutral in the plate's own units (a share of the cells' half span, so within
+        # +-1 as a pair's ratio is); walking, it is a lean, and not learned.
+        d_tw = 0.0
+        d_sd = a * (body * K_X - f.offset[X_TOE]) if body is not None else 0.0
+    f.offset[X_TOE] += d_tw + d_sd
+    f.offset[X_HEEL] += d_sd - d_tw
+    f.offset[COP_V] += d_v

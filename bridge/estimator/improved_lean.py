@@ -6,8 +6,9 @@ both, read on how the user stood), and whether a step's lean still holds (docs/a
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
+from bridge.core.plate import K_X
 from bridge.estimator.improved_foot import Foot, Triple
 from bridge.estimator.improved_params import ImprovedParams
 from bridge.estimator.stance import COP_V, X_HEEL, X_TOE, minmod, pair_lean
@@ -17,8 +18,13 @@ class LeanReader:
     """``reading``: the sideways and fore-aft lean before the dead zones; ``value``: after them
     (0 on an axis inside its dead zone; past it, the whole lean)."""
 
-    def __init__(self, p: ImprovedParams) -> None:
+    def __init__(self, p: ImprovedParams, board: tuple[float, float] | None = None) -> None:
+        """``board``: the feet stand on one plate (core/plate.py), whose cells cannot tell a
+        foot's sideways balance from the feet's share: (the plate's stance over a foot's side
+        unit, the standing reading), and the sideways lean is the body's centre of pressure
+        (``body_side``)."""
         self._p = p
+        self._board = board
         self.reading = (0.0, 0.0)
         self.value = (0.0, 0.0)
         self._leaning = [False, False]   # sideways, fore-aft
@@ -36,8 +42,17 @@ class LeanReader:
             # the lean is what both feet show, each read for as long as it was down (a foot
             # that takes the weight first may roll onto its heel, the other onto its toe)
             ar, al = fr.first_lean(), fl.first_lean()
-            ur, ul = pair_lean(ar[X_TOE], ar[X_HEEL]), pair_lean(al[X_TOE], al[X_HEEL])
-            u, v = minmod(ur, ul), minmod(ar[COP_V], al[COP_V])
+            if self._board is not None:
+                # A board cannot tell a sideways lean from the weight shift that starts a
+                # step (the body's centre of pressure moves onto the support foot before the
+                # other lifts): read as the standing reading held at the first lift-off, a
+                # population user stepping in place travelled 1.4 m. So no sideways lean until
+                # a whole stride shows it (``body_side_stride``).
+                u = 0.0
+            else:
+                ur, ul = pair_lean(ar[X_TOE], ar[X_HEEL]), pair_lean(al[X_TOE], al[X_HEEL])
+                u = minmod(ur, ul)
+            v = minmod(ar[COP_V], al[COP_V])
             self.reading = (u, v)
             # Standing, the reading is the body's centre of pressure, a vector with no walk's
             # wander in it: a lean in any direction starts when it leaves the ellipse of the
@@ -49,12 +64,19 @@ class LeanReader:
             self._leaning = [lean, lean]
             self.value = (u, v) if lean else (0.0, 0.0)
             return
-        u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
-        # ... and so does each foot's stance before that one: a real walk's sideways balance
-        # wanders from stance to stance, a lean lasts
-        prev_r, prev_l = fr.previous_lean, fl.previous_lean
-        if prev_r is not None and prev_l is not None:
-            u = minmod(u, minmod(prev_r, prev_l))
+        if self._board is not None:
+            # against how the user walks straight where the walk calibration taught it; the
+            # last reading until both feet have a whole stance
+            body = self.body_side_stride(fr, fl)
+            u = (self.reading[0] if body is None
+                 else body - (fr.offset[X_TOE] + fl.offset[X_TOE]) / (2.0 * K_X))
+        else:
+            u = minmod(pair_lean(rr[X_TOE], rr[X_HEEL]), pair_lean(rl[X_TOE], rl[X_HEEL]))
+            # ... and so does each foot's stance before that one: a real walk's sideways
+            # balance wanders from stance to stance, a lean lasts
+            prev_r, prev_l = fr.previous_lean, fl.previous_lean
+            if prev_r is not None and prev_l is not None:
+                u = minmod(u, minmod(prev_r, prev_l))
         v = (rr[COP_V] + rl[COP_V]) / 2.0
         self.reading = (u, v)
         # each axis through its dead zone; past it the step follows the whole lean: a first
@@ -64,6 +86,34 @@ class LeanReader:
         sideways = leaning[0] = abs(u) > (side_off if leaning[0] else side_on)
         forward = leaning[1] = abs(v) > (p.lean_off if leaning[1] else p.lean_on)
         self.value = (u if sideways else 0.0, v if forward else 0.0)
+
+    def body_side_now(self, cells_r: Sequence[float], cells_l: Sequence[float]) -> float:
+        """The body's sideways centre of pressure on a board, against how the user stood, in
+        a foot's side units: the feet's share times the plate's stance, plus each foot's own
+        side balance (core/plate.py puts what the share cannot say there)."""
+        assert self._board is not None
+        ratio, stood = self._board
+        f_r, f_l = sum(cells_r), sum(cells_l)
+        f = f_r + f_l
+        if f <= 1e-6:
+            return 0.0
+        side = (cells_r[0] + cells_r[1] - cells_r[2] - cells_r[3]
+                + cells_l[0] + cells_l[1] - cells_l[2] - cells_l[3])
+        return (ratio * (f_r - f_l) + side) / f - stood
+
+    def body_side_stride(self, fr: Foot, fl: Foot) -> float | None:
+        """The body's sideways centre of pressure over the last stride (each foot's last
+        whole stance), against how the user stood: over a stride the centre of pressure is
+        under the centre of mass, or the body would fall that way, so stepping alternates the
+        feet and reads nothing, and a lean reads as itself. None until both feet have a whole
+        stance."""
+        assert self._board is not None
+        ratio, stood = self._board
+        w_r, w_l = fr.stance.side_weight, fl.stance.side_weight
+        if w_r <= 0.0 or w_l <= 0.0:
+            return None
+        s_r, s_l = fr.stance.last_side, fl.stance.last_side
+        return (ratio * (w_r - w_l) + s_r * w_r + s_l * w_l) / (w_r + w_l) - stood
 
     def holds(self, support: Foot, standing: bool, first_steps: bool) -> bool:
         """Whether the support foot still leans fore-aft as the

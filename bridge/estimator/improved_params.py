@@ -4,6 +4,7 @@ tools/fit_prior.py). docs/algorithm.md gives the measurement behind every defaul
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 from dataclasses import dataclass, field
@@ -37,6 +38,23 @@ def population_prior() -> Prior:
                  side_on=float(d["side_on"]), side_off=float(d["side_off"]),
                  change_on=float(d["change_on"]), change_off=float(d["change_off"]),
                  fitted_on=tuple(d["fitted_on"]))
+
+
+# What a balance board's readings need, fitted on the tune fold of the real walks read through
+# a board (studies/board_levels.py; docs/algorithm.md, "On a balance board"): its twist is the
+# feet's fore-aft balances, which a real walk's stances scatter far more than a slipper's pairs,
+# and its sideways lean the body's centre of pressure over a stride, which wanders more than
+# the pairs' balance within the feet.
+BOARD_TWIST_ON = 0.08   # no tune walk turned at 0.07 (38.7 deg/min at 0.06), and 0.01 margin
+BOARD_SIDE_ON = 0.54    # the largest 90th percentile of |u| over the tune walks (GaPt07_01)
+
+
+def board_prior(prior: Prior) -> Prior:
+    """``prior`` for a balance board: the board's own levels, each ending where the slippers'
+    do in proportion."""
+    return dataclasses.replace(
+        prior, twist_on=BOARD_TWIST_ON, twist_off=BOARD_TWIST_ON * prior.twist_off / prior.twist_on,
+        side_on=BOARD_SIDE_ON, side_off=BOARD_SIDE_ON * prior.side_off / prior.side_on)
 
 
 def _p(default: Any, doc: str) -> Any:

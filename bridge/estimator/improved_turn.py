@@ -7,11 +7,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from bridge.core.calibration import Calibration, GaitProfile
+from bridge.core.calibration import Calibration
 from bridge.core.frames import PHASE_AIR, PHASE_DOUBLE
+from bridge.core.gait import GaitProfile
 from bridge.estimator.improved_foot import Foot, Triple
 from bridge.estimator.improved_params import ImprovedParams, Prior
-from bridge.estimator.stance import X_HEEL, X_TOE, minmod, pair_signals, pair_twist
+from bridge.estimator.stance import minmod, pair_signals, toe_heel_twist
 from bridge.estimator.twist import change_twist, toward
 
 # the step period before two lift-offs measured it, and the range it is taken in, s
@@ -20,15 +21,18 @@ STEP_S, STEP_MIN_S, STEP_MAX_S = 0.5, 0.25, 1.5
 HOLD_EASE_S = 1.0
 
 
-def turn_levels(p: ImprovedParams, prior: Prior, gait: GaitProfile | None
-                ) -> tuple[float, float, float, float]:
+def turn_levels(p: ImprovedParams, prior: Prior, gait: GaitProfile | None,
+                own: bool = False) -> tuple[float, float, float, float]:
     """The twist's and the change's start and end levels: the ones ``p`` sets, else with a
     walk calibration (``gait``) the user's own twist noise, as sharp as the floor allows, else
     the prior's. A ValueError for levels whose end is not below their start."""
     on, off = prior.twist_on, prior.twist_off
     if gait is not None:
         # the user's own walk: its twist noise, as sharp as the floor allows
-        on = min(on, max(p.twist_floor, p.noise_on * gait.twist_noise))
+        mine = max(p.twist_floor, p.noise_on * gait.twist_noise)
+        # a board's (``own``) level is what real stances scatter: the user's own noise may
+        # raise it, never lower it
+        on = max(on, mine) if own else min(on, mine)
         off = on * prior.twist_off / prior.twist_on
     twist_on = p.twist_on if p.twist_on is not None else on
     twist_off = p.twist_off if p.twist_off is not None else off
@@ -98,6 +102,13 @@ class TurnReader:
         # feet, as large as a slow twist, which then read nothing: issue 30). The lean
         # and the travel still read against the learned one (``foot_twist``).
         e = minmod(self.foot_twist(fr, rr), self.foot_twist(fl, rl))
+        if fr.toe_heel:
+            # A board reads a twist from each foot's fore-aft balance, which a real walk's
+            # stances scatter far more than a slipper's pairs (gaitpdb through a board: a
+            # foot's stance-to-stance sd 0.06 half-foot): a twist lasts, so each foot's
+            # stance before this one agrees too, as a sideways lean's does.
+            pr, pl = fr.previous_twist, fl.previous_twist
+            e = minmod(e, minmod(pr, pl)) if pr is not None and pl is not None else 0.0
         self.reading = e
         if not self.turning and fr.stance.last is not None and fl.stance.last is not None:
             self._noise[0] += e * e
@@ -106,7 +117,8 @@ class TurnReader:
         # the reading against the neutral, with its own levels
         self._level = abs(e) > (off if self._level else on)
         eff = math.copysign(abs(e) - off, e) if self._level else 0.0
-        if self.ref is None and fr.recent is not None and fl.recent is not None:
+        if (self.ref is None and fr.recent is not None and fl.recent is not None
+                and not fr.toe_heel):
             # A twist is also a change: both pairs of both feet moving apart from where that
             # foot's recent stances sat. A foot whose pairs sit off its neutral (a heel that
             # presses sideways in walking, a roll-over not yet learned) hides a twist from the
@@ -116,11 +128,11 @@ class TurnReader:
             # until it ends.
             recent_r, recent_l = fr.recent_rel, fl.recent_rel
             assert recent_r is not None and recent_l is not None    # they are, with recent
-            ec = change_twist(rr, rl, recent_r, recent_l)
+            ec = change_twist(fr, fl, rr, rl, recent_r, recent_l)
             if abs(ec) > self.change_on:
                 self.ref = (fr.recent, fl.recent)
         if self.ref is not None:
-            et = change_twist(rr, rl, fr.rel(self.ref[0]), fl.rel(self.ref[1]))
+            et = change_twist(fr, fl, rr, rl, fr.rel(self.ref[0]), fl.rel(self.ref[1]))
             if abs(et) > self.change_off:
                 ch = math.copysign(abs(et) - self.change_off, et)
                 if abs(ch) > abs(eff):
@@ -176,7 +188,20 @@ class TurnReader:
 
     def _twist_now(self, f: Foot) -> float | None:
         """The foot's pair twist now (its cells low-passed), against the neutral the turn's
-        reading uses; None where a pair does not read."""
+        reading uses; None where a pair does not read.
+
+        On a board the foot's fore-aft balance now is mostly its roll-over, heel to toe,
+        which crossed the levels within every stance (a let-go held on for a stride: 28.6
+        deg after it, population user 9): it is read against the same frame of the foot's
+        last whole stance, where the roll-over repeats and a twist let go does not (as the
+        fore-aft lean's ``LeanReader.holds``), on top of that stance's twist. None while
+        there is nothing to compare."""
+        if f.toe_heel:
+            now, last = f.v_now, f.v_last
+            if f.last_rel is None or not now or len(now) > len(last):
+                return None
+            dv = now[-1] - last[len(now) - 1]
+            return self.foot_twist(f, f.last_rel) + toe_heel_twist(dv, f.key == "r")
         sig = pair_signals(f.now.values)
         if sig is None or not sig[3]:
             return None
@@ -186,6 +211,7 @@ class TurnReader:
         """The pair twist of ``m`` (relative to ``f``'s learned neutral), against the neutral a
         turn is read on: the walk calibration's where there is one (``step``)."""
         if self._calibrated:
-            return pair_twist(m[X_TOE] + f.walk_shift[X_TOE], m[X_HEEL] + f.walk_shift[X_HEEL])
-        return pair_twist(m[X_TOE], m[X_HEEL])
+            ws = f.walk_shift
+            return f.twist_of((m[0] + ws[0], m[1] + ws[1], m[2] + ws[2]))
+        return f.twist_of(m)
 

@@ -78,8 +78,10 @@ class PaperEstimator:
         # slippers' loads as they are, a board's spread over each foot's corners
         layout = calibration.sensor_layout
         self._n_cells = layout.n
-        self._to_feet = layout.to_feet
-        nl = layout.to_feet(calibration.standing_kg)
+        # a board read as this user stands on it (Calibration.plate)
+        plate = calibration.plate
+        self._to_feet = layout.to_feet if plate is None else plate.to_feet
+        nl = self._to_feet(calibration.standing_kg)
         self.params = params or EstimatorParams.defaults_for(nl)
         p = self.params
         self._nl = tuple(nl)

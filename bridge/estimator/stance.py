@@ -69,6 +69,15 @@ def pair_twist(dx_toe: float, dx_heel: float) -> float:
     return minmod(dx_toe, -dx_heel) / 2.0
 
 
+def toe_heel_twist(v: float, right: bool) -> float:
+    """The twist one foot's fore-aft balance ``v`` reads as where a foot has only its toes and
+    its heel (a balance board): turning right brings the body's left side forward, the left
+    foot's pressure towards its toes and the right foot's towards its heel, so -v/2 on the
+    right foot and +v/2 on the left (+ right). A lean moves both feet the same way, so the
+    two feet agreeing (``minmod``) is a turn and a lean is not; halved as ``pair_twist``."""
+    return -v / 2.0 if right else v / 2.0
+
+
 def pair_lean(dx_toe: float, dx_heel: float) -> float:
     """The sideways shift both pairs agree on (+ right, half-foot units)."""
     return minmod(dx_toe, dx_heel)
@@ -81,13 +90,19 @@ class StanceMean:
     (a toe pair that barely touched says little), and a stance reads like the standing baseline,
     which is the same ratio of mean loads."""
 
-    __slots__ = ("_s", "before", "last", "last_weight")
+    __slots__ = ("_s", "before", "last", "last_side", "last_weight", "side_weight")
 
     def __init__(self) -> None:
         self._s = [0.0] * 6     # toe diff, toe, heel diff, heel, toe - heel, total (kg s)
         self.last: tuple[float, float, float] | None = None
         self.before: tuple[float, float, float] | None = None   # the stance before the last
         self.last_weight = 0.0
+        # the last whole stance's side balance over the whole foot, sum(right - left) /
+        # sum(total), and what it carried (kg s): a board's (improved_lean.py), whose pairs
+        # differ fore-aft, kept for every stance that carried anything (a heel-heavy one
+        # too, whose toe pair may carry too little for ``mean``)
+        self.last_side = 0.0
+        self.side_weight = 0.0
 
     def add(self, cells: Sequence[float], dt: float) -> None:
         tr, hr, hl, tl = cells
@@ -123,8 +138,11 @@ class StanceMean:
     def close(self) -> tuple[float, float, float] | None:
         """The stance ended: its means become the last ones (kept when it had none)."""
         m = self.mean()
+        s = self._s
         if m is not None:
-            self.before, self.last, self.last_weight = self.last, m, self._s[5]
+            self.before, self.last, self.last_weight = self.last, m, s[5]
+        if s[5] > 0.0:
+            self.last_side, self.side_weight = (s[0] + s[2]) / s[5], s[5]
         self.restart()
         return m
 
@@ -136,3 +154,4 @@ class StanceMean:
         """Standing again: no stance is under way and none before it counts."""
         self.restart()
         self.last = self.before = None
+        self.side_weight = 0.0

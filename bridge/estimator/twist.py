@@ -5,13 +5,8 @@ from __future__ import annotations
 
 import math
 
-from bridge.estimator.improved_foot import Triple
-from bridge.estimator.stance import (
-    X_HEEL,
-    X_TOE,
-    minmod,
-    pair_twist,
-)
+from bridge.estimator.improved_foot import Foot, Triple
+from bridge.estimator.stance import minmod
 
 
 def toward(x: float, target: float, step: float) -> float:
@@ -19,14 +14,16 @@ def toward(x: float, target: float, step: float) -> float:
     return target if abs(target - x) <= step else x + math.copysign(step, target - x)
 
 
-def cross_twist(rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple) -> float:
-    """The pair twist both feet agree on, each foot read against its ``ref`` (against none,
-    ``_turn`` reads it as ``minmod`` of the two ``pair_twist`` directly)."""
-    return minmod(pair_twist(rr[X_TOE] - ref_r[X_TOE], rr[X_HEEL] - ref_r[X_HEEL]),
-                  pair_twist(rl[X_TOE] - ref_l[X_TOE], rl[X_HEEL] - ref_l[X_HEEL]))
+def cross_twist(fr: Foot, fl: Foot, rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple
+                ) -> float:
+    """The twist both feet agree on, each foot read against its ``ref`` (against none,
+    ``_turn`` reads it as ``minmod`` of the two feet's ``Foot.twist_of`` directly)."""
+    return minmod(fr.twist_of((rr[0] - ref_r[0], rr[1] - ref_r[1], rr[2] - ref_r[2])),
+                  fl.twist_of((rl[0] - ref_l[0], rl[1] - ref_l[1], rl[2] - ref_l[2])))
 
 
-def change_twist(rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple) -> float:
+def change_twist(fr: Foot, fl: Foot, rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple
+                 ) -> float:
     """The change of the cross-foot pair twist from each foot's ``ref`` (its recent stances,
     relative to its neutral), less the twist those stances carried themselves when the change
     undoes it.
@@ -39,9 +36,9 @@ def change_twist(rr: Triple, rl: Triple, ref_r: Triple, ref_l: Triple) -> float:
     few steps may hide part of it on one foot (a turn starts on what both agree on; a let-go
     is judged the other way round, on the safe side). One foot sitting off its neutral is that
     foot's own: a gentle twist the other way is still a change from it."""
-    c = cross_twist(rr, rl, ref_r, ref_l)
-    tr = pair_twist(ref_r[X_TOE], ref_r[X_HEEL])
-    tl = pair_twist(ref_l[X_TOE], ref_l[X_HEEL])
+    c = cross_twist(fr, fl, rr, rl, ref_r, ref_l)
+    tr = fr.twist_of(ref_r)
+    tl = fl.twist_of(ref_l)
     # max(tr, tl, key=abs), without the key calls
     carried = (tl if abs(tl) > abs(tr) else tr) if tr * tl > 0.0 else 0.0
     if c * carried < 0.0:

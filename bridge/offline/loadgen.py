@@ -114,9 +114,14 @@ class _Foot:
 class LoadGenerator:
     """Loads in kg after tare (the slipper's sensor map), one frame per ``sample(t)``."""
 
-    def __init__(self, user: User, disturbances: tuple[Disturbance, ...] = ()) -> None:
+    def __init__(self, user: User, disturbances: tuple[Disturbance, ...] = (),
+                 fore_aft_twist: tuple[float, float] | None = None) -> None:
+        """``fore_aft_twist``: the user stands on a balance board, where a twist is the
+        board's gesture: each foot's pressure line moves fore-aft by the twist times these
+        (right foot, left foot; + forward), instead of the slippers' pair diagonals."""
         self.user = user
         self.disturbances = disturbances
+        self.fore_aft_twist = fore_aft_twist
         gait = random.Random(user.seed * 104723 + 11)
         self._first_right = gait.random() < 0.5
         self._sway_phase = gait.uniform(0, 2 * math.pi)
@@ -222,6 +227,9 @@ class LoadGenerator:
             centre = u.centre[i] + u.sweep[i] * (2.0 * prog - 1.0)
             width, roll = u.width, u.roll[i]
         lu, lv = self._lean[0] + sway + u.offset[i], self._lean[1] + 0.5 * sway
+        board = self.fore_aft_twist
+        if board is not None:
+            lv += self._twist * board[i]
         tr = hr = hl = tl = 0.0
         ws = _bump_leaning(centre, width, lv)
         total_w = sum(ws)
@@ -237,7 +245,7 @@ class LoadGenerator:
             tl += f * xl * zt
         toe, heel = tr + tl, hr + hl
         # a twist: the toe pushed one way, the heel the other (+ right = clockwise)
-        tw = self._twist
+        tw = self._twist if board is None else 0.0
         pt, pu = u.pair_twist, 1.0 - u.pair_twist
         d_toe = tw * (pt * toe + pu * load / 2.0)
         d_heel = tw * (pt * heel + pu * load / 2.0)

@@ -60,7 +60,7 @@ class LiveCalibration:
         self.cell_mass_kg = cell_mass_kg
         self.capture = CalibrationCapture(units=source.unit, user_mass_kg=user_mass_kg,
                                           countdown_s=countdown_s, cell_mass_kg=cell_mass_kg,
-                                          walk=walk)
+                                          walk=walk, layout=source.layout)
         self.status: CaptureStatus = self.capture.status
         self.result: Calibration | None = None
         self.saved_to: Path | None = None
@@ -101,14 +101,16 @@ class LiveCalibration:
         """How a completed capture ended: for the user (their language), for the log."""
         assert self.result is not None
         kg = sum(self.result.standing_kg)
+        # what the user should know of it (a board that hid the twist), after a semicolon
+        notes = "".join("; " + n for n in self.capture.notes)
         if self.saved_to is not None:
             return (_("calibration complete: {kg:.1f} kg, saved to {file}").format(
-                        kg=kg, file=self.saved_to),
-                    f"calibration complete: {kg:.1f} kg, saved to {self.saved_to}")
+                        kg=kg, file=self.saved_to) + notes,
+                    f"calibration complete: {kg:.1f} kg, saved to {self.saved_to}" + notes)
         return (_("calibration complete: {kg:.1f} kg, in use until the bridge stops "
-                  "(simulated slippers: not saved)").format(kg=kg),
+                  "(simulated slippers: not saved)").format(kg=kg) + notes,
                 f"calibration complete: {kg:.1f} kg, in use until the bridge stops "
-                "(simulated slippers: not saved)")
+                "(simulated slippers: not saved)" + notes)
 
     def end(self) -> None:
         """Give the simulated user back to the scenario's script."""

@@ -9,10 +9,12 @@ from the simulated user's own first-run calibration, stand, walk and twists; 0: 
 baseline, or waiting for a calibration with raw codes, as a user who skipped it).
 
 ``sim://board`` and ``sim://board/SCENARIO`` put the same simulated user on a Wii Balance Board
-(core/layout.py's ``BOARD``): each corner of the board carries what the slippers' cells under
-that part of the foot carry (``SensorLayout.from_feet``), in kg (a board's factory calibration
-needs no tare, so ``units=counts`` is refused). A board's first run takes a standing baseline:
-its own first-run calibration is issue 34, part 3.
+(core/layout.py's ``BOARD``), in kg (a board's factory calibration needs no tare, so
+``units=counts`` is refused). The board is a plate (core/plate.py): its cells read the feet's
+total and centre of pressure, and of the rest the share ``warp`` (0 a rigid board .. 1 a soft
+one, default 0.5); the user's feet stand at ``stance`` of the cells' half span (default 0.55,
+hip-wide). On a board the user turns with the board's gesture (sim_model.py). Its first run
+is the board's calibration: stand, the walk and the twists.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from bridge.core.errors import ConfigError
 from bridge.core.frames import LoadFrame
 from bridge.core.i18n import _
 from bridge.core.layout import BOARD, SLIPPERS, SensorLayout
+from bridge.core.plate import SIM_WARP, USER_STANCE, Plate
 from bridge.sources.base import UNIT_COUNTS, UNIT_KG, IteratorSource, SourceInfo
 from bridge.sources.sim_model import ACTIVITIES, Activity, Realism, SimModel
 from bridge.sources.urls import SourceUrl
@@ -118,9 +121,12 @@ class SimSource(IteratorSource):
                  loop: bool = False, url: str | None = None, realism: Realism | None = None,
                  script: list[tuple[str, float | None]] | None = None,
                  first_run: bool = True, layout: SensorLayout = SLIPPERS,
-                 **kw: object) -> None:
+                 plate: Plate | None = None, **kw: object) -> None:
+        """``plate``: a board's (its user's stance and its warp; the default board's when
+        the layout has a plate)."""
         self.scenario = scenario
         self.layout = layout
+        self.plate = (plate or Plate(USER_STANCE, SIM_WARP)) if layout.plate else None
         if layout is not SLIPPERS and units == UNIT_COUNTS:
             raise ConfigError(_("a simulated {device} gives kg: it has no raw codes "
                                 "(units=counts)").format(device=_(layout.title)))
@@ -132,12 +138,14 @@ class SimSource(IteratorSource):
         self.duration_s = None if loop else script_duration(self.script)
         self.rate_hz = rate_hz
         self.unit = units
-        self.model = SimModel(mass_kg=mass_kg, noise_kg=noise_kg, seed=seed, realism=realism)
+        self.model = SimModel(mass_kg=mass_kg, noise_kg=noise_kg, seed=seed, realism=realism,
+                              board=self.plate is not None)
         self.device = SimDevice(seed)
         self._twin = (mass_kg, noise_kg, seed, realism)   # the first run's calibration's user
         self.first_run = first_run
         self.loop = loop
         self.override: Activity | None = None
+        self.feet_kg: tuple[float, ...] = ()    # the last frame's feet, in the foot model
         self.current_activity = self.script[0][0]
         super().__init__(url or f"sim://{scenario}", self._generate(), paced=paced, **kw)  # type: ignore[arg-type]
 
@@ -164,11 +172,13 @@ class SimSource(IteratorSource):
         ``slipper-bridge calibrate`` runs it, done by this simulated user on a twin of these
         slippers (same seed, mass, noise and realism) as fast as it computes, at this source's
         rate: what its ``calibrate`` would write. None if a step fails (it should not)."""
-        if not self.first_run or self.layout is not SLIPPERS:
+        if not self.first_run:
             return None
         mass_kg, noise_kg, seed, realism = self._twin
-        model = SimModel(mass_kg=mass_kg, noise_kg=noise_kg, seed=seed, realism=realism)
-        capture = CalibrationCapture(units=self.unit, countdown_s=FIRST_RUN_COUNTDOWN_S)
+        model = SimModel(mass_kg=mass_kg, noise_kg=noise_kg, seed=seed, realism=realism,
+                         board=self.plate is not None)
+        capture = CalibrationCapture(units=self.unit, countdown_s=FIRST_RUN_COUNTDOWN_S,
+                                     layout=self.layout)
         dt = 1.0 / self.rate_hz
         n = 0
         limit = int(FIRST_RUN_LIMIT_S * self.rate_hz)
@@ -176,7 +186,8 @@ class SimSource(IteratorSource):
             what = calibration_activity(capture.step)
             act = what if isinstance(what, Activity) else ACTIVITIES[what]
             kg = model.sample(n * dt, act)
-            capture.feed(self.device.encode(kg) if self.unit == UNIT_COUNTS else kg, n * dt)
+            capture.feed(self.device.encode(kg) if self.unit == UNIT_COUNTS
+                         else self._cells(kg), n * dt)
             n += 1
         return capture.result
 
@@ -186,6 +197,14 @@ class SimSource(IteratorSource):
         half = self.model.mass_kg / 2.0
         nl = [*split_foot(half, 0, 0, 0), *split_foot(half, 0, 0, 0)]
         return Calibration.from_standing(nl, note="simulated")
+
+    def _cells(self, kg: list[float]) -> tuple[float, ...]:
+        """What the device's cells read under the simulated feet (``kg``, the foot model)."""
+        if self.plate is not None:
+            return self.plate.from_feet(kg)
+        if self.layout is SLIPPERS:
+            return tuple(kg)
+        return self.layout.from_feet(kg)
 
     def _activity_at(self) -> Iterator[tuple[str, float | None]]:
         script = itertools.cycle(self.script) if self.loop else iter(self.script)
@@ -205,12 +224,8 @@ class SimSource(IteratorSource):
                     self.current_activity = name
                     act = ACTIVITIES[name]
                 kg = self.model.sample(t, act)
-                if self.unit == UNIT_COUNTS:
-                    values = self.device.encode(kg)
-                elif self.layout is SLIPPERS:
-                    values = tuple(kg)
-                else:
-                    values = self.layout.from_feet(kg)
+                self.feet_kg = tuple(kg)
+                values = self.device.encode(kg) if self.unit == UNIT_COUNTS else self._cells(kg)
                 yield LoadFrame(t_s=t, values=values, seq=n & 0xFFFF)
                 n += 1
 
@@ -249,6 +264,8 @@ def open_sim(url: SourceUrl, **kw: Any) -> SimSource:
         loop=url.take_bool("loop", False),
         first_run=url.take_bool("first_run", True),
         url=url.text,
+        plate=(Plate(url.take_float("stance", USER_STANCE, 0.2, 1.0),
+                     url.take_float("warp", SIM_WARP, 0.0, 1.0)) if layout.plate else None),
         realism=Realism(rollover=url.take_float("rollover", 0.0, 0.0, 3.0),
                         wobble=url.take_float("wobble", 0.0, 0.0, 0.5),
                         drift_kg_per_min=url.take_float("drift_kg_per_min", 0.0, 0.0, 10.0),

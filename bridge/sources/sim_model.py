@@ -20,6 +20,15 @@ LEAN = 0.45               # centre-of-pressure shift while walking, in half-foot
 TURN_TWIST = 0.05         # twist fraction on the support foot while turning
 CAL_TWIST = 0.40          # twist fraction during the calibration twists (both feet down)
 RAMP_S = 0.3              # how fast lean and twist build up and fade
+# On a balance board (``SimModel(board=True)``) the user turns with the board's gesture, each
+# foot's centre of pressure moving fore-aft, and leans further sideways: the board reads the
+# body's centre of pressure over a stride, which real walks scatter more than a foot's own
+# balance (docs/algorithm.md, "On a balance board"). Assumed, as no board was measured here:
+# turning while stepping moves each foot 0.3 half-foot (2.3 cm, the hips turned some 10 deg
+# over feet 24 cm apart), a full twist standing 0.5; a sideways lean is 1.0 half-foot (3 cm).
+BOARD_TURN_V = 0.3
+BOARD_TWIST_V = 0.5
+BOARD_LEAN = 1.0
 # A slipper's insole is not rigid: a mass set over one cell rests mostly on that cell.
 POINT_SHARE = 0.7
 SWAY_COP = 0.03           # quiet-standing sway of the centre of pressure
@@ -111,6 +120,15 @@ ACTIVITIES: dict[str, Activity] = {
 }
 
 
+def board_gesture(twist: float) -> float:
+    """How far each foot's centre of pressure moves fore-aft on a board (half-foot units, the
+    left foot forward for + right) for an activity's ``twist``: the calibration's full twist or
+    a turn while stepping."""
+    if twist == 0.0:
+        return 0.0
+    return math.copysign(BOARD_TWIST_V if abs(twist) >= CAL_TWIST else BOARD_TURN_V, twist)
+
+
 def right_share(phase: float) -> float:
     """Share of body weight on the right foot at a point of the stride (phase in [0, 1))."""
     ds = DOUBLE_SUPPORT
@@ -146,7 +164,11 @@ class SimModel:
     """Generates loads in kg (after tare) for a simulated user, one sample per call."""
 
     def __init__(self, mass_kg: float = 70.0, noise_kg: float = 0.05, seed: int = 1,
-                 realism: Realism | None = None) -> None:
+                 realism: Realism | None = None, board: bool = False) -> None:
+        """``board``: the user stands on a balance board, where a twist cannot be felt
+        within a foot and turning is the board's gesture instead: to turn right the body's
+        left side goes forward, each foot's centre of pressure moving fore-aft by the twist
+        (the left towards its toes, the right towards its heel), half-foot units."""
         if not 20.0 <= mass_kg <= 250.0:
             raise ValueError("simulated mass_kg must be within 20-250 kg")
         if noise_kg < 0:
@@ -155,13 +177,14 @@ class SimModel:
         self.noise_kg = noise_kg
         self._rng = random.Random(seed)
         self.realism = realism or Realism()
+        self.board = board
         # its own generator, so the default scenarios draw the same noise as before
         extra = random.Random(seed * 104729 + 7)
         self._drift_sign = tuple(extra.choice((-1.0, 1.0)) for _ in range(8))
         self._wobble_phase = (extra.uniform(0, 2 * math.pi), extra.uniform(0, 2 * math.pi))
         self._phase = DOUBLE_SUPPORT / 2.0   # weight even, as when standing
         self._stepping = False
-        self._u = self._v = self._twist = 0.0
+        self._u = self._v = self._twist = self._gesture = 0.0
         self._on = 1.0
         self._t_prev: float | None = None
 
@@ -169,7 +192,10 @@ class SimModel:
         dt = 0.0 if self._t_prev is None else max(0.0, t_s - self._t_prev)
         self._t_prev = t_s
         k = 1.0 - math.exp(-dt / RAMP_S) if dt > 0 else 0.0
-        self._u += (activity.lean_u - self._u) * k
+        lean_u = activity.lean_u * (BOARD_LEAN / LEAN) if self.board else activity.lean_u
+        self._u += (lean_u - self._u) * k
+        if self.board:
+            self._gesture += (board_gesture(activity.twist) - self._gesture) * k
         self._v += (activity.lean_v - self._v) * k
         self._twist += (activity.twist - self._twist) * k
         self._on += ((1.0 if activity.on_slippers else 0.0) - self._on) * min(1.0, 4 * k)
@@ -182,12 +208,14 @@ class SimModel:
         su = SWAY_COP * math.sin(2 * math.pi * SWAY_HZ * t_s)
         sv = SWAY_COP * math.sin(2 * math.pi * SWAY_HZ * 0.77 * t_s + 1.0)
         u, v = self._u + su, self._v + sv
+        # the board's turning gesture: the feet's centres of pressure fore-aft, opposite ways
+        g = self._gesture
         if not r.active:
-            loads = [*split_foot(weight * share_r, u, v, self._twist),
-                     *split_foot(weight * (1.0 - share_r), u, v, self._twist)]
+            loads = [*split_foot(weight * share_r, u, v - g, self._twist),
+                     *split_foot(weight * (1.0 - share_r), u, v + g, self._twist)]
         else:
-            loads = [*self._real_foot(t_s, weight * share_r, u, v, right=True),
-                     *self._real_foot(t_s, weight * (1.0 - share_r), u, v, right=False)]
+            loads = [*self._real_foot(t_s, weight * share_r, u, v - g, right=True),
+                     *self._real_foot(t_s, weight * (1.0 - share_r), u, v + g, right=False)]
         if activity.point_cell is not None:
             k, m = activity.point_cell, activity.point_mass_kg
             foot = range(0, 4) if k < 4 else range(4, 8)

@@ -29,6 +29,8 @@ from bridge.calibration.capture import CalibrationCapture
 from bridge.core.calibration import Calibration
 from bridge.core.frames import RigFrame
 from bridge.core.i18n import _
+from bridge.core.layout import BOARD, MODEL_LEFT, MODEL_RIGHT, SLIPPERS
+from bridge.core.plate import Plate
 from bridge.offline.replay import estimate_rows
 from bridge.sources.sim import LEAD_IN_S, SimSource
 from bridge.sources.sim_model import Realism
@@ -175,11 +177,14 @@ def onsets(a: np.ndarray) -> np.ndarray:
 
 
 @functools.cache
-def calibrate_sim(realism: Realism, seed: int = 1) -> Calibration:
+def calibrate_sim(realism: Realism, seed: int = 1, plate: Plate | None = None) -> Calibration:
     """What the simulated user's own calibration gives (stand, twists, stepping in place), run
-    through the same capture flow as ``slipper-bridge calibrate --walk``."""
-    src = SimSource("stand", script=[("stand", None)], paced=False, realism=realism, seed=seed)
-    cap = CalibrationCapture(countdown_s=1.0, walk=True)
+    through the same capture flow as ``slipper-bridge calibrate --walk``; on a board with
+    ``plate``."""
+    layout = BOARD if plate is not None else SLIPPERS
+    src = SimSource("stand", script=[("stand", None)], paced=False, realism=realism, seed=seed,
+                    layout=layout, plate=plate)
+    cap = CalibrationCapture(countdown_s=1.0, walk=True, layout=layout)
     while not cap.done:
         src.follow_calibration_step(cap.step)
         f = src.read()
@@ -190,14 +195,21 @@ def calibrate_sim(realism: Realism, seed: int = 1) -> Calibration:
     return cap.result
 
 
-def run_case(case: Case, mode: str) -> Result:
-    src = SimSource(case.name, script=list(case.script), paced=False, realism=case.realism)
-    rows = []
+def run_case(case: Case, mode: str, plate: Plate | None = None) -> Result:
+    """One case on the slippers, or with ``plate`` on a board (the reference contact is the
+    simulated feet's own, not the board's cells')."""
+    layout = BOARD if plate is not None else SLIPPERS
+    src = SimSource(case.name, script=list(case.script), paced=False, realism=case.realism,
+                    layout=layout, plate=plate)
+    rows, feet = [], []
     while (f := src.read()) is not None:
         rows.append((f.t_s, f.values))
-    loads = np.array([v for _t, v in rows])
-    totals = np.stack([loads[:, 0:4].sum(axis=1), loads[:, 4:8].sum(axis=1)], axis=1)
-    frames = list(estimate_rows(rows, calibration=calibrate_sim(case.realism), mode=mode))
+        feet.append(src.feet_kg)
+    loads = np.array(feet)
+    totals = np.stack([loads[:, MODEL_RIGHT].sum(axis=1), loads[:, MODEL_LEFT].sum(axis=1)],
+                      axis=1)
+    frames = list(estimate_rows(rows, calibration=calibrate_sim(case.realism, plate=plate),
+                                mode=mode, layout=layout))
     agree, err = contacts(frames, totals, src.model.mass_kg)
     r: dict[str, Any] = {"case": case.name, "mode": mode, "contact_agreement": agree,
                          "step_error": err}

@@ -48,11 +48,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         out = Path(cfg.source.calibration)
         out.parent.mkdir(parents=True, exist_ok=True)
     else:
-        if not describe_source(args.source).device:
+        info = describe_source(args.source)
+        if not info.device:
             raise ConfigError(_("{source} is not your own device: its calibration would "
                                 "replace your real one in {path}; pass --out FILE").format(
-                                    source=args.source, path=default_calibration_path()))
-        out = default_calibration_path()
+                                    source=args.source,
+                                    path=default_calibration_path(info.layout.name)))
+        out = default_calibration_path(info.layout.name)
         out.parent.mkdir(parents=True, exist_ok=True)
     check_writable(out, _("the calibration"))     # before the capture, not after it
     tty = sys.stdout.isatty()
@@ -92,6 +94,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         print(_("calibration not finished; nothing was written"), file=sys.stderr)
         return EXIT_USER_ERROR
     print(_("calibration written to {file}").format(file=out))
+    for line in live.capture.notes:
+        print(_("note: {what}").format(what=line), file=sys.stderr)
     if source.unit == "counts" and args.cell_mass is None:
         print(_("note: every cell got the nominal scale (times one common factor with --mass); "
                 "cells that differ by a few percent read as a twist and turn the avatar. Run "

@@ -84,15 +84,17 @@ def calibration_file(args: argparse.Namespace, cfg: Config) -> str:
 
 
 def calibration_for(args: argparse.Namespace, cfg: Config) -> Calibration | None:
-    """--calibration or source.calibration, else the user's file for a raw-count source, else
-    None (a standing baseline)."""
+    """--calibration or source.calibration, else the user's file for a raw-count source or a
+    device of its own layout (a board's), else None (a standing baseline)."""
     source_url = cfg.source.url
     named = calibration_file(args, cfg)
     if named:
         return load_calibration(named, "--calibration" if args.calibration
                                 else "source.calibration")
-    if describe_source(source_url).needs_tare:
-        path = default_calibration_path()
+    info = describe_source(source_url)
+    # a raw-count source needs its tare; a device of another layout (a board) has its own file
+    if info.needs_tare or (info.device and info.layout.name != "slippers"):
+        path = default_calibration_path(info.layout.name)
         if path.exists():
             note(f"calibration: {path}")
             return load_calibration(path)

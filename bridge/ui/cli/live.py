@@ -44,7 +44,8 @@ def serve_dashboard(session: object, cfg: Config, args: argparse.Namespace,
 
     if calibration_path is None and describe_source(cfg.source.url).device:
         cal_file = calibration_file(args, cfg)
-        calibration_path = Path(cal_file) if cal_file else default_calibration_path()
+        calibration_path = (Path(cal_file) if cal_file else default_calibration_path(
+            describe_source(cfg.source.url).layout.name))
     return start_dashboard(session, cfg,  # type: ignore[arg-type]
                            config_path=Path(cfg.path) if cfg.path else config_dir() / CONFIG_FILE,
                            calibration_path=calibration_path,
@@ -167,12 +168,13 @@ def _tray_locked(args: argparse.Namespace, cfg: Config, lock: InstanceLock) -> i
     from bridge.ui.status_line import StatusLine
 
     calibration = calibration_for(args, cfg)
-    simulated = not describe_source(cfg.source.url).device
+    info = describe_source(cfg.source.url)
+    simulated = not info.device
     # a calibration from the menu replaces the file in use (or the user's), never with a
     # calibration of simulated slippers unless --calibration names where it goes
     cal_file = calibration_file(args, cfg)
     cal_path = (Path(cal_file) if cal_file
-                else None if simulated else default_calibration_path())
+                else None if simulated else default_calibration_path(info.layout.name))
     # quiet unless the tray was started from a terminal (started at log-in, its stderr is a
     # session log that a line every 5 s would fill)
     status = StatusLine(plain=False)

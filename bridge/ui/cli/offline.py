@@ -121,6 +121,37 @@ def cmd_import_gaitpdb(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evaluate_board(users: int, first_user: int, data: Path) -> int:
+    """``evaluate --board``: the default mode on balance boards (docs/board.md)."""
+    from bridge.offline.evaluation import board, table
+    from bridge.offline.evaluation import folds as folds_mod
+
+    progress = _Progress()
+    try:
+        results = board.suite(progress=progress)
+    finally:
+        progress.close()
+    print(table(results))
+    if users:
+        progress = _Progress()
+        try:
+            pop = board.population(users, first_user, progress=progress)
+        finally:
+            progress.close()
+        print()
+        print(board.table(pop, users))
+    fold_records = folds_mod.records(data)
+    if any(fold_records.values()):
+        progress = _Progress()
+        try:
+            text = board.real(fold_records, progress=progress)
+        finally:
+            progress.close()
+        print()
+        print(text)
+    return 0
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from bridge.offline.evaluation import SUITE, evaluate, heldout, legend, table
     from bridge.offline.evaluation import folds as folds_mod
@@ -141,6 +172,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.data and not data.is_dir():
         raise ConfigError(f"{data}: " + _("no such folder (expected one holding gaitpdb/ and "
                                           "gaitpdb-more/)"))
+    if args.board:
+        return _evaluate_board(users, args.first_user, data)
     modes = MODES if args.mode == "both" else (args.mode,)
     n = len(SUITE) + (len(list(gaitpdb.glob("*_??.txt"))) if gaitpdb else 0)
     print(ngettext("{cases} cases x {modes} mode; real records: {records}",

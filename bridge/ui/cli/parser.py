@@ -255,8 +255,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help=_("your body mass; sets the scale of raw-count sources"))
     cal.add_argument("--out", metavar="FILE",
                      help=_("where to write it (default: the config's source.calibration, "
-                            "else {path}, which a calibration replaces)").format(
-                                path=default_calibration_path()))
+                            "else {path}, or for a balance board {board}, which a "
+                            "calibration replaces)").format(
+                                path=default_calibration_path(),
+                                board=default_calibration_path("board").name))
     cal.add_argument("--force", action="store_true", help=_("replace --out FILE if it exists"))
     cal.add_argument("--cell-mass", type=MASS, metavar="KG",
                      help=_("a reference mass to set each cell's own scale (raw-count sources): "
@@ -314,6 +316,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--data", metavar="DIR",
                     help=_("the folder holding gaitpdb/ and gaitpdb-more/ for the real folds "
                          "(default: ../shared/data beside the project)"))
+    ev.add_argument("--board", action="store_true",
+                    help=_("measure the default mode on a balance board instead: the suite on "
+                         "a rigid, a middling and a soft simulated board, the board users of "
+                         "the held-out population and the real walks through a board"))
 
     sub.add_parser("scenarios", help=_("list the simulated scenarios (sim://NAME)"))
     dash = sub.add_parser("dashboard", help=_("open the running bridge's live dashboard in the "
