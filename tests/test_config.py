@@ -490,3 +490,19 @@ def test_save_edits_an_ordinary_file_in_place(tmp_path):
         assert kept in text, text
     assert text.index("[sinks]") < text.index("[estimator]")     # the order stays
     assert "vrchat.port = 9005   #" in (tmp_path / "config.toml.bak").read_text()   # as it was
+
+
+def test_a_key_or_section_with_a_newline_in_its_name_is_still_one_line(tmp_path):
+    """A TOML key may hold any character: the error quotes it with its escapes (found by
+    tests/test_fuzz_parsers.py: ``[source]`` with the key "\\n" gave a two-line error)."""
+    from bridge.config.load import load_config
+    from bridge.core.errors import ConfigError
+
+    p = tmp_path / "config.toml"
+    for text, shown in (('[source]\n"a\\nb" = 0\n', "source.'a\\nb': unknown key"),
+                        ('["x\\ny"]\nk = 1\n', "['x\\ny']: unknown section"),
+                        ('[sinks."v\\nm"]\n', "sinks.'v\\nm': unknown sink")):
+        p.write_text(text, encoding="utf-8")
+        with pytest.raises(ConfigError) as e:
+            load_config(p)
+        assert "\n" not in str(e.value) and shown in str(e.value)

@@ -19,6 +19,7 @@ from bridge.config.schema import (
     defaults,
     section_key,
     section_types,
+    shown,
 )
 from bridge.core.errors import ConfigError
 from bridge.core.i18n import _
@@ -90,7 +91,7 @@ def from_tables(data: dict[str, Any], src: str) -> Config:
     for name in data:
         if name not in TOP_SECTIONS and name != SINKS_TABLE:
             raise ConfigError(_("{file}: [{section}]: unknown section (known: {known})").format(
-                file=src, section=name,
+                file=src, section=shown(name),
                 known=", ".join([*TOP_SECTIONS, *(
                     f"{SINKS_TABLE}.{s}" if k.section is not None else f"[[{SINKS_TABLE}.{s}]]"
                     for s, k in sink_kinds().items())])))
@@ -102,7 +103,7 @@ def from_tables(data: dict[str, Any], src: str) -> Config:
     for name in tables:
         if name not in kinds:
             raise ConfigError(_("{file}: {key}: unknown sink (known: {known})").format(
-                file=src, key=f"{SINKS_TABLE}.{name}", known=", ".join(kinds)))
+                file=src, key=f"{SINKS_TABLE}.{shown(name)}", known=", ".join(kinds)))
     parts = {name: build_section(name, cls, data.get(name, {}), src)
              for name, cls in TOP_SECTIONS.items()}
     # what the improved mode's own checks refuse (a level off above its on)
@@ -232,7 +233,7 @@ def set_values(cfg: Config, changes: dict[str, dict[str, Any]]) -> Config:
         checked = {}
         for key, value in values.items():
             if key not in known:
-                raise ConfigError(f"{section_key(name)}.{key}: " + _("unknown key"))
+                raise ConfigError(f"{section_key(name)}.{shown(key)}: " + _("unknown key"))
             checked[key] = check_value(f"{section_key(name)}.{key}", known[key], value)
         out = out.with_section(name, replace(out.section(name), **checked))
     return out

@@ -268,6 +268,13 @@ def section_types() -> dict[str, type]:
     return out
 
 
+def shown(name: object) -> str:
+    """A key or section name as a one-line error shows it: as written when it is printable,
+    else quoted with its escapes (a TOML key may hold a newline)."""
+    s = str(name)
+    return s if s.isprintable() else repr(s)
+
+
 def section_key(name: str) -> str:
     """Where section ``name`` lives in the file: ``sinks.vrchat`` for a sink."""
     return f"{SINKS_TABLE}.{name}" if name in sink_kinds() else name
@@ -283,7 +290,7 @@ def build_section(name: str, cls: type, table: Any, src: str) -> Any:
     for key, value in table.items():
         if key not in known:
             raise ConfigError(_("{file}: {key}: unknown key (known: {known})").format(
-                file=src, key=f"{section}.{key}", known=", ".join(sorted(known))))
+                file=src, key=f"{section}.{shown(key)}", known=", ".join(sorted(known))))
         values[key] = check_value(f"{src}: {section}.{key}", known[key], value)
     defaults = {name: field_default(f) for name, f in known.items()}
     return cls(**{**defaults, **values})
