@@ -87,13 +87,6 @@ class Calibration:
             return plate
         return Plate(stance, plate.warp)
 
-    def to_feet(self, loads: Sequence[float]) -> Sequence[float]:
-        """A frame's loads in the foot model, read as this user stands (``plate``)."""
-        plate = self.plate
-        if plate is not None:
-            return plate.to_feet(loads)
-        return self.sensor_layout.to_feet(loads)
-
     @property
     def foot_standing_kg(self) -> tuple[float, float]:
         """(right, left) total standing load."""

@@ -78,6 +78,17 @@ def _three_supports(lifted: int, f: float, x: float, z: float
     return (out[0], out[1], out[2], out[3])
 
 
+def feet_x(stance: float, f_r: float, f_l: float, side: float) -> float:
+    """The board's sideways centre of pressure x read back from the foot model
+    (``Plate.to_feet`` keeps it): the feet's loads ``f_r`` and ``f_l`` at +-``stance``, plus
+    their own side balance ``side`` (right edges minus left, kg, summed over both feet). 0
+    with nothing on the board."""
+    f = f_r + f_l
+    if f <= 1e-6:
+        return 0.0
+    return (stance * (f_r - f_l) + K_X * side) / f
+
+
 @dataclass(frozen=True, slots=True)
 class Plate:
     """A board's plate: where the feet stand on it (``stance``, a share of the cells' half

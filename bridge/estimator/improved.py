@@ -51,7 +51,7 @@ from bridge.core.gait import GaitProfile
 from bridge.core.geometry import Vec3
 from bridge.core.i18n import N_
 from bridge.core.layout import MODEL_LEFT, MODEL_RIGHT
-from bridge.core.plate import K_X
+from bridge.core.plate import K_X, feet_x
 from bridge.estimator.contact import ContactDetector, ContactParams
 from bridge.estimator.filters import LowPass2Bank
 from bridge.estimator.improved_board import StanceLearner
@@ -61,6 +61,7 @@ from bridge.estimator.improved_params import ImprovedParams, board_prior, popula
 from bridge.estimator.improved_turn import STEP_S, TurnReader, turn_levels, twist_max
 from bridge.estimator.paper import MIN_TOTAL_KG, PaperEstimator
 from bridge.estimator.params import EstimatorParams
+from bridge.estimator.stance import side_moment
 from bridge.estimator.twist import toward
 
 # a stance needs this many frames to stand for the next one's fore-aft (``LeanReader.holds``)
@@ -111,9 +112,10 @@ class ImprovedEstimator(PaperEstimator):
                              "ImprovedParams.contact_on and contact_off")
         self.improved = p = improved or ImprovedParams()
         self._learn_common = walk_calibration
-        prior = population_prior()
-        if not calibration.sensor_layout.corners:
-            prior = board_prior(prior)      # a board's levels (improved_params.py)
+        # a foot of toes and heel only (a board) turns on the board's gesture (Foot.twist_of)
+        self._toe_heel = toe_heel = not calibration.sensor_layout.corners
+        # a board has levels of its own (improved_params.py)
+        prior = board_prior(population_prior()) if toe_heel else population_prior()
         body = sum(calibration.foot_standing_kg)
         contact = ContactParams(p.contact_on, p.contact_off, 0.0)
         self._contact_r = ContactDetector(body, contact)
@@ -136,8 +138,7 @@ class ImprovedEstimator(PaperEstimator):
                       p.side_off if p.side_off is not None else prior.side_off)
         if not 0 <= self._side[1] < self._side[0]:
             raise ValueError("improved: need 0 <= side_off < side_on")
-        levels = turn_levels(p, prior, gait if self._calibrated else None,
-                             own=not calibration.sensor_layout.corners)
+        levels = turn_levels(p, prior, gait if self._calibrated else None, own=toe_heel)
         plate = calibration.plate
         self._plate = plate
         # a board's walk calibration learns where the feet stand (``gait_profile``)
@@ -145,12 +146,12 @@ class ImprovedEstimator(PaperEstimator):
                         else None)
         board = None
         if plate is not None:
-            ratio = plate.stance / K_X
-            stood = LeanReader(p, (ratio, 0.0)).body_side_now(nl[MODEL_RIGHT], nl[MODEL_LEFT])
-            board = (ratio, stood)
+            # the body's side as the user stood, a foot's side units
+            right, left = nl[MODEL_RIGHT], nl[MODEL_LEFT]
+            stood = feet_x(plate.stance, sum(right), sum(left),
+                           side_moment(right) + side_moment(left)) / K_X
+            board = (plate.stance, stood)
         self.lean = LeanReader(p, board)    # the lean, before and after its dead zones
-        # a foot of toes and heel only (a board) turns on the board's gesture (Foot.twist_of)
-        self._toe_heel = toe_heel = not calibration.sensor_layout.corners
         self._feet = {"r": Foot("r", nl[MODEL_RIGHT], starts[0], steps[0], p, toe_heel),
                       "l": Foot("l", nl[MODEL_LEFT], starts[1], steps[1], p, toe_heel)}
         self._fr, self._fl = self._feet["r"], self._feet["l"]

@@ -6,7 +6,8 @@ from __future__ import annotations
 import statistics
 from collections.abc import Sequence
 
-from bridge.core.plate import K_X, Plate
+from bridge.core.plate import K_X, Plate, feet_x
+from bridge.estimator.stance import side_moment
 
 # single-support frames a walk needs before its median says where the feet stand
 MIN_FRAMES = 50
@@ -26,10 +27,8 @@ class StanceLearner:
         """One single-support frame (the foot model's cells and each foot's total)."""
         if len(self._x) >= MAX_FRAMES:
             return
-        side = (cells_r[0] + cells_r[1] - cells_r[2] - cells_r[3]
-                + cells_l[0] + cells_l[1] - cells_l[2] - cells_l[3])
-        x = (self._plate.stance * (total_r - total_l) + K_X * side) / (total_r + total_l)
-        self._x.append(abs(x))
+        side = side_moment(cells_r) + side_moment(cells_l)
+        self._x.append(abs(feet_x(self._plate.stance, total_r, total_l, side)))
 
     def stance(self, side_on: float) -> float | None:
         """Where the user's feet stand, as the estimator reads it (core/plate.py's stance):

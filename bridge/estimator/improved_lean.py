@@ -6,9 +6,9 @@ both, read on how the user stood), and whether a step's lean still holds (docs/a
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
-from bridge.core.plate import K_X
+from bridge.core.plate import K_X, feet_x
 from bridge.estimator.improved_foot import Foot, Triple
 from bridge.estimator.improved_params import ImprovedParams
 from bridge.estimator.stance import COP_V, X_HEEL, X_TOE, minmod, pair_lean
@@ -20,9 +20,9 @@ class LeanReader:
 
     def __init__(self, p: ImprovedParams, board: tuple[float, float] | None = None) -> None:
         """``board``: the feet stand on one plate (core/plate.py), whose cells cannot tell a
-        foot's sideways balance from the feet's share: (the plate's stance over a foot's side
-        unit, the standing reading), and the sideways lean is the body's centre of pressure
-        (``body_side``)."""
+        foot's sideways balance from the feet's share: (the plate's stance, the body's side as
+        the user stood, a foot's side units), and the sideways lean is the body's centre of
+        pressure (``body_side_stride``)."""
         self._p = p
         self._board = board
         self.reading = (0.0, 0.0)
@@ -87,20 +87,6 @@ class LeanReader:
         forward = leaning[1] = abs(v) > (p.lean_off if leaning[1] else p.lean_on)
         self.value = (u if sideways else 0.0, v if forward else 0.0)
 
-    def body_side_now(self, cells_r: Sequence[float], cells_l: Sequence[float]) -> float:
-        """The body's sideways centre of pressure on a board, against how the user stood, in
-        a foot's side units: the feet's share times the plate's stance, plus each foot's own
-        side balance (core/plate.py puts what the share cannot say there)."""
-        assert self._board is not None
-        ratio, stood = self._board
-        f_r, f_l = sum(cells_r), sum(cells_l)
-        f = f_r + f_l
-        if f <= 1e-6:
-            return 0.0
-        side = (cells_r[0] + cells_r[1] - cells_r[2] - cells_r[3]
-                + cells_l[0] + cells_l[1] - cells_l[2] - cells_l[3])
-        return (ratio * (f_r - f_l) + side) / f - stood
-
     def body_side_stride(self, fr: Foot, fl: Foot) -> float | None:
         """The body's sideways centre of pressure over the last stride (each foot's last
         whole stance), against how the user stood: over a stride the centre of pressure is
@@ -108,12 +94,12 @@ class LeanReader:
         feet and reads nothing, and a lean reads as itself. None until both feet have a whole
         stance."""
         assert self._board is not None
-        ratio, stood = self._board
+        stance, stood = self._board
         w_r, w_l = fr.stance.side_weight, fl.stance.side_weight
         if w_r <= 0.0 or w_l <= 0.0:
             return None
-        s_r, s_l = fr.stance.last_side, fl.stance.last_side
-        return (ratio * (w_r - w_l) + s_r * w_r + s_l * w_l) / (w_r + w_l) - stood
+        side = fr.stance.last_side * w_r + fl.stance.last_side * w_l
+        return feet_x(stance, w_r, w_l, side) / K_X - stood
 
     def holds(self, support: Foot, standing: bool, first_steps: bool) -> bool:
         """Whether the support foot still leans fore-aft as the

@@ -12,7 +12,7 @@ from bridge.core.frames import PHASE_AIR, PHASE_DOUBLE
 from bridge.core.gait import GaitProfile
 from bridge.estimator.improved_foot import Foot, Triple
 from bridge.estimator.improved_params import ImprovedParams, Prior
-from bridge.estimator.stance import minmod, pair_signals, toe_heel_twist
+from bridge.estimator.stance import minmod, pair_signals
 from bridge.estimator.twist import change_twist, toward
 
 # the step period before two lift-offs measured it, and the range it is taken in, s
@@ -201,7 +201,7 @@ class TurnReader:
             if f.last_rel is None or not now or len(now) > len(last):
                 return None
             dv = now[-1] - last[len(now) - 1]
-            return self.foot_twist(f, f.last_rel) + toe_heel_twist(dv, f.key == "r")
+            return self.foot_twist(f, f.last_rel) + f.twist_of((0.0, 0.0, dv))
         sig = pair_signals(f.now.values)
         if sig is None or not sig[3]:
             return None

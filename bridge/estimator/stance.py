@@ -63,6 +63,12 @@ def centre_of_pressure(cells: Sequence[float]) -> tuple[float, float] | None:
     return ((tr + hr - hl - tl) / f, (tr + tl - hr - hl) / f)
 
 
+def side_moment(cells: Sequence[float]) -> float:
+    """One foot's right edge minus its left edge (cells toe-right, heel-right, heel-left,
+    toe-left), kg."""
+    return cells[0] + cells[1] - cells[2] - cells[3]
+
+
 def pair_twist(dx_toe: float, dx_heel: float) -> float:
     """The twist both pairs agree on (+ right), halved so that a twist spread evenly over the
     foot reads as eq. 12's d/F."""
