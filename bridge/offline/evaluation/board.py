@@ -31,25 +31,19 @@ from bridge.core.plate import USER_STANCE, Plate
 from bridge.estimator.improved import ImprovedEstimator
 from bridge.estimator.improved_params import ImprovedParams
 from bridge.offline.evaluation.heldout import (
-    LET_GO_SETTLE_S,
     REAL_WALK_S,
     ROWS,
     STAND_S,
-    TWIST_S,
     WALK_S,
     Row,
-    _or_never,
-    first_liftoff_s,
+    case_scripts,
     max_turn_deg,
-    travel_ratio,
+    measure,
 )
 from bridge.offline.evaluation.suite import (
     SUITE,
     Result,
     run_case,
-    start_lag_s,
-    stop_overrun_m,
-    turn_first_s,
 )
 from bridge.offline.loadgen import Act, Disturbance, LoadGenerator, User, draw_user
 from bridge.offline.replay import estimate_rows
@@ -131,29 +125,15 @@ def population(users: int = DEFAULT_USERS, first_seed: int = 1,
         rng = random.Random(seed * 613 + 1)
         wobble = Disturbance("heel", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), True)
         toe = Disturbance("toe", rng.uniform(0.06, 0.2), rng.uniform(3.0, 10.0), False)
-        lean, tw, d = bu.lean, bu.twist, bu.direction
-        back = [Act(STAND_S), Act(12.0, True, (0.0, -lean)), Act(3.0)]
-        fr = _frames(board_rows(bu, back, (wobble,))[0], cal)
-        put("common_wobble_turn", max_turn_deg(fr, STAND_S))
-        put("common_wobble_side", travel_ratio(fr, STAND_S, (0.0, -1.0)))
-        fr = _frames(board_rows(bu, [Act(STAND_S), Act(12.0, True, (0.0, lean)), Act(3.0)],
-                                (toe,))[0], cal)
-        put("toe_turn", max_turn_deg(fr, STAND_S))
-        fr = _frames(board_rows(bu, [Act(STAND_S), Act(2.0, True),
-                                     Act(TWIST_S, True, twist=tw), Act(2.0, True)])[0], cal)
-        put("twist_first", _or_never(turn_first_s(fr, STAND_S + 2.0, tw)))
-        put("twist_let_go", max_turn_deg(fr, STAND_S + 2.0 + TWIST_S + LET_GO_SETTLE_S))
-        fr = _frames(board_rows(bu, [Act(STAND_S), Act(TWIST_S, True, twist=tw),
-                                     Act(2.0, True)])[0], cal)
-        put("twist_from_start", _or_never(turn_first_s(fr, STAND_S, tw)))
-        put("twist_let_go", max_turn_deg(fr, STAND_S + TWIST_S + LET_GO_SETTLE_S))
-        start = [Act(STAND_S), Act(3.0, True, (lean * d[0], lean * d[1])), Act(2.0)]
-        rows, feet = board_rows(bu, start)
-        fr = _frames(rows, cal)
-        put("start_after_liftoff", _or_never(start_lag_s(fr, STAND_S, d))
-            - first_liftoff_s(feet, STAND_S, bu.user.mass_kg))
-        fr = _frames(board_rows(bu, [Act(STAND_S), Act(20.0, True)])[0], cal)
-        put("in_place_travel", stop_overrun_m(fr, STAND_S))
+        runs = case_scripts(bu.lean, bu.twist, wobble, toe, bu.direction)
+        for name, (script, dist) in runs.items():
+            if name == "own":       # a twist within a foot, read by nothing on a board
+                continue
+            rows, feet = board_rows(bu, script, dist)
+            fr = _frames(rows, cal)
+            for key, value in measure(name, fr, feet, bu.user.mass_kg, bu.direction,
+                                      bu.twist):
+                put(key, value)
         if progress is not None:
             progress(_("board user {seed}: feet {stance:.2f} of the span apart, warp "
                        "{warp:.2f}").format(seed=seed, stance=bu.plate.stance,

@@ -193,8 +193,15 @@ def user_cases(seed: int) -> UserCases:
     twist = (1.0 if seed % 2 else -1.0) * rng.uniform(0.04, 0.10)
     angle = rng.uniform(0, 2 * math.pi)
     direction = (math.sin(angle), math.cos(angle))
+    return UserCases(user, twist, direction, case_scripts(lean, twist, wobble, toe, direction))
+
+
+def case_scripts(lean: float, twist: float, wobble: Disturbance, toe: Disturbance,
+                 direction: tuple[float, float]) -> dict[str, Script]:
+    """The population's cases for a user who leans ``lean`` and twists ``twist``: each
+    case's script and its disturbances, by name (what ``measure`` reads of each)."""
     back = [Act(STAND_S), Act(12.0, True, (0.0, -lean)), Act(3.0)]
-    runs: dict[str, Script] = {
+    return {
         "common": (back, (wobble,)),
         "own": (back, (Disturbance(wobble.pair, wobble.amp, wobble.hz, False),)),
         "toe": ([Act(STAND_S), Act(12.0, True, (0.0, lean)), Act(3.0)], (toe,)),
@@ -206,7 +213,31 @@ def user_cases(seed: int) -> UserCases:
                                                  lean * direction[1])), Act(2.0)], ()),
         "in place": ([Act(STAND_S), Act(20.0, True)], ()),
     }
-    return UserCases(user, twist, direction, runs)
+
+
+def measure(name: str, fr: Sequence[RigFrame], feet: Sequence[tuple[float, Sequence[float]]],
+            mass_kg: float, direction: tuple[float, float], sign: float
+            ) -> list[tuple[str, float]]:
+    """The rows case ``name`` (of ``case_scripts``) gives, as (row key, value): ``fr`` its
+    estimate, ``feet`` its feet's loads (the slippers' cells), ``sign`` the twist's."""
+    if name == "common":
+        return [("common_wobble_turn", max_turn_deg(fr, STAND_S)),
+                ("common_wobble_side", travel_ratio(fr, STAND_S, (0.0, -1.0)))]
+    if name == "own":
+        return [("own_wobble_turn", max_turn_deg(fr, STAND_S))]
+    if name == "toe":
+        return [("toe_turn", max_turn_deg(fr, STAND_S))]
+    if name == "twist":
+        return [("twist_first", _or_never(turn_first_s(fr, STAND_S + 2.0, sign))),
+                ("twist_let_go", max_turn_deg(fr, STAND_S + 2.0 + TWIST_S + LET_GO_SETTLE_S))]
+    if name == "twist from start":
+        return [("twist_from_start", _or_never(turn_first_s(fr, STAND_S, sign))),
+                ("twist_let_go", max_turn_deg(fr, STAND_S + TWIST_S + LET_GO_SETTLE_S))]
+    if name == "start":
+        lift = first_liftoff_s(feet, STAND_S, mass_kg)
+        return [("start_after_liftoff", _or_never(start_lag_s(fr, STAND_S, direction)) - lift)]
+    # the farthest the travel gets from where the stepping started
+    return [("in_place_travel", stop_overrun_m(fr, STAND_S))]
 
 
 def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int = 1,
@@ -227,27 +258,8 @@ def population(modes: Iterable[str], users: int = DEFAULT_USERS, first_seed: int
             rows = LoadGenerator(user, dist).run(script)
             for mode in modes:
                 fr = _frames(rows, mode, cal)
-                if name == "common":
-                    put(mode, "common_wobble_turn", max_turn_deg(fr, STAND_S))
-                    put(mode, "common_wobble_side", travel_ratio(fr, STAND_S, (0.0, -1.0)))
-                elif name == "own":
-                    put(mode, "own_wobble_turn", max_turn_deg(fr, STAND_S))
-                elif name == "toe":
-                    put(mode, "toe_turn", max_turn_deg(fr, STAND_S))
-                elif name == "twist":
-                    put(mode, "twist_first", _or_never(turn_first_s(fr, STAND_S + 2.0, sign)))
-                    put(mode, "twist_let_go",
-                        max_turn_deg(fr, STAND_S + 2.0 + TWIST_S + LET_GO_SETTLE_S))
-                elif name == "twist from start":
-                    put(mode, "twist_from_start", _or_never(turn_first_s(fr, STAND_S, sign)))
-                    put(mode, "twist_let_go",
-                        max_turn_deg(fr, STAND_S + TWIST_S + LET_GO_SETTLE_S))
-                elif name == "start":
-                    lift = first_liftoff_s(rows, STAND_S, user.mass_kg)
-                    put(mode, "start_after_liftoff",
-                        _or_never(start_lag_s(fr, STAND_S, direction)) - lift)
-                else:   # the farthest the travel gets from where the stepping started
-                    put(mode, "in_place_travel", stop_overrun_m(fr, STAND_S))
+                for key, value in measure(name, fr, rows, user.mass_kg, direction, sign):
+                    put(mode, key, value)
         if progress is not None:
             progress(_("user {seed}: {rate:.2f} strides/s, {kg:.0f} kg").format(
                 seed=seed, rate=user.stride_hz, kg=user.mass_kg))
