@@ -20,6 +20,13 @@ from tests.helpers import read_frames
 STANDING = [16.0, 19.5, 15.0, 19.5]
 
 
+def _standing_board() -> FakeBoard:
+    """A board with the user standing on it (``STANDING``)."""
+    board = FakeBoard()
+    board.kg = list(STANDING)
+    return board
+
+
 
 def test_the_factory_calibration_turns_readings_into_kg():
     table = b"".join(v.to_bytes(2, "big") for row in (CAL_0, CAL_17, CAL_34) for v in row)
@@ -36,8 +43,7 @@ def test_the_factory_calibration_turns_readings_into_kg():
 
 
 def test_a_board_streams_the_users_weight_in_its_layout():
-    board = FakeBoard()
-    board.kg = list(STANDING)
+    board = _standing_board()
     src = BoardSource(api=FakeHid(board))
     try:
         frames = read_frames(src, 50)
@@ -55,8 +61,7 @@ def test_a_board_streams_the_users_weight_in_its_layout():
 
 
 def test_standing_the_other_way_round_is_an_option():
-    board = FakeBoard()
-    board.kg = list(STANDING)
+    board = _standing_board()
     src = open_source("board://?turned=1", api=FakeHid(board))
     try:
         f = read_frames(src, 5)[-1]
@@ -67,8 +72,7 @@ def test_standing_the_other_way_round_is_an_option():
 
 
 def test_the_power_button_does_not_stop_the_stream():
-    board = FakeBoard()
-    board.kg = list(STANDING)
+    board = _standing_board()
     src = BoardSource(api=FakeHid(board))
     try:
         assert len(read_frames(src, 10)) == 10
@@ -80,8 +84,7 @@ def test_the_power_button_does_not_stop_the_stream():
 
 
 def test_a_board_switched_off_and_on_again_is_found_again_and_time_goes_on(caplog):
-    board = FakeBoard()
-    board.kg = list(STANDING)
+    board = _standing_board()
     src = BoardSource(api=FakeHid(board))
     try:
         before = read_frames(src, 20)
@@ -99,8 +102,7 @@ def test_a_board_switched_off_and_on_again_is_found_again_and_time_goes_on(caplo
 
 
 def test_a_board_out_of_range_is_a_lost_link_not_a_hang():
-    board = FakeBoard()
-    board.kg = list(STANDING)
+    board = _standing_board()
     src = BoardSource(api=FakeHid(board))
     try:
         assert len(read_frames(src, 5)) == 5
@@ -147,8 +149,7 @@ def test_the_board_is_the_users_device_in_kg_and_runs_the_pipeline():
 
     info = describe_source("board://")
     assert info.layout is BOARD and info.device and not info.needs_tare
-    board = FakeBoard()
-    board.kg = list(STANDING)
+    board = _standing_board()
     svc = Service(BoardSource(api=FakeHid(board)), [])
     end = time.monotonic() + 10.0
     while not svc.ready and time.monotonic() < end:
