@@ -167,8 +167,9 @@ class SimModel:
                  realism: Realism | None = None, board: bool = False) -> None:
         """``board``: the user stands on a balance board, where a twist cannot be felt
         within a foot and turning is the board's gesture instead: to turn right the body's
-        left side goes forward, each foot's centre of pressure moving fore-aft by the twist
-        (the left towards its toes, the right towards its heel), half-foot units."""
+        left side goes forward, each foot's centre of pressure moving fore-aft by
+        ``board_gesture`` (the left towards its toes, the right towards its heel), and a
+        sideways lean is ``BOARD_LEAN``."""
         if not 20.0 <= mass_kg <= 250.0:
             raise ValueError("simulated mass_kg must be within 20-250 kg")
         if noise_kg < 0:
